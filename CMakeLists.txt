@@ -1,0 +1,130 @@
+cmake_minimum_required(VERSION 3.16)
+project(wmscene VERSION 0.1.0 LANGUAGES C CXX)
+
+option(WMSCENE_OPENCL "Build the OpenCL feature path (PoCL or any OpenCL 1.2 device)" ON)
+option(WMSCENE_TESTS "Build the GoogleTest suite" ON)
+option(WMSCENE_BENCH "Build the benchmarks" ON)
+option(WMSCENE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(WMSCENE_NATIVE "Tune for the build machine (-march=native)" ON)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+add_compile_options(-Wall -Wextra)
+if(WMSCENE_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(WMSCENE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(cmake/Dependencies.cmake)
+include(cmake/EmbedKernels.cmake)
+
+# ---- the library: one static library per module (src/<module>/), wmscene = all of them ----
+# Module dependencies (a module may use the modules listed after it).
+set(WMSCENE_MODULE_DEPS
+  "util:"
+  "ocl:util"
+  "features:ocl,util"
+  "io:features,util"
+  "percepts:features,util"
+  "index:features,util"
+  "scene:util"
+  "wm:util"
+  "baselines:wm,util"
+  "sim:util"
+  "model:features,percepts,index,wm,baselines,util"
+  "pipeline:model,io,scene,features,index,wm,baselines,percepts,ocl,util")
+add_library(wmscene INTERFACE)
+foreach(entry ${WMSCENE_MODULE_DEPS})
+  string(REPLACE ":" ";" parts "${entry}")
+  list(GET parts 0 mod)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/${mod}/*.cpp)
+  if(NOT WMSCENE_OPENCL)
+    list(FILTER srcs EXCLUDE REGEX ".*/src/ocl/.*")
+    list(FILTER srcs EXCLUDE REGEX ".*_ocl\\.cpp$")
+  endif()
+  if(NOT srcs)
+    continue()
+  endif()
+  add_library(wmscene_${mod} STATIC ${srcs})
+  target_include_directories(wmscene_${mod} PUBLIC ${CMAKE_SOURCE_DIR}/src)
+  target_compile_definitions(wmscene_${mod} PUBLIC WMSCENE_VERSION="${PROJECT_VERSION}")
+  target_link_libraries(wmscene_${mod} PUBLIC
+    ${OpenCV_LIBS} Eigen3::Eigen hdf5_c nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads)
+  list(LENGTH parts n)
+  if(n GREATER 1)
+    list(GET parts 1 deps)
+    string(REPLACE "," ";" deps "${deps}")
+    foreach(d ${deps})
+      if(TARGET wmscene_${d})
+        target_link_libraries(wmscene_${mod} PUBLIC wmscene_${d})
+      endif()
+    endforeach()
+  endif()
+  target_link_libraries(wmscene INTERFACE wmscene_${mod})
+endforeach()
+if(TARGET wmscene_index)
+  target_link_libraries(wmscene_index PUBLIC flann_cpp)
+endif()
+if(WMSCENE_OPENCL AND TARGET wmscene_ocl)
+  wmscene_embed_kernels(wmscene_ocl ${CMAKE_SOURCE_DIR}/kernels)
+  target_compile_definitions(wmscene_ocl PUBLIC WMSCENE_HAVE_OPENCL=1 CL_TARGET_OPENCL_VERSION=120)
+  target_link_libraries(wmscene_ocl PUBLIC OpenCL::OpenCL)
+endif()
+
+# ---- executables (thin front ends) -------------------------------------------------------
+function(wmscene_executable name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE wmscene CLI11::CLI11)
+endfunction()
+wmscene_executable(build-model builder/build_model.cpp)
+wmscene_executable(runtime runtime/runtime.cpp)
+file(GLOB WMSCENE_TOOLS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cpp)
+foreach(src ${WMSCENE_TOOLS})
+  get_filename_component(base ${src} NAME_WE)
+  string(REPLACE "_" "-" exe ${base})
+  wmscene_executable(${exe} ${src})
+endforeach()
+
+if(WMSCENE_BENCH)
+  file(GLOB WMSCENE_BENCHES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/bench_*.cpp)
+  foreach(src ${WMSCENE_BENCHES})
+    get_filename_component(base ${src} NAME_WE)
+    string(REPLACE "_" "-" exe ${base})
+    wmscene_executable(${exe} ${src})
+    if(TARGET benchmark::benchmark)
+      target_link_libraries(${exe} PRIVATE benchmark::benchmark)
+    endif()
+  endforeach()
+endif()
+
+if(WMSCENE_TESTS)
+  enable_testing()
+  include(GoogleTest)
+  file(GLOB WMSCENE_TESTS_SRC CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*_test.cpp)
+  foreach(src ${WMSCENE_TESTS_SRC})
+    get_filename_component(base ${src} NAME_WE)
+    # tests/<module>_*test.cpp links only its module (and what that module uses)
+    string(REGEX REPLACE "_.*" "" mod ${base})
+    add_executable(${base} ${src})
+    if(TARGET wmscene_${mod})
+      target_link_libraries(${base} PRIVATE wmscene_${mod})
+    else()
+      target_link_libraries(${base} PRIVATE wmscene)
+    endif()
+    target_link_libraries(${base} PRIVATE GTest::gtest GTest::gtest_main)
+    target_compile_definitions(${base} PRIVATE
+      WMSCENE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" WMSCENE_BINARY_DIR="${CMAKE_BINARY_DIR}")
+    gtest_discover_tests(${base} DISCOVERY_TIMEOUT 60
+      PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin")
+  endforeach()
+endif()

@@ -1,0 +1,90 @@
+#include "features/feature_set.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "util/error.hpp"
+
+namespace wmscene::features {
+
+void FeatureSet::append(const FeatureSet& o) {
+  if (o.hist_bins != hist_bins || o.texture_dims != texture_dims || o.window_pixels != window_pixels)
+    throw util::Error("FeatureSet::append: feature layouts differ");
+  const int64_t base = hist_indptr.back();
+  for (size_t r = 1; r < o.hist_indptr.size(); ++r) hist_indptr.push_back(base + o.hist_indptr[r]);
+  hist_indices.insert(hist_indices.end(), o.hist_indices.begin(), o.hist_indices.end());
+  hist_counts.insert(hist_counts.end(), o.hist_counts.begin(), o.hist_counts.end());
+  texture.insert(texture.end(), o.texture.begin(), o.texture.end());
+}
+
+FeatureSet FeatureSet::subset(const std::vector<size_t>& rows_wanted) const {
+  FeatureSet s;
+  s.hist_bins = hist_bins;
+  s.texture_dims = texture_dims;
+  s.window_pixels = window_pixels;
+  s.hist_indptr.reserve(rows_wanted.size() + 1);
+  for (size_t r : rows_wanted) {
+    for (int64_t k = hist_indptr[r]; k < hist_indptr[r + 1]; ++k) {
+      s.hist_indices.push_back(hist_indices[k]);
+      s.hist_counts.push_back(hist_counts[k]);
+    }
+    s.hist_indptr.push_back(static_cast<int64_t>(s.hist_indices.size()));
+    s.texture.insert(s.texture.end(), texture_row(r), texture_row(r) + texture_dims);
+  }
+  return s;
+}
+
+void FeatureSet::Check(const std::string& where) const {
+  auto bad = [&](const std::string& field, const std::string& why) {
+    throw util::InputError(where + ": " + field + ": " + why);
+  };
+  if (hist_bins <= 0) bad("hist_bins", "must be positive");
+  if (texture_dims < 0) bad("texture_dims", "must not be negative");
+  if (window_pixels <= 0) bad("window_pixels", "must be positive");
+  if (hist_indptr.empty() || hist_indptr.front() != 0) bad("hist_indptr", "must start with 0");
+  const size_t n = rows();
+  if (static_cast<size_t>(hist_indptr.back()) != hist_indices.size()) bad("hist_indptr", "last entry does not equal the number of indices");
+  if (hist_counts.size() != hist_indices.size()) bad("hist_values", "length differs from hist_indices");
+  if (texture.size() != n * static_cast<size_t>(texture_dims)) bad("texture", "shape is not windows x T");
+  for (size_t r = 0; r < n; ++r) {
+    const int64_t b = hist_indptr[r], e = hist_indptr[r + 1];
+    if (e < b) bad("hist_indptr", "decreases at row " + std::to_string(r));
+    int64_t sum = 0;
+    for (int64_t k = b; k < e; ++k) {
+      if (hist_indices[k] < 0 || hist_indices[k] >= hist_bins) bad("hist_indices", "bin out of range at row " + std::to_string(r));
+      if (k > b && hist_indices[k] <= hist_indices[k - 1]) bad("hist_indices", "not ascending at row " + std::to_string(r));
+      if (hist_counts[k] == 0) bad("hist_values", "zero stored at row " + std::to_string(r));
+      sum += hist_counts[k];
+    }
+    if (sum > window_pixels) bad("hist_values", "row " + std::to_string(r) + " sums above 1");
+  }
+  for (float t : texture)
+    if (!std::isfinite(t) || t < 0.0f) bad("texture", "holds a negative, NaN or infinite value");
+}
+
+double distance(const FeatureSet& a, size_t ra, const FeatureSet& b, size_t rb) {
+  int64_t ia = a.hist_indptr[ra], ea = a.hist_indptr[ra + 1];
+  int64_t ib = b.hist_indptr[rb], eb = b.hist_indptr[rb + 1];
+  int64_t sq = 0;  // exact: squared count differences
+  while (ia < ea || ib < eb) {
+    if (ib >= eb || (ia < ea && a.hist_indices[ia] < b.hist_indices[ib])) {
+      sq += int64_t(a.hist_counts[ia]) * a.hist_counts[ia];
+      ++ia;
+    } else if (ia >= ea || b.hist_indices[ib] < a.hist_indices[ia]) {
+      sq += int64_t(b.hist_counts[ib]) * b.hist_counts[ib];
+      ++ib;
+    } else {
+      const int64_t d = int64_t(a.hist_counts[ia]) - b.hist_counts[ib];
+      sq += d * d;
+      ++ia;
+      ++ib;
+    }
+  }
+  double t = 0.0;
+  const float* ta = a.texture_row(ra);
+  const float* tb = b.texture_row(rb);
+  for (int k = 0; k < a.texture_dims; ++k) t += std::fabs(double(ta[k]) - double(tb[k]));
+  return std::sqrt(static_cast<double>(sq)) / a.window_pixels + t;
+}
+
+}  // namespace wmscene::features

@@ -1,0 +1,80 @@
+#include "features/params.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "util/error.hpp"
+
+namespace wmscene::features {
+
+using util::require;
+
+GaborSet GaborSet::paper(int id) {
+  GaborSet g;
+  g.id = id;
+  const double pi = M_PI;
+  switch (id) {
+    case 1:
+    case 3:
+      for (int i = 0; i < 8; ++i) g.thetas.push_back(i * pi / 8);
+      for (int i = 1; i <= 5; ++i) g.lambdas.push_back(i * std::sqrt(2.0));
+      g.phi0 = id == 1 ? 0.0 : -pi / 4;
+      g.sigma_factor = id == 1 ? 1.0 : 0.75;
+      break;
+    case 2:
+      for (int i = 0; i < 4; ++i) g.thetas.push_back(i * 2 * pi / 8);
+      g.lambdas = {4, 8, 16, 32};
+      g.phi0 = 0.0;
+      g.sigma_factor = 2.0;
+      break;
+    default:
+      throw util::InputError("gabor_set: " + std::to_string(id) + " is not 1, 2 or 3");
+  }
+  return g;
+}
+
+int GaborSet::radius(int lambda_index) const {
+  return static_cast<int>(std::ceil(3.0 * sigma(lambda_index) - 1e-9));
+}
+
+void FeatureParams::Check() const {
+  require(window >= 1 && window <= 255, "window", "must be in 1..255, got " + std::to_string(window));
+  require(shift >= 1 && shift <= 4096, "shift", "must be in 1..4096, got " + std::to_string(shift));
+  require(h_bins >= 1 && h_bins <= 1000, "h_bins", "must be in 1..1000");
+  require(s_bins >= 1 && s_bins <= 100, "s_bins", "must be in 1..100");
+  require(v_bins >= 1 && v_bins <= 100, "v_bins", "must be in 1..100");
+  require(gabor_set >= 0 && gabor_set <= 3, "gabor_set",
+          "must be 0 (colour only), 1, 2 or 3, got " + std::to_string(gabor_set));
+  require(radius_rule == "ceil3sigma", "radius_rule", "only 'ceil3sigma' is supported, got '" + radius_rule + "'");
+  require(border == "reflect101", "border", "only 'reflect101' is supported, got '" + border + "'");
+  require(texture_norm == "sum", "texture_norm", "only 'sum' is supported, got '" + texture_norm + "'");
+}
+
+bool FeatureParams::operator==(const FeatureParams& o) const {
+  return window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
+         v_bins == o.v_bins && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
+         border == o.border && texture_norm == o.texture_norm;
+}
+
+std::string FeatureParams::describe() const {
+  static const char* names[] = {"none", "I", "II", "III"};
+  std::ostringstream s;
+  s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins
+    << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
+  return s.str();
+}
+
+WindowGrid WindowGrid::of(int width, int height, const FeatureParams& p) {
+  if (width < p.window || height < p.window)
+    throw util::InputError("frame of " + std::to_string(width) + "x" + std::to_string(height) +
+                           " is smaller than one window (" + std::to_string(p.window) + "x" +
+                           std::to_string(p.window) + ")");
+  WindowGrid g;
+  g.window = p.window;
+  g.shift = p.shift;
+  g.cols = (width - p.window) / p.shift + 1;
+  g.rows = (height - p.window) / p.shift + 1;
+  return g;
+}
+
+}  // namespace wmscene::features

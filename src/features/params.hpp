@@ -1,0 +1,56 @@
+// Feature parameters (DESIGN.md "default feature definition"). They are data: stored in every
+// model and features file, checked by Check(), and a runtime refuses what it cannot honour.
+#pragma once
+#include <string>
+#include <vector>
+
+namespace wmscene::features {
+
+// One Gabor filter set (paper Tables 3-5). Complex filter k = (theta_k, lambda_k) with the
+// two phases phi0 and phi0 + pi/2; sigma = sigma_factor * lambda; gamma = 1.
+struct GaborSet {
+  int id = 1;                   // 1, 2 or 3 (paper set I, II, III)
+  std::vector<double> thetas;   // ascending (outer loop of the texture order)
+  std::vector<double> lambdas;  // ascending (inner loop)
+  double phi0 = 0.0;            // phase of the first real mask
+  double sigma_factor = 1.0;    // sigma = sigma_factor * lambda
+  double gamma = 1.0;           // aspect ratio; only 1 is supported (separable)
+
+  static GaborSet paper(int id);  // throws InputError for id outside 1..3
+  int filters() const { return static_cast<int>(thetas.size() * lambdas.size()); }
+  double sigma(int lambda_index) const { return sigma_factor * lambdas[lambda_index]; }
+  // Mask radius r = ceil(3 sigma) (the "kernel radius rule").
+  int radius(int lambda_index) const;
+};
+
+struct FeatureParams {
+  int window = 15;  // N: window side in pixels
+  int shift = 10;   // M: step between windows in pixels
+  int h_bins = 100, s_bins = 10, v_bins = 10;
+  int gabor_set = 1;     // 1..3, or 0 for colour only (no texture values)
+  std::string radius_rule = "ceil3sigma";
+  std::string border = "reflect101";
+  std::string texture_norm = "sum";  // divide the T values of a window by their sum
+
+  // Throws InputError naming the field when a value cannot be honoured.
+  void Check() const;
+  int hist_bins() const { return h_bins * s_bins * v_bins; }
+  int texture_dims() const { return gabor_set == 0 ? 0 : GaborSet::paper(gabor_set).filters(); }
+  int dims() const { return hist_bins() + texture_dims(); }
+  GaborSet gabor() const { return GaborSet::paper(gabor_set); }
+  bool operator==(const FeatureParams& o) const;
+  bool operator!=(const FeatureParams& o) const { return !(*this == o); }
+  std::string describe() const;  // "N=15 M=10 bins=100x10x10 gabor=I"
+};
+
+// The grid of N x N windows shifted by M (no window crosses the border), row-major.
+struct WindowGrid {
+  int cols = 0, rows = 0, window = 0, shift = 0;
+  // Throws InputError when the frame is smaller than one window.
+  static WindowGrid of(int width, int height, const FeatureParams& p);
+  int count() const { return cols * rows; }
+  int x(int i) const { return (i % cols) * shift; }
+  int y(int i) const { return (i / cols) * shift; }
+};
+
+}  // namespace wmscene::features
