@@ -1,3 +1,5 @@
+file(GLOB FILES ${DIR}/*.cl)
+list(SORT FILES)
 set(body "// Generated from kernels/*.cl; do not edit.\n#include <map>\n#include <string>\nnamespace wmscene::ocl {\nconst std::map<std::string, std::string>& embedded_kernels() {\n  static const std::map<std::string, std::string> k = {\n")
 foreach(f ${FILES})
   get_filename_component(name ${f} NAME)

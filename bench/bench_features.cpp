@@ -1,0 +1,151 @@
+// bench-features: per-stage median ms per frame of the scalar path, the OpenCL path and
+// OpenCV filter2D applying the same 80 masks, on synthetic textured frames.
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "features/extract.hpp"
+#include "features/gabor.hpp"
+#include "util/error.hpp"
+#include "util/rng.hpp"
+#include "util/timer.hpp"
+
+using namespace wmscene;
+
+namespace {
+
+// A textured frame: blurred noise, bars at several orientations, flat colour patches.
+cv::Mat make_frame(int w, int h, uint64_t seed) {
+  util::Rng rng(seed);
+  cv::Mat noise(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) noise.at<cv::Vec3b>(y, x)[c] = static_cast<uint8_t>(rng.below(256));
+  cv::GaussianBlur(noise, noise, cv::Size(5, 5), 1.5);
+  for (int i = 0; i < 12; ++i) {
+    const cv::Point a(static_cast<int>(rng.below(w)), static_cast<int>(rng.below(h)));
+    const cv::Point b(static_cast<int>(rng.below(w)), static_cast<int>(rng.below(h)));
+    cv::line(noise, a, b, cv::Scalar(double(rng.below(256)), double(rng.below(256)), double(rng.below(256))), 3 + static_cast<int>(rng.below(8)));
+  }
+  return noise;
+}
+
+// Flops of the OpenCL route for one frame: rows (one FMA per row plane per tap, on H + 2r
+// rows) and columns (2 FMA per complex output of theta 0 / pi/2, 4 per theta pair).
+double opencl_gabor_flops(const features::GaborSet& set, int w, int h) {
+  double flops = 0;
+  const int nt = static_cast<int>(set.thetas.size());
+  const bool has0 = true, has90 = nt % 2 == 0;  // sets I-III: 0 and pi/2 present
+  const int npair = (nt - (has0 ? 1 : 0) - (has90 ? 1 : 0)) / 2;
+  for (size_t l = 0; l < set.lambdas.size(); ++l) {
+    const int r = set.radius(static_cast<int>(l)), taps = 2 * r + 1;
+    const int row_planes = 2 * has0 + 2 * npair + has90;
+    const int col_fma = 2 * has0 + 4 * npair + 2 * has90;
+    flops += 2.0 * taps * row_planes * double(w) * (h + 2 * r);
+    flops += 2.0 * taps * col_fma * double(w) * h;
+  }
+  return flops;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return util::run_main("bench-features", [&] {
+    CLI::App app{"Feature extraction benchmark: scalar vs OpenCL vs OpenCV filter2D"};
+    int frames = 10, scalar_frames = 2, cv_frames = 3;
+    std::string size = "720x480", device = "opencl";
+    bool json = false;
+    app.add_option("--frames", frames, "frames for the OpenCL path")->check(CLI::Range(1, 100000));
+    app.add_option("--scalar-frames", scalar_frames, "frames for the (slow) scalar path")->check(CLI::Range(0, 1000));
+    app.add_option("--opencv-frames", cv_frames, "frames for OpenCV filter2D")->check(CLI::Range(0, 1000));
+    app.add_option("--size", size, "frame size WxH");
+    app.add_option("--device", device, "OpenCL device: opencl or opencl:N");
+    app.add_flag("--json", json, "print one JSON object instead of the table");
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+      return app.exit(e) == 0 ? 0 : 2;
+    }
+    int w = 0, h = 0;
+    if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 15 || h < 15 || w > 8192 || h > 8192)
+      throw util::InputError("--size: '" + size + "' is not WxH with 15..8192");
+    features::FeatureParams params;
+    std::vector<cv::Mat> input;
+    for (int i = 0; i < std::max({frames, scalar_frames, cv_frames}); ++i) input.push_back(make_frame(w, h, 100 + i));
+
+    // Scalar path.
+    std::vector<double> scalar;
+    for (int i = 0; i < scalar_frames; ++i) {
+      util::Stopwatch c;
+      features::extract_scalar(input[i], params);
+      scalar.push_back(c.ms());
+    }
+    // OpenCV filter2D with the 80 real masks (2 threads), magnitudes not included.
+    features::GaborBank bank(params.gabor());
+    std::vector<cv::Mat> masks;
+    for (int k = 0; k < bank.size(); ++k)
+      for (int which = 0; which < 2; ++which) {
+        cv::Mat m;
+        bank.mask(k, which).convertTo(m, CV_32F);
+        masks.push_back(m);
+      }
+    std::vector<double> cvt;
+    for (int i = 0; i < cv_frames; ++i) {
+      cv::Mat grey, out;
+      cv::cvtColor(input[i], grey, cv::COLOR_BGR2GRAY);
+      grey.convertTo(grey, CV_32F, 1.0 / 255);
+      util::Stopwatch c;
+      for (const auto& m : masks) cv::filter2D(grey, out, CV_32F, m, cv::Point(-1, -1), 0, cv::BORDER_REFLECT_101);
+      cvt.push_back(c.ms());
+    }
+    // OpenCL path: warm-up (program build), per-stage times, then batch throughput.
+    features::Extractor ex(params, features::DeviceSpec::parse(device));
+    ex.extract(input[0]);
+    std::vector<double> total, up, prep, hist, gabor, tex, down;
+    for (int i = 0; i < frames; ++i) {
+      ex.extract(input[i]);
+      const auto& t = ex.last_times();
+      total.push_back(t.total_ms);
+      up.push_back(t.upload_ms);
+      prep.push_back(t.prepare_ms);
+      hist.push_back(t.hist_ms);
+      gabor.push_back(t.gabor_ms);
+      tex.push_back(t.texture_ms);
+      down.push_back(t.download_ms);
+    }
+    util::Stopwatch bc;
+    ex.extract_batch(std::vector<cv::Mat>(input.begin(), input.begin() + frames));
+    const double batch_ms = bc.ms() / frames;
+    const double opencl_ms = std::min(util::median(total), batch_ms);
+    const double gflops = opencl_gabor_flops(params.gabor(), w, h) / (util::median(gabor) * 1e6);
+    const double scalar_ms = util::median(scalar), cv_ms = util::median(cvt);
+
+    nlohmann::json j = {
+        {"size", size}, {"device", ex.device_name()}, {"frames", frames},
+        {"scalar_ms", scalar_ms}, {"opencl_ms", opencl_ms}, {"opencl_single_frame_ms", util::median(total)},
+        {"opencl_batch_ms_per_frame", batch_ms}, {"opencv_filter2d_ms", cv_ms},
+        {"speedup_vs_scalar", scalar_frames ? scalar_ms / opencl_ms : 0.0},
+        {"speedup_vs_opencv", cv_frames ? cv_ms / opencl_ms : 0.0}, {"gflops_opencl", gflops},
+        {"gabor_gflop_per_frame", opencl_gabor_flops(params.gabor(), w, h) / 1e9},
+        {"stages_ms", {{"upload", util::median(up)}, {"prepare", util::median(prep)}, {"histograms", util::median(hist)},
+                       {"gabor", util::median(gabor)}, {"window_texture", util::median(tex)}, {"download", util::median(down)}}}};
+    if (json) {
+      std::cout << j.dump() << "\n";
+      return 0;
+    }
+    std::printf("bench-features: %s frames, %s, Gabor set I, N=15 M=10, device %s\n", size.c_str(), "synthetic textured", ex.device_name().c_str());
+    std::printf("%-44s %10s\n", "path (median ms per frame)", "ms");
+    std::printf("%-44s %10.1f   (%d frames)\n", "scalar path (full features, 1 thread)", scalar_ms, scalar_frames);
+    std::printf("%-44s %10.1f   (%d frames)\n", "OpenCV filter2D, 80 masks only", cv_ms, cv_frames);
+    std::printf("%-44s %10.1f\n", "OpenCL full features, one frame at a time", util::median(total));
+    std::printf("%-44s %10.1f\n", "OpenCL full features, batch, per frame", batch_ms);
+    std::printf("  stages: upload %.2f  prepare %.2f  histograms %.2f  gabor %.2f  window texture %.2f  download %.2f\n",
+                util::median(up), util::median(prep), util::median(hist), util::median(gabor), util::median(tex), util::median(down));
+    std::printf("speed-up vs scalar %.1fx, vs OpenCV filter2D %.1fx; Gabor %.2f GFLOP/frame at %.1f GFLOP/s\n",
+                scalar_frames ? scalar_ms / opencl_ms : 0.0, cv_frames ? cv_ms / opencl_ms : 0.0,
+                opencl_gabor_flops(params.gabor(), w, h) / 1e9, gflops);
+    return 0;
+  });
+}

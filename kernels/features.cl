@@ -1,0 +1,118 @@
+// Feature kernels of wmscene (DESIGN.md "default feature definition").
+// Build options (-D): H_BINS S_BINS V_BINS  WIN (N)  SHIFT (M)  NN (= WIN * WIN)
+// Scalar twins: src/features/hsv.hpp (hsv_bin) and src/features/extract.cpp.
+
+int reflect101(int p, int n) {
+  if (n == 1) return 0;
+  while (p < 0 || p >= n) p = p < 0 ? -p : 2 * n - 2 - p;
+  return p;
+}
+
+// Exact integer HSV bin (see src/features/hsv.hpp for the derivation).
+int hsv_bin(int b, int g, int r) {
+  const int mx = max(r, max(g, b));
+  const int mn = min(r, min(g, b));
+  const int d = mx - mn;
+  int hb = 0;
+  if (d > 0) {
+    int x;
+    if (r == mx) {
+      x = g - b;
+      if (x < 0) x += 6 * d;
+    } else if (g == mx) {
+      x = 2 * d + (b - r);
+    } else {
+      x = 4 * d + (r - g);
+    }
+    hb = min((H_BINS * x) / (6 * d), H_BINS - 1);
+  }
+  const int sb = mx == 0 ? 0 : min((S_BINS * d) / mx, S_BINS - 1);
+  const int vb = min((V_BINS * mx) / 255, V_BINS - 1);
+  return (hb * S_BINS + sb) * V_BINS + vb;
+}
+
+// One work-item per pixel of the horizontally padded grey image (padded_width x height):
+// grey = 0.299 R + 0.587 G + 0.114 B on [0, 1], reflect-101 beyond the left/right borders;
+// inside the frame also the pixel's HSV bin.
+__kernel void prepare(__global const uchar* bgr, const int width, const int height,
+                      const int pad, const int padded_width, __global float* grey,
+                      __global ushort* bins) {
+  const int gx = get_global_id(0), y = get_global_id(1);
+  if (gx >= padded_width || y >= height) return;
+  const int x = reflect101(gx - pad, width);
+  __global const uchar* p = bgr + 3 * (y * width + x);
+  const int b = p[0], g = p[1], r = p[2];
+  grey[y * padded_width + gx] = (0.299f * r + 0.587f * g + 0.114f * b) / 255.0f;
+  const int inside = gx - pad;
+  if (inside >= 0 && inside < width) bins[y * width + inside] = (ushort)hsv_bin(b, g, r);
+}
+
+// One work-item per window: the distinct bins of its N x N pixels with their counts, in
+// ascending bin order, into slots [w * NN, w * NN + len).
+__kernel void hist_windows(__global const ushort* bins, const int width, const int cols,
+                           const int windows, __global ushort* out_bins,
+                           __global ushort* out_counts, __global int* out_len) {
+  const int w = get_global_id(0);
+  if (w >= windows) return;
+  const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
+  ushort key[NN];
+  ushort cnt[NN];
+  int n = 0;
+  for (int dy = 0; dy < WIN; ++dy) {
+    __global const ushort* row = bins + (y0 + dy) * width + x0;
+    for (int dx = 0; dx < WIN; ++dx) {
+      const ushort b = row[dx];
+      int j = 0;
+      while (j < n && key[j] != b) ++j;
+      if (j == n) {
+        key[n] = b;
+        cnt[n] = 0;
+        ++n;
+      }
+      cnt[j]++;
+    }
+  }
+  for (int i = 1; i < n; ++i) {  // insertion sort of the (few) distinct bins
+    const ushort k = key[i], c = cnt[i];
+    int j = i - 1;
+    while (j >= 0 && key[j] > k) {
+      key[j + 1] = key[j];
+      cnt[j + 1] = cnt[j];
+      --j;
+    }
+    key[j + 1] = k;
+    cnt[j + 1] = c;
+  }
+  __global ushort* ob = out_bins + (size_t)w * NN;
+  __global ushort* oc = out_counts + (size_t)w * NN;
+  for (int i = 0; i < n; ++i) {
+    ob[i] = key[i];
+    oc[i] = cnt[i];
+  }
+  out_len[w] = n;
+}
+
+// Mean of each texture plane over each window, then divided by the window's sum over the T
+// planes (left as is when the sum is 0). mag: T planes of width x height. out: windows x T.
+__kernel void window_texture(__global const float* mag, const int width, const int height,
+                             const int cols, const int windows, const int planes,
+                             __global float* out) {
+  const int w = get_global_id(0);
+  if (w >= windows) return;
+  const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
+  const size_t plane = (size_t)width * height;
+  float total = 0.0f;
+  for (int k = 0; k < planes; ++k) {
+    __global const float* m = mag + k * plane + (size_t)y0 * width + x0;
+    float s = 0.0f;
+    for (int dy = 0; dy < WIN; ++dy)
+      for (int dx = 0; dx < WIN; ++dx) s += m[dy * width + dx];
+    s *= 1.0f / NN;
+    out[(size_t)w * planes + k] = s;
+    total += s;
+  }
+  if (total > 0.0f) {
+    const float inv = 1.0f / total;
+    for (int k = 0; k < planes; ++k) out[(size_t)w * planes + k] *= inv;
+  }
+}

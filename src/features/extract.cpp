@@ -1,0 +1,143 @@
+#include "features/extract.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "features/gabor.hpp"
+#include "features/hsv.hpp"
+#include "util/error.hpp"
+#include "util/log.hpp"
+#include "util/timer.hpp"
+
+namespace wmscene::features {
+
+cv::Mat to_bgr8(const cv::Mat& frame, const std::string& what) {
+  if (frame.empty()) throw util::InputError(what + ": empty image");
+  cv::Mat src = frame;
+  if (frame.depth() == CV_16U) frame.convertTo(src, CV_8U, 1.0 / 257.0);
+  else if (frame.depth() != CV_8U)
+    throw util::InputError(what + ": unsupported pixel depth (expected 8 or 16 bits per channel)");
+  cv::Mat out;
+  switch (src.channels()) {
+    case 1: cv::cvtColor(src, out, cv::COLOR_GRAY2BGR); break;
+    case 3: out = src; break;
+    case 4: cv::cvtColor(src, out, cv::COLOR_BGRA2BGR); break;
+    default: throw util::InputError(what + ": unsupported channel count " + std::to_string(src.channels()));
+  }
+  if (!out.isContinuous()) out = out.clone();
+  return out;
+}
+
+void hsv_bins_and_grey(const cv::Mat& bgr, const FeatureParams& p, cv::Mat& bins, cv::Mat& grey) {
+  bins.create(bgr.size(), CV_16U);
+  grey.create(bgr.size(), CV_64F);
+  for (int y = 0; y < bgr.rows; ++y) {
+    const uint8_t* px = bgr.ptr<uint8_t>(y);
+    auto* b = bins.ptr<uint16_t>(y);
+    auto* g = grey.ptr<double>(y);
+    for (int x = 0; x < bgr.cols; ++x, px += 3) {
+      b[x] = static_cast<uint16_t>(hsv_bin(px[0], px[1], px[2], p.h_bins, p.s_bins, p.v_bins));
+      g[x] = (0.299 * px[2] + 0.587 * px[1] + 0.114 * px[0]) / 255.0;
+    }
+  }
+}
+
+FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) {
+  params.Check();
+  const cv::Mat bgr = to_bgr8(frame, "frame");
+  FrameFeatures out;
+  out.params = params;
+  out.grid = WindowGrid::of(bgr.cols, bgr.rows, params);
+  const WindowGrid& grid = out.grid;
+  const int n = params.window, nwin = grid.count();
+  FeatureSet& fs = out.set;
+  fs.hist_bins = params.hist_bins();
+  fs.texture_dims = params.texture_dims();
+  fs.window_pixels = n * n;
+
+  cv::Mat bins, grey;
+  hsv_bins_and_grey(bgr, params, bins, grey);
+
+  // Colour: dense counts + list of touched bins per window.
+  std::vector<uint16_t> count(static_cast<size_t>(fs.hist_bins), 0);
+  std::vector<int32_t> touched;
+  fs.hist_indptr.reserve(static_cast<size_t>(nwin) + 1);
+  for (int w = 0; w < nwin; ++w) {
+    touched.clear();
+    for (int dy = 0; dy < n; ++dy) {
+      const uint16_t* row = bins.ptr<uint16_t>(grid.y(w) + dy) + grid.x(w);
+      for (int dx = 0; dx < n; ++dx)
+        if (count[row[dx]]++ == 0) touched.push_back(row[dx]);
+    }
+    std::sort(touched.begin(), touched.end());
+    for (int32_t b : touched) {
+      fs.hist_indices.push_back(b);
+      fs.hist_counts.push_back(count[b]);
+      count[b] = 0;
+    }
+    fs.hist_indptr.push_back(static_cast<int64_t>(fs.hist_indices.size()));
+  }
+
+  // Texture: |C_k| per pixel, mean per window through an integral image, then normalised.
+  const int t = fs.texture_dims;
+  fs.texture.assign(static_cast<size_t>(nwin) * t, 0.0f);
+  if (t > 0) {
+    GaborBank bank(params.gabor());
+    std::vector<double> tex(static_cast<size_t>(nwin) * t, 0.0);
+    cv::Mat mag(grey.size(), CV_64F), integral;
+    for (const GaborFilter& f : bank.filters()) {
+      const cv::Mat c = gabor_complex_response(grey, f);
+      for (int y = 0; y < c.rows; ++y)
+        for (int x = 0; x < c.cols; ++x) {
+          const cv::Vec2d v = c.at<cv::Vec2d>(y, x);
+          mag.at<double>(y, x) = std::sqrt(v[0] * v[0] + v[1] * v[1]);
+        }
+      cv::integral(mag, integral, CV_64F);
+      for (int w = 0; w < nwin; ++w) {
+        const int x0 = grid.x(w), y0 = grid.y(w);
+        const double s = integral.at<double>(y0 + n, x0 + n) - integral.at<double>(y0, x0 + n) -
+                         integral.at<double>(y0 + n, x0) + integral.at<double>(y0, x0);
+        tex[static_cast<size_t>(w) * t + f.index] = s / (n * n);
+      }
+    }
+    for (int w = 0; w < nwin; ++w) {
+      double sum = 0;
+      for (int k = 0; k < t; ++k) sum += tex[static_cast<size_t>(w) * t + k];
+      for (int k = 0; k < t; ++k) {
+        const double v = tex[static_cast<size_t>(w) * t + k];
+        fs.texture[static_cast<size_t>(w) * t + k] = static_cast<float>(sum > 0 ? v / sum : v);
+      }
+    }
+  }
+  return out;
+}
+
+DeviceSpec DeviceSpec::parse(const std::string& text) {
+  DeviceSpec d;
+  if (text == "auto") d.kind = Kind::Auto;
+  else if (text == "scalar") d.kind = Kind::Scalar;
+  else if (text == "opencl") d.kind = Kind::OpenCL;
+  else if (text.rfind("opencl:", 0) == 0) {
+    d.kind = Kind::OpenCL;
+    const std::string num = text.substr(7);
+    if (num.empty() || num.find_first_not_of("0123456789") != std::string::npos || num.size() > 4)
+      throw util::InputError("--device: '" + text + "' has no device number after opencl:");
+    d.index = std::stoi(num);
+  } else {
+    throw util::InputError("--device: '" + text + "' is not one of auto, opencl, opencl:N, scalar");
+  }
+  return d;
+}
+
+std::string DeviceSpec::str() const {
+  switch (kind) {
+    case Kind::Auto: return "auto";
+    case Kind::Scalar: return "scalar";
+    case Kind::OpenCL: return index < 0 ? "opencl" : "opencl:" + std::to_string(index);
+  }
+  return "?";
+}
+
+}  // namespace wmscene::features

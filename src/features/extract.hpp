@@ -1,0 +1,67 @@
+// Feature extraction: the scalar reference path, the OpenCL path, and the Extractor that
+// picks one (--device auto|opencl|opencl:N|scalar) and runs single frames or batches.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "features/feature_set.hpp"
+#include "features/params.hpp"
+
+namespace wmscene::features {
+
+// Any 8-bit grey/BGR/BGRA or 16-bit frame as 8-bit BGR (grey expanded, 16-bit scaled by
+// 1/257, alpha dropped). what names the frame in errors (InputError for empty or odd types).
+cv::Mat to_bgr8(const cv::Mat& frame, const std::string& what);
+
+// Scalar reference path: plain single-threaded C++ of the definition, double precision.
+FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params);
+
+// Per-pixel HSV bins (CV_16U) and the grey image (CV_64F) of an 8-bit BGR frame.
+void hsv_bins_and_grey(const cv::Mat& bgr8, const FeatureParams& params, cv::Mat& bins, cv::Mat& grey);
+
+struct DeviceSpec {
+  enum class Kind { Auto, OpenCL, Scalar };
+  Kind kind = Kind::Auto;
+  int index = -1;  // opencl:N; -1 = first device (preferring a GPU)
+  // Parses auto|opencl|opencl:N|scalar; InputError naming --device otherwise.
+  static DeviceSpec parse(const std::string& text);
+  std::string str() const;
+};
+
+struct StageTimes {
+  double upload_ms = 0, prepare_ms = 0, hist_ms = 0, gabor_ms = 0, texture_ms = 0,
+         download_ms = 0, total_ms = 0;
+};
+
+class OclEngine;  // the OpenCL path (extract_ocl.cpp)
+
+class Extractor {
+ public:
+  // auto: OpenCL when a platform and device exist and the kernels build, else scalar with
+  // one warning. opencl / opencl:N: an Error when it cannot start.
+  Extractor(const FeatureParams& params, const DeviceSpec& device);
+  ~Extractor();
+  Extractor(Extractor&&) noexcept;
+  Extractor& operator=(Extractor&&) noexcept;
+
+  FrameFeatures extract(const cv::Mat& frame, const std::string& what = "frame");
+  // Many frames; on the OpenCL path the next frame's upload and compute are queued while the
+  // host packs the previous frame's results.
+  std::vector<FrameFeatures> extract_batch(const std::vector<cv::Mat>& frames);
+
+  bool uses_opencl() const { return engine_ != nullptr; }
+  std::string device_name() const;
+  const FeatureParams& params() const { return params_; }
+  // Stage times of the last extract() call (OpenCL path: device-side events).
+  const StageTimes& last_times() const { return times_; }
+
+ private:
+  FeatureParams params_;
+  std::unique_ptr<OclEngine> engine_;
+  StageTimes times_;
+};
+
+}  // namespace wmscene::features

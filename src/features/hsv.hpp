@@ -1,0 +1,33 @@
+// The HSV bin of one pixel (DESIGN.md, paper eq. 1), computed exactly in integers:
+// with d = MAX - MIN and H = 60 X / d degrees (X in [0, 6d)), h = H / 360 and
+// floor(h * hb) = floor(hb X / (6 d)); S = d / MAX and V = MAX / 255 likewise.
+// kernels/features.cl holds the same arithmetic for the device.
+#pragma once
+#include <algorithm>
+#include <cstdint>
+
+namespace wmscene::features {
+
+inline int hsv_bin(int b, int g, int r, int h_bins, int s_bins, int v_bins) {
+  const int mx = std::max(r, std::max(g, b));
+  const int mn = std::min(r, std::min(g, b));
+  const int d = mx - mn;
+  int hb = 0;
+  if (d > 0) {
+    int x;
+    if (r == mx) {
+      x = g - b;
+      if (x < 0) x += 6 * d;
+    } else if (g == mx) {
+      x = 2 * d + (b - r);
+    } else {
+      x = 4 * d + (r - g);
+    }
+    hb = std::min(static_cast<int>((int64_t(h_bins) * x) / (6 * d)), h_bins - 1);
+  }
+  const int sb = mx == 0 ? 0 : std::min((s_bins * d) / mx, s_bins - 1);
+  const int vb = std::min((v_bins * mx) / 255, v_bins - 1);
+  return (hb * s_bins + sb) * v_bins + vb;
+}
+
+}  // namespace wmscene::features

@@ -1,0 +1,82 @@
+#include "index/nearest.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "util/error.hpp"
+
+namespace wmscene::index {
+
+namespace {
+// Per-thread scatter of the loaded query row.
+// (Copies of the touched bins and the texture row: no pointer to the query outlives load.)
+struct Scatter {
+  std::vector<int32_t> dense;
+  std::vector<int32_t> touched;
+  std::vector<float> texture;
+  int64_t sq = 0;
+};
+thread_local Scatter tls;
+}  // namespace
+
+QueryDistance::QueryDistance(const features::FeatureSet& db) : db_(db), sq_norm_(db.rows(), 0) {
+  for (size_t r = 0; r < db.rows(); ++r)
+    for (int64_t k = db.hist_indptr[r]; k < db.hist_indptr[r + 1]; ++k)
+      sq_norm_[r] += int64_t(db.hist_counts[k]) * db.hist_counts[k];
+}
+
+void QueryDistance::check_layout(const features::FeatureSet& q) const {
+  util::require(q.hist_bins == db_.hist_bins && q.texture_dims == db_.texture_dims &&
+                    q.window_pixels == db_.window_pixels,
+                "query features", "layout (bins " + std::to_string(q.hist_bins) + ", T " + std::to_string(q.texture_dims) +
+                                      ", N*N " + std::to_string(q.window_pixels) + ") differs from the database's");
+}
+
+void QueryDistance::load(const features::FeatureSet& q, size_t row) const {
+  Scatter& s = tls;
+  if (s.dense.size() < static_cast<size_t>(db_.hist_bins)) s.dense.assign(db_.hist_bins, 0);
+  for (int32_t b : s.touched) s.dense[b] = 0;
+  s.touched.clear();
+  s.sq = 0;
+  for (int64_t k = q.hist_indptr[row]; k < q.hist_indptr[row + 1]; ++k) {
+    s.dense[q.hist_indices[k]] = q.hist_counts[k];
+    s.touched.push_back(q.hist_indices[k]);
+    s.sq += int64_t(q.hist_counts[k]) * q.hist_counts[k];
+  }
+  s.texture.assign(q.texture_row(row), q.texture_row(row) + q.texture_dims);
+}
+
+double QueryDistance::operator()(size_t r) const {
+  const Scatter& s = tls;
+  int64_t dot = 0;
+  for (int64_t k = db_.hist_indptr[r]; k < db_.hist_indptr[r + 1]; ++k)
+    dot += int64_t(s.dense[db_.hist_indices[k]]) * db_.hist_counts[k];
+  const int64_t sq = s.sq + sq_norm_[r] - 2 * dot;
+  const float* a = s.texture.data();
+  const float* b = db_.texture_row(r);
+  double t = 0.0;
+  for (int k = 0; k < db_.texture_dims; ++k) t += std::fabs(double(a[k]) - double(b[k]));
+  return std::sqrt(static_cast<double>(sq)) / db_.window_pixels + t;
+}
+
+BruteForce::BruteForce(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels)
+    : db_(std::move(db)), labels_(std::move(labels)), dist_(*db_) {
+  util::require(labels_.size() == db_->rows(), "BruteForce: labels", "length differs from the database rows");
+}
+
+Neighbour BruteForce::search(const features::FeatureSet& q, size_t row) const {
+  dist_.load(q, row);
+  Neighbour best;
+  for (size_t r = 0; r < db_->rows(); ++r) {
+    const double d = dist_(r);
+    if (d < best.distance) {
+      best.distance = d;
+      best.index = static_cast<int64_t>(r);
+    }
+  }
+  best.distance_computations = static_cast<uint32_t>(db_->rows());
+  if (best.index >= 0) best.label = labels_[best.index];
+  return best;
+}
+
+}  // namespace wmscene::index

@@ -1,0 +1,59 @@
+// Nearest-neighbour search in a labelled database of feature rows (DESIGN.md distance).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "features/feature_set.hpp"
+
+namespace wmscene::index {
+
+struct Neighbour {
+  int64_t index = -1;                                        // database row (-1: none)
+  double distance = std::numeric_limits<double>::infinity(); // d(query, database row)
+  int label = 0;                                             // the label the search assigns
+  uint32_t distance_computations = 0;                        // exact distances this query cost
+};
+
+// One query row of a FeatureSet with the database's layout -> its (approximate) nearest
+// labelled database row. Implementations are safe to call from several threads at once.
+class NearestNeighbour {
+ public:
+  virtual ~NearestNeighbour() = default;
+  virtual Neighbour search(const features::FeatureSet& query, size_t row) const = 0;
+};
+
+// Exact distances from one query row to database rows: the query's counts are scattered into
+// a dense per-thread array, database squared norms are precomputed; integer histogram terms,
+// texture L1 in double (equal to features::distance up to rounding of the final sum).
+class QueryDistance {
+ public:
+  explicit QueryDistance(const features::FeatureSet& db);
+  // Throws InputError when the query's layout (bins, T, N*N) differs from the database's.
+  void check_layout(const features::FeatureSet& query) const;
+  const features::FeatureSet& db() const { return db_; }
+  // Loads a query row into this thread's scatter array (clears the previous one).
+  void load(const features::FeatureSet& query, size_t row) const;
+  double operator()(size_t db_row) const;
+
+ private:
+  const features::FeatureSet& db_;
+  std::vector<int64_t> sq_norm_;
+};
+
+// Exact search by brute force (ties to the smaller row). The database must outlive it.
+class BruteForce : public NearestNeighbour {
+ public:
+  // labels: one per database row.
+  BruteForce(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels);
+  Neighbour search(const features::FeatureSet& query, size_t row) const override;
+
+ private:
+  std::shared_ptr<const features::FeatureSet> db_;
+  std::vector<int> labels_;
+  QueryDistance dist_;
+};
+
+}  // namespace wmscene::index

@@ -1,0 +1,76 @@
+// The paper's approximate nearest-neighbour search tree (Section 2.4): at each node
+// `branching` centres drawn at random (seeded) from its rows, rows assigned to the nearest
+// centre, recursion until a node is pure (one label) or holds <= leaf_size rows. A query
+// descends to the nearest centre at each level; a pure leaf gives its label directly, a
+// mixed leaf is searched exhaustively. With checks > 1 the search goes on best-bin-first
+// (unexplored branches ordered by the query's distance to their centre) over that many
+// leaves, searching every reached leaf, pure or not; checks >= leaves() gives the exact NN.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "index/nearest.hpp"
+
+namespace wmscene::index {
+
+struct SearchTreeOptions {
+  int branching = 3;     // centres per node (>= 2)
+  int leaf_size = 50;    // a node with at most this many rows is a leaf (>= 1)
+  uint64_t seed = 1;     // util::Rng seed for the centre draws
+  int checks = 1;        // leaves searched per query (1: the paper's single descent)
+  int max_depth = 200;   // a node this deep becomes a leaf whatever its size
+  // Throws InputError naming the field.
+  void Check() const;
+};
+
+// The tree as flat arrays (what a model file stores). Node 0 is the root; the children of a
+// node are the consecutive nodes child_begin .. child_begin + child_count - 1, all with larger
+// ids than their parent; a leaf (child_count 0) owns members[member_begin .. + member_count).
+struct TreeArrays {
+  int32_t branching = 3;
+  int32_t leaf_size = 50;
+  std::vector<int64_t> centre;        // per node: database row of its centre (-1 for the root)
+  std::vector<int64_t> child_begin;   // per node: first child (0 for a leaf)
+  std::vector<int32_t> child_count;   // per node: children (0 for a leaf)
+  std::vector<int64_t> member_begin;  // per node: first member in `members` (0 for an inner node)
+  std::vector<int64_t> member_count;  // per node: leaf rows (0 for an inner node)
+  std::vector<int32_t> label;         // per node: label when every row below has it, else -1
+  std::vector<int64_t> members;       // database rows, leaf by leaf (each row exactly once)
+};
+
+class SearchTree : public NearestNeighbour {
+ public:
+  // Builds the tree over every database row. labels: one per row (>= 0).
+  SearchTree(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
+             const SearchTreeOptions& options = {});
+  // A tree from stored arrays; validates every field (shapes, child and member bounds, each row
+  // in exactly one leaf, acyclic, pure labels consistent) and throws InputError naming it.
+  static SearchTree from_arrays(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
+                                TreeArrays arrays, const SearchTreeOptions& options = {});
+
+  Neighbour search(const features::FeatureSet& query, size_t row) const override;
+  // The same with another leaf budget (checks >= 1).
+  Neighbour search(const features::FeatureSet& query, size_t row, int checks) const;
+
+  const TreeArrays& arrays() const { return t_; }
+  size_t nodes() const { return t_.centre.size(); }
+  size_t leaves() const;
+  int depth() const;  // levels below the root of the deepest leaf
+  const SearchTreeOptions& options() const { return options_; }
+
+ private:
+  SearchTree(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels, TreeArrays arrays,
+             const SearchTreeOptions& options);
+  void build();
+  void validate() const;
+
+  std::shared_ptr<const features::FeatureSet> db_;
+  std::vector<int> labels_;
+  SearchTreeOptions options_;
+  QueryDistance dist_;
+  TreeArrays t_;
+};
+
+}  // namespace wmscene::index

@@ -1,0 +1,126 @@
+// Exact DESIGN.md distances between rows of one FeatureSet, and the cheap lower bounds that
+// let the MST, the core distances and the core join skip most exact computations.
+//
+// Lower bound (FINDINGS.md): the 10 000 histogram bins are hashed into G groups; for each
+// row the L2 norm of its counts inside every group is kept. By the reverse triangle
+// inequality per group, || |x_g| - |y_g| ||_2 over the groups <= ||x - y||_2. The T texture
+// values are summed in Gt groups; sum_g |sum x_g - sum y_g| <= ||x - y||_1. The bound is
+// computed in float and made safe by a small relative and absolute slack.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "features/feature_set.hpp"
+
+namespace wmscene::percepts {
+
+// Per-row summaries for the lower bound, row-major (row r: hist_norm[r * hist_groups + g]).
+struct BoundSummaries {
+  int hist_groups = 0;             // G
+  int texture_groups = 0;          // Gt (<= T)
+  std::vector<float> hist_norm;    // rows x G: L2 norm of the counts in each group
+  std::vector<float> texture_sum;  // rows x Gt: texture values summed per group
+  std::vector<int64_t> sq_norm;    // rows: exact sum of squared counts
+};
+
+// The histogram group of a bin (a multiplicative hash, fixed so every run agrees).
+int hist_group_of(int bin, int groups);
+
+// Throws InputError naming the option when groups < 1.
+BoundSummaries summarise(const features::FeatureSet& set, int hist_groups, int texture_groups);
+
+// Slack that keeps the float bound below the exact distance: lb_safe = lb * (1 - rel) - abs.
+constexpr float kBoundRelSlack = 1e-5f;
+constexpr float kBoundAbsSlack = 1e-5f;
+
+// Exact distance from one loaded row to other rows of the same set. The loaded row's counts
+// are scattered into a dense array, so a histogram term costs one gather over the other row's
+// non-zeros; squared count differences are exact integers, the texture L1 is in double.
+// One per thread.
+class ExactDistance {
+ public:
+  ExactDistance(const features::FeatureSet& set, const std::vector<int64_t>& sq_norm);
+  void load(size_t row);
+  size_t loaded() const { return row_; }
+  // Exact squared L2 of the count difference (pixels^2).
+  int64_t hist_sq(size_t other) const;
+  double hist(size_t other) const;     // ||hx - hy||_2 on count / N^2 values
+  double texture(size_t other) const;  // ||tx - ty||_1 in double
+  double distance(size_t other) const { return hist(other) + texture(other); }
+
+ private:
+  const features::FeatureSet& set_;
+  const std::vector<int64_t>& sq_norm_;
+  std::vector<int32_t> dense_;
+  size_t row_ = static_cast<size_t>(-1);
+};
+
+
+// Internal helpers shared by the MST, the core distances and the core join.
+namespace detail {
+
+inline constexpr int kLanes = 16;
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
+inline constexpr float kInfF = std::numeric_limits<float>::infinity();
+inline constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
+
+inline size_t round_up(size_t n) { return (n + kLanes - 1) / kLanes * kLanes; }
+
+inline float float_above(double x) {
+  if (!(x < kInf)) return kInfF;
+  return std::nextafter(static_cast<float>(x), kInfF);
+}
+
+// Lower bounds of 16 lanes (column-major summaries, lane stride = cap). Writes the bound of
+// the full distance to lb[] and the texture part (already with slack) to tlb[].
+inline void lane_bounds(const float* __restrict H, const float* __restrict X, size_t cap, size_t base,
+                        const float* __restrict uh, const float* __restrict ut, int G, int Gt,
+                        float inv_pixels, float* __restrict lb, float* __restrict tlb) {
+  float h2[kLanes] = {}, t[kLanes] = {};
+  for (int g = 0; g < G; ++g) {
+    const float* col = H + g * cap + base;
+    const float ug = uh[g];
+    for (int l = 0; l < kLanes; ++l) {
+      const float d = col[l] - ug;
+      h2[l] += d * d;
+    }
+  }
+  for (int g = 0; g < Gt; ++g) {
+    const float* col = X + g * cap + base;
+    const float ug = ut[g];
+    for (int l = 0; l < kLanes; ++l) t[l] += std::fabs(col[l] - ug);
+  }
+  for (int l = 0; l < kLanes; ++l) {
+    tlb[l] = t[l] * (1.0f - kBoundRelSlack) - kBoundAbsSlack;
+    lb[l] = (std::sqrt(h2[l]) * inv_pixels + t[l]) * (1.0f - kBoundRelSlack) - kBoundAbsSlack;
+  }
+}
+
+// Column-major copy of the bound summaries of a range of rows, lanes padded to 16.
+struct Columns {
+  size_t cap = 0;
+  std::vector<float> H, X, core;
+  void fill(const BoundSummaries& s, const std::vector<uint32_t>& rows, const std::vector<double>* cores) {
+    cap = round_up(std::max<size_t>(rows.size(), 1));
+    const int G = s.hist_groups, Gt = s.texture_groups;
+    H.assign(G * cap, 0.0f);
+    X.assign(Gt * cap, 0.0f);
+    core.assign(cap, 0.0f);
+    for (size_t i = 0; i < rows.size(); ++i) {
+      const size_t r = rows[i];
+      for (int g = 0; g < G; ++g) H[g * cap + i] = s.hist_norm[r * G + g];
+      for (int g = 0; g < Gt; ++g) X[g * cap + i] = s.texture_sum[r * Gt + g];
+      // Core distances enter the bound rounded down so it stays a lower bound.
+      if (cores) core[i] = std::nextafter(static_cast<float>((*cores)[r]), -kInfF);
+    }
+  }
+};
+
+
+}  // namespace detail
+
+}  // namespace wmscene::percepts

@@ -1,0 +1,255 @@
+#include "percepts/cluster.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <numeric>
+#include <thread>
+
+#include "percepts/bounds.hpp"
+#include "util/error.hpp"
+
+namespace wmscene::percepts {
+
+using namespace detail;
+
+void ClusterOptions::Check() const {
+  util::require(rule == "condensed" || rule == "longest-edges", "ClusterOptions.rule",
+                "must be 'condensed' or 'longest-edges', not '" + rule + "'");
+  if (rule == "condensed")
+    util::require(min_cluster_size > 0.0 && min_cluster_size <= 0.5, "ClusterOptions.min_cluster_size",
+                  "must be a fraction in (0, 0.5]");
+  if (rule == "longest-edges") util::require(clusters >= 1, "ClusterOptions.clusters", "must be at least 1 for longest-edges");
+  util::require(join == "nearest-core" || join == "none", "ClusterOptions.join",
+                "must be 'nearest-core' or 'none', not '" + join + "'");
+  util::require(std::isfinite(join_factor) && join_factor > 0.0, "ClusterOptions.join_factor", "must be positive");
+  util::require(threads >= 1 && threads <= 256, "ClusterOptions.threads", "must be in 1..256");
+}
+
+namespace {
+
+struct UnionFind {
+  std::vector<uint32_t> parent;
+  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  uint32_t find(uint32_t x) {
+    while (parent[x] != x) {
+      parent[x] = parent[parent[x]];
+      x = parent[x];
+    }
+    return x;
+  }
+};
+
+std::vector<MstEdge> sorted_edges(size_t n, const std::vector<MstEdge>& edges) {
+  util::require(n >= 1, "cut_tree", "needs at least one row");
+  util::require(edges.size() == n - 1, "cut_tree", "a spanning tree of " + std::to_string(n) + " rows has " +
+                                                       std::to_string(n - 1) + " edges, not " + std::to_string(edges.size()));
+  std::vector<MstEdge> e = edges;
+  for (auto& x : e) {
+    util::require(x.u < n && x.v < n && x.u != x.v, "cut_tree", "edge row out of range");
+    util::require(std::isfinite(x.weight), "cut_tree", "edge weight is not finite");
+    if (x.u > x.v) std::swap(x.u, x.v);
+  }
+  std::sort(e.begin(), e.end(), [](const MstEdge& a, const MstEdge& b) {
+    if (a.weight != b.weight) return a.weight < b.weight;
+    if (a.u != b.u) return a.u < b.u;
+    return a.v < b.v;
+  });
+  return e;
+}
+
+// Groups of rows -> labels 1..P by size (descending), ties by smallest row.
+void assign_labels(std::vector<std::vector<uint32_t>> groups, std::vector<double> scale, std::vector<double> birth,
+                   Clustering& out) {
+  for (auto& g : groups) std::sort(g.begin(), g.end());
+  std::vector<size_t> order(groups.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    if (groups[a].size() != groups[b].size()) return groups[a].size() > groups[b].size();
+    return groups[a].front() < groups[b].front();
+  });
+  out.clusters = static_cast<int>(groups.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    for (uint32_t r : groups[order[k]]) out.labels[r] = static_cast<int>(k + 1);
+    out.core_size.push_back(groups[order[k]].size());
+    out.core_scale.push_back(scale[order[k]]);
+    out.birth.push_back(birth[order[k]]);
+  }
+}
+
+}  // namespace
+
+Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOptions& options) {
+  options.Check();
+  const std::vector<MstEdge> e = sorted_edges(n, edges);
+  Clustering out;
+  out.labels.assign(n, 0);
+  if (options.rule == "longest-edges") {
+    util::require(static_cast<size_t>(options.clusters) <= n, "ClusterOptions.clusters",
+                  "exceeds the number of rows (" + std::to_string(n) + ")");
+    UnionFind uf(n);
+    std::vector<double> scale_of(n, 0.0);
+    for (size_t i = 0; i + options.clusters < n; ++i) {
+      const uint32_t a = uf.find(e[i].u), b = uf.find(e[i].v);
+      uf.parent[b] = a;
+      scale_of[a] = std::max(e[i].weight, std::max(scale_of[a], scale_of[b]));
+    }
+    std::vector<int> group_of(n, -1);
+    std::vector<std::vector<uint32_t>> groups;
+    std::vector<double> scale, birth;
+    for (uint32_t r = 0; r < n; ++r) {
+      const uint32_t root = uf.find(r);
+      if (group_of[root] < 0) {
+        group_of[root] = static_cast<int>(groups.size());
+        groups.emplace_back();
+        scale.push_back(scale_of[root]);
+        birth.push_back(0.0);
+      }
+      groups[group_of[root]].push_back(r);
+    }
+    assign_labels(std::move(groups), std::move(scale), std::move(birth), out);
+    return out;
+  }
+
+  // Single-linkage dendrogram: leaves 0..n-1, merge i is node n + i.
+  const size_t nodes = 2 * n - 1;
+  std::vector<uint32_t> left(nodes, kNone), right(nodes, kNone), size(nodes, 1);
+  std::vector<double> height(nodes, 0.0);
+  {
+    UnionFind uf(n);
+    std::vector<uint32_t> node_of(n);
+    std::iota(node_of.begin(), node_of.end(), 0u);
+    for (size_t i = 0; i < e.size(); ++i) {
+      const uint32_t a = uf.find(e[i].u), b = uf.find(e[i].v);
+      const uint32_t x = static_cast<uint32_t>(n + i);
+      left[x] = node_of[a];
+      right[x] = node_of[b];
+      size[x] = size[left[x]] + size[right[x]];
+      height[x] = e[i].weight;
+      uf.parent[b] = a;
+      node_of[a] = x;
+    }
+  }
+  const size_t m = std::max<size_t>(2, static_cast<size_t>(std::ceil(options.min_cluster_size * n)));
+  out.min_size = m;
+
+  // Condensed tree: clusters born at a dendrogram node; a leaf cluster has no child clusters.
+  struct Cluster {
+    uint32_t node;
+    double birth;
+    bool split = false;
+  };
+  std::vector<Cluster> clusters{{static_cast<uint32_t>(nodes - 1), std::numeric_limits<double>::infinity()}};
+  std::vector<std::pair<uint32_t, size_t>> stack{{static_cast<uint32_t>(nodes - 1), 0}};
+  while (!stack.empty()) {
+    const auto [x, c] = stack.back();
+    stack.pop_back();
+    if (x < n) continue;
+    const uint32_t a = left[x], b = right[x];
+    const bool big_a = size[a] >= m, big_b = size[b] >= m;
+    if (big_a && big_b) {
+      clusters[c].split = true;
+      clusters.push_back({a, height[x]});
+      stack.push_back({a, clusters.size() - 1});
+      clusters.push_back({b, height[x]});
+      stack.push_back({b, clusters.size() - 1});
+    } else if (big_a) {
+      stack.push_back({a, c});
+    } else if (big_b) {
+      stack.push_back({b, c});
+    }
+  }
+  std::vector<std::vector<uint32_t>> groups;
+  std::vector<double> scale, birth;
+  for (const Cluster& c : clusters) {
+    if (c.split) continue;
+    std::vector<uint32_t> rows, todo{c.node};
+    while (!todo.empty()) {
+      const uint32_t x = todo.back();
+      todo.pop_back();
+      if (x < n) rows.push_back(x);
+      else {
+        todo.push_back(left[x]);
+        todo.push_back(right[x]);
+      }
+    }
+    groups.push_back(std::move(rows));
+    scale.push_back(height[c.node]);
+    birth.push_back(c.birth);
+  }
+  assign_labels(std::move(groups), std::move(scale), std::move(birth), out);
+  return out;
+}
+
+void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOptions& options) {
+  options.Check();
+  const size_t n = set.rows();
+  util::require(cl.labels.size() == n, "join_cores", "labels do not match the feature rows");
+  if (cl.clusters == 0) return;
+  std::vector<uint32_t> core_rows, outside;
+  for (uint32_t r = 0; r < n; ++r) (cl.labels[r] > 0 ? core_rows : outside).push_back(r);
+  if (outside.empty()) return;
+  const BoundSummaries s = summarise(set, 32, 16);
+  Columns cols;
+  cols.fill(s, core_rows, nullptr);
+  const int G = s.hist_groups, Gt = s.texture_groups;
+  const float inv_pixels = 1.0f / static_cast<float>(set.window_pixels);
+  std::vector<double> limit(cl.clusters);
+  double max_limit = 0.0;
+  for (int k = 0; k < cl.clusters; ++k) {
+    limit[k] = options.join_factor * cl.core_scale[k];
+    max_limit = std::max(max_limit, limit[k]);
+  }
+  std::vector<int> joined(outside.size(), 0);
+  std::atomic<size_t> next{0};
+  auto work = [&]() {
+    ExactDistance ex(set, s.sq_norm);
+    float lb[kLanes], tlb[kLanes];
+    for (;;) {
+      const size_t i = next.fetch_add(1);
+      if (i >= outside.size()) break;
+      const size_t p = outside[i];
+      ex.load(p);
+      double best = max_limit;
+      size_t best_lane = kNone;
+      for (size_t base = 0; base < core_rows.size(); base += kLanes) {
+        lane_bounds(cols.H.data(), cols.X.data(), cols.cap, base, &s.hist_norm[p * G], &s.texture_sum[p * Gt], G, Gt,
+                    inv_pixels, lb, tlb);
+        const float thr = float_above(best);
+        for (int l = 0; l < kLanes; ++l) {
+          const size_t lane = base + l;
+          if (!(lb[l] < thr) || lane >= core_rows.size()) continue;
+          const double h = ex.hist(core_rows[lane]);
+          if (h + tlb[l] > best) continue;
+          const double d = h + ex.texture(core_rows[lane]);
+          if (d < best || (d == best && best_lane == kNone)) {
+            best = d;
+            best_lane = lane;
+          }
+        }
+      }
+      if (best_lane != kNone) {
+        const int label = cl.labels[core_rows[best_lane]];
+        if (best <= limit[label - 1]) joined[i] = label;
+      }
+    }
+  };
+  const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(outside.size() / 64)));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < T; ++t) pool.emplace_back(work);
+  work();
+  for (auto& th : pool) th.join();
+  for (size_t i = 0; i < outside.size(); ++i)
+    if (joined[i] > 0) {
+      cl.labels[outside[i]] = joined[i];
+      ++cl.joined;
+    }
+}
+
+Clustering cluster_percepts(const features::FeatureSet& set, const Mst& tree, const ClusterOptions& options) {
+  Clustering cl = cut_tree(set.rows(), tree.edges, options);
+  if (options.rule == "condensed" && options.join == "nearest-core") join_cores(set, cl, options);
+  return cl;
+}
+
+}  // namespace wmscene::percepts

@@ -1,0 +1,58 @@
+// Percepts from a minimum spanning tree (DESIGN.md "percepts"; FINDINGS.md on chaining).
+//
+// Rules (docs/percepts.md):
+//  * "condensed" (default): the size-aware condensed tree of HDBSCAN. The single-linkage
+//    dendrogram is built from the sorted tree edges (union-find); walking the splits from the
+//    longest edge down, a split counts only when both sides hold at least min_cluster_size
+//    rows; a smaller side is a set of rows falling out of the cluster. The leaf clusters are
+//    the percept cores (every row of the dendrogram node where the leaf cluster was born).
+//    Rows outside every core may then join a core (join = "nearest-core"): a row joins the
+//    core of its nearest core row q when d(row, q) <= join_factor * scale(core(q)), where
+//    scale = the longest MST edge inside that core. By the MST property every outside row is
+//    at least that far from the core, so join_factor <= 1 joins nothing. Others get label 0.
+//  * "longest-edges" (the paper): remove the K - 1 longest edges; the K components are the
+//    percepts (every row labelled).
+// Labels 1..P are ordered by size (descending), ties by smallest row. Deterministic: edge
+// ties are broken by (weight, smaller row, larger row).
+#pragma once
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "features/feature_set.hpp"
+#include "percepts/mst.hpp"
+
+namespace wmscene::percepts {
+
+struct ClusterOptions {
+  std::string rule = "condensed";     // "condensed" | "longest-edges"
+  double min_cluster_size = 0.01;     // condensed: smallest cluster, a fraction of the rows in (0, 0.5]
+  int clusters = 0;                   // longest-edges: K >= 1 components
+  std::string join = "nearest-core";  // condensed: "nearest-core" | "none" (how outside rows join cores)
+  double join_factor = 1.25;          // nearest-core: multiple of the core's longest internal MST edge
+  int threads = 2;                    // threads for the join's nearest-core search
+  // Throws InputError naming the field.
+  void Check() const;
+};
+
+struct Clustering {
+  std::vector<int> labels;          // per row: 0 unassigned, 1..clusters
+  int clusters = 0;                 // P
+  std::vector<size_t> core_size;    // per percept (index label - 1): rows of its core
+  std::vector<double> core_scale;   // per percept: longest MST edge inside the core
+  std::vector<double> birth;        // per percept: the split distance where the core was born
+  size_t joined = 0;                // rows that joined a core
+  size_t min_size = 0;              // min_cluster_size in rows (condensed)
+};
+
+// Cores (condensed) or components (longest-edges) from the tree edges alone; no join.
+// n = rows; edges = n - 1 edges of a spanning tree.
+Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOptions& options);
+
+// Applies the join rule to a condensed clustering (changes labels of unassigned rows).
+void join_cores(const features::FeatureSet& set, Clustering& clustering, const ClusterOptions& options);
+
+// cut_tree, then join_cores when the rule is condensed and join is nearest-core.
+Clustering cluster_percepts(const features::FeatureSet& set, const Mst& tree, const ClusterOptions& options);
+
+}  // namespace wmscene::percepts

@@ -1,0 +1,277 @@
+#include "percepts/mst.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <queue>
+#include <thread>
+
+#include "percepts/bounds.hpp"
+#include "util/error.hpp"
+#include "util/timer.hpp"
+
+namespace wmscene::percepts {
+
+void MstOptions::Check() const {
+  util::require(threads >= 1 && threads <= 256, "MstOptions.threads", "must be in 1..256");
+  util::require(core_k >= 0, "MstOptions.core_k", "must not be negative");
+  util::require(hist_groups >= 1 && hist_groups <= 1024, "MstOptions.hist_groups", "must be in 1..1024");
+  util::require(texture_groups >= 1 && texture_groups <= 1024, "MstOptions.texture_groups", "must be in 1..1024");
+}
+
+namespace {
+
+using namespace detail;
+
+// A reusable barrier for a few threads: spins briefly, then yields (the cores are shared).
+class SpinBarrier {
+ public:
+  explicit SpinBarrier(int count) : count_(count) {}
+  void arrive_and_wait() {
+    const int gen = generation_.load(std::memory_order_acquire);
+    if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == count_) {
+      arrived_.store(0, std::memory_order_relaxed);
+      generation_.fetch_add(1, std::memory_order_acq_rel);
+      return;
+    }
+    for (int spin = 0; generation_.load(std::memory_order_acquire) == gen; ++spin)
+      if (spin > 2000) std::this_thread::yield();
+  }
+
+ private:
+  const int count_;
+  std::atomic<int> arrived_{0};
+  std::atomic<int> generation_{0};
+};
+
+// One thread's share of the vertices outside the tree (swap-removal keeps them dense).
+struct Partition {
+  Columns c;
+  std::vector<float> bestf;   // best distance rounded up to float (-inf for empty lanes)
+  std::vector<double> bestd;  // best distance to the tree
+  std::vector<uint32_t> id;   // row of each lane
+  size_t m = 0;               // live lanes
+
+  void remove_lane(size_t lane, std::vector<uint32_t>& pos, int G, int Gt) {
+    const size_t last = m - 1;
+    if (lane != last) {
+      for (int g = 0; g < G; ++g) c.H[g * c.cap + lane] = c.H[g * c.cap + last];
+      for (int g = 0; g < Gt; ++g) c.X[g * c.cap + lane] = c.X[g * c.cap + last];
+      c.core[lane] = c.core[last];
+      bestf[lane] = bestf[last];
+      bestd[lane] = bestd[last];
+      id[lane] = id[last];
+      pos[id[lane]] = static_cast<uint32_t>(lane);
+    }
+    bestf[last] = -kInfF;
+    bestd[last] = kInf;
+    m = last;
+  }
+};
+
+struct Candidate {
+  double value = kInf;
+  uint32_t row = kNone;
+  bool better_than(const Candidate& o) const {
+    return value < o.value || (value == o.value && row < o.row);
+  }
+};
+
+struct Counters {
+  uint64_t pairs = 0, hist = 0, full = 0;
+};
+
+}  // namespace
+
+std::vector<double> core_distances(const features::FeatureSet& set, int k, const MstOptions& options,
+                                   MstStats* stats) {
+  options.Check();
+  set.Check("core_distances");
+  util::require(k >= 1, "core_k", "must be at least 1");
+  const size_t n = set.rows();
+  util::require(n > static_cast<size_t>(k), "core_k", "needs more rows than k (" + std::to_string(n) + " rows)");
+  const BoundSummaries s = summarise(set, options.hist_groups, options.texture_groups);
+  std::vector<uint32_t> all(n);
+  for (size_t i = 0; i < n; ++i) all[i] = static_cast<uint32_t>(i);
+  Columns cols;
+  cols.fill(s, all, nullptr);
+  const int G = s.hist_groups, Gt = s.texture_groups;
+  const float inv_pixels = 1.0f / static_cast<float>(set.window_pixels);
+  std::vector<double> core(n, 0.0);
+  const int T = std::min<int>(options.threads, static_cast<int>(n));
+  std::vector<Counters> counters(T);
+  std::atomic<size_t> next{0};
+  auto work = [&](int t) {
+    ExactDistance ex(set, s.sq_norm);
+    std::priority_queue<double> heap;  // the k smallest distances so far (max on top)
+    float lb[kLanes], tlb[kLanes];
+    Counters& cnt = counters[t];
+    for (;;) {
+      const size_t a = next.fetch_add(64);
+      if (a >= n) break;
+      for (size_t row = a; row < std::min(n, a + 64); ++row) {
+        ex.load(row);
+        heap = {};
+        auto offer = [&](size_t b) {
+          const double d = ex.distance(b);
+          ++cnt.full;
+          if (heap.size() < static_cast<size_t>(k)) heap.push(d);
+          else if (d < heap.top()) {
+            heap.pop();
+            heap.push(d);
+          }
+        };
+        // Seed with the neighbouring rows (neighbouring windows of a frame), then filter.
+        const size_t lo = row >= static_cast<size_t>(k) ? row - k : 0;
+        const size_t hi = std::min(n, row + k + 1);
+        for (size_t b = lo; b < hi; ++b)
+          if (b != row) offer(b);
+        const float* uh = &s.hist_norm[row * G];
+        const float* ut = &s.texture_sum[row * Gt];
+        for (size_t base = 0; base < n; base += kLanes) {
+          lane_bounds(cols.H.data(), cols.X.data(), cols.cap, base, uh, ut, G, Gt, inv_pixels, lb, tlb);
+          const float thr = float_above(heap.top());
+          cnt.pairs += kLanes;
+          for (int l = 0; l < kLanes; ++l) {
+            const size_t b = base + l;
+            if (lb[l] < thr && b < n && b != row && (b < lo || b >= hi)) offer(b);
+          }
+        }
+        core[row] = heap.top();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+  if (stats)
+    for (const auto& c : counters) {
+      stats->core_pairs += c.pairs;
+      stats->core_exact += c.full;
+    }
+  return core;
+}
+
+Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& options) {
+  options.Check();
+  set.Check("minimum_spanning_tree");
+  const size_t n = set.rows();
+  util::require(n < kNone, "minimum_spanning_tree", "too many rows");
+  Mst out;
+  if (options.core_k > 0) {
+    util::Stopwatch clock;
+    out.core_distance = core_distances(set, options.core_k, options, &out.stats);
+    out.stats.core_seconds = clock.seconds();
+  }
+  if (n <= 1) return out;
+  util::Stopwatch clock;
+  const bool mr = options.core_k > 0;
+  const BoundSummaries s = summarise(set, options.hist_groups, options.texture_groups);
+  const int G = s.hist_groups, Gt = s.texture_groups;
+  const float inv_pixels = 1.0f / static_cast<float>(set.window_pixels);
+  const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(n / 64)));
+
+  // Contiguous row ranges per thread; row 0 starts the tree.
+  std::vector<Partition> parts(T);
+  std::vector<uint32_t> pos(n), parent(n, kNone);
+  for (int t = 0; t < T; ++t) {
+    const size_t lo = n * t / T, hi = n * (t + 1) / T;
+    std::vector<uint32_t> rows;
+    for (size_t r = lo; r < hi; ++r) rows.push_back(static_cast<uint32_t>(r));
+    Partition& p = parts[t];
+    p.c.fill(s, rows, mr ? &out.core_distance : nullptr);
+    p.bestf.assign(p.c.cap, -kInfF);
+    p.bestd.assign(p.c.cap, kInf);
+    p.id.assign(p.c.cap, kNone);
+    for (size_t i = 0; i < rows.size(); ++i) {
+      p.bestf[i] = kInfF;
+      p.id[i] = rows[i];
+      pos[rows[i]] = static_cast<uint32_t>(i);
+    }
+    p.m = rows.size();
+  }
+  auto owner_of = [&](size_t r) {
+    int t = 0;
+    while (static_cast<size_t>(r) >= n * (t + 1) / T) ++t;
+    return t;
+  };
+
+  SpinBarrier barrier(T);
+  std::vector<Candidate> slots(2 * T);
+  std::vector<Counters> counters(T);
+  out.edges.reserve(n - 1);
+  const bool filter = options.lower_bound_filter;
+  const std::vector<double>& core = out.core_distance;
+
+  auto work = [&](int t) {
+    Partition& p = parts[t];
+    ExactDistance ex(set, s.sq_norm);
+    Counters& cnt = counters[t];
+    float lb[kLanes], tlb[kLanes];
+    size_t u = 0;
+    for (size_t iter = 1; iter < n; ++iter) {
+      if (owner_of(u) == t) p.remove_lane(pos[u], pos, G, Gt);
+      ex.load(u);
+      const float* uh = &s.hist_norm[u * G];
+      const float* ut = &s.texture_sum[u * Gt];
+      const double core_u = mr ? core[u] : 0.0;
+      const float core_uf = mr ? std::nextafter(static_cast<float>(core_u), -kInfF) : 0.0f;
+      cnt.pairs += p.m;
+      for (size_t base = 0; base < p.m; base += kLanes) {
+        if (filter) {
+          lane_bounds(p.c.H.data(), p.c.X.data(), p.c.cap, base, uh, ut, G, Gt, inv_pixels, lb, tlb);
+          if (mr)
+            for (int l = 0; l < kLanes; ++l) lb[l] = std::max(lb[l], std::max(core_uf, p.c.core[base + l]));
+        } else {
+          for (int l = 0; l < kLanes; ++l) lb[l] = -kInfF, tlb[l] = -kInfF;
+        }
+        for (int l = 0; l < kLanes; ++l) {
+          const size_t lane = base + l;
+          if (!(lb[l] < p.bestf[lane])) continue;
+          const size_t v = p.id[lane];
+          const double best = p.bestd[lane];
+          const double h = ex.hist(v);
+          ++cnt.hist;
+          if (h + tlb[l] >= best) continue;
+          double d = h + ex.texture(v);
+          ++cnt.full;
+          if (mr) d = std::max(d, std::max(core_u, core[v]));
+          if (d < best) {
+            p.bestd[lane] = d;
+            p.bestf[lane] = float_above(d);
+            parent[v] = static_cast<uint32_t>(u);
+          }
+        }
+      }
+      Candidate mine;
+      for (size_t lane = 0; lane < p.m; ++lane) {
+        const Candidate c{p.bestd[lane], p.id[lane]};
+        if (c.better_than(mine)) mine = c;
+      }
+      Candidate* slot = &slots[(iter & 1) * T];
+      slot[t] = mine;
+      barrier.arrive_and_wait();
+      Candidate next;
+      for (int k = 0; k < T; ++k)
+        if (slot[k].better_than(next)) next = slot[k];
+      u = next.row;
+      if (t == 0) out.edges.push_back({parent[u], static_cast<uint32_t>(u), next.value});
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+  for (const auto& e : out.edges) out.total_weight += e.weight;
+  for (const auto& c : counters) {
+    out.stats.pairs += c.pairs;
+    out.stats.hist_exact += c.hist;
+    out.stats.full_exact += c.full;
+  }
+  out.stats.seconds = clock.seconds();
+  return out;
+}
+
+}  // namespace wmscene::percepts

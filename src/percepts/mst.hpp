@@ -1,0 +1,54 @@
+// Exact minimum spanning tree over all rows of a FeatureSet with the DESIGN.md distance
+// (Prim's algorithm, O(n) memory, no n x n matrix, several threads), optionally on the
+// mutual-reachability distance max(d(a, b), core(a), core(b)).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "features/feature_set.hpp"
+
+namespace wmscene::percepts {
+
+struct MstOptions {
+  int threads = 2;                  // worker threads (std::thread); 1 runs in the caller
+  bool lower_bound_filter = true;   // skip pairs whose cheap lower bound is not below the current best (same tree)
+  int core_k = 0;                   // > 0: mutual-reachability tree, core = distance to the k-th nearest other row
+  int hist_groups = 32;             // histogram bins hashed into this many groups for the bound
+  int texture_groups = 16;          // texture values summed in this many groups for the bound (<= T)
+  // Throws InputError naming the field.
+  void Check() const;
+};
+
+struct MstEdge {
+  uint32_t u = 0, v = 0;  // row indices; v joined the tree through u
+  double weight = 0.0;    // d(u, v) (mutual reachability when core_k > 0)
+};
+
+struct MstStats {
+  uint64_t pairs = 0;        // (tree vertex, outside vertex) pairs considered
+  uint64_t hist_exact = 0;   // pairs whose exact histogram term was computed
+  uint64_t full_exact = 0;   // pairs whose full exact distance was computed
+  uint64_t core_pairs = 0;   // pairs considered for the core distances
+  uint64_t core_exact = 0;   // exact distances computed for the core distances
+  double seconds = 0.0;      // Prim's loop
+  double core_seconds = 0.0; // core distances (0 without core_k)
+};
+
+struct Mst {
+  std::vector<MstEdge> edges;          // n - 1 edges in the order Prim added them (row 0 first)
+  double total_weight = 0.0;           // sum of the weights
+  std::vector<double> core_distance;   // per row when core_k > 0, else empty
+  MstStats stats;
+};
+
+// The exact MST. Deterministic: ties in the next vertex go to the smaller row index, a vertex
+// keeps its first best parent. Throws InputError when the set is inconsistent or options bad.
+Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& options = {});
+
+// Distance of each row to its k-th nearest other row (brute force with the lower-bound filter).
+// stats (optional) receives core_pairs / core_exact.
+std::vector<double> core_distances(const features::FeatureSet& set, int k, const MstOptions& options = {},
+                                   MstStats* stats = nullptr);
+
+}  // namespace wmscene::percepts

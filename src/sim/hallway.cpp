@@ -1,0 +1,563 @@
+#include "sim/hallway.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "util/error.hpp"
+#include "util/rng.hpp"
+
+namespace wmscene::sim {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+void check_positive(double v, const std::string& field) {
+  util::require(std::isfinite(v) && v > 0.0, field, "must be a positive number");
+}
+
+// ---- small vector maths (float: the corridor is tens of metres, millimetre detail) ----
+struct V3 {
+  float x, y, z;
+};
+inline V3 operator+(V3 a, V3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline V3 operator-(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline V3 operator*(float s, V3 a) { return {s * a.x, s * a.y, s * a.z}; }
+inline float dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline V3 normalized(V3 a) { return (1.0f / std::sqrt(dot(a, a))) * a; }
+inline V3 cross(V3 a, V3 b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline float clamp01(float v) { return v < 0.f ? 0.f : (v > 1.f ? 1.f : v); }
+inline float fract(float v) { return v - std::floor(v); }
+
+// ---- procedural texture: integer hashing (fixed, not random draws) and value noise ----
+inline uint32_t mix32(uint32_t h) {
+  h ^= h >> 16;
+  h *= 0x7feb352dU;
+  h ^= h >> 15;
+  h *= 0x846ca68bU;
+  h ^= h >> 16;
+  return h;
+}
+inline float hash01(int x, int y, uint32_t seed) {
+  const uint32_t h = mix32(static_cast<uint32_t>(x) * 0x9E3779B1U ^
+                           mix32(static_cast<uint32_t>(y) + seed * 0x85EBCA77U));
+  return static_cast<float>(h >> 8) * (1.0f / 16777216.0f);
+}
+// Smooth value noise in [0, 1].
+inline float vnoise(float x, float y, uint32_t seed) {
+  const float fx = std::floor(x), fy = std::floor(y);
+  const int ix = static_cast<int>(fx), iy = static_cast<int>(fy);
+  float ux = x - fx, uy = y - fy;
+  ux = ux * ux * (3.f - 2.f * ux);
+  uy = uy * uy * (3.f - 2.f * uy);
+  const float a = hash01(ix, iy, seed), b = hash01(ix + 1, iy, seed);
+  const float c = hash01(ix, iy + 1, seed), d = hash01(ix + 1, iy + 1, seed);
+  return (a + (b - a) * ux) + ((c + (d - c) * ux) - (a + (b - a) * ux)) * uy;
+}
+// Detail of spatial frequency freq (cycles per metre) fades out once one sample covers a
+// period: a cheap stand-in for texture filtering that keeps distant surfaces free of moire.
+inline float detail(float footprint, float freq) { return clamp01(1.5f - 1.5f * footprint * freq); }
+
+enum Face : uint8_t { kFloor, kCeiling, kLeftWall, kRightWall, kDarkEnd, kWindowEnd, kBallFace };
+
+struct Hit {
+  Face face;
+  float t;
+  V3 p, n;
+};
+
+struct Light {
+  V3 pos;
+  float intensity;
+};
+
+// The hallway in the renderer's terms (floats, precomputed tables).
+struct Scene {
+  float length, width, height, half_width, tile;
+  std::vector<std::pair<int, int>> stripe_rows;  // [first, last) tile rows
+  float panel_width, light_spacing, light_half_len, light_half_wid;
+  float window_half, window_bottom, window_top;
+  bool ball;
+  V3 ball_c;
+  float ball_r;
+  uint32_t seed;
+  std::vector<Light> lights;
+  V3 window_centre;
+
+  explicit Scene(const Hallway& h) {
+    const auto& o = h.options();
+    length = float(o.length), width = float(o.width), height = float(o.height);
+    half_width = width / 2, tile = float(o.tile);
+    for (size_t i = 0; i < h.stripe_count(); ++i) {
+      const int r0 = static_cast<int>(std::lround(o.stripes[i] / o.tile));
+      stripe_rows.emplace_back(r0, r0 + o.stripe_rows);
+    }
+    panel_width = float(o.panel_width), light_spacing = float(o.light_spacing);
+    light_half_len = float(o.light_length / 2), light_half_wid = float(o.light_width / 2);
+    window_half = float(o.window_width / 2), window_bottom = float(o.window_bottom);
+    window_top = float(o.window_top);
+    ball = o.ball.present;
+    ball_r = float(o.ball.radius);
+    ball_c = {float(o.ball.x), float(o.ball.y), ball_r};
+    seed = static_cast<uint32_t>(o.texture_seed ^ (o.texture_seed >> 32));
+    for (int k = 0;; ++k) {
+      const float x = light_spacing * (float(k) + 0.5f);
+      if (x + light_half_len > length) break;
+      // The lights dim towards the dark end; one light in seven is weaker (an old tube).
+      float intensity = 0.62f * (0.55f + 0.45f * x / length);
+      if (hash01(k, 7, seed) < 0.15f) intensity *= 0.7f;
+      lights.push_back({{x, 0.f, height - 0.02f}, intensity});
+    }
+    window_centre = {length, 0.f, (window_bottom + window_top) / 2};
+  }
+
+  bool in_stripe(float x) const {
+    const int row = static_cast<int>(std::floor(x / tile));
+    for (const auto& s : stripe_rows)
+      if (row >= s.first && row < s.second) return true;
+    return false;
+  }
+
+  Hit trace(V3 o, V3 d) const {
+    Hit h{kFloor, 1e30f, {}, {}};
+    if (d.z < 0.f) {
+      h = {kFloor, -o.z / d.z, {}, {0, 0, 1}};
+    } else if (d.z > 0.f) {
+      h = {kCeiling, (height - o.z) / d.z, {}, {0, 0, -1}};
+    }
+    if (d.y > 0.f) {
+      const float t = (half_width - o.y) / d.y;
+      if (t < h.t) h = {kLeftWall, t, {}, {0, -1, 0}};
+    } else if (d.y < 0.f) {
+      const float t = (-half_width - o.y) / d.y;
+      if (t < h.t) h = {kRightWall, t, {}, {0, 1, 0}};
+    }
+    if (d.x > 0.f) {
+      const float t = (length - o.x) / d.x;
+      if (t < h.t) h = {kWindowEnd, t, {}, {-1, 0, 0}};
+    } else if (d.x < 0.f) {
+      const float t = -o.x / d.x;
+      if (t < h.t) h = {kDarkEnd, t, {}, {1, 0, 0}};
+    }
+    if (ball) {
+      const V3 oc = o - ball_c;
+      const float b = dot(oc, d);
+      const float disc = b * b - (dot(oc, oc) - ball_r * ball_r);
+      if (disc > 0.f) {
+        const float t = -b - std::sqrt(disc);
+        if (t > 0.f && t < h.t) {
+          h.face = kBallFace;
+          h.t = t;
+          h.p = o + t * d;
+          h.n = (1.0f / ball_r) * (h.p - ball_c);
+          return h;
+        }
+      }
+    }
+    h.p = o + h.t * d;
+    return h;
+  }
+
+  bool in_light(V3 p) const {
+    const float k = std::floor(p.x / light_spacing);
+    const float cx = light_spacing * (k + 0.5f);
+    return std::fabs(p.x - cx) < light_half_len && std::fabs(p.y) < light_half_wid &&
+           cx + light_half_len <= length;
+  }
+
+  bool in_window(V3 p) const {
+    return std::fabs(p.y) < window_half && p.z > window_bottom && p.z < window_top;
+  }
+
+  ClassId classify(const Hit& h) const {
+    switch (h.face) {
+      case kFloor: {
+        if (in_stripe(h.p.x)) return ClassId::BlackStripe;
+        const int ix = static_cast<int>(std::floor(h.p.x / tile));
+        const int iy = static_cast<int>(std::floor((h.p.y + half_width) / tile));
+        return ((ix + iy) & 1) ? ClassId::YellowFloor : ClassId::WhiteFloor;
+      }
+      case kCeiling:
+        return in_light(h.p) ? ClassId::CeilingLight : ClassId::Ceiling;
+      case kLeftWall:
+      case kRightWall:
+        return ClassId::WoodPanel;
+      case kDarkEnd:
+        return ClassId::EndWall;
+      case kWindowEnd:
+        return in_window(h.p) ? ClassId::LightWindow : ClassId::EndWall;
+      case kBallFace:
+        return ClassId::GreenBall;
+    }
+    return ClassId::Unknown;
+  }
+
+  // Irradiance at p with normal n: ambient (brighter towards the window end), the ceiling
+  // lights with inverse-square falloff, and the window's daylight.
+  float irradiance(V3 p, V3 n) const {
+    float e = 0.30f + 0.15f * p.x / length;
+    for (const auto& l : lights) {
+      const V3 v = l.pos - p;
+      const float d2 = dot(v, v);
+      const float ndl = std::max(0.f, dot(n, v)) / std::sqrt(d2);
+      e += l.intensity * (0.3f + 0.7f * ndl) / (1.f + d2 * 0.25f);
+    }
+    const V3 w = window_centre - p;
+    const float d2 = dot(w, w) + 0.01f;
+    const float ndl = std::max(0.f, dot(n, w)) / std::sqrt(d2);
+    e += 0.55f * (0.3f + 0.7f * ndl) / (1.f + d2 / 6.f);
+    return e;
+  }
+
+  // Radiance (BGR, 1 = full scale) seen along d at hit h; fp is the sample footprint (m).
+  V3 shade(const Hit& h, ClassId cls, V3 d, float fp) const {
+    const V3 p = h.p;
+    const float cosi = std::max(0.05f, std::fabs(dot(d, h.n)));
+    const float f = fp / cosi;  // footprint along the surface's stretched axis
+    V3 albedo{0, 0, 0};
+    switch (h.face) {
+      case kFloor: {
+        const float ux = p.x / tile, uy = (p.y + half_width) / tile;
+        const int ix = static_cast<int>(std::floor(ux)), iy = static_cast<int>(std::floor(uy));
+        const float tone = 0.93f + 0.09f * hash01(ix, iy, seed + 1);
+        const float speck = 1.f + detail(f, 40.f) * 0.10f * (vnoise(p.x * 40.f, p.y * 40.f, seed + 2) - 0.5f) +
+                            detail(f, 6.f) * 0.06f * (vnoise(p.x * 6.f, p.y * 6.f, seed + 3) - 0.5f);
+        if (cls == ClassId::BlackStripe)
+          albedo = {0.060f, 0.062f, 0.066f};
+        else if (cls == ClassId::YellowFloor)
+          albedo = {0.30f, 0.74f, 0.86f};
+        else
+          albedo = {0.84f, 0.86f, 0.85f};
+        albedo = (tone * speck) * albedo;
+        const float gx = std::min(fract(ux), 1.f - fract(ux)) * tile;
+        const float gy = std::min(fract(uy), 1.f - fract(uy)) * tile;
+        if (std::min(gx, gy) < 0.006f) {
+          const float k = 0.55f + 0.45f * (1.f - detail(f, 60.f));
+          albedo = k * albedo + (1.f - k) * V3{0.45f, 0.46f, 0.47f};
+        }
+        if (ball) {  // contact shadow under the ball
+          const float dx = p.x - ball_c.x, dy = p.y - ball_c.y;
+          albedo = (1.f - 0.6f * std::exp(-(dx * dx + dy * dy) / (1.4f * ball_r * ball_r))) * albedo;
+        }
+        // A faint gloss: the floor mirrors the lights a little.
+        const V3 r{d.x, d.y, -d.z};
+        float gloss = 0.f;
+        if (r.z > 0.f) {
+          const float tc = (height - p.z) / r.z;
+          const V3 q = p + tc * r;
+          if (in_light(q)) gloss = 0.10f * detail(f, 4.f);
+        }
+        return (irradiance(p, h.n)) * albedo + V3{gloss, gloss, gloss};
+      }
+      case kCeiling: {
+        if (cls == ClassId::CeilingLight) {
+          const float k = std::floor(p.x / light_spacing);
+          const float cx = light_spacing * (k + 0.5f);
+          const bool rim = std::fabs(p.x - cx) > light_half_len - 0.03f ||
+                           std::fabs(p.y) > light_half_wid - 0.03f;
+          const float e = rim ? 0.75f : 1.45f;
+          return V3{e * 0.98f, e, e * 1.0f};
+        }
+        const float ux = p.x / 0.6f, uy = (p.y + half_width) / 0.6f;
+        const int ix = static_cast<int>(std::floor(ux)), iy = static_cast<int>(std::floor(uy));
+        float a = (0.95f + 0.06f * hash01(ix, iy, seed + 4)) *
+                  (1.f + detail(f, 50.f) * 0.12f * (vnoise(p.x * 50.f, p.y * 50.f, seed + 5) - 0.5f));
+        const float gx = std::min(fract(ux), 1.f - fract(ux)) * 0.6f;
+        const float gy = std::min(fract(uy), 1.f - fract(uy)) * 0.6f;
+        if (std::min(gx, gy) < 0.012f) a *= 0.72f + 0.28f * (1.f - detail(f, 30.f));
+        albedo = a * V3{0.80f, 0.81f, 0.80f};
+        return irradiance(p, h.n) * albedo;
+      }
+      case kLeftWall:
+      case kRightWall: {
+        const int side = h.face == kLeftWall ? 1 : 2;
+        const float u = p.x, v = p.z;
+        const int k = static_cast<int>(std::floor(u / panel_width));
+        const float fu = u - float(k) * panel_width;
+        const float tone = 0.82f + 0.30f * hash01(k, side, seed + 6);
+        const float warp = 2.5f * vnoise(u * 2.0f, v * 0.35f, seed + 7 + uint32_t(k)) +
+                           0.6f * vnoise(u * 9.f, v * 1.3f, seed + 8);
+        const float g = 0.5f + 0.5f * std::sin(2.f * float(kPi) * (fu * 30.f + warp));
+        const float grain = 1.f + detail(f, 30.f) * (0.26f * g * g - 0.13f) +
+                            detail(f, 120.f) * 0.10f * (vnoise(u * 120.f, v * 4.f, seed + 9) - 0.5f);
+        albedo = (tone * grain) * V3{0.15f, 0.31f, 0.52f};
+        if (v < 0.12f) albedo = V3{0.08f, 0.14f, 0.24f};  // skirting board
+        if (fu < 0.012f || fu > panel_width - 0.012f) {
+          const float s = 0.35f + 0.65f * (1.f - detail(f, 40.f));
+          albedo = s * albedo;
+        }
+        return irradiance(p, h.n) * albedo;
+      }
+      case kDarkEnd: {
+        const float a = 0.94f + 0.06f * vnoise(p.y * 5.f, p.z * 5.f, seed + 10) +
+                        detail(f, 60.f) * 0.06f * (vnoise(p.y * 60.f, p.z * 60.f, seed + 11) - 0.5f);
+        albedo = a * V3{0.40f, 0.43f, 0.47f};
+        return irradiance(p, h.n) * albedo;
+      }
+      case kWindowEnd: {
+        if (cls == ClassId::LightWindow) {
+          const float bottom = (p.z - window_bottom) / (window_top - window_bottom);
+          const bool frame = std::fabs(p.y) > window_half - 0.05f || p.z < window_bottom + 0.05f ||
+                             p.z > window_top - 0.05f || std::fabs(bottom - 0.62f) < 0.015f;
+          if (frame) return V3{0.60f, 0.61f, 0.62f};
+          const float e = 0.90f + 0.05f * bottom +
+                          detail(f, 20.f) * 0.04f * (vnoise(p.y * 20.f, p.z * 20.f, seed + 12) - 0.5f);
+          return V3{e * 1.0f, e * 0.99f, e * 0.97f};
+        }
+        const float a = 0.95f + 0.05f * vnoise(p.y * 5.f, p.z * 5.f, seed + 13) +
+                        detail(f, 60.f) * 0.05f * (vnoise(p.y * 60.f, p.z * 60.f, seed + 14) - 0.5f);
+        albedo = a * V3{0.66f, 0.69f, 0.70f};
+        return irradiance(p, h.n) * albedo;
+      }
+      case kBallFace: {
+        const float m = 0.92f + 0.10f * vnoise(h.n.x * 6.f + 9.f, h.n.y * 6.f + h.n.z * 3.f, seed + 15);
+        albedo = m * V3{0.10f, 0.60f, 0.14f};
+        V3 c = irradiance(p, h.n) * albedo;
+        const V3 view = -1.f * d;
+        float spec = 0.f;
+        for (const auto& l : lights) {
+          const V3 lv = normalized(l.pos - p);
+          const float nh = std::max(0.f, dot(h.n, normalized(lv + view)));
+          const float nh2 = nh * nh, nh4 = nh2 * nh2, nh8 = nh4 * nh4, nh16 = nh8 * nh8;
+          spec += l.intensity * nh16 * nh16 * nh8;
+        }
+        return c + V3{0.5f * spec, 0.5f * spec, 0.5f * spec};
+      }
+    }
+    return albedo;
+  }
+};
+
+// Camera rays for a pose and frame size.
+struct Camera {
+  V3 origin, fwd, right, up;
+  float focal, cx, cy;
+
+  Camera(const CameraPose& pose, const RenderOptions& o) {
+    const float h = float(pose.heading_deg * kPi / 180.0), p = float(pose.pitch_deg * kPi / 180.0);
+    origin = {float(pose.x), float(pose.y), float(pose.height)};
+    fwd = {std::cos(h) * std::cos(p), std::sin(h) * std::cos(p), std::sin(p)};
+    right = {std::sin(h), -std::cos(h), 0.f};
+    up = cross(right, fwd);
+    cx = float(o.size.width) / 2, cy = float(o.size.height) / 2;
+    focal = float(cx / std::tan(o.hfov_deg * kPi / 360.0));
+  }
+  // Unit direction through the continuous pixel position (px, py).
+  V3 ray(float px, float py) const {
+    return normalized(fwd + ((px - cx) / focal) * right + (-(py - cy) / focal) * up);
+  }
+};
+
+uint64_t row_seed(uint64_t seed, int row) {
+  return seed * 0x9E3779B97F4A7C15ULL + static_cast<uint64_t>(row) * 0xD1B54A32D192ED03ULL + 1;
+}
+
+}  // namespace
+
+// ---- options ----------------------------------------------------------------------------
+
+void Hallway::Options::Check() const {
+  check_positive(length, "Hallway.length");
+  check_positive(width, "Hallway.width");
+  check_positive(height, "Hallway.height");
+  check_positive(tile, "Hallway.tile");
+  util::require(stripe_rows >= 1, "Hallway.stripe_rows", "must be at least 1");
+  for (double s : stripes)
+    util::require(std::isfinite(s) && s >= 0.0 && s + stripe_rows * tile <= length,
+                  "Hallway.stripes", "every stripe must lie inside the corridor");
+  check_positive(panel_width, "Hallway.panel_width");
+  check_positive(light_spacing, "Hallway.light_spacing");
+  check_positive(light_length, "Hallway.light_length");
+  check_positive(light_width, "Hallway.light_width");
+  util::require(light_length < light_spacing, "Hallway.light_length",
+                "must be shorter than light_spacing");
+  util::require(light_width < width, "Hallway.light_width", "must be narrower than the corridor");
+  util::require(window_width > 0 && window_width < width, "Hallway.window_width",
+                "must be positive and narrower than the corridor");
+  util::require(window_bottom >= 0 && window_bottom < window_top && window_top <= height,
+                "Hallway.window_bottom/window_top", "need 0 <= bottom < top <= height");
+  if (ball.present) {
+    check_positive(ball.radius, "Hallway.ball.radius");
+    util::require(ball.x - ball.radius >= 0 && ball.x + ball.radius <= length &&
+                      std::fabs(ball.y) + ball.radius <= width / 2 && 2 * ball.radius <= height,
+                  "Hallway.ball", "the ball must lie inside the corridor");
+  }
+}
+
+Hallway::Hallway(Options options) : o_(std::move(options)) { o_.Check(); }
+
+std::pair<double, double> Hallway::stripe_span(size_t i) const {
+  util::require(i < o_.stripes.size(), "Hallway.stripes", "stripe index out of range");
+  const double x0 = static_cast<double>(std::lround(o_.stripes[i] / o_.tile)) * o_.tile;
+  return {x0, x0 + o_.stripe_rows * o_.tile};
+}
+
+Hallway Hallway::with_ball(const Ball& ball) const {
+  Options o = o_;
+  o.ball = ball;
+  return Hallway(o);
+}
+
+void CameraPose::Check(const Hallway& hallway) const {
+  const auto& o = hallway.options();
+  util::require(std::isfinite(x) && x > 0.05 && x < o.length - 0.05, "CameraPose.x",
+                "must be inside the corridor (0.05 .. length - 0.05)");
+  util::require(std::isfinite(y) && std::fabs(y) < o.width / 2 - 0.05, "CameraPose.y",
+                "must be inside the corridor (|y| < width / 2 - 0.05)");
+  util::require(std::isfinite(height) && height > 0.05 && height < o.height - 0.05,
+                "CameraPose.height", "must be between floor and ceiling");
+  util::require(std::isfinite(heading_deg), "CameraPose.heading_deg", "must be finite");
+  util::require(std::isfinite(pitch_deg) && std::fabs(pitch_deg) < 80, "CameraPose.pitch_deg",
+                "must be within -80 .. 80 degrees");
+}
+
+void RenderOptions::Check() const {
+  util::require(size.width >= 16 && size.height >= 16 && size.width <= 8192 &&
+                    size.height <= 8192,
+                "RenderOptions.size", "width and height must be 16 .. 8192");
+  util::require(hfov_deg > 5 && hfov_deg < 170, "RenderOptions.hfov_deg", "must be 5 .. 170");
+  util::require(supersample >= 1 && supersample <= 4, "RenderOptions.supersample",
+                "must be 1 .. 4");
+  check_positive(gain, "RenderOptions.gain");
+  util::require(gain_jitter >= 0 && gain_jitter < 1, "RenderOptions.gain_jitter", "must be 0 .. 1");
+  util::require(tint_jitter >= 0 && tint_jitter < 0.5, "RenderOptions.tint_jitter",
+                "must be 0 .. 0.5");
+  util::require(falloff >= 0, "RenderOptions.falloff", "must not be negative");
+  util::require(vignette >= 0 && vignette < 1, "RenderOptions.vignette", "must be 0 .. 1");
+  util::require(blur_sigma >= 0 && blur_sigma <= 10, "RenderOptions.blur_sigma", "must be 0 .. 10");
+  util::require(noise_sigma >= 0 && noise_sigma <= 64, "RenderOptions.noise_sigma",
+                "must be 0 .. 64");
+}
+
+// ---- rendering --------------------------------------------------------------------------
+
+cv::Mat render_mask(const Hallway& hallway, const CameraPose& pose, const RenderOptions& options) {
+  options.Check();
+  pose.Check(hallway);
+  const Scene scene(hallway);
+  const Camera cam(pose, options);
+  cv::Mat mask(options.size, CV_8UC1);
+  cv::parallel_for_(cv::Range(0, mask.rows), [&](const cv::Range& rows) {
+    for (int r = rows.start; r < rows.end; ++r) {
+      auto* m = mask.ptr<uint8_t>(r);
+      for (int c = 0; c < mask.cols; ++c) {
+        const Hit h = scene.trace(cam.origin, cam.ray(float(c) + 0.5f, float(r) + 0.5f));
+        m[c] = static_cast<uint8_t>(scene.classify(h));
+      }
+    }
+  });
+  return mask;
+}
+
+Frame render(const Hallway& hallway, const CameraPose& pose, const RenderOptions& options,
+             uint64_t seed) {
+  options.Check();
+  pose.Check(hallway);
+  const Scene scene(hallway);
+  const Camera cam(pose, options);
+  const int ss = options.supersample;
+  const float inv_ss2 = 1.0f / float(ss * ss);
+  const float pixel_angle = 1.0f / (cam.focal * float(ss));
+
+  // Per-frame lighting change: exposure gain and colour balance.
+  util::Rng frame_rng(seed);
+  const float gain = float(options.gain * std::exp(options.gain_jitter * frame_rng.normal()));
+  float tint[3];
+  for (float& t : tint) t = float(1.0 + options.tint_jitter * frame_rng.normal());
+  const uint64_t noise_seed = frame_rng.next();
+
+  Frame out;
+  out.mask.create(options.size, CV_8UC1);
+  cv::Mat radiance(options.size, CV_32FC3);
+  const float diag2 = cam.cx * cam.cx + cam.cy * cam.cy;
+  const float falloff = float(options.falloff), vignette = float(options.vignette);
+  cv::parallel_for_(cv::Range(0, radiance.rows), [&](const cv::Range& rows) {
+    for (int r = rows.start; r < rows.end; ++r) {
+      auto* m = out.mask.ptr<uint8_t>(r);
+      auto* px = radiance.ptr<cv::Vec3f>(r);
+      for (int c = 0; c < radiance.cols; ++c) {
+        const Hit centre = scene.trace(cam.origin, cam.ray(float(c) + 0.5f, float(r) + 0.5f));
+        m[c] = static_cast<uint8_t>(scene.classify(centre));
+        V3 sum{0, 0, 0};
+        for (int sy = 0; sy < ss; ++sy)
+          for (int sx = 0; sx < ss; ++sx) {
+            const V3 d = cam.ray(float(c) + (float(sx) + 0.5f) / float(ss),
+                                 float(r) + (float(sy) + 0.5f) / float(ss));
+            const Hit h = ss == 1 ? centre : scene.trace(cam.origin, d);
+            const V3 col = scene.shade(h, scene.classify(h), d, h.t * pixel_angle);
+            sum = sum + (1.0f / (1.0f + falloff * h.t)) * col;
+          }
+        const float dx = float(c) + 0.5f - cam.cx, dy = float(r) + 0.5f - cam.cy;
+        const float k = gain * inv_ss2 * (1.0f - vignette * (dx * dx + dy * dy) / diag2);
+        px[c] = cv::Vec3f(sum.x * k * tint[0], sum.y * k * tint[1], sum.z * k * tint[2]);
+      }
+    }
+  });
+  if (options.blur_sigma > 0)
+    cv::GaussianBlur(radiance, radiance, cv::Size(0, 0), options.blur_sigma, options.blur_sigma,
+                     cv::BORDER_REFLECT_101);
+
+  // Sensor noise (one generator per row: the same bytes for any number of threads), then 8 bit.
+  out.image.create(options.size, CV_8UC3);
+  const float sigma = float(options.noise_sigma);
+  cv::parallel_for_(cv::Range(0, radiance.rows), [&](const cv::Range& rows) {
+    for (int r = rows.start; r < rows.end; ++r) {
+      util::Rng rng(row_seed(noise_seed, r));
+      const auto* px = radiance.ptr<cv::Vec3f>(r);
+      auto* o = out.image.ptr<cv::Vec3b>(r);
+      for (int c = 0; c < radiance.cols; ++c)
+        for (int ch = 0; ch < 3; ++ch) {
+          const float v = px[c][ch];
+          const float n = sigma > 0 ? sigma * (0.5f + 0.5f * clamp01(v)) * float(rng.normal()) : 0.f;
+          const float level = 255.f * v + n;
+          o[c][ch] = static_cast<uint8_t>(level <= 0.f ? 0 : (level >= 255.f ? 255 : int(level + 0.5f)));
+        }
+    }
+  });
+  return out;
+}
+
+MaskStats mask_stats(const cv::Mat& mask) {
+  util::require(mask.type() == CV_8UC1 && !mask.empty(), "mask",
+                "expected a non-empty 8-bit single-channel image");
+  MaskStats s;
+  for (int r = 0; r < mask.rows; ++r) {
+    const auto* m = mask.ptr<uint8_t>(r);
+    const bool lower = r >= mask.rows / 2;
+    for (int c = 0; c < mask.cols; ++c) {
+      const uint8_t v = m[c] < kNumClasses ? m[c] : 0;
+      ++s.pixels[v];
+      if (lower && v == static_cast<uint8_t>(ClassId::BlackStripe)) ++s.stripe_lower;
+    }
+  }
+  s.total = int64_t(mask.rows) * mask.cols;
+  return s;
+}
+
+FrameLabels frame_labels(const MaskStats& s) {
+  FrameLabels l;
+  l.stripe_visible = s.count(ClassId::BlackStripe) > 0;
+  l.stripe_foreground = double(s.stripe_lower) >= kStripeForegroundFraction * double(s.total);
+  l.window_visible = s.count(ClassId::LightWindow) > 0;
+  l.ball_visible = s.count(ClassId::GreenBall) > 0;
+  return l;
+}
+
+cv::Size parse_size(const std::string& text, const std::string& option) {
+  int w = 0, h = 0;
+  char x = 0, extra = 0;
+  const int n = std::sscanf(text.c_str(), "%d%c%d%c", &w, &x, &h, &extra);
+  util::require(n == 3 && (x == 'x' || x == 'X'), option,
+                "'" + text + "' is not WIDTHxHEIGHT (e.g. 720x480)");
+  util::require(w >= 32 && h >= 32 && w <= 8192 && h <= 8192, option,
+                "'" + text + "': width and height must be 32 .. 8192");
+  return {w, h};
+}
+
+}  // namespace wmscene::sim

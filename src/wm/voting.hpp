@@ -1,0 +1,105 @@
+// The paper's voting task (Experiments 2-4, WM-SPEC.md "The paper's voting task"): each blob's
+// percept p is offered twice, as p_L (votes target) and p_NL (votes non-target); the image is
+// target when more selected chunks are _L than _NL (a tie or nothing is non-target).
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "wm/working_memory.hpp"
+
+namespace wmscene::wm {
+
+// One labelled image as a list of chunk types (one percept name per blob; repeats allowed).
+struct VotingImage {
+  std::vector<std::string> percepts;
+  bool target = false;
+};
+
+struct VotingOptions {
+  // Capacity, alpha, epsilon, init, seed, OR code, fix flag. chunk_size is set to 2K and
+  // state_size to 1 by the task; the values given there are ignored.
+  Options wm;
+  int train_trials = 80;          // alternating target / non-target
+  int test_trials = 5000;         // images drawn at random
+  bool first_target = true;       // training trial 0 is a target image
+  bool learn_during_test = true;  // false: alpha = 0 while testing (truly frozen)
+  double test_epsilon = -1;       // epsilon while testing; < 0 = wm.epsilon
+  int window = 25;                // sliding window of the learning curve
+  uint64_t seed = 1;              // the random test draws
+  double state_value = 1.0;       // the one state value (the task has one state)
+  std::vector<std::string> percepts;  // the vocabulary; empty = the images' names, sorted
+
+  void Check() const;
+};
+
+// Order of the trials: image indices for training (alternating) and testing (random).
+struct VotingSchedule {
+  std::vector<size_t> train;
+  std::vector<size_t> test;
+};
+// Throws InputError when there is no target or no non-target image.
+VotingSchedule voting_schedule(const std::vector<VotingImage>& images, const VotingOptions& o);
+// The sorted distinct percept names of the images.
+std::vector<std::string> percept_vocabulary(const std::vector<VotingImage>& images);
+// Mean of correct over the trailing window (the first window-1 points over what exists).
+std::vector<double> sliding_mean(const std::vector<uint8_t>& correct, int window);
+
+// One vote.
+struct Vote {
+  bool target = false;
+  int landmark = 0, non_landmark = 0;     // selected _L and _NL chunks
+  std::vector<std::string> selected;      // chunk types, slot order
+  std::vector<int64_t> selected_blobs;    // index of each selected chunk's blob in the image
+  double value = 0.0;                     // critic value of the selected content
+};
+
+// The online voter: one episode with one tick per image.
+class Voter {
+ public:
+  // wm: capacity etc.; chunk_size / state_size are set from percepts.
+  Voter(const std::vector<std::string>& percepts, const Options& wm, double state_value = 1.0);
+  // Starts an episode (absorbing the pending reward), offers p_L and p_NL per blob, votes.
+  // InputError for a percept outside the vocabulary.
+  Vote vote(const std::vector<std::string>& blob_percepts);
+  // Reward 1 / 0 for the last vote against the image's label; applied at the next vote (or
+  // flush()), as the toolkit does.
+  void feedback(bool label);
+  void set_reward(double r) { wm_.set_reward(r); }
+  // Applies the pending final-reward update now.
+  void flush();
+  // Learning off: no per-tick update and alpha 0 for the final update.
+  void set_learning(bool on);
+  bool learning() const { return learning_; }
+
+  WorkingMemory& wm() { return wm_; }
+  const WorkingMemory& wm() const { return wm_; }
+  const std::vector<std::string>& percepts() const { return percepts_; }
+  void save(hid_t group) const;  // the memory plus the percepts and state value
+  static Voter load(hid_t group, const std::string& where);
+
+ private:
+  Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value);
+  int percept_id(const std::string& p) const;
+  std::vector<std::string> percepts_;
+  WorkingMemory wm_;
+  double state_value_;
+  bool learning_ = true;
+  double alpha_ = 0.0;
+  std::optional<bool> last_vote_;
+};
+
+struct VotingResult {
+  std::vector<uint8_t> train_correct;  // per training trial
+  std::vector<uint8_t> test_correct;   // per testing trial
+  std::vector<double> train_curve;     // sliding mean over training trials
+  int train_total = 0, test_total = 0; // correct trials
+  std::vector<CodeWeight> top_codes;   // the 10 largest learned conjunctive weights
+  double ms_per_trial = 0.0;           // median
+};
+
+VotingResult run_voting_experiment(const std::vector<VotingImage>& images,
+                                   const VotingOptions& options);
+
+}  // namespace wmscene::wm

@@ -1,0 +1,758 @@
+#include "wm/working_memory.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdlib>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "util/error.hpp"
+#include "util/h5.hpp"
+
+namespace wmscene::wm {
+
+using util::InputError;
+
+// ---------------------------------------------------------------------------------------------
+double& UnitMap::at_or_insert(uint64_t key, double init) {
+  if ((n_ + 1) * 2 > keys_.size()) grow();
+  size_t i = slot(key);
+  for (;; i = (i + 1) & mask_) {
+    if (keys_[i] == key) return vals_[i];
+    if (keys_[i] == kEmpty) break;
+  }
+  keys_[i] = key;
+  vals_[i] = init;
+  ++n_;
+  return vals_[i];
+}
+
+void UnitMap::grow() {
+  std::vector<uint64_t> old_k = std::move(keys_);
+  std::vector<double> old_v = std::move(vals_);
+  const size_t cap = std::max<size_t>(16, old_k.size() * 2);
+  keys_.assign(cap, kEmpty);
+  vals_.assign(cap, 0.0);
+  mask_ = cap - 1;
+  n_ = 0;
+  for (size_t i = 0; i < old_k.size(); ++i)
+    if (old_k[i] != kEmpty) at_or_insert(old_k[i], old_v[i]);
+}
+
+// ---------------------------------------------------------------------------------------------
+std::string to_string(OrCode c) {
+  switch (c) {
+    case OrCode::kNone: return "none";
+    case OrCode::kMax: return "max";
+    case OrCode::kNoisyOr: return "noisy-or";
+  }
+  return "none";
+}
+
+OrCode or_code_from_string(const std::string& s, const std::string& what) {
+  if (s == "none") return OrCode::kNone;
+  if (s == "max") return OrCode::kMax;
+  if (s == "noisy-or") return OrCode::kNoisyOr;
+  throw InputError(what + ": '" + s + "' is not none, max or noisy-or");
+}
+
+namespace {
+bool finite(double v) { return std::isfinite(v); }
+
+// (C+1)^W or 0 when it exceeds 2^62.
+uint64_t units_or_zero(int c, int w) {
+  if (c < 1 || w < 1) return 0;
+  uint64_t u = 1;
+  for (int i = 0; i < w; ++i) {
+    if (u > (uint64_t(1) << 62) / uint64_t(c + 1)) return 0;
+    u *= uint64_t(c + 1);
+  }
+  return u;
+}
+
+uint64_t mix(uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+}  // namespace
+
+uint64_t Options::conj_units() const { return units_or_zero(chunk_size, capacity); }
+
+void Options::Check() const {
+  util::require(capacity >= 1 && capacity <= 10, "wm.capacity",
+                std::to_string(capacity) + " is not in 1..10");
+  util::require(chunk_size >= 1, "wm.chunk_size", "must be at least 1");
+  util::require(state_size >= 0, "wm.state_size", "must not be negative");
+  util::require(conj_units() != 0, "wm.capacity",
+                "(chunk_size + 1)^capacity exceeds 2^62 conjunctive units");
+  util::require(finite(alpha) && alpha >= 0, "wm.alpha", "must be finite and >= 0");
+  util::require(finite(gamma) && gamma >= 0 && gamma <= 1, "wm.gamma", "must be in [0, 1]");
+  util::require(finite(lambda) && lambda >= 0 && lambda <= 1, "wm.lambda", "must be in [0, 1]");
+  util::require(finite(epsilon) && epsilon >= 0 && epsilon <= 1, "wm.epsilon",
+                "is a probability, must be in [0, 1]");
+  util::require(finite(init_mean), "wm.init_mean", "must be finite");
+  util::require(finite(init_spread) && init_spread >= 0, "wm.init_spread",
+                "must be finite and >= 0");
+}
+
+Chunk Chunk::one_hot(const std::string& type, int chunk_size, int hot, int64_t tag) {
+  util::require(hot >= 0 && hot < chunk_size, "chunk '" + type + "'",
+                "hot index " + std::to_string(hot) + " outside 0.." +
+                    std::to_string(chunk_size - 1));
+  Chunk c;
+  c.type = type;
+  c.features.assign(static_cast<size_t>(chunk_size), 0.0);
+  c.features[static_cast<size_t>(hot)] = 1.0;
+  c.tag = tag;
+  return c;
+}
+
+// ---------------------------------------------------------------------------------------------
+uint64_t content_count(int n, int capacity) {
+  uint64_t total = 0, perm = 1;
+  for (int k = 0; k <= std::min(n, capacity); ++k) {
+    total += perm;
+    perm *= uint64_t(n - k);
+  }
+  return total;
+}
+
+std::vector<int> content_at(int n, int capacity, uint64_t r) {
+  uint64_t perm = 1;
+  int k = 0;
+  for (; k <= std::min(n, capacity); ++k) {
+    if (r < perm) break;
+    r -= perm;
+    perm *= uint64_t(n - k);
+  }
+  util::require(k <= std::min(n, capacity), "content_at", "index beyond the content count");
+  std::vector<int> slots(static_cast<size_t>(k));
+  std::vector<int> avail(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) avail[size_t(i)] = i;
+  // perm = n!/(n-k)!; slot k-1 is the most significant digit (radix n), then k-2 (n-1), ...
+  uint64_t block = perm;
+  for (int j = k - 1, left = n; j >= 0; --j, --left) {
+    block /= uint64_t(left);
+    const size_t d = static_cast<size_t>(r / block);
+    r %= block;
+    slots[size_t(j)] = avail[d];
+    avail.erase(avail.begin() + static_cast<long>(d));
+  }
+  return slots;
+}
+
+// ---------------------------------------------------------------------------------------------
+WorkingMemory::WorkingMemory(const Options& options) : opt_(options), rng_(options.seed) {
+  opt_.Check();
+  S_ = uint64_t(opt_.state_size);
+  C_ = uint64_t(opt_.chunk_size);
+  W_ = uint64_t(opt_.capacity);
+  U_ = opt_.conj_units();
+  pow_.assign(W_ + 1, 1);
+  for (size_t i = 1; i <= W_; ++i) pow_[i] = pow_[i - 1] * (C_ + 1);
+  empty_tail_.assign(W_ + 1, 0);
+  for (size_t i = 1; i <= W_; ++i) empty_tail_[i] = empty_tail_[i - 1] * (C_ + 1) + C_;
+  small_w_.resize(S_ + C_ + 2);
+  for (uint64_t i = 0; i < S_; ++i) small_w_[i] = initial_weight(i);
+  for (uint64_t i = 0; i < C_ + 2; ++i) small_w_[S_ + i] = initial_weight(S_ + U_ + i);
+  start_unit_w_ = initial_weight(num_weights());
+  dense_ = U_ <= opt_.dense_limit;
+  if (dense_) {
+    conj_dense_.resize(U_);
+    for (uint64_t u = 0; u < U_; ++u) conj_dense_[u] = initial_weight(S_ + u);
+  }
+  state_.assign(S_, 0.0);
+}
+
+double WorkingMemory::initial_weight(uint64_t global) const {
+  const uint64_t z = mix(opt_.seed * 0x9E3779B97F4A7C15ULL + mix(global + 0x632BE59BD9B4E019ULL));
+  const double u = static_cast<double>(z >> 11) * 0x1.0p-53;
+  return opt_.init_mean + opt_.init_spread * (2.0 * u - 1.0);
+}
+
+void WorkingMemory::set_alpha(double a) {
+  util::require(finite(a) && a >= 0, "wm.alpha", "must be finite and >= 0");
+  opt_.alpha = a;
+}
+void WorkingMemory::set_epsilon(double e) {
+  util::require(finite(e) && e >= 0 && e <= 1, "wm.epsilon", "must be in [0, 1]");
+  opt_.epsilon = e;
+}
+void WorkingMemory::set_feature_names(const std::vector<std::string>& names) {
+  util::require(names.size() == C_, "wm.feature_names",
+                "has " + std::to_string(names.size()) + " names, chunk_size is " +
+                    std::to_string(C_));
+  feature_names_ = names;
+}
+void WorkingMemory::set_reward(double r) {
+  util::require(finite(r), "reward", "must be finite");
+  kept_reward_ = r;
+}
+
+double WorkingMemory::conj_weight(uint64_t unit) const {
+  if (dense_) return conj_dense_[unit];
+  const double* v = conj_sparse_.find(unit);
+  return v ? *v : initial_weight(S_ + unit);
+}
+void WorkingMemory::add_conj_weight(uint64_t unit, double delta) {
+  if (dense_)
+    conj_dense_[unit] += delta;
+  else
+    conj_sparse_.at_or_insert(unit, initial_weight(S_ + unit)) += delta;
+}
+
+double WorkingMemory::weight(uint64_t g) const {
+  if (g < S_) return small_w_[g];
+  if (g < S_ + U_) return conj_weight(g - S_);
+  if (g <= bias_index()) return small_w_[S_ + (g - S_ - U_)];
+  if (g == num_weights()) return start_unit_w_;
+  throw InputError("wm weight index " + std::to_string(g) + " out of range");
+}
+void WorkingMemory::set_weight(uint64_t g, double value) {
+  util::require(finite(value), "wm weight", "must be finite");
+  if (g < S_)
+    small_w_[g] = value;
+  else if (g < S_ + U_)
+    add_conj_weight(g - S_, value - conj_weight(g - S_));
+  else if (g <= bias_index())
+    small_w_[S_ + (g - S_ - U_)] = value;
+  else if (g == num_weights())
+    start_unit_w_ = value;
+  else
+    throw InputError("wm weight index " + std::to_string(g) + " out of range");
+}
+
+uint64_t WorkingMemory::conj_unit(const std::vector<int>& codes) const {
+  util::require(codes.size() == W_, "conj_unit", "needs one code per slot");
+  uint64_t u = 0;
+  for (int c : codes) {
+    util::require(c >= 0 && uint64_t(c) <= C_, "conj_unit", "code outside 0..C");
+    u = u * (C_ + 1) + uint64_t(c);
+  }
+  return u;
+}
+std::vector<int> WorkingMemory::slot_codes_of(uint64_t unit) const {
+  std::vector<int> codes(W_);
+  for (size_t j = W_; j-- > 0;) {
+    codes[j] = static_cast<int>(unit % (C_ + 1));
+    unit /= (C_ + 1);
+  }
+  return codes;
+}
+
+WorkingMemory::SlotCode WorkingMemory::code_of(const Chunk& c, const std::string& what) const {
+  util::require(c.features.size() == C_, what,
+                "chunk '" + c.type + "' has " + std::to_string(c.features.size()) +
+                    " features, chunk_size is " + std::to_string(C_));
+  SlotCode s;
+  int ones = 0;
+  for (size_t i = 0; i < C_; ++i) {
+    const double v = c.features[i];
+    util::require(finite(v) && v >= 0 && v <= 1, what,
+                  "chunk '" + c.type + "' feature " + std::to_string(i) + " not in [0, 1]");
+    if (v != 0) s.nz.emplace_back(static_cast<int>(i), v);
+    if (v == 1) ++ones;
+  }
+  if (s.nz.size() == 1 && ones == 1) s.hot = s.nz[0].first;
+  return s;
+}
+
+WorkingMemory::Input WorkingMemory::make_input(const std::vector<const SlotCode*>& slots,
+                                               bool start_unit) const {
+  Input x;
+  for (uint64_t i = 0; i < S_; ++i)
+    if (state_[i] != 0) x.entries.emplace_back(i, state_[i]);
+  const size_t k = slots.size();
+  if (start_unit) {
+    x.entries.emplace_back(num_weights(), 1.0);
+  } else {
+    // Outer product of the slot codes: recurse over the supports.
+    std::vector<std::pair<uint64_t, double>> terms{{0, 1.0}};
+    for (size_t j = 0; j < W_; ++j) {
+      std::vector<std::pair<uint64_t, double>> next;
+      if (j >= k) {
+        for (auto& t : terms) next.emplace_back(t.first * (C_ + 1) + C_, t.second);
+      } else {
+        for (auto& t : terms)
+          for (auto& f : slots[j]->nz)
+            next.emplace_back(t.first * (C_ + 1) + uint64_t(f.first), t.second * f.second);
+      }
+      terms.swap(next);
+    }
+    for (auto& t : terms) x.entries.emplace_back(S_ + t.first, t.second);
+  }
+  if (opt_.or_code != OrCode::kNone && k > 0) {
+    std::vector<double> orv(C_, opt_.or_code == OrCode::kMax ? 0.0 : 1.0);
+    for (size_t j = 0; j < k; ++j) {
+      std::vector<double> v(C_, 0.0);
+      for (auto& f : slots[j]->nz) v[size_t(f.first)] = f.second;
+      for (size_t i = 0; i < C_; ++i)
+        orv[i] = opt_.or_code == OrCode::kMax ? std::max(orv[i], v[i]) : orv[i] * (1.0 - v[i]);
+    }
+    for (size_t i = 0; i < C_; ++i) {
+      const double o = opt_.or_code == OrCode::kMax ? orv[i] : 1.0 - orv[i];
+      if (o != 0) x.entries.emplace_back(or_offset() + i, o);
+    }
+  }
+  x.entries.emplace_back(bias_index(), 1.0);
+  return x;
+}
+
+double WorkingMemory::value_of(const Input& x) const {
+  double v = 0;
+  for (auto& e : x.entries) v += weight(e.first) * e.second;
+  return v;
+}
+
+void WorkingMemory::absorb(const Input& x_prev, double delta) {
+  const double decay = opt_.gamma * opt_.lambda;
+  if (decay == 0)
+    trace_.clear();
+  else
+    for (auto& t : trace_) t.second *= decay;
+  for (auto& e : x_prev.entries) trace_[e.first] += e.second;
+  td_update(delta);
+}
+
+void WorkingMemory::td_update(double delta) {
+  const double step = opt_.alpha * delta;
+  if (step == 0) return;
+  for (auto& t : trace_) {
+    const uint64_t g = t.first;
+    const double d = step * t.second;
+    if (g < S_)
+      small_w_[g] += d;
+    else if (g < S_ + U_)
+      add_conj_weight(g - S_, d);
+    else if (g <= bias_index())
+      small_w_[S_ + (g - S_ - U_)] += d;
+    else
+      start_unit_w_ += d;
+  }
+}
+
+void WorkingMemory::start_episode(const std::vector<double>& state, double reward,
+                                  bool clear_contents) {
+  util::require(state.empty() || state.size() == S_, "state",
+                "has " + std::to_string(state.size()) + " values, state_size is " +
+                    std::to_string(S_));
+  for (double v : state) util::require(finite(v), "state", "values must be finite");
+  util::require(finite(reward), "reward", "must be finite");
+  if (has_prev_) absorb(prev_, kept_reward_ - value_of(prev_));
+  trace_.clear();
+  time_ = 0;
+  state_ = state.empty() ? std::vector<double>(S_, 0.0) : state;
+  kept_reward_ = reward;
+  if (clear_contents) {
+    contents_.clear();
+    content_codes_.clear();
+  }
+  std::vector<const SlotCode*> slots;
+  for (auto& c : content_codes_) slots.push_back(&c);
+  prev_ = make_input(slots, opt_.separate_start_unit);
+  has_prev_ = true;
+}
+
+void WorkingMemory::end_episode() {
+  if (has_prev_) absorb(prev_, kept_reward_ - value_of(prev_));
+  trace_.clear();
+  time_ = 0;
+  has_prev_ = false;
+  kept_reward_ = 0.0;
+}
+
+TickResult WorkingMemory::tick(const std::vector<Chunk>& candidates,
+                               const std::vector<double>& state, bool learn) {
+  if (!state.empty()) {
+    util::require(state.size() == S_, "state",
+                  "has " + std::to_string(state.size()) + " values, state_size is " +
+                      std::to_string(S_));
+    for (double v : state) util::require(finite(v), "state", "values must be finite");
+    state_ = state;
+  }
+  // The pool: candidates first, then the current contents.
+  std::vector<const Chunk*> pool;
+  std::vector<SlotCode> codes;
+  pool.reserve(candidates.size() + contents_.size());
+  codes.reserve(candidates.size() + contents_.size());
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    pool.push_back(&candidates[i]);
+    codes.push_back(code_of(candidates[i], "candidate " + std::to_string(i)));
+  }
+  for (size_t i = 0; i < contents_.size(); ++i) {
+    pool.push_back(&contents_[i]);
+    codes.push_back(content_codes_[i]);
+  }
+  const int n = static_cast<int>(pool.size());
+  const int kmax = std::min<int>(n, static_cast<int>(W_));
+
+  TickResult res;
+  std::vector<int> chosen;
+  if (opt_.epsilon > 0 && rng_.uniform() < opt_.epsilon) {
+    chosen = content_at(n, static_cast<int>(W_), rng_.below(content_count(n, int(W_))));
+    res.explored = true;
+    res.contents_considered = 1;
+  } else {
+    // Group pool chunks with equal codes: equal codes give equal values, so the distinct
+    // group tuples under the multiplicities cover every value.
+    std::vector<std::vector<int>> members;  // pool indices per group, ascending
+    std::vector<int> group_of(static_cast<size_t>(n));
+    bool all_hot = true;
+    {
+      std::map<std::vector<std::pair<int, double>>, int> seen;
+      for (int i = 0; i < n; ++i) {
+        auto it = seen.find(codes[size_t(i)].nz);
+        if (it == seen.end()) {
+          it = seen.emplace(codes[size_t(i)].nz, static_cast<int>(members.size())).first;
+          members.emplace_back();
+        }
+        members[size_t(it->second)].push_back(i);
+        group_of[size_t(i)] = it->second;
+        if (codes[size_t(i)].hot < 0) all_hot = false;
+      }
+    }
+    const size_t G = members.size();
+    std::vector<int> left(G);
+    for (size_t g = 0; g < G; ++g) left[g] = static_cast<int>(members[g].size());
+    std::vector<int> hot(G);
+    std::vector<double> orw(G, 0.0);
+    for (size_t g = 0; g < G; ++g) {
+      hot[g] = codes[size_t(members[g][0])].hot;
+      if (all_hot) orw[g] = small_w_[S_ + uint64_t(hot[g])];
+    }
+    const bool use_or = opt_.or_code != OrCode::kNone;
+
+    // First chunk tuple of a group tuple in enumeration order, as its comparison key.
+    auto first_key = [&](const std::vector<int>& gt, std::vector<int>& key) {
+      key.assign(1, static_cast<int>(gt.size()));
+      std::vector<size_t> used(G, 0);
+      for (size_t j = gt.size(); j-- > 0;) key.push_back(members[size_t(gt[j])][used[size_t(gt[j])]++]);
+    };
+    double best = -std::numeric_limits<double>::infinity();
+    std::vector<int> best_gt, cur, key_a, key_b;
+    uint64_t considered = 0;
+    auto offer = [&](double v) {
+      ++considered;
+      if (v > best) {
+        best = v;
+        best_gt = cur;
+      } else if (v == best) {
+        first_key(cur, key_a);
+        first_key(best_gt, key_b);
+        if (key_a < key_b) best_gt = cur;
+      }
+    };
+    if (all_hot) {
+      // Fast path: one weight lookup per content; OR part = sum of OR weights of the
+      // distinct hot indices (groups are distinct hot indices here).
+      cur.reserve(W_);
+      auto dfs = [&](auto&& self, int depth, uint64_t prefix, double or_sum) -> void {
+        const uint64_t unit = prefix * pow_[W_ - uint64_t(depth)] + empty_tail_[W_ - uint64_t(depth)];
+        offer(conj_weight(unit) + or_sum);
+        if (depth == kmax) return;
+        for (size_t g = 0; g < G; ++g) {
+          if (left[g] == 0) continue;
+          const bool first_use = left[g] == static_cast<int>(members[g].size());
+          --left[g];
+          cur.push_back(static_cast<int>(g));
+          self(self, depth + 1, prefix * (C_ + 1) + uint64_t(hot[g]),
+               or_sum + (use_or && first_use ? orw[g] : 0.0));
+          cur.pop_back();
+          ++left[g];
+        }
+      };
+      dfs(dfs, 0, 0, 0.0);
+    } else {
+      // General features: the value of each distinct group tuple from its sparse input.
+      auto dfs = [&](auto&& self, int depth) -> void {
+        std::vector<const SlotCode*> slots;
+        for (int g : cur) slots.push_back(&codes[size_t(members[size_t(g)][0])]);
+        offer(value_of(make_input(slots, false)));
+        if (depth == kmax) return;
+        for (size_t g = 0; g < G; ++g) {
+          if (left[g] == 0) continue;
+          --left[g];
+          cur.push_back(static_cast<int>(g));
+          self(self, depth + 1);
+          cur.pop_back();
+          ++left[g];
+        }
+      };
+      dfs(dfs, 0);
+    }
+    first_key(best_gt, key_a);
+    chosen.assign(key_a.rbegin(), key_a.rend() - 1);  // slots 0..k-1
+    res.contents_considered = considered;
+  }
+
+  // Release what was not chosen; the chosen chunks fill slots 0..k-1.
+  std::vector<Chunk> new_contents;
+  std::vector<SlotCode> new_codes;
+  for (int i : chosen) {
+    new_contents.push_back(*pool[size_t(i)]);
+    new_codes.push_back(codes[size_t(i)]);
+  }
+  contents_ = std::move(new_contents);
+  content_codes_ = std::move(new_codes);
+  std::vector<const SlotCode*> slots;
+  for (auto& c : content_codes_) slots.push_back(&c);
+  Input x = make_input(slots, false);
+  res.chosen = chosen;
+  res.value = value_of(x);
+  if (learn && has_prev_) {
+    res.delta = kept_reward_ + opt_.gamma * res.value - value_of(prev_);
+    absorb(prev_, res.delta);
+  }
+  prev_ = std::move(x);
+  has_prev_ = true;
+  ++time_;
+  return res;
+}
+
+std::vector<double> WorkingMemory::input_vector(const std::vector<Chunk>& slots,
+                                                const std::vector<double>& state) const {
+  util::require(slots.size() <= W_, "input_vector", "more slots than the capacity");
+  util::require(state.size() == S_, "input_vector", "state size differs from state_size");
+  std::vector<double> x(S_ + U_ + C_ + 1, 0.0);
+  for (size_t i = 0; i < S_; ++i) x[i] = state[i];
+  std::vector<std::vector<double>> code(W_, std::vector<double>(C_ + 1, 0.0));
+  for (size_t j = 0; j < W_; ++j) {
+    if (j < slots.size()) {
+      util::require(slots[j].features.size() == C_, "input_vector", "chunk size differs");
+      for (size_t i = 0; i < C_; ++i) code[j][i] = slots[j].features[i];
+    } else {
+      code[j][C_] = 1.0;
+    }
+  }
+  for (uint64_t u = 0; u < U_; ++u) {  // the full tensor product, slot 0 most significant
+    double p = 1.0;
+    uint64_t rest = u;
+    for (size_t j = W_; j-- > 0;) {
+      p *= code[j][rest % (C_ + 1)];
+      rest /= (C_ + 1);
+    }
+    x[S_ + u] = p;
+  }
+  if (opt_.or_code != OrCode::kNone && !slots.empty()) {
+    for (size_t i = 0; i <= C_; ++i) {
+      double o = opt_.or_code == OrCode::kMax ? 0.0 : 1.0;
+      for (size_t j = 0; j < slots.size(); ++j)
+        o = opt_.or_code == OrCode::kMax ? std::max(o, code[j][i]) : o * (1.0 - code[j][i]);
+      x[S_ + U_ + i] = opt_.or_code == OrCode::kMax ? o : 1.0 - o;
+    }
+  }
+  return x;
+}
+
+double WorkingMemory::value_of_input(const std::vector<double>& x) const {
+  util::require(x.size() == num_weights() - 1, "value_of_input", "input size differs");
+  double v = weight(bias_index());
+  for (size_t i = 0; i < x.size(); ++i)
+    if (x[i] != 0) v += weight(i) * x[i];
+  return v;
+}
+
+// ---------------------------------------------------------------------------------------------
+std::vector<uint64_t> WorkingMemory::changed_units() const {
+  std::vector<uint64_t> out;
+  if (dense_) {
+    for (uint64_t u = 0; u < U_; ++u)
+      if (conj_dense_[u] != initial_weight(S_ + u)) out.push_back(u);
+  } else {
+    conj_sparse_.for_each([&](uint64_t u, double v) {
+      if (v != initial_weight(S_ + u)) out.push_back(u);
+    });
+    std::sort(out.begin(), out.end());
+  }
+  return out;
+}
+
+std::vector<CodeWeight> WorkingMemory::top_codes(size_t k) const {
+  std::vector<CodeWeight> all;
+  for (uint64_t u : changed_units()) {
+    CodeWeight c;
+    c.unit = u;
+    c.slot_codes = slot_codes_of(u);
+    for (int code : c.slot_codes)
+      c.names.push_back(uint64_t(code) == C_ ? "Empty"
+                        : feature_names_.empty() ? "f" + std::to_string(code)
+                                                 : feature_names_[size_t(code)]);
+    c.weight = conj_weight(u);
+    all.push_back(std::move(c));
+  }
+  std::stable_sort(all.begin(), all.end(),
+                   [](const CodeWeight& a, const CodeWeight& b) { return a.weight > b.weight; });
+  if (all.size() > k) all.resize(k);
+  return all;
+}
+
+std::string WorkingMemory::format_top_codes(size_t k) const {
+  std::ostringstream os;
+  os << "rank  weight     slots (0.." << W_ - 1 << ")\n";
+  size_t r = 1;
+  for (auto& c : top_codes(k)) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%-5zu %-10.6f", r++, c.weight);
+    os << buf;
+    for (size_t j = 0; j < c.names.size(); ++j) os << (j ? ", " : " ") << c.names[j];
+    os << "\n";
+  }
+  return os.str();
+}
+
+std::string WorkingMemory::format_weights(size_t max_conj_rows) const {
+  std::ostringstream os;
+  char buf[96];
+  os << "part   index  name                      weight\n";
+  for (uint64_t i = 0; i < S_; ++i) {
+    std::snprintf(buf, sizeof buf, "state  %-6llu %-25s %.6f\n", (unsigned long long)i,
+                  ("s" + std::to_string(i)).c_str(), small_w_[i]);
+    os << buf;
+  }
+  for (uint64_t i = 0; i <= C_; ++i) {
+    const std::string name = i == C_ ? "Empty"
+                             : feature_names_.empty() ? "f" + std::to_string(i)
+                                                      : feature_names_[i];
+    std::snprintf(buf, sizeof buf, "or     %-6llu %-25s %.6f\n", (unsigned long long)i,
+                  name.c_str(), small_w_[S_ + i]);
+    os << buf;
+  }
+  std::snprintf(buf, sizeof buf, "bias   -      %-25s %.6f\n", "", small_w_[S_ + C_ + 1]);
+  os << buf;
+  const auto changed = changed_units();
+  size_t rows = 0;
+  for (uint64_t u : changed) {
+    if (rows++ == max_conj_rows) {
+      os << "conj   ... " << changed.size() - max_conj_rows << " more changed units\n";
+      break;
+    }
+    std::string names;
+    for (int code : slot_codes_of(u)) {
+      if (!names.empty()) names += ",";
+      names += uint64_t(code) == C_ ? "Empty"
+               : feature_names_.empty() ? "f" + std::to_string(code)
+                                        : feature_names_[size_t(code)];
+    }
+    std::snprintf(buf, sizeof buf, "conj   %-6llu ", (unsigned long long)u);
+    os << buf << names << "  " << conj_weight(u) << "\n";
+  }
+  os << "(" << U_ - changed.size() << " conjunctive units at their initial value)\n";
+  return os.str();
+}
+
+// ---------------------------------------------------------------------------------------------
+void WorkingMemory::save(hid_t group) const {
+  namespace h5 = util::h5;
+  h5::write_attr(group, "format", std::string("wmscene-wm"));
+  h5::write_attr(group, "format_version", int64_t(1));
+  h5::write_attr(group, "capacity", int64_t(opt_.capacity));
+  h5::write_attr(group, "chunk_size", int64_t(opt_.chunk_size));
+  h5::write_attr(group, "state_size", int64_t(opt_.state_size));
+  h5::write_attr(group, "or_code", to_string(opt_.or_code));
+  h5::write_attr(group, "alpha", opt_.alpha);
+  h5::write_attr(group, "gamma", opt_.gamma);
+  h5::write_attr(group, "lambda", opt_.lambda);
+  h5::write_attr(group, "epsilon", opt_.epsilon);
+  h5::write_attr(group, "init_mean", opt_.init_mean);
+  h5::write_attr(group, "init_spread", opt_.init_spread);
+  // As a decimal string: the seed is 64-bit unsigned.
+  h5::write_attr(group, "seed", std::to_string(opt_.seed));
+  h5::write_attr(group, "separate_start_unit", int64_t(opt_.separate_start_unit ? 1 : 0));
+  h5::write_attr(group, "dense_limit", std::to_string(opt_.dense_limit));
+  std::vector<double> st(small_w_.begin(), small_w_.begin() + long(S_));
+  std::vector<double> orw(small_w_.begin() + long(S_), small_w_.begin() + long(S_ + C_ + 1));
+  h5::write(group, "state_weights", st);
+  h5::write(group, "or_weights", orw);
+  h5::write(group, "bias", std::vector<double>{small_w_[S_ + C_ + 1], start_unit_w_});
+  const auto units = changed_units();
+  std::vector<double> vals;
+  for (uint64_t u : units) vals.push_back(conj_weight(u));
+  h5::write(group, "conj_units", units);
+  h5::write(group, "conj_weights", vals);
+  if (!feature_names_.empty()) h5::write_strings(group, "feature_names", feature_names_);
+}
+
+namespace {
+uint64_t parse_u64(const std::string& s, const std::string& what) {
+  util::require(!s.empty() && s.size() <= 20 && s.find_first_not_of("0123456789") == std::string::npos,
+                what, "'" + s + "' is not an unsigned integer");
+  errno = 0;
+  const unsigned long long v = std::strtoull(s.c_str(), nullptr, 10);
+  util::require(errno == 0, what, "'" + s + "' out of range");
+  return v;
+}
+void require_finite(const std::vector<double>& v, const std::string& what) {
+  for (size_t i = 0; i < v.size(); ++i)
+    util::require(std::isfinite(v[i]), what, "value " + std::to_string(i) + " is not finite");
+}
+}  // namespace
+
+WorkingMemory WorkingMemory::load(hid_t group, const std::string& where) {
+  namespace h5 = util::h5;
+  const std::string fmt = h5::read_attr_string(group, "format", where);
+  util::require(fmt == "wmscene-wm", where + " format", "'" + fmt + "' is not wmscene-wm");
+  const int64_t ver = h5::read_attr_int(group, "format_version", where);
+  util::require(ver == 1, where + " format_version", std::to_string(ver) + " is not 1");
+  Options o;
+  auto int_attr = [&](const char* name, int64_t lo, int64_t hi) {
+    const int64_t v = h5::read_attr_int(group, name, where);
+    util::require(v >= lo && v <= hi, where + " " + name,
+                  std::to_string(v) + " not in " + std::to_string(lo) + ".." + std::to_string(hi));
+    return static_cast<int>(v);
+  };
+  o.capacity = int_attr("capacity", 1, 10);
+  o.chunk_size = int_attr("chunk_size", 1, 1 << 30);
+  o.state_size = int_attr("state_size", 0, 1 << 30);
+  o.or_code = or_code_from_string(h5::read_attr_string(group, "or_code", where), where + " or_code");
+  o.alpha = h5::read_attr_double(group, "alpha", where);
+  o.gamma = h5::read_attr_double(group, "gamma", where);
+  o.lambda = h5::read_attr_double(group, "lambda", where);
+  o.epsilon = h5::read_attr_double(group, "epsilon", where);
+  o.init_mean = h5::read_attr_double(group, "init_mean", where);
+  o.init_spread = h5::read_attr_double(group, "init_spread", where);
+  o.seed = parse_u64(h5::read_attr_string(group, "seed", where), where + " seed");
+  o.separate_start_unit = int_attr("separate_start_unit", 0, 1) == 1;
+  o.dense_limit = parse_u64(h5::read_attr_string(group, "dense_limit", where), where + " dense_limit");
+  try {
+    o.Check();
+  } catch (const InputError& e) {
+    throw InputError(where + ": " + e.what());
+  }
+  WorkingMemory wm(o);
+  const auto st = h5::read<double>(group, "state_weights", where, {hsize_t(o.state_size)});
+  const auto orw = h5::read<double>(group, "or_weights", where, {hsize_t(o.chunk_size + 1)});
+  const auto bias = h5::read<double>(group, "bias", where, {2});
+  require_finite(st, where + " state_weights");
+  require_finite(orw, where + " or_weights");
+  require_finite(bias, where + " bias");
+  std::vector<hsize_t> dims;
+  const auto units = h5::read<uint64_t>(group, "conj_units", where, {h5::kAny}, &dims);
+  const auto vals = h5::read<double>(group, "conj_weights", where, {dims[0]});
+  require_finite(vals, where + " conj_weights");
+  for (size_t i = 0; i < units.size(); ++i) {
+    util::require(units[i] < wm.U_, where + " conj_units",
+                  "unit " + std::to_string(units[i]) + " >= (chunk_size+1)^capacity");
+    util::require(i == 0 || units[i] > units[i - 1], where + " conj_units",
+                  "not strictly ascending at " + std::to_string(i));
+  }
+  for (size_t i = 0; i < st.size(); ++i) wm.small_w_[i] = st[i];
+  for (size_t i = 0; i < orw.size(); ++i) wm.small_w_[wm.S_ + i] = orw[i];
+  wm.small_w_[wm.S_ + wm.C_ + 1] = bias[0];
+  wm.start_unit_w_ = bias[1];
+  for (size_t i = 0; i < units.size(); ++i)
+    wm.add_conj_weight(units[i], vals[i] - wm.conj_weight(units[i]));
+  if (h5::has(group, "feature_names")) {
+    const auto names = h5::read_strings(group, "feature_names", where);
+    util::require(names.size() == wm.C_, where + " feature_names",
+                  "has " + std::to_string(names.size()) + " names, chunk_size is " +
+                      std::to_string(wm.C_));
+    wm.feature_names_ = names;
+  }
+  return wm;
+}
+
+}  // namespace wmscene::wm

@@ -1,0 +1,227 @@
+// Working memory with conjunctive coding and TD(lambda) content selection: the behaviour of the
+// Working Memory Toolkit (WMtk 1.0.5) as ../shared/WM-SPEC.md states it, in our own design and
+// fast. docs/wm.md describes the semantics, the API and the options.
+//
+// Mapping to WMtk: Chunk (type string + features) ~ Chunk + user_chunk_function;
+// start_episode(state, reward) ~ newEpisode(); tick(candidates, state) ~ tickEpisodeClock();
+// set_reward(r) after a tick ~ the reward function WMtk calls at the end of the tick;
+// contents() ~ getChunk(i) / getNumberOfChunks().
+#pragma once
+#include <hdf5.h>
+
+#include <cstdint>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "util/rng.hpp"
+
+namespace wmscene::wm {
+
+// Open-addressing map unit -> weight for the changed conjunctive weights (keys < 2^63).
+class UnitMap {
+ public:
+  const double* find(uint64_t key) const {
+    if (n_ == 0) return nullptr;
+    for (size_t i = slot(key);; i = (i + 1) & mask_) {
+      if (keys_[i] == key) return &vals_[i];
+      if (keys_[i] == kEmpty) return nullptr;
+    }
+  }
+  // The stored value, inserting init when absent.
+  double& at_or_insert(uint64_t key, double init);
+  size_t size() const { return n_; }
+  template <class F>
+  void for_each(F&& f) const {
+    for (size_t i = 0; i < keys_.size(); ++i)
+      if (keys_[i] != kEmpty) f(keys_[i], vals_[i]);
+  }
+
+ private:
+  static constexpr uint64_t kEmpty = ~uint64_t(0);
+  size_t slot(uint64_t key) const {
+    return static_cast<size_t>((key * 0x9E3779B97F4A7C15ULL) >> 17) & mask_;
+  }
+  void grow();
+  std::vector<uint64_t> keys_;
+  std::vector<double> vals_;
+  size_t n_ = 0, mask_ = 0;
+};
+
+// How the OR code part of the critic's input is formed over the occupied slots.
+enum class OrCode { kNone, kMax, kNoisyOr };
+std::string to_string(OrCode c);
+OrCode or_code_from_string(const std::string& s, const std::string& what);  // InputError if bad
+
+struct Options {
+  int capacity = 1;             // W: the most chunks held at once (1..10)
+  int chunk_size = 1;           // C: features per chunk, each in [0, 1]
+  int state_size = 0;           // S: length of the state vector (0 = no state)
+  OrCode or_code = OrCode::kNone;  // OR code over the occupied slots
+  double alpha = 1e-4;          // learning rate (WMtk default 0.0001); >= 0
+  double gamma = 0.99;          // discount, in [0, 1]
+  double lambda = 0.0;          // eligibility-trace decay, in [0, 1]
+  double epsilon = 0.0;         // probability of a uniformly random content per tick, [0, 1]
+  double init_mean = 0.25;      // m: initial weights uniform in [m - spread, m + spread]
+  double init_spread = 0.001;   // WMtk's +-0.001; 0 makes every weight m (ties everywhere)
+  uint64_t seed = 1;            // initial weights (hash of seed and index) and exploration
+  // Fix flag (default off = the toolkit's behaviour): the input formed before the first
+  // selection of an episode uses its own conjunctive unit instead of the all-empty content's,
+  // so the per-tick update no longer drags "store nothing" toward gamma * V(chosen). See
+  // docs/wm.md "Where the faithful semantics fall short".
+  bool separate_start_unit = false;
+  // Conjunctive weights are kept in a dense array when (C+1)^W is at most this, otherwise in
+  // a hash map of the changed weights (the others are recomputed from the seed).
+  uint64_t dense_limit = uint64_t(1) << 21;
+
+  // Throws util::InputError naming the field when a value cannot be honoured.
+  void Check() const;
+  // (C+1)^W, the number of conjunctive units.
+  uint64_t conj_units() const;
+};
+
+// An item offered to the working memory. features: C values in [0, 1]. A one-hot chunk (one
+// feature exactly 1, the rest 0) takes the fast path.
+struct Chunk {
+  std::string type;              // the user's name for the chunk, e.g. "Object1_L"
+  std::vector<double> features;  // C values in [0, 1]
+  int64_t tag = -1;              // the user's id (e.g. a blob index), carried through untouched
+
+  static Chunk one_hot(const std::string& type, int chunk_size, int hot, int64_t tag = -1);
+};
+
+// Number of candidate contents for a pool of n chunks and capacity W:
+// sum over k = 0..min(n, W) of n! / (n - k)!.
+uint64_t content_count(int n, int capacity);
+// The r-th content (0-based) in enumeration order: pool indices for slots 0..k-1. Order: k
+// ascending (all-empty first), then lexicographic with the last filled slot most significant
+// (slot 0 varies fastest), pool indices ascending.
+std::vector<int> content_at(int n, int capacity, uint64_t r);
+
+// One conjunctive weight of the top-k listing (paper Tables 7-9).
+struct CodeWeight {
+  uint64_t unit = 0;              // conjunctive unit index (slot 0 most significant)
+  std::vector<int> slot_codes;    // per slot: feature index 0..C-1, or C for empty
+  std::vector<std::string> names; // per slot: feature name, or "Empty"
+  double weight = 0.0;
+};
+
+// What a tick did.
+struct TickResult {
+  std::vector<int> chosen;  // pool indices (candidates first, then the previous contents)
+  double value = 0.0;       // V of the chosen content (weights before this tick's update)
+  double delta = 0.0;       // TD error of this tick's update (0 when none)
+  bool explored = false;    // chosen at random (epsilon)
+  uint64_t contents_considered = 0;  // distinct contents evaluated
+};
+
+class WorkingMemory {
+ public:
+  explicit WorkingMemory(const Options& options);
+
+  const Options& options() const { return opt_; }
+  void set_alpha(double a);    // InputError when negative or not finite
+  void set_epsilon(double e);  // InputError outside [0, 1]
+  // Names of the C features (for one-hot chunks: the chunk type of each hot index), used by
+  // the inspection functions and saved with the weights. Size must be C.
+  void set_feature_names(const std::vector<std::string>& names);
+  const std::vector<std::string>& feature_names() const { return feature_names_; }
+
+  // Starts an episode: first the final-reward update delta = r - V(x_T) on the last input
+  // (r = the reward kept from the last tick), then clears traces and time, takes the state
+  // (S values; empty = all zeros) and the reward kept for the first tick's update, empties
+  // the memory when clear_contents, and forms x_0 without a selection.
+  void start_episode(const std::vector<double>& state = {}, double reward = 0.0,
+                     bool clear_contents = true);
+  // Ends the episode without starting another: the final-reward update, then no input is
+  // pending (the next start_episode makes no update).
+  void end_episode();
+  // One tick: pool = candidates + contents, selection, release, TD update with the previous
+  // input (when learn). state: S values for this tick (empty = unchanged).
+  TickResult tick(const std::vector<Chunk>& candidates, const std::vector<double>& state = {},
+                  bool learn = true);
+  // The reward of the tick just made (kept for the next update), WMtk's reward function.
+  void set_reward(double r);
+
+  const std::vector<Chunk>& contents() const { return contents_; }
+  int episode_time() const { return time_; }
+
+  // ---- the critic ----
+  // Global weight index: [0, S) state, [S, S+U) conjunctive (U = (C+1)^W), then C+1 OR
+  // weights, then the bias.
+  uint64_t num_weights() const { return S_ + U_ + (C_ + 1) + 1; }
+  double weight(uint64_t global) const;
+  void set_weight(uint64_t global, double value);
+  uint64_t conj_offset() const { return S_; }
+  uint64_t or_offset() const { return S_ + U_; }
+  uint64_t bias_index() const { return S_ + U_ + C_ + 1; }
+  // Conjunctive unit of per-slot codes (size W; code C = empty), slot 0 most significant.
+  uint64_t conj_unit(const std::vector<int>& slot_codes) const;
+  std::vector<int> slot_codes_of(uint64_t unit) const;
+  // The initial value of a weight (deterministic from seed and index).
+  double initial_weight(uint64_t global) const;
+
+  // The full input vector x (num_weights() - 1 values, bias excluded) of a content given as
+  // chunks in slots 0..k-1 (k <= W). The reference (slow) path; tests use it.
+  std::vector<double> input_vector(const std::vector<Chunk>& slots,
+                                   const std::vector<double>& state) const;
+  // V(x) = w . x + b for a full input vector.
+  double value_of_input(const std::vector<double>& x) const;
+
+  // ---- inspection ----
+  // The k largest conjunctive weights that learning has changed, largest first.
+  std::vector<CodeWeight> top_codes(size_t k) const;
+  std::string format_top_codes(size_t k) const;
+  // State, OR and bias weights and the changed conjunctive weights, one row each.
+  std::string format_weights(size_t max_conj_rows = 50) const;
+  // Conjunctive units whose weight differs from its initial value (ascending).
+  std::vector<uint64_t> changed_units() const;
+
+  // ---- persistence (util::h5) ----
+  // Writes options, feature names and weights (changed conjunctive weights only) into group.
+  // Contents, traces and the exploration generator are not saved: a loaded memory is at the
+  // start of an episode with its exploration re-seeded.
+  void save(hid_t group) const;
+  // Validates every field (types, shapes, ranges, NaN); messages name where + field.
+  static WorkingMemory load(hid_t group, const std::string& where);
+
+ private:
+  struct Input {  // a sparse input vector: global index -> value (bias included)
+    std::vector<std::pair<uint64_t, double>> entries;
+  };
+  struct SlotCode {  // sparse code of one occupied slot (last element 0)
+    int hot = -1;    // >= 0: one-hot feature index
+    std::vector<std::pair<int, double>> nz;  // non-zero features (general path)
+  };
+
+  double conj_weight(uint64_t unit) const;
+  void add_conj_weight(uint64_t unit, double delta);
+  double value_of(const Input& x) const;
+  Input make_input(const std::vector<const SlotCode*>& slots, bool start_unit) const;
+  void td_update(double delta);
+  void absorb(const Input& x_prev, double target_minus_value_sign);
+  SlotCode code_of(const Chunk& c, const std::string& what) const;
+
+  Options opt_;
+  uint64_t S_ = 0, C_ = 0, W_ = 0, U_ = 0;
+  std::vector<uint64_t> pow_;         // (C+1)^i
+  std::vector<uint64_t> empty_tail_;  // unit offset of i trailing empty slots
+  std::vector<double> small_w_;       // state, OR, bias weights (S + C + 2)
+  double start_unit_w_ = 0.0;         // separate_start_unit's weight
+  bool dense_ = true;
+  std::vector<double> conj_dense_;
+  UnitMap conj_sparse_;
+  std::vector<std::string> feature_names_;
+
+  std::vector<Chunk> contents_;
+  std::vector<SlotCode> content_codes_;
+  std::vector<double> state_;
+  Input prev_;  // x_{t-1}
+  bool has_prev_ = false;
+  double kept_reward_ = 0.0;
+  std::unordered_map<uint64_t, double> trace_;
+  int time_ = 0;
+  util::Rng rng_;
+};
+
+}  // namespace wmscene::wm

@@ -1,0 +1,277 @@
+// Feature engine: HSV binning, window grid, Gabor responses against 2-D correlation, and the
+// OpenCL path against the scalar path on the same frames.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "features/extract.hpp"
+#include "features/gabor.hpp"
+#include "features/hsv.hpp"
+#ifdef WMSCENE_HAVE_OPENCL
+#include "ocl/ocl.hpp"
+#endif
+#include "util/error.hpp"
+#include "util/rng.hpp"
+
+using namespace wmscene;
+using namespace wmscene::features;
+
+namespace {
+
+int bin(int b, int g, int r) { return hsv_bin(b, g, r, 100, 10, 10); }
+
+cv::Mat random_frame(int w, int h, uint64_t seed) {
+  util::Rng rng(seed);
+  cv::Mat m(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) m.at<cv::Vec3b>(y, x)[c] = static_cast<uint8_t>(rng.below(256));
+  return m;
+}
+
+// Smooth synthetic pattern: gradients, stripes at several orientations, flat patches.
+cv::Mat pattern_frame(int w, int h) {
+  cv::Mat m(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const double s = std::sin(x * 0.7 + y * 0.3) * 0.5 + 0.5;
+      const int flat = (x / 40 + y / 40) % 3;
+      m.at<cv::Vec3b>(y, x) = flat == 0 ? cv::Vec3b(30, 200, 230)
+                                        : cv::Vec3b(static_cast<uint8_t>(255 * s), static_cast<uint8_t>(x % 256),
+                                                    static_cast<uint8_t>(y % 256));
+    }
+  return m;
+}
+
+std::filesystem::path hallway_dir() {
+  return std::filesystem::path(WMSCENE_SOURCE_DIR) / ".." / "shared" / "data" / "rtabmap-hallway";
+}
+
+}  // namespace
+
+TEST(Hsv, HandComputedPixels) {
+  EXPECT_EQ(bin(0, 0, 0), 0);  // MAX = 0: h = s = v = 0
+  // Pure red: H 0, S 1 -> 9, V 1 -> 9.
+  EXPECT_EQ(bin(0, 0, 255), 0 * 100 + 9 * 10 + 9);
+  // Pure green: H 120 -> h = 1/3 -> floor(33.3) = 33.
+  EXPECT_EQ(bin(0, 255, 0), 33 * 100 + 99);
+  // Pure blue: H 240 -> 66.
+  EXPECT_EQ(bin(255, 0, 0), 66 * 100 + 99);
+  // Yellow (R = G = 255): R is MAX first -> H = 60 (G - B)/d = 60 -> h = 1/6 -> 16.
+  EXPECT_EQ(bin(0, 255, 255), 16 * 100 + 99);
+  // Magenta: R = MAX, G - B < 0 -> H = -60 + 360 = 300 -> floor(83.33) = 83.
+  EXPECT_EQ(bin(255, 0, 255), 83 * 100 + 99);
+  // Greys: H = 0, S = 0, V = floor(10 v).
+  EXPECT_EQ(bin(128, 128, 128), 5);
+  EXPECT_EQ(bin(255, 255, 255), 9);  // V = 1 -> clamped to 9
+  // Bin edges: V = 51/255 = 0.2 exactly -> vb 2; 50/255 -> 1.
+  EXPECT_EQ(bin(51, 51, 51), 2);
+  EXPECT_EQ(bin(50, 50, 50), 1);
+  // S = 0.5 exactly: MAX 200, MIN 100 -> sb 5; MIN 101 -> S < 0.5 -> 4.
+  EXPECT_EQ(bin(100, 100, 200) % 100 / 10, 5);
+  EXPECT_EQ(bin(101, 101, 200) % 100 / 10, 4);
+  // h = 0.01 exactly at H = 3.6 deg: R = 250, B = 0, G = 15 -> H = 60 * 15 / 250 = 3.6 -> bin 1.
+  EXPECT_EQ(bin(0, 15, 250) / 100, 1);
+  EXPECT_EQ(bin(0, 14, 250) / 100, 0);
+}
+
+TEST(WindowGrid, CountsForDesignAndTable2) {
+  FeatureParams p;
+  auto g = WindowGrid::of(720, 480, p);
+  EXPECT_EQ(g.cols, 71);
+  EXPECT_EQ(g.rows, 47);
+  EXPECT_EQ(g.count(), 3337);
+  const int n[] = {15, 18, 21, 24}, m[] = {10, 12, 14, 16};
+  for (int i = 0; i < 4; ++i) {
+    p.window = n[i];
+    p.shift = m[i];
+    g = WindowGrid::of(720, 480, p);
+    EXPECT_EQ(g.cols, (720 - n[i]) / m[i] + 1);
+    EXPECT_EQ(g.rows, (480 - n[i]) / m[i] + 1);
+    EXPECT_LE(g.x(g.count() - 1) + n[i], 720);  // no window crosses the border
+    EXPECT_GT(g.x(g.count() - 1) + m[i] + n[i], 720);  // and no further window fits
+  }
+  p = FeatureParams{};
+  EXPECT_THROW(WindowGrid::of(14, 100, p), util::InputError);
+  EXPECT_EQ(WindowGrid::of(15, 15, p).count(), 1);
+}
+
+TEST(Params, BadValuesNameTheField) {
+  FeatureParams p;
+  p.window = 0;
+  try {
+    p.Check();
+    FAIL();
+  } catch (const util::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("window"), std::string::npos);
+  }
+  p = FeatureParams{};
+  p.gabor_set = 4;
+  EXPECT_THROW(p.Check(), util::InputError);
+  EXPECT_THROW(DeviceSpec::parse("gpu"), util::InputError);
+  EXPECT_EQ(DeviceSpec::parse("opencl:1").index, 1);
+}
+
+// Scalar Gabor responses vs an independent 2-D correlation (OpenCV filter2D with masks built
+// from the formula, BORDER_REFLECT_101): per pixel within 1e-4 of that filter's RMS response.
+TEST(Gabor, ScalarMatchesFilter2DForEverySetIFilter) {
+  const cv::Mat bgr = pattern_frame(64, 48);
+  FeatureParams p;
+  cv::Mat bins, grey;
+  hsv_bins_and_grey(bgr, p, bins, grey);
+  GaborBank bank(GaborSet::paper(1));
+  ASSERT_EQ(bank.size(), 40);
+  for (const auto& f : bank.filters()) {
+    const cv::Mat c = gabor_complex_response(grey, f);
+    cv::Mat r[2];
+    gabor_real_responses(c, f.phi0, r[0], r[1]);
+    for (int which = 0; which < 2; ++which) {
+      cv::Mat ref;
+      cv::filter2D(grey, ref, CV_64F, bank.mask(f.index, which), cv::Point(-1, -1), 0, cv::BORDER_REFLECT_101);
+      const double rms = std::sqrt(cv::mean(ref.mul(ref))[0]);
+      double worst = 0;
+      cv::minMaxLoc(cv::abs(ref - r[which]), nullptr, &worst);
+      // (1e-12 floor: some masks vanish on the integer grid, e.g. lambda = sqrt 2 at 45 deg)
+      EXPECT_LE(worst, std::max(1e-4 * rms, 1e-12)) << "filter " << f.index << " phase " << which;
+    }
+  }
+}
+
+TEST(Gabor, MagnitudeDoesNotDependOnPhase) {
+  // Sets I and III differ in phi0 and sigma; with the same sigma the magnitudes agree.
+  GaborSet a = GaborSet::paper(1), b = GaborSet::paper(1);
+  b.phi0 = -M_PI / 4;
+  GaborBank ba(a), bb(b);
+  cv::Mat bins, grey;
+  hsv_bins_and_grey(pattern_frame(40, 30), FeatureParams{}, bins, grey);
+  cv::Mat r0, r1, s0, s1;
+  const auto& f = ba.filters()[7];
+  gabor_real_responses(gabor_complex_response(grey, f), a.phi0, r0, r1);
+  gabor_real_responses(gabor_complex_response(grey, bb.filters()[7]), b.phi0, s0, s1);
+  cv::Mat m1, m2;
+  cv::magnitude(r0, r1, m1);
+  cv::magnitude(s0, s1, m2);
+  EXPECT_LE(cv::norm(m1 - m2, cv::NORM_INF), 1e-12);
+  EXPECT_GT(cv::norm(r0 - s0, cv::NORM_INF), 1e-4);  // the real responses do differ
+}
+
+TEST(Scalar, HistogramsAndTextureAreWellFormed) {
+  FeatureParams p;
+  const auto f = extract_scalar(random_frame(60, 45, 3), p);
+  EXPECT_EQ(f.grid.count(), 5 * 4);
+  f.set.Check("scalar");
+  for (size_t r = 0; r < f.set.rows(); ++r) {
+    int sum = 0;
+    for (int64_t k = f.set.hist_indptr[r]; k < f.set.hist_indptr[r + 1]; ++k) sum += f.set.hist_counts[k];
+    EXPECT_EQ(sum, 225);
+    double t = 0;
+    for (int k = 0; k < 40; ++k) t += f.set.texture_row(r)[k];
+    EXPECT_NEAR(t, 1.0, 1e-5);
+  }
+  // A flat frame: one bin per window, and (masks keep their DC part) the same texture in
+  // every window; a black frame has zero texture (sum 0: left as is).
+  const auto flat = extract_scalar(cv::Mat(45, 45, CV_8UC3, cv::Scalar(10, 20, 30)), p);
+  for (size_t r = 0; r < flat.set.rows(); ++r) {
+    EXPECT_EQ(flat.set.hist_indptr[r + 1] - flat.set.hist_indptr[r], 1);
+    for (int k = 0; k < 40; ++k) EXPECT_NEAR(flat.set.texture_row(r)[k], flat.set.texture_row(0)[k], 1e-6);
+  }
+  const auto black = extract_scalar(cv::Mat(30, 30, CV_8UC3, cv::Scalar(0, 0, 0)), p);
+  for (float t : black.set.texture) EXPECT_EQ(t, 0.0f);
+}
+
+TEST(Scalar, GreyAnd16BitFramesAreAccepted) {
+  FeatureParams p;
+  p.gabor_set = 0;
+  cv::Mat grey(20, 20, CV_8UC1, cv::Scalar(100));
+  cv::Mat deep(20, 20, CV_16UC3, cv::Scalar(100 * 257, 100 * 257, 100 * 257));
+  const auto a = extract_scalar(grey, p), b = extract_scalar(deep, p);
+  EXPECT_EQ(a.set.hist_indices, b.set.hist_indices);
+  EXPECT_THROW(extract_scalar(cv::Mat(), p), util::InputError);
+  EXPECT_THROW(extract_scalar(cv::Mat(10, 10, CV_8UC3), p), util::InputError);
+}
+
+#ifdef WMSCENE_HAVE_OPENCL
+namespace {
+
+// Rule: texture within 1e-5 absolute everywhere; histograms identical in >= 99.5% of windows
+// (both paths use the same exact integer binning, so we expect 100%).
+void expect_paths_agree(const cv::Mat& frame, const FeatureParams& p, const std::string& what) {
+  Extractor ocl(p, DeviceSpec::parse("opencl"));
+  const auto a = ocl.extract(frame, what);
+  const auto b = extract_scalar(frame, p);
+  ASSERT_EQ(a.set.rows(), b.set.rows()) << what;
+  size_t same = 0;
+  for (size_t r = 0; r < a.set.rows(); ++r) {
+    const auto ab = a.set.hist_indptr[r], ae = a.set.hist_indptr[r + 1];
+    const auto bb = b.set.hist_indptr[r], be = b.set.hist_indptr[r + 1];
+    bool eq = (ae - ab) == (be - bb);
+    for (int64_t k = 0; eq && k < ae - ab; ++k)
+      eq = a.set.hist_indices[ab + k] == b.set.hist_indices[bb + k] && a.set.hist_counts[ab + k] == b.set.hist_counts[bb + k];
+    same += eq;
+  }
+  EXPECT_GE(static_cast<double>(same), 0.995 * a.set.rows()) << what;
+  ASSERT_EQ(a.set.texture.size(), b.set.texture.size());
+  double worst = 0;
+  for (size_t i = 0; i < a.set.texture.size(); ++i) worst = std::max(worst, double(std::fabs(a.set.texture[i] - b.set.texture[i])));
+  EXPECT_LE(worst, 1e-5) << what;
+}
+
+bool have_opencl() { return !ocl::list_devices().empty(); }
+
+}  // namespace
+
+TEST(OpenCL, MatchesScalarOnRandomAndPatternFrames) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  FeatureParams p;
+  expect_paths_agree(random_frame(97, 61, 11), p, "random 97x61");
+  expect_paths_agree(pattern_frame(160, 120), p, "pattern 160x120");
+  expect_paths_agree(pattern_frame(15, 15), p, "one window");
+  expect_paths_agree(pattern_frame(20, 16), p, "smaller than the radius");
+}
+
+TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  const cv::Mat frame = pattern_frame(120, 90);
+  for (int set : {0, 2, 3}) {
+    FeatureParams p;
+    p.gabor_set = set;
+    expect_paths_agree(frame, p, "gabor set " + std::to_string(set));
+  }
+  const int n[] = {18, 21, 24}, m[] = {12, 14, 16};
+  for (int i = 0; i < 3; ++i) {
+    FeatureParams p;
+    p.window = n[i];
+    p.shift = m[i];
+    expect_paths_agree(frame, p, "N=" + std::to_string(n[i]));
+  }
+}
+
+TEST(OpenCL, MatchesScalarOnRealHallwayFrames) {
+  const auto dir = hallway_dir();
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "../shared/data/rtabmap-hallway absent";
+  std::vector<std::filesystem::path> files;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    if (e.path().extension() == ".jpg") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  ASSERT_FALSE(files.empty());
+  for (size_t i = 0; i < files.size(); i += files.size() / 3 + 1) {
+    const cv::Mat img = cv::imread(files[i].string(), cv::IMREAD_COLOR);
+    expect_paths_agree(img, FeatureParams{}, files[i].filename().string());
+  }
+}
+
+TEST(OpenCL, BatchEqualsSingleFrames) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  Extractor ex(FeatureParams{}, DeviceSpec::parse("opencl"));
+  std::vector<cv::Mat> frames = {random_frame(80, 60, 1), pattern_frame(100, 70), random_frame(80, 60, 2)};
+  const auto batch = ex.extract_batch(frames);
+  ASSERT_EQ(batch.size(), 3u);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const auto one = ex.extract(frames[i]);
+    EXPECT_EQ(batch[i].set.hist_indices, one.set.hist_indices);
+    EXPECT_EQ(batch[i].set.texture, one.set.texture);
+  }
+}
+#endif
