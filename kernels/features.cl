@@ -47,53 +47,68 @@ __kernel void prepare(__global const uchar* bgr, const int width, const int heig
   if (inside >= 0 && inside < width) bins[y * width + inside] = (ushort)hsv_bin(b, g, r);
 }
 
-// One work-item per window: the distinct bins of its N x N pixels with their counts, in
-// ascending bin order, into slots [w * NN, w * NN + len).
+// One work-item per 8 windows (the lanes of ushort8): the window's N x N bins are sorted by a
+// bitonic network over NP (power of two >= NN) slots, padded with 0xFFFF, then run-length
+// coded: the distinct bins with their counts, ascending, into slots [w * NN, w * NN + len).
+// The network is branch-free across lanes, so it vectorises on CPUs.
 __kernel void hist_windows(__global const ushort* bins, const int width, const int cols,
                            const int windows, __global ushort* out_bins,
                            __global ushort* out_counts, __global int* out_len) {
-  const int w = get_global_id(0);
-  if (w >= windows) return;
-  const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
-  ushort key[NN];
-  ushort cnt[NN];
-  int n = 0;
-  for (int dy = 0; dy < WIN; ++dy) {
-    __global const ushort* row = bins + (y0 + dy) * width + x0;
-    for (int dx = 0; dx < WIN; ++dx) {
-      const ushort b = row[dx];
-      int j = 0;
-      while (j < n && key[j] != b) ++j;
-      if (j == n) {
-        key[n] = b;
-        cnt[n] = 0;
-        ++n;
+  const int w0 = get_global_id(0) * 8;
+  if (w0 >= windows) return;
+  ushort k[NP * 8];
+  for (int l = 0; l < 8; ++l) {
+    const int w = min(w0 + l, windows - 1);
+    const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
+    int i = 0;
+    for (int dy = 0; dy < WIN; ++dy) {
+      __global const ushort* row = bins + (y0 + dy) * width + x0;
+      for (int dx = 0; dx < WIN; ++dx, ++i) k[i * 8 + l] = row[dx];
+    }
+    for (; i < NP; ++i) k[i * 8 + l] = (ushort)0xFFFF;
+  }
+  for (int size = 2; size <= NP; size <<= 1) {
+    for (int step = size >> 1; step > 0; step >>= 1) {
+      for (int i = 0; i < NP; ++i) {
+        const int j = i ^ step;
+        if (j <= i) continue;
+        const ushort8 a = vload8(i, k), b = vload8(j, k);
+        const ushort8 lo = min(a, b), hi = max(a, b);
+        if ((i & size) == 0) {
+          vstore8(lo, i, k);
+          vstore8(hi, j, k);
+        } else {
+          vstore8(hi, i, k);
+          vstore8(lo, j, k);
+        }
       }
-      cnt[j]++;
     }
   }
-  for (int i = 1; i < n; ++i) {  // insertion sort of the (few) distinct bins
-    const ushort k = key[i], c = cnt[i];
-    int j = i - 1;
-    while (j >= 0 && key[j] > k) {
-      key[j + 1] = key[j];
-      cnt[j + 1] = cnt[j];
-      --j;
+  for (int l = 0; l < 8 && w0 + l < windows; ++l) {
+    const int w = w0 + l;
+    __global ushort* ob = out_bins + (size_t)w * NN;
+    __global ushort* oc = out_counts + (size_t)w * NN;
+    int n = 0;
+    ushort cur = k[l], run = 0;
+    for (int i = 0; i < NN; ++i) {
+      const ushort v = k[i * 8 + l];
+      if (v != cur) {
+        ob[n] = cur;
+        oc[n] = run;
+        ++n;
+        cur = v;
+        run = 0;
+      }
+      ++run;
     }
-    key[j + 1] = k;
-    cnt[j + 1] = c;
+    ob[n] = cur;
+    oc[n] = run;
+    out_len[w] = n + 1;
   }
-  __global ushort* ob = out_bins + (size_t)w * NN;
-  __global ushort* oc = out_counts + (size_t)w * NN;
-  for (int i = 0; i < n; ++i) {
-    ob[i] = key[i];
-    oc[i] = cnt[i];
-  }
-  out_len[w] = n;
 }
 
 // Mean of each texture plane over each window, then divided by the window's sum over the T
-// planes (left as is when the sum is 0). mag: T planes of width x height. out: windows x T.
+// planes (left as is when the sum is 0). mag: T planes of stride x height. out: windows x T.
 __kernel void window_texture(__global const float* mag, const int width, const int height,
                              const int cols, const int windows, const int planes,
                              __global float* out) {

@@ -1,4 +1,5 @@
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 
 #include "features/gabor.hpp"
@@ -9,7 +10,7 @@ namespace wmscene::features {
 
 namespace {
 
-constexpr int kMaxDeviceWindow = 64;  // N*N slots per window in private memory
+constexpr int kMaxDeviceWindow = 32;  // 8 x NP ushort slots in private memory
 
 struct LambdaPass {
   int radius = 0;
@@ -52,15 +53,17 @@ struct OclEngine::Impl {
   ocl::Kernel prepare, hist, texture;
   int pad = 0;
   // Buffers for the current frame size.
-  int width = 0, height = 0;
+  int width = 0, height = 0, stride = 0;  // stride: width rounded up to 8
   ocl::Buffer d_bgr, d_grey, d_bins, d_hist_bins, d_hist_counts, d_hist_len, d_rows, d_mag, d_tex;
 
   Impl(const FeatureParams& p, const ocl::DeviceInfo& dev) : params(p), ctx(dev), bank(GaborSet::paper(p.gabor_set == 0 ? 1 : p.gabor_set)) {
     const int nn = p.window * p.window;
+    int np2 = 1;
+    while (np2 < nn) np2 <<= 1;
     const std::string common = "-cl-mad-enable -D H_BINS=" + std::to_string(p.h_bins) +
                                " -D S_BINS=" + std::to_string(p.s_bins) + " -D V_BINS=" +
                                std::to_string(p.v_bins) + " -D WIN=" + std::to_string(p.window) +
-                               " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn);
+                               " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np2);
     prepare = ocl::Kernel(ctx.kernel("features.cl", common, "prepare"));
     hist = ocl::Kernel(ctx.kernel("features.cl", common, "hist_windows"));
     texture = ocl::Kernel(ctx.kernel("features.cl", common, "window_texture"));
@@ -126,11 +129,12 @@ struct OclEngine::Impl {
     if (w == width && h == height) return;
     width = w;
     height = h;
+    stride = (w + 7) / 8 * 8;
     const WindowGrid grid = WindowGrid::of(w, h, params);
     const size_t nn = static_cast<size_t>(params.window) * params.window;
     const size_t px = static_cast<size_t>(w) * h;
     d_bgr = ocl::Buffer(ctx, CL_MEM_READ_ONLY, px * 3);
-    d_grey = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(w + 2 * pad) * h * sizeof(float));
+    d_grey = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(stride + 2 * pad) * h * sizeof(float));
     d_bins = ocl::Buffer(ctx, CL_MEM_READ_WRITE, px * sizeof(uint16_t));
     d_hist_bins = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, grid.count() * nn * sizeof(uint16_t));
     d_hist_counts = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, grid.count() * nn * sizeof(uint16_t));
@@ -139,18 +143,35 @@ struct OclEngine::Impl {
     if (t > 0) {
       int max_planes = 0, max_r = 0;
       for (const auto& p : passes) max_planes = std::max(max_planes, p.planes), max_r = std::max(max_r, p.radius);
-      d_rows = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(max_planes) * w * (h + 2 * max_r) * sizeof(float));
-      d_mag = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * px * sizeof(float));
+      d_rows = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(max_planes) * stride * (h + 2 * max_r) * sizeof(float));
+      d_mag = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * stride * h * sizeof(float));
       d_tex = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, static_cast<size_t>(grid.count()) * t * sizeof(float));
     }
   }
 
+  static size_t env_size(const char* name, size_t dflt) {
+    const char* v = std::getenv(name);
+    return v ? static_cast<size_t>(std::atoi(v)) : dflt;
+  }
   void run2d(const ocl::Kernel& k, size_t gx, size_t gy) {
-    const size_t global[2] = {gx, gy};
-    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 2, nullptr, global, nullptr, 0, nullptr, nullptr));
+    const size_t lx = env_size("WMS_LX", 0), ly = env_size("WMS_LY", 1);
+    if (lx == 0) {
+      const size_t global[2] = {gx, gy};
+      CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 2, nullptr, global, nullptr, 0, nullptr, nullptr));
+      return;
+    }
+    const size_t global[2] = {(gx + lx - 1) / lx * lx, (gy + ly - 1) / ly * ly};
+    const size_t local[2] = {lx, ly};
+    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 2, nullptr, global, local, 0, nullptr, nullptr));
   }
   void run1d(const ocl::Kernel& k, size_t gx) {
-    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 1, nullptr, &gx, nullptr, 0, nullptr, nullptr));
+    const size_t l = env_size("WMS_L1", 0);
+    if (l == 0) {
+      CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 1, nullptr, &gx, nullptr, 0, nullptr, nullptr));
+      return;
+    }
+    const size_t g = (gx + l - 1) / l * l;
+    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 1, nullptr, &g, &l, 0, nullptr, nullptr));
   }
 
   // Host staging of one frame's raw results.
@@ -176,7 +197,7 @@ struct OclEngine::Impl {
     st.grid = WindowGrid::of(bgr.cols, bgr.rows, params);
     const int nwin = st.grid.count();
     const size_t nn = static_cast<size_t>(params.window) * params.window;
-    const int w = bgr.cols, h = bgr.rows, pw = w + 2 * pad;
+    const int w = bgr.cols, h = bgr.rows, pw = stride + 2 * pad;
     cl_command_queue q = ctx.queue();
     CL_CHECK(clEnqueueWriteBuffer(q, d_bgr.get(), CL_FALSE, 0, static_cast<size_t>(w) * h * 3, bgr.data, 0, nullptr, nullptr));
     mark(times ? times->upload_ms : clock_unused);
@@ -184,18 +205,18 @@ struct OclEngine::Impl {
     run2d(prepare, static_cast<size_t>(pw), static_cast<size_t>(h));
     mark(times ? times->prepare_ms : clock_unused);
     hist.arg(0, d_bins).arg(1, w).arg(2, st.grid.cols).arg(3, nwin).arg(4, d_hist_bins).arg(5, d_hist_counts).arg(6, d_hist_len);
-    run1d(hist, static_cast<size_t>(nwin));
+    run1d(hist, static_cast<size_t>((nwin + 7) / 8));
     mark(times ? times->hist_ms : clock_unused);
     const int t = params.texture_dims();
     if (t > 0) {
       for (auto& pass : passes) {
-        pass.rows.arg(0, d_grey).arg(1, w).arg(2, h).arg(3, pad).arg(4, pw).arg(5, pass.row_taps).arg(6, d_rows);
-        run2d(pass.rows, static_cast<size_t>(w), static_cast<size_t>(h + 2 * pass.radius));
-        pass.cols.arg(0, d_rows).arg(1, w).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag);
-        run2d(pass.cols, static_cast<size_t>(w), static_cast<size_t>(h));
+        pass.rows.arg(0, d_grey).arg(1, stride).arg(2, h).arg(3, pad).arg(4, pw).arg(5, pass.row_taps).arg(6, d_rows);
+        run2d(pass.rows, static_cast<size_t>(stride / 8), static_cast<size_t>(h + 2 * pass.radius));
+        pass.cols.arg(0, d_rows).arg(1, stride).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag);
+        run2d(pass.cols, static_cast<size_t>(stride / 8), static_cast<size_t>(h));
       }
       mark(times ? times->gabor_ms : clock_unused);
-      texture.arg(0, d_mag).arg(1, w).arg(2, h).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
+      texture.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
       run1d(texture, static_cast<size_t>(nwin));
       mark(times ? times->texture_ms : clock_unused);
     }

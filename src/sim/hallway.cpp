@@ -201,7 +201,7 @@ struct Scene {
   // Irradiance at p with normal n: ambient (brighter towards the window end), the ceiling
   // lights with inverse-square falloff, and the window's daylight.
   float irradiance(V3 p, V3 n) const {
-    float e = 0.30f + 0.15f * p.x / length;
+    float e = 0.38f + 0.15f * p.x / length;
     for (const auto& l : lights) {
       const V3 v = l.pos - p;
       const float d2 = dot(v, v);
@@ -231,9 +231,9 @@ struct Scene {
         if (cls == ClassId::BlackStripe)
           albedo = {0.060f, 0.062f, 0.066f};
         else if (cls == ClassId::YellowFloor)
-          albedo = {0.30f, 0.74f, 0.86f};
+          albedo = {0.24f, 0.78f, 0.93f};
         else
-          albedo = {0.84f, 0.86f, 0.85f};
+          albedo = {0.90f, 0.91f, 0.90f};
         albedo = (tone * speck) * albedo;
         const float gx = std::min(fract(ux), 1.f - fract(ux)) * tile;
         const float gy = std::min(fract(uy), 1.f - fract(uy)) * tile;
@@ -312,7 +312,7 @@ struct Scene {
         }
         const float a = 0.95f + 0.05f * vnoise(p.y * 5.f, p.z * 5.f, seed + 13) +
                         detail(f, 60.f) * 0.05f * (vnoise(p.y * 60.f, p.z * 60.f, seed + 14) - 0.5f);
-        albedo = a * V3{0.66f, 0.69f, 0.70f};
+        albedo = a * V3{0.55f, 0.57f, 0.58f};
         return irradiance(p, h.n) * albedo;
       }
       case kBallFace: {
@@ -353,6 +353,15 @@ struct Camera {
     return normalized(fwd + ((px - cx) / focal) * right + (-(py - cy) / focal) * up);
   }
 };
+
+// Approximately standard normal from one draw: the sum of four 16-bit uniforms (Irwin-Hall),
+// cheap enough for three values per pixel.
+inline float sensor_normal(util::Rng& rng) {
+  const uint64_t v = rng.next();
+  const float sum = float(v & 0xFFFF) + float((v >> 16) & 0xFFFF) + float((v >> 32) & 0xFFFF) +
+                    float(v >> 48);
+  return (sum - 131070.0f) * (1.0f / 37837.23f);
+}
 
 uint64_t row_seed(uint64_t seed, int row) {
   return seed * 0x9E3779B97F4A7C15ULL + static_cast<uint64_t>(row) * 0xD1B54A32D192ED03ULL + 1;
@@ -484,15 +493,32 @@ Frame render(const Hallway& hallway, const CameraPose& pose, const RenderOptions
       for (int c = 0; c < radiance.cols; ++c) {
         const Hit centre = scene.trace(cam.origin, cam.ray(float(c) + 0.5f, float(r) + 0.5f));
         m[c] = static_cast<uint8_t>(scene.classify(centre));
+        // Edges are anti-aliased by shading every sub-sample; inside one surface and class the
+        // centre is shaded alone (texture detail is already faded by its footprint).
+        Hit subs[16];
+        V3 dirs[16];
+        bool uniform = true;
+        const ClassId centre_class = static_cast<ClassId>(m[c]);
+        for (int sy = 0, i = 0; sy < ss; ++sy)
+          for (int sx = 0; sx < ss; ++sx, ++i) {
+            dirs[i] = cam.ray(float(c) + (float(sx) + 0.5f) / float(ss),
+                              float(r) + (float(sy) + 0.5f) / float(ss));
+            subs[i] = ss == 1 ? centre : scene.trace(cam.origin, dirs[i]);
+            uniform = uniform && subs[i].face == centre.face &&
+                      scene.classify(subs[i]) == centre_class;
+          }
         V3 sum{0, 0, 0};
-        for (int sy = 0; sy < ss; ++sy)
-          for (int sx = 0; sx < ss; ++sx) {
-            const V3 d = cam.ray(float(c) + (float(sx) + 0.5f) / float(ss),
-                                 float(r) + (float(sy) + 0.5f) / float(ss));
-            const Hit h = ss == 1 ? centre : scene.trace(cam.origin, d);
-            const V3 col = scene.shade(h, scene.classify(h), d, h.t * pixel_angle);
+        if (uniform) {
+          const V3 d = cam.ray(float(c) + 0.5f, float(r) + 0.5f);
+          sum = (float(ss * ss) / (1.0f + falloff * centre.t)) *
+                scene.shade(centre, centre_class, d, centre.t * pixel_angle * float(ss));
+        } else {
+          for (int i = 0; i < ss * ss; ++i) {
+            const Hit& h = subs[i];
+            const V3 col = scene.shade(h, scene.classify(h), dirs[i], h.t * pixel_angle);
             sum = sum + (1.0f / (1.0f + falloff * h.t)) * col;
           }
+        }
         const float dx = float(c) + 0.5f - cam.cx, dy = float(r) + 0.5f - cam.cy;
         const float k = gain * inv_ss2 * (1.0f - vignette * (dx * dx + dy * dy) / diag2);
         px[c] = cv::Vec3f(sum.x * k * tint[0], sum.y * k * tint[1], sum.z * k * tint[2]);
@@ -514,7 +540,7 @@ Frame render(const Hallway& hallway, const CameraPose& pose, const RenderOptions
       for (int c = 0; c < radiance.cols; ++c)
         for (int ch = 0; ch < 3; ++ch) {
           const float v = px[c][ch];
-          const float n = sigma > 0 ? sigma * (0.5f + 0.5f * clamp01(v)) * float(rng.normal()) : 0.f;
+          const float n = sigma > 0 ? sigma * (0.5f + 0.5f * clamp01(v)) * sensor_normal(rng) : 0.f;
           const float level = 255.f * v + n;
           o[c][ch] = static_cast<uint8_t>(level <= 0.f ? 0 : (level >= 255.f ? 255 : int(level + 0.5f)));
         }

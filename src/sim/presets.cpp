@@ -192,7 +192,7 @@ void plan_exp4(PresetPlan& plan, util::Rng& rng) {
       };
     } else {  // neither: facing the dark end or a side wall
       sample = [&](util::Rng& r) {
-        const double heading = r.bernoulli(0.3) ? (r.bernoulli(0.5) ? 1 : -1) * r.uniform(60, 110)
+        const double heading = r.bernoulli(0.3) ? (r.bernoulli(0.5) ? 1 : -1) * r.uniform(35, 70)
                                                 : 180.0 + r.uniform(-25, 25);
         return Candidate{pose_at(r.uniform(0.6, length - 0.6), r.uniform(-0.7, 0.7), heading,
                                  r.uniform(-13, -3)),

@@ -1,0 +1,196 @@
+#include "baselines/baselines.hpp"
+
+#include <cmath>
+#include <opencv2/ml.hpp>
+
+#include "util/error.hpp"
+#include "util/h5.hpp"
+#include "util/rng.hpp"
+
+namespace wmscene::baselines {
+
+namespace {
+void check_x(const std::vector<double>& x, size_t k, const std::string& what) {
+  util::require(x.size() == k, what,
+                "vector has " + std::to_string(x.size()) + " values, expected " + std::to_string(k));
+}
+std::vector<double> finite_vec(hid_t g, const std::string& name, const std::string& where,
+                               hsize_t n) {
+  auto v = util::h5::read<double>(g, name, where, {n});
+  for (double d : v) util::require(std::isfinite(d), where + " " + name, "value is not finite");
+  return v;
+}
+std::vector<std::string> vocab(const wm::VotingOptions& o, const std::vector<wm::VotingImage>& im) {
+  return o.percepts.empty() ? wm::percept_vocabulary(im) : o.percepts;
+}
+}  // namespace
+
+std::vector<double> presence_vector(const std::vector<std::string>& blob_percepts,
+                                    const std::vector<std::string>& percepts) {
+  std::vector<double> x(percepts.size(), 0.0);
+  for (auto& p : blob_percepts) {
+    size_t i = 0;
+    while (i < percepts.size() && percepts[i] != p) ++i;
+    util::require(i < percepts.size(), "percept '" + p + "'", "not in the vocabulary");
+    x[i] = 1.0;
+  }
+  return x;
+}
+
+void PerceptronOptions::Check() const {
+  util::require(std::isfinite(alpha) && alpha > 0, "perceptron.alpha", "must be > 0");
+  util::require(std::isfinite(init_spread) && init_spread >= 0, "perceptron.init_spread",
+                "must be >= 0");
+}
+void SvmOptions::Check() const {
+  util::require(std::isfinite(c) && c > 0, "svm.c", "must be > 0");
+}
+
+Perceptron::Perceptron(const std::vector<std::string>& percepts, const PerceptronOptions& o)
+    : percepts_(percepts), opt_(o) {
+  o.Check();
+  util::Rng rng(o.seed);
+  for (size_t i = 0; i < percepts.size(); ++i) w_.push_back(rng.uniform(-1, 1) * o.init_spread);
+  bias_ = rng.uniform(-1, 1) * o.init_spread;
+}
+double Perceptron::output(const std::vector<double>& x) const {
+  check_x(x, w_.size(), "perceptron input");
+  double net = bias_;
+  for (size_t i = 0; i < x.size(); ++i) net += w_[i] * x[i];
+  return 1.0 / (1.0 + std::exp(-net));
+}
+void Perceptron::train(const std::vector<double>& x, bool label) {
+  const double err = (label ? 1.0 : 0.0) - output(x);
+  for (size_t i = 0; i < x.size(); ++i) w_[i] += opt_.alpha * err * x[i];
+  bias_ += opt_.alpha * err;
+}
+void Perceptron::save(hid_t g) const {
+  util::h5::write_attr(g, "format", std::string("wmscene-perceptron"));
+  util::h5::write_attr(g, "alpha", opt_.alpha);
+  util::h5::write_strings(g, "percepts", percepts_);
+  util::h5::write(g, "weights", w_);
+  util::h5::write(g, "bias", std::vector<double>{bias_});
+}
+Perceptron Perceptron::load(hid_t g, const std::string& where) {
+  const auto fmt = util::h5::read_attr_string(g, "format", where);
+  util::require(fmt == "wmscene-perceptron", where + " format", "'" + fmt + "' is not wmscene-perceptron");
+  PerceptronOptions o;
+  o.alpha = util::h5::read_attr_double(g, "alpha", where);
+  try { o.Check(); } catch (const util::InputError& e) { throw util::InputError(where + ": " + e.what()); }
+  const auto percepts = util::h5::read_strings(g, "percepts", where);
+  Perceptron p(percepts, o);
+  p.w_ = finite_vec(g, "weights", where, percepts.size());
+  p.bias_ = finite_vec(g, "bias", where, 1)[0];
+  return p;
+}
+
+LinearSvm::LinearSvm(const std::vector<std::string>& percepts, const SvmOptions& o)
+    : percepts_(percepts), opt_(o), w_(percepts.size(), 0.0) {
+  o.Check();
+}
+void LinearSvm::train(const std::vector<std::vector<double>>& xs, const std::vector<bool>& labels) {
+  util::require(xs.size() == labels.size() && !xs.empty(), "svm training", "needs vectors and labels");
+  bool pos = false, neg = false;
+  for (bool l : labels) (l ? pos : neg) = true;
+  util::require(pos && neg, "svm training", "needs both target and non-target images");
+  const int k = static_cast<int>(percepts_.size());
+  cv::Mat data(static_cast<int>(xs.size()), k, CV_32F), resp(static_cast<int>(xs.size()), 1, CV_32S);
+  for (size_t i = 0; i < xs.size(); ++i) {
+    check_x(xs[i], size_t(k), "svm input");
+    for (int j = 0; j < k; ++j) data.at<float>(int(i), j) = static_cast<float>(xs[i][size_t(j)]);
+    resp.at<int>(int(i)) = labels[i] ? 1 : 0;
+  }
+  auto svm = cv::ml::SVM::create();
+  svm->setType(cv::ml::SVM::C_SVC);
+  svm->setKernel(cv::ml::SVM::LINEAR);
+  svm->setC(opt_.c);
+  svm->setTermCriteria(cv::TermCriteria(cv::TermCriteria::MAX_ITER + cv::TermCriteria::EPS, 10000, 1e-7));
+  if (!svm->train(data, cv::ml::ROW_SAMPLE, resp)) throw util::Error("svm training: OpenCV failed");
+  const cv::Mat sv = svm->getSupportVectors();  // linear: one compressed vector
+  cv::Mat alpha, idx;
+  const double rho = svm->getDecisionFunction(0, alpha, idx);
+  for (int j = 0; j < k; ++j) w_[size_t(j)] = sv.at<float>(0, j) * alpha.at<double>(0);
+  b_ = -rho;
+  // OpenCV's sign convention: align "> 0" with the class predict() calls target.
+  int agree = 0;
+  for (size_t i = 0; i < xs.size(); ++i) {
+    const float p = svm->predict(data.row(int(i)));
+    agree += ((decision(xs[i]) > 0) == (p > 0.5f)) ? 1 : -1;
+  }
+  if (agree < 0) {
+    for (auto& v : w_) v = -v;
+    b_ = -b_;
+  }
+}
+double LinearSvm::decision(const std::vector<double>& x) const {
+  check_x(x, w_.size(), "svm input");
+  double d = b_;
+  for (size_t i = 0; i < x.size(); ++i) d += w_[i] * x[i];
+  return d;
+}
+void LinearSvm::save(hid_t g) const {
+  util::h5::write_attr(g, "format", std::string("wmscene-linear-svm"));
+  util::h5::write_attr(g, "c", opt_.c);
+  util::h5::write_strings(g, "percepts", percepts_);
+  util::h5::write(g, "weights", w_);
+  util::h5::write(g, "bias", std::vector<double>{b_});
+}
+LinearSvm LinearSvm::load(hid_t g, const std::string& where) {
+  const auto fmt = util::h5::read_attr_string(g, "format", where);
+  util::require(fmt == "wmscene-linear-svm", where + " format", "'" + fmt + "' is not wmscene-linear-svm");
+  SvmOptions o;
+  o.c = util::h5::read_attr_double(g, "c", where);
+  try { o.Check(); } catch (const util::InputError& e) { throw util::InputError(where + ": " + e.what()); }
+  const auto percepts = util::h5::read_strings(g, "percepts", where);
+  LinearSvm s(percepts, o);
+  s.w_ = finite_vec(g, "weights", where, percepts.size());
+  s.b_ = finite_vec(g, "bias", where, 1)[0];
+  return s;
+}
+
+BaselineResult run_perceptron_experiment(const std::vector<wm::VotingImage>& images,
+                                         const wm::VotingOptions& options,
+                                         const PerceptronOptions& po) {
+  const auto sched = wm::voting_schedule(images, options);
+  const auto v = vocab(options, images);
+  Perceptron p(v, po);
+  BaselineResult r;
+  for (size_t i : sched.train) {
+    const auto x = presence_vector(images[i].percepts, v);
+    r.train_correct.push_back(p.predict(x) == images[i].target);
+    p.train(x, images[i].target);
+  }
+  for (size_t i : sched.test) {
+    const auto x = presence_vector(images[i].percepts, v);
+    r.test_correct.push_back(p.predict(x) == images[i].target);
+    if (options.learn_during_test) p.train(x, images[i].target);
+  }
+  r.train_curve = wm::sliding_mean(r.train_correct, options.window);
+  for (auto c : r.train_correct) r.train_total += c;
+  for (auto c : r.test_correct) r.test_total += c;
+  return r;
+}
+
+BaselineResult run_svm_experiment(const std::vector<wm::VotingImage>& images,
+                                  const wm::VotingOptions& options, const SvmOptions& so) {
+  const auto sched = wm::voting_schedule(images, options);
+  const auto v = vocab(options, images);
+  LinearSvm s(v, so);
+  std::vector<std::vector<double>> xs;
+  std::vector<bool> ls;
+  for (size_t i : sched.train) {
+    xs.push_back(presence_vector(images[i].percepts, v));
+    ls.push_back(images[i].target);
+  }
+  s.train(xs, ls);
+  BaselineResult r;
+  for (size_t t = 0; t < xs.size(); ++t) r.train_correct.push_back(s.predict(xs[t]) == ls[t]);
+  for (size_t i : sched.test)
+    r.test_correct.push_back(s.predict(presence_vector(images[i].percepts, v)) == images[i].target);
+  r.train_curve = wm::sliding_mean(r.train_correct, options.window);
+  for (auto c : r.train_correct) r.train_total += c;
+  for (auto c : r.test_correct) r.test_total += c;
+  return r;
+}
+
+}  // namespace wmscene::baselines

@@ -1,0 +1,84 @@
+// Baselines of the paper's Experiment 5 on the binary "percept present" vectors: the sigmoid
+// perceptron of eqs. 7-9 and a linear SVM (OpenCV ml::SVM, linear kernel). Same training
+// trials and test draws as the working memory (wm::voting_schedule); output > 0.5 is target.
+#pragma once
+#include <hdf5.h>
+
+#include <string>
+#include <vector>
+
+#include "wm/voting.hpp"
+
+namespace wmscene::baselines {
+
+// x_i = 1 when the image has one or more blobs of percepts[i].
+std::vector<double> presence_vector(const std::vector<std::string>& blob_percepts,
+                                    const std::vector<std::string>& percepts);
+
+struct PerceptronOptions {
+  double alpha = 0.1;        // learning rate of eqs. 8-9, > 0
+  double init_spread = 0.0;  // initial weights and bias uniform in [-spread, spread]
+  uint64_t seed = 1;         // initial weights
+  void Check() const;
+};
+
+class Perceptron {
+ public:
+  Perceptron(const std::vector<std::string>& percepts, const PerceptronOptions& o = {});
+  double output(const std::vector<double>& x) const;  // eq. 7, sigmoid
+  bool predict(const std::vector<double>& x) const { return output(x) > 0.5; }
+  void train(const std::vector<double>& x, bool label);  // eqs. 8-9
+  const std::vector<double>& weights() const { return w_; }
+  double bias() const { return bias_; }
+  const std::vector<std::string>& percepts() const { return percepts_; }
+  void save(hid_t group) const;
+  static Perceptron load(hid_t group, const std::string& where);
+
+ private:
+  std::vector<std::string> percepts_;
+  PerceptronOptions opt_;
+  std::vector<double> w_;
+  double bias_ = 0.0;
+};
+
+struct SvmOptions {
+  double c = 1.0;  // penalty C of eq. 10, > 0
+  void Check() const;
+};
+
+// Linear SVM: trained with OpenCV, kept as w . x + b (> 0 = target).
+class LinearSvm {
+ public:
+  LinearSvm(const std::vector<std::string>& percepts, const SvmOptions& o = {});
+  // xs: one presence vector per training image. InputError when one class is missing.
+  void train(const std::vector<std::vector<double>>& xs, const std::vector<bool>& labels);
+  double decision(const std::vector<double>& x) const;
+  bool predict(const std::vector<double>& x) const { return decision(x) > 0; }
+  const std::vector<double>& weights() const { return w_; }
+  double bias() const { return b_; }
+  void save(hid_t group) const;
+  static LinearSvm load(hid_t group, const std::string& where);
+
+ private:
+  std::vector<std::string> percepts_;
+  SvmOptions opt_;
+  std::vector<double> w_;
+  double b_ = 0.0;
+};
+
+struct BaselineResult {
+  std::vector<uint8_t> train_correct, test_correct;  // per trial (train: before the update)
+  std::vector<double> train_curve;                   // sliding mean (options.window)
+  int train_total = 0, test_total = 0;
+};
+
+// The perceptron: trained online over the training trials; learning during testing follows
+// options.learn_during_test (the spec's toolkit comparison: frozen).
+BaselineResult run_perceptron_experiment(const std::vector<wm::VotingImage>& images,
+                                         const wm::VotingOptions& options,
+                                         const PerceptronOptions& p = {});
+// The SVM: trained once on the images of the training trials, then tested.
+BaselineResult run_svm_experiment(const std::vector<wm::VotingImage>& images,
+                                  const wm::VotingOptions& options, const SvmOptions& s = {});
+
+}  // namespace wmscene::baselines
