@@ -75,45 +75,58 @@ inline float float_above(double x) {
   return std::nextafter(static_cast<float>(x), kInfF);
 }
 
-// Lower bounds of 16 lanes (column-major summaries, lane stride = cap). Writes the bound of
-// the full distance to lb[] and the texture part (already with slack) to tlb[].
-inline void lane_bounds(const float* __restrict H, const float* __restrict X, size_t cap, size_t base,
-                        const float* __restrict uh, const float* __restrict ut, int G, int Gt,
-                        float inv_pixels, float* __restrict lb, float* __restrict tlb) {
-  float h2[kLanes] = {}, t[kLanes] = {};
+// 16 floats / 8 doubles as one value (GCC/Clang vector extensions: AVX-512, two AVX2 or
+// four SSE registers, whatever the target has).
+typedef float Lanes16 __attribute__((vector_size(64)));
+typedef double Lanes8d __attribute__((vector_size(64)));
+inline Lanes16 load16(const float* p) {
+  Lanes16 v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store16(float* p, Lanes16 v) { __builtin_memcpy(p, &v, sizeof v); }
+inline Lanes16 abs16(Lanes16 v) { return v < 0 ? -v : v; }
+
+// Lower bounds of the 16 lanes of one block (block layout: G hist vectors of 16 lanes, then
+// Gt texture vectors, contiguous). Writes the bound of the full distance to lb[] and the
+// texture part (already with slack) to tlb[].
+inline void lane_bounds(const float* __restrict block, const float* __restrict uh, const float* __restrict ut,
+                        int G, int Gt, float inv_pixels, float* __restrict lb, float* __restrict tlb) {
+  Lanes16 h2 = {}, t = {};
   for (int g = 0; g < G; ++g) {
-    const float* col = H + g * cap + base;
-    const float ug = uh[g];
-    for (int l = 0; l < kLanes; ++l) {
-      const float d = col[l] - ug;
-      h2[l] += d * d;
-    }
+    const Lanes16 d = load16(block + g * kLanes) - uh[g];
+    h2 += d * d;
   }
-  for (int g = 0; g < Gt; ++g) {
-    const float* col = X + g * cap + base;
-    const float ug = ut[g];
-    for (int l = 0; l < kLanes; ++l) t[l] += std::fabs(col[l] - ug);
-  }
-  for (int l = 0; l < kLanes; ++l) {
-    tlb[l] = t[l] * (1.0f - kBoundRelSlack) - kBoundAbsSlack;
-    lb[l] = (std::sqrt(h2[l]) * inv_pixels + t[l]) * (1.0f - kBoundRelSlack) - kBoundAbsSlack;
-  }
+  const float* X = block + G * kLanes;
+  for (int g = 0; g < Gt; ++g) t += abs16(load16(X + g * kLanes) - ut[g]);
+  Lanes16 h;
+  for (int l = 0; l < kLanes; ++l) h[l] = std::sqrt(h2[l]);
+  const float keep = 1.0f - kBoundRelSlack;
+  store16(tlb, t * keep - kBoundAbsSlack);
+  store16(lb, (h * inv_pixels + t) * keep - kBoundAbsSlack);
 }
 
-// Column-major copy of the bound summaries of a range of rows, lanes padded to 16.
+// The bound summaries of a list of rows in blocks of 16 lanes: block b holds, contiguous,
+// G hist vectors then Gt texture vectors of 16 lanes (one stream through memory per scan).
 struct Columns {
-  size_t cap = 0;
-  std::vector<float> H, X, core;
+  size_t cap = 0;     // lanes (rows rounded up to 16)
+  size_t stride = 0;  // floats per block
+  int G = 0, Gt = 0;
+  std::vector<float> data, core;
+  const float* block(size_t base) const { return data.data() + (base / kLanes) * stride; }
+  float& hist(size_t lane, int g) { return data[(lane / kLanes) * stride + g * kLanes + lane % kLanes]; }
+  float& tex(size_t lane, int g) { return data[(lane / kLanes) * stride + (G + g) * kLanes + lane % kLanes]; }
   void fill(const BoundSummaries& s, const std::vector<uint32_t>& rows, const std::vector<double>* cores) {
     cap = round_up(std::max<size_t>(rows.size(), 1));
-    const int G = s.hist_groups, Gt = s.texture_groups;
-    H.assign(G * cap, 0.0f);
-    X.assign(Gt * cap, 0.0f);
+    G = s.hist_groups;
+    Gt = s.texture_groups;
+    stride = static_cast<size_t>(G + Gt) * kLanes;
+    data.assign(cap / kLanes * stride, 0.0f);
     core.assign(cap, 0.0f);
     for (size_t i = 0; i < rows.size(); ++i) {
       const size_t r = rows[i];
-      for (int g = 0; g < G; ++g) H[g * cap + i] = s.hist_norm[r * G + g];
-      for (int g = 0; g < Gt; ++g) X[g * cap + i] = s.texture_sum[r * Gt + g];
+      for (int g = 0; g < G; ++g) hist(i, g) = s.hist_norm[r * G + g];
+      for (int g = 0; g < Gt; ++g) tex(i, g) = s.texture_sum[r * Gt + g];
       // Core distances enter the bound rounded down so it stays a lower bound.
       if (cores) core[i] = std::nextafter(static_cast<float>((*cores)[r]), -kInfF);
     }

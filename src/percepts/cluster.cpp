@@ -213,8 +213,7 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
       double best = max_limit;
       size_t best_lane = kNone;
       for (size_t base = 0; base < core_rows.size(); base += kLanes) {
-        lane_bounds(cols.H.data(), cols.X.data(), cols.cap, base, &s.hist_norm[p * G], &s.texture_sum[p * Gt], G, Gt,
-                    inv_pixels, lb, tlb);
+        lane_bounds(cols.block(base), &s.hist_norm[p * G], &s.texture_sum[p * Gt], G, Gt, inv_pixels, lb, tlb);
         const float thr = float_above(best);
         for (int l = 0; l < kLanes; ++l) {
           const size_t lane = base + l;

@@ -56,8 +56,8 @@ struct Partition {
   void remove_lane(size_t lane, std::vector<uint32_t>& pos, int G, int Gt) {
     const size_t last = m - 1;
     if (lane != last) {
-      for (int g = 0; g < G; ++g) c.H[g * c.cap + lane] = c.H[g * c.cap + last];
-      for (int g = 0; g < Gt; ++g) c.X[g * c.cap + lane] = c.X[g * c.cap + last];
+      for (int g = 0; g < G; ++g) c.hist(lane, g) = c.hist(last, g);
+      for (int g = 0; g < Gt; ++g) c.tex(lane, g) = c.tex(last, g);
       c.core[lane] = c.core[last];
       bestf[lane] = bestf[last];
       bestd[lane] = bestd[last];
@@ -130,7 +130,7 @@ std::vector<double> core_distances(const features::FeatureSet& set, int k, const
         const float* uh = &s.hist_norm[row * G];
         const float* ut = &s.texture_sum[row * Gt];
         for (size_t base = 0; base < n; base += kLanes) {
-          lane_bounds(cols.H.data(), cols.X.data(), cols.cap, base, uh, ut, G, Gt, inv_pixels, lb, tlb);
+          lane_bounds(cols.block(base), uh, ut, G, Gt, inv_pixels, lb, tlb);
           const float thr = float_above(heap.top());
           cnt.pairs += kLanes;
           for (int l = 0; l < kLanes; ++l) {
@@ -219,9 +219,10 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
       const double core_u = mr ? core[u] : 0.0;
       const float core_uf = mr ? std::nextafter(static_cast<float>(core_u), -kInfF) : 0.0f;
       cnt.pairs += p.m;
+      Candidate mine;
       for (size_t base = 0; base < p.m; base += kLanes) {
         if (filter) {
-          lane_bounds(p.c.H.data(), p.c.X.data(), p.c.cap, base, uh, ut, G, Gt, inv_pixels, lb, tlb);
+          lane_bounds(p.c.block(base), uh, ut, G, Gt, inv_pixels, lb, tlb);
           if (mr)
             for (int l = 0; l < kLanes; ++l) lb[l] = std::max(lb[l], std::max(core_uf, p.c.core[base + l]));
         } else {
@@ -244,11 +245,18 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
             parent[v] = static_cast<uint32_t>(u);
           }
         }
-      }
-      Candidate mine;
-      for (size_t lane = 0; lane < p.m; ++lane) {
-        const Candidate c{p.bestd[lane], p.id[lane]};
-        if (c.better_than(mine)) mine = c;
+        // The chunk's minimum; lanes are scanned only when it can beat (or tie) the best so far.
+        Lanes8d lo, hi;
+        __builtin_memcpy(&lo, &p.bestd[base], sizeof lo);
+        __builtin_memcpy(&hi, &p.bestd[base + 8], sizeof hi);
+        const Lanes8d mn8 = lo < hi ? lo : hi;
+        double mn = mn8[0];
+        for (int l = 1; l < 8; ++l) mn = std::min(mn, mn8[l]);
+        if (mn <= mine.value)
+          for (int l = 0; l < kLanes; ++l) {
+            const Candidate c{p.bestd[base + l], p.id[base + l]};
+            if (c.better_than(mine)) mine = c;
+          }
       }
       Candidate* slot = &slots[(iter & 1) * T];
       slot[t] = mine;

@@ -244,7 +244,7 @@ void plan_percepts(PresetPlan& plan, util::Rng& rng) {
 // heading and position, a slowly drifting exposure; the ball lies by the right wall.
 void plan_drive(PresetPlan& plan, util::Rng& rng) {
   const double length = plan.hallway.options().length;
-  const double x_start = 1.0, x_turn = length - 1.5;
+  const double x_start = 1.5, x_turn = length - 2.0;
   Ball ball;
   ball.present = true;
   ball.x = 14.0, ball.y = -0.75;

@@ -245,15 +245,16 @@ std::vector<int> WorkingMemory::slot_codes_of(uint64_t unit) const {
 }
 
 WorkingMemory::SlotCode WorkingMemory::code_of(const Chunk& c, const std::string& what) const {
-  util::require(c.features.size() == C_, what,
-                "chunk '" + c.type + "' has " + std::to_string(c.features.size()) +
-                    " features, chunk_size is " + std::to_string(C_));
+  if (c.features.size() != C_)
+    throw InputError(what + ": chunk '" + c.type + "' has " + std::to_string(c.features.size()) +
+                     " features, chunk_size is " + std::to_string(C_));
   SlotCode s;
   int ones = 0;
   for (size_t i = 0; i < C_; ++i) {
     const double v = c.features[i];
-    util::require(finite(v) && v >= 0 && v <= 1, what,
-                  "chunk '" + c.type + "' feature " + std::to_string(i) + " not in [0, 1]");
+    if (!(finite(v) && v >= 0 && v <= 1))
+      throw InputError(what + ": chunk '" + c.type + "' feature " + std::to_string(i) +
+                       " not in [0, 1]");
     if (v != 0) s.nz.emplace_back(static_cast<int>(i), v);
     if (v == 1) ++ones;
   }
@@ -367,6 +368,7 @@ void WorkingMemory::end_episode() {
 
 TickResult WorkingMemory::tick(const std::vector<Chunk>& candidates,
                                const std::vector<double>& state, bool learn) {
+  static const std::string kCandidate = "tick candidate";
   if (!state.empty()) {
     util::require(state.size() == S_, "state",
                   "has " + std::to_string(state.size()) + " values, state_size is " +
@@ -381,7 +383,7 @@ TickResult WorkingMemory::tick(const std::vector<Chunk>& candidates,
   codes.reserve(candidates.size() + contents_.size());
   for (size_t i = 0; i < candidates.size(); ++i) {
     pool.push_back(&candidates[i]);
-    codes.push_back(code_of(candidates[i], "candidate " + std::to_string(i)));
+    codes.push_back(code_of(candidates[i], kCandidate));
   }
   for (size_t i = 0; i < contents_.size(); ++i) {
     pool.push_back(&contents_[i]);
@@ -400,9 +402,19 @@ TickResult WorkingMemory::tick(const std::vector<Chunk>& candidates,
     // Group pool chunks with equal codes: equal codes give equal values, so the distinct
     // group tuples under the multiplicities cover every value.
     std::vector<std::vector<int>> members;  // pool indices per group, ascending
-    std::vector<int> group_of(static_cast<size_t>(n));
     bool all_hot = true;
-    {
+    for (int i = 0; i < n; ++i) all_hot = all_hot && codes[size_t(i)].hot >= 0;
+    if (all_hot) {  // group by the hot index
+      std::vector<int> by_hot(C_, -1);
+      for (int i = 0; i < n; ++i) {
+        int& g = by_hot[size_t(codes[size_t(i)].hot)];
+        if (g < 0) {
+          g = static_cast<int>(members.size());
+          members.emplace_back();
+        }
+        members[size_t(g)].push_back(i);
+      }
+    } else {
       std::map<std::vector<std::pair<int, double>>, int> seen;
       for (int i = 0; i < n; ++i) {
         auto it = seen.find(codes[size_t(i)].nz);
@@ -411,8 +423,6 @@ TickResult WorkingMemory::tick(const std::vector<Chunk>& candidates,
           members.emplace_back();
         }
         members[size_t(it->second)].push_back(i);
-        group_of[size_t(i)] = it->second;
-        if (codes[size_t(i)].hot < 0) all_hot = false;
       }
     }
     const size_t G = members.size();

@@ -1,0 +1,116 @@
+#include "features/features_file.hpp"
+
+#include <cmath>
+
+#include "util/error.hpp"
+#include "util/fs.hpp"
+
+namespace wmscene::features {
+
+namespace h5 = util::h5;
+
+void write_params(hid_t obj, const FeatureParams& p) {
+  h5::write_attr(obj, "window", int64_t(p.window));
+  h5::write_attr(obj, "shift", int64_t(p.shift));
+  h5::write_attr(obj, "h_bins", int64_t(p.h_bins));
+  h5::write_attr(obj, "s_bins", int64_t(p.s_bins));
+  h5::write_attr(obj, "v_bins", int64_t(p.v_bins));
+  h5::write_attr(obj, "gabor_set", int64_t(p.gabor_set));
+  h5::write_attr(obj, "radius_rule", p.radius_rule);
+  h5::write_attr(obj, "border", p.border);
+  h5::write_attr(obj, "texture_norm", p.texture_norm);
+  h5::write_attr(obj, "texture_dims", int64_t(p.texture_dims()));
+}
+
+FeatureParams read_params(hid_t obj, const std::string& where) {
+  FeatureParams p;
+  auto small_int = [&](const char* name) {
+    const int64_t v = h5::read_attr_int(obj, name, where);
+    if (v < -1000000 || v > 1000000) throw util::InputError(where + ": attribute '" + name + "' is out of range");
+    return static_cast<int>(v);
+  };
+  p.window = small_int("window");
+  p.shift = small_int("shift");
+  p.h_bins = small_int("h_bins");
+  p.s_bins = small_int("s_bins");
+  p.v_bins = small_int("v_bins");
+  p.gabor_set = small_int("gabor_set");
+  p.radius_rule = h5::read_attr_string(obj, "radius_rule", where);
+  p.border = h5::read_attr_string(obj, "border", where);
+  p.texture_norm = h5::read_attr_string(obj, "texture_norm", where);
+  try {
+    p.Check();
+  } catch (const util::InputError& e) {
+    throw util::InputError(where + ": feature parameters: " + e.what());
+  }
+  if (small_int("texture_dims") != p.texture_dims())
+    throw util::InputError(where + ": attribute 'texture_dims' does not match gabor_set");
+  return p;
+}
+
+void write_features_file(const std::string& path, const FrameFeatures& f, const std::string& source) {
+  util::AtomicFile out(path);
+  {
+    h5::Handle file = h5::create_file(out.temp_path());
+    const hid_t root = file.id();
+    h5::write_attr(root, "format", std::string("wmscene-features"));
+    h5::write_attr(root, "format_version", int64_t(kFeaturesFormatVersion));
+    h5::write_attr(root, "tool_version", std::string(WMSCENE_VERSION));
+    h5::write_attr(root, "source", source);
+    h5::write_attr(root, "grid_cols", int64_t(f.grid.cols));
+    h5::write_attr(root, "grid_rows", int64_t(f.grid.rows));
+    write_params(root, f.params);
+    const FeatureSet& s = f.set;
+    std::vector<float> values(s.hist_counts.size());
+    for (size_t k = 0; k < values.size(); ++k) values[k] = s.hist_value(k);
+    h5::write(root, "hist_indptr", s.hist_indptr);
+    h5::write(root, "hist_indices", s.hist_indices);
+    h5::write(root, "hist_values", values);
+    h5::write(root, "texture", s.texture, {s.rows(), static_cast<hsize_t>(s.texture_dims)});
+  }
+  out.commit();
+}
+
+FrameFeatures read_features_file(const std::string& path) {
+  h5::Handle file = h5::open_file(path);
+  const hid_t root = file.id();
+  const std::string where = path;
+  const std::string format = h5::read_attr_string(root, "format", where);
+  if (format != "wmscene-features")
+    throw util::InputError(where + ": attribute 'format' is '" + format + "', expected 'wmscene-features'");
+  const int64_t version = h5::read_attr_int(root, "format_version", where);
+  if (version != kFeaturesFormatVersion)
+    throw util::InputError(where + ": format_version " + std::to_string(version) + " is not supported (expected " +
+                           std::to_string(kFeaturesFormatVersion) + ")");
+  FrameFeatures f;
+  f.params = read_params(root, where);
+  const int64_t cols = h5::read_attr_int(root, "grid_cols", where);
+  const int64_t rows = h5::read_attr_int(root, "grid_rows", where);
+  if (cols < 1 || rows < 1 || cols > 100000 || rows > 100000 || cols * rows > 50000000)
+    throw util::InputError(where + ": grid_cols / grid_rows out of range");
+  f.grid.cols = static_cast<int>(cols);
+  f.grid.rows = static_cast<int>(rows);
+  f.grid.window = f.params.window;
+  f.grid.shift = f.params.shift;
+  const hsize_t n = static_cast<hsize_t>(cols * rows);
+  FeatureSet& s = f.set;
+  s.hist_bins = f.params.hist_bins();
+  s.texture_dims = f.params.texture_dims();
+  s.window_pixels = f.params.window * f.params.window;
+  s.hist_indptr = h5::read<int64_t>(root, "hist_indptr", where, {n + 1});
+  const size_t max_nnz = static_cast<size_t>(n) * s.window_pixels;
+  s.hist_indices = h5::read<int32_t>(root, "hist_indices", where, {h5::kAny}, nullptr, max_nnz);
+  const auto values = h5::read<float>(root, "hist_values", where, {s.hist_indices.size()});
+  s.texture = h5::read<float>(root, "texture", where, {n, static_cast<hsize_t>(s.texture_dims)});
+  s.hist_counts.resize(values.size());
+  for (size_t k = 0; k < values.size(); ++k) {
+    const float c = values[k] * static_cast<float>(s.window_pixels);
+    if (!std::isfinite(c) || c < 0.5f || c > s.window_pixels + 0.5f || std::fabs(c - std::round(c)) > 1e-2f)
+      throw util::InputError(where + ":hist_values: entry " + std::to_string(k) + " is not a count / N^2");
+    s.hist_counts[k] = static_cast<uint16_t>(std::lround(c));
+  }
+  s.Check(where);
+  return f;
+}
+
+}  // namespace wmscene::features

@@ -1,0 +1,31 @@
+// Label CSVs (DESIGN.md): header `file,<column>,...`, `file` relative to the CSV's folder,
+// 0/1 label columns (other columns, e.g. poses, are kept as text). Accepts a UTF-8 BOM and CRLF.
+#pragma once
+#include <map>
+#include <string>
+#include <vector>
+
+namespace wmscene::io {
+
+struct LabelTable {
+  std::string csv_path;
+  std::vector<std::string> columns;  // after `file`
+  std::vector<std::string> files;    // as written in the CSV
+  std::vector<std::string> paths;    // resolved against the CSV's folder
+  std::vector<std::vector<std::string>> cells;  // [row][column]
+
+  int column_index(const std::string& column) const;  // -1 when absent
+  // The 0/1 values of a column; InputError naming the CSV, row and column for other values
+  // and for a missing column.
+  std::vector<int> binary_column(const std::string& column) const;
+  // Row of a file (matched on the resolved path or the written name), -1 when absent.
+  int row_of(const std::string& path) const;
+};
+
+// Parses the CSV text (csv_path names it in errors and resolves `file`). Checks: a `file`
+// header, no empty or duplicate header names, every row with the header's field count, no
+// duplicate files; with check_files, every file exists.
+LabelTable parse_labels(const std::string& text, const std::string& csv_path, bool check_files);
+LabelTable read_labels(const std::string& csv_path, bool check_files = true);
+
+}  // namespace wmscene::io

@@ -1,0 +1,36 @@
+// Blobs and chunks from a grid of window labels (DESIGN.md: connected components of equal
+// labels on the window grid; one chunk per blob). Label 0 = unassigned: never a blob.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace wmscene::scene {
+
+struct LabelGrid {
+  int cols = 0, rows = 0;
+  std::vector<int32_t> labels;  // rows x cols, row-major, 0 = unassigned
+  int32_t at(int c, int r) const { return labels[static_cast<size_t>(r) * cols + c]; }
+};
+
+struct BlobOptions {
+  int connectivity = 4;   // 4 or 8 neighbours on the window grid
+  int min_blob_size = 1;  // blobs with fewer windows give no chunk
+  void Check() const;     // InputError naming --connectivity / --min-blob-size
+};
+
+struct Chunk {
+  int32_t percept = 0;      // the blob's label (percept id)
+  int area = 0;             // windows in the blob
+  int col0 = 0, row0 = 0;   // bounding box on the grid, inclusive
+  int col1 = 0, row1 = 0;
+  double centroid_col = 0, centroid_row = 0;
+  int blob = 0;             // index into the blob-id grid
+};
+
+// Connected components in row-major scan order; chunks sorted by (percept, first window).
+// blob_ids (optional): per window, the index of its chunk, -1 for unassigned or dropped.
+std::vector<Chunk> find_chunks(const LabelGrid& grid, const BlobOptions& opts,
+                               std::vector<int32_t>* blob_ids = nullptr);
+
+}  // namespace wmscene::scene

@@ -1,0 +1,89 @@
+#include <gtest/gtest.h>
+
+#include "scene/blobs.hpp"
+#include "util/error.hpp"
+#include "util/rng.hpp"
+
+using namespace wmscene;
+using namespace wmscene::scene;
+
+namespace {
+LabelGrid grid(int cols, int rows, std::vector<int32_t> l) { return LabelGrid{cols, rows, std::move(l)}; }
+
+// Brute-force component count: repeated relaxation of minimum ids until stable.
+int brute_components(const LabelGrid& g, int connectivity) {
+  std::vector<int> id(g.labels.size());
+  for (size_t i = 0; i < id.size(); ++i) id[i] = static_cast<int>(i);
+  bool changed = true;
+  while (changed) {
+    changed = false;
+    for (int r = 0; r < g.rows; ++r)
+      for (int c = 0; c < g.cols; ++c)
+        for (int dr = -1; dr <= 1; ++dr)
+          for (int dc = -1; dc <= 1; ++dc) {
+            if ((dr == 0) == (dc == 0) && !(connectivity == 8 && dr != 0)) continue;
+            const int nr = r + dr, nc = c + dc;
+            if (nr < 0 || nc < 0 || nr >= g.rows || nc >= g.cols) continue;
+            const size_t a = static_cast<size_t>(r) * g.cols + c, b = static_cast<size_t>(nr) * g.cols + nc;
+            if (g.labels[a] != 0 && g.labels[a] == g.labels[b] && id[b] < id[a]) id[a] = id[b], changed = true;
+          }
+  }
+  int n = 0;
+  for (size_t i = 0; i < id.size(); ++i) n += g.labels[i] != 0 && id[i] == static_cast<int>(i);
+  return n;
+}
+}  // namespace
+
+TEST(Blobs, HandMadeGrid) {
+  // 1 1 0 2
+  // 1 0 2 2
+  // 0 1 0 0
+  const auto g = grid(4, 3, {1, 1, 0, 2, 1, 0, 2, 2, 0, 1, 0, 0});
+  std::vector<int32_t> ids;
+  auto chunks = find_chunks(g, BlobOptions{}, &ids);
+  ASSERT_EQ(chunks.size(), 3u);  // {1,1,1} top-left, {1} alone, {2,2,2}
+  EXPECT_EQ(chunks[0].percept, 1);
+  EXPECT_EQ(chunks[0].area, 3);
+  EXPECT_EQ(chunks[0].col1, 1);
+  EXPECT_EQ(chunks[0].row1, 1);
+  EXPECT_EQ(chunks[1].percept, 1);
+  EXPECT_EQ(chunks[1].area, 1);
+  EXPECT_EQ(chunks[2].percept, 2);
+  EXPECT_EQ(chunks[2].area, 3);
+  EXPECT_NEAR(chunks[2].centroid_col, (3 + 2 + 3) / 3.0, 1e-12);
+  EXPECT_EQ(ids[2], -1);
+  EXPECT_EQ(ids[9], 1);
+  BlobOptions eight;
+  eight.connectivity = 8;
+  EXPECT_EQ(find_chunks(g, eight).size(), 2u);  // the lone 1 touches the first blob diagonally
+  BlobOptions big;
+  big.min_blob_size = 2;
+  EXPECT_EQ(find_chunks(g, big).size(), 2u);
+}
+
+TEST(Blobs, MatchesBruteForceOnRandomGrids) {
+  util::Rng rng(5);
+  for (int t = 0; t < 50; ++t) {
+    LabelGrid g{13, 9, std::vector<int32_t>(13 * 9)};
+    for (auto& l : g.labels) l = static_cast<int32_t>(rng.below(4));
+    for (int conn : {4, 8}) {
+      BlobOptions o;
+      o.connectivity = conn;
+      std::vector<int32_t> ids;
+      const auto chunks = find_chunks(g, o, &ids);
+      EXPECT_EQ(static_cast<int>(chunks.size()), brute_components(g, conn));
+      int area = 0;
+      for (const auto& c : chunks) area += c.area;
+      int assigned = 0;
+      for (auto l : g.labels) assigned += l != 0;
+      EXPECT_EQ(area, assigned);
+    }
+  }
+}
+
+TEST(Blobs, BadOptions) {
+  BlobOptions o;
+  o.connectivity = 6;
+  EXPECT_THROW(o.Check(), util::InputError);
+  EXPECT_TRUE(find_chunks(grid(0, 0, {}), BlobOptions{}).empty());
+}
