@@ -7,6 +7,9 @@
 #include <limits>
 #include <set>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "features/extract.hpp"
 #include "features/feature_set.hpp"
 #include "percepts/cluster.hpp"
 #include "percepts/mst.hpp"
@@ -84,16 +87,17 @@ struct Plane {
     truth.push_back(label);
   }
   void blob(util::Rng& rng, double cx, double cy, double r, int count, int label) {
-    for (int i = 0; i < count; ++i) add(cx + r * rng.uniform(), cy + r * rng.uniform(), label);
+    for (int i = 0; i < count; ++i) add(cx + r * rng.normal(), cy + r * rng.normal(), label);
   }
 };
 
-// Share of blob `label` rows that got percept `p`, and purity of percept p w.r.t. label.
+// Share of blob `label` rows that got percept `p`, and purity of percept p w.r.t. label
+// (among its rows that belong to some blob: noise rows near a blob may join its core).
 std::pair<double, double> overlap(const std::vector<int>& truth, const std::vector<int>& labels, int label, int p) {
   size_t in_class = 0, in_p = 0, both = 0;
   for (size_t i = 0; i < truth.size(); ++i) {
     in_class += truth[i] == label;
-    in_p += labels[i] == p;
+    in_p += labels[i] == p && truth[i] != 0;
     both += truth[i] == label && labels[i] == p;
   }
   return {in_class ? double(both) / in_class : 0.0, in_p ? double(both) / in_p : 0.0};
@@ -131,12 +135,6 @@ TEST(Mst, MatchesBruteForcePrim) {
         else EXPECT_EQ(mst.stats.full_exact, mst.stats.pairs);
       }
   }
-}
-
-TEST(Mst, FilterSkipsMostPairsOnClusteredData) {
-  const FeatureSet s = random_set(2000, 7, 0.05);
-  const auto mst = percepts::minimum_spanning_tree(s);
-  EXPECT_LT(static_cast<double>(mst.stats.full_exact), 0.25 * static_cast<double>(mst.stats.pairs));
 }
 
 TEST(Mst, CoreDistancesMatchBruteForce) {
@@ -191,13 +189,13 @@ TEST(Mst, RejectsBadOptions) {
 TEST(Cluster, CondensedFindsThreeBlobsAmongNoise) {
   util::Rng rng(3);
   Plane p;
-  p.blob(rng, 0.0, 0.0, 1.0, 100, 1);
-  p.blob(rng, 5.0, 0.0, 1.0, 80, 2);
-  p.blob(rng, 0.0, 6.0, 1.0, 60, 3);
+  p.blob(rng, 0.0, 0.0, 0.4, 100, 1);
+  p.blob(rng, 5.0, 0.0, 0.4, 80, 2);
+  p.blob(rng, 0.0, 6.0, 0.4, 60, 3);
   for (int i = 0; i < 25; ++i) p.add(rng.uniform(-4, 10), rng.uniform(-4, 10), 0);
   const auto mst = percepts::minimum_spanning_tree(p.set);
   percepts::ClusterOptions o;
-  o.min_cluster_size = 0.1;
+  o.min_cluster_size = 0.15;
   o.join = "none";
   const auto cl = percepts::cluster_percepts(p.set, mst, o);
   ASSERT_EQ(cl.clusters, 3);
@@ -222,9 +220,9 @@ TEST(Cluster, CondensedFindsThreeBlobsAmongNoise) {
 TEST(Cluster, LongestEdgesRecoversSeparatedBlobsExactly) {
   util::Rng rng(4);
   Plane p;
-  p.blob(rng, 0.0, 0.0, 1.0, 50, 1);
-  p.blob(rng, 10.0, 0.0, 1.0, 40, 2);
-  p.blob(rng, 0.0, 10.0, 1.0, 30, 3);
+  p.blob(rng, 0.0, 0.0, 0.4, 50, 1);
+  p.blob(rng, 10.0, 0.0, 0.4, 40, 2);
+  p.blob(rng, 0.0, 10.0, 0.4, 30, 3);
   const auto mst = percepts::minimum_spanning_tree(p.set);
   percepts::ClusterOptions o;
   o.rule = "longest-edges";
@@ -237,10 +235,10 @@ TEST(Cluster, LongestEdgesRecoversSeparatedBlobsExactly) {
 TEST(Cluster, ChainedPairSplitByCondensedNotByLongestEdges) {
   util::Rng rng(5);
   Plane p;
-  p.blob(rng, 0.0, 0.0, 1.0, 120, 1);
-  p.blob(rng, 4.0, 0.0, 1.0, 120, 2);
+  p.blob(rng, 0.0, 0.0, 0.3, 120, 1);
+  p.blob(rng, 4.0, 0.0, 0.3, 120, 2);
   // A thin chain from one blob to the other, spaced wider than the blobs' inner spacing.
-  for (int i = 1; i < 15; ++i) p.add(1.0 + 2.0 * i / 15.0, 0.5, 0);
+  for (int i = 1; i < 20; ++i) p.add(4.0 * i / 20.0, 0.0, 0);
   p.add(20.0, 20.0, 0);  // one outlier
   p.add(-15.0, 12.0, 0); // and another
   const auto mst = percepts::minimum_spanning_tree(p.set);
@@ -251,7 +249,7 @@ TEST(Cluster, ChainedPairSplitByCondensedNotByLongestEdges) {
   const auto [cover_a, purity_a] = overlap(p.truth, cut.labels, 1, 1);
   EXPECT_LT(purity_a, 0.6) << "the plain cut should keep both blobs together";
   percepts::ClusterOptions o;
-  o.min_cluster_size = 0.1;
+  o.min_cluster_size = 0.2;
   o.join = "none";
   const auto cl = percepts::cluster_percepts(p.set, mst, o);
   ASSERT_EQ(cl.clusters, 2);
@@ -259,7 +257,7 @@ TEST(Cluster, ChainedPairSplitByCondensedNotByLongestEdges) {
     const int pc = best_percept(p.truth, cl.labels, label, cl.clusters);
     const auto [cover, purity] = overlap(p.truth, cl.labels, label, pc);
     EXPECT_GE(cover, 0.8) << "blob " << label;
-    EXPECT_GE(purity, 0.95) << "blob " << label;
+    EXPECT_EQ(purity, 1.0) << "blob " << label;
   }
 }
 
@@ -271,7 +269,7 @@ TEST(Cluster, JoinRuleMatchesBruteForce) {
   o.join = "none";
   const auto cores = percepts::cluster_percepts(s, mst, o);
   ASSERT_GE(cores.clusters, 2);
-  for (double factor : {1.0, 1.5, 3.0}) {
+  for (double factor : {1.0, 1.5, 3.0, 1e9}) {
     percepts::ClusterOptions j = o;
     j.join = "nearest-core";
     j.join_factor = factor;
@@ -295,7 +293,9 @@ TEST(Cluster, JoinRuleMatchesBruteForce) {
     }
     EXPECT_EQ(cl.joined, joined);
     if (factor == 1.0) EXPECT_EQ(joined, 0u) << "by the MST property nothing is that close to a core";
-    if (factor == 3.0) EXPECT_GT(joined, 0u);
+    if (factor == 1e9) {
+      EXPECT_EQ(joined, static_cast<size_t>(std::count(cores.labels.begin(), cores.labels.end(), 0)));
+    }
   }
 }
 
@@ -347,4 +347,24 @@ TEST(Table, SizesFramesColoursAndExemplar) {
     EXPECT_EQ(cl.labels[p.exemplar], p.id);
   }
   EXPECT_THROW(percepts::percept_table(s, std::vector<int>(3, 0), frame, bgr), util::InputError);
+}
+
+// Real frames: the bound filter gives the same tree as the plain Prim and skips most pairs.
+TEST(Mst, RealFramesFilterExactAndSelective) {
+  const std::string dir = WMSCENE_SOURCE_DIR "/../shared/data/rtabmap-hallway/lap1/";
+  FeatureSet s;
+  bool first = true;
+  for (const char* name : {"01.jpg", "02.jpg"}) {
+    const cv::Mat img = cv::imread(dir + name);
+    if (img.empty()) GTEST_SKIP() << "real frames not found in " << dir;
+    auto f = features::extract_scalar(img, features::FeatureParams{});
+    if (first) s = f.set, first = false;
+    else s.append(f.set);
+  }
+  percepts::MstOptions plain;
+  plain.lower_bound_filter = false;
+  const auto a = percepts::minimum_spanning_tree(s), b = percepts::minimum_spanning_tree(s, plain);
+  EXPECT_EQ(edge_set(a.edges), edge_set(b.edges));
+  EXPECT_NEAR(a.total_weight, b.total_weight, 1e-12 * b.total_weight);
+  EXPECT_LT(static_cast<double>(a.stats.full_exact), 0.05 * static_cast<double>(a.stats.pairs));
 }

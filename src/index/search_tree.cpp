@@ -168,10 +168,13 @@ void SearchTree::validate() const {
         const int64_t r = t.members[k];
         if (r < 0 || static_cast<size_t>(r) >= rows) bad("members", "row out of range" + at);
         if (row_seen[r]++) bad("members", "row " + std::to_string(r) + " in two leaves");
-        if (t.label[i] >= 0 && labels_[r] != t.label[i]) bad("label", "pure leaf holds another label" + at);
       }
     }
   }
+  for (size_t i = 0; i < nodes; ++i)
+    if (t.child_count[i] == 0 && t.label[i] >= 0)
+      for (int64_t k = t.member_begin[i]; k < t.member_begin[i] + t.member_count[i]; ++k)
+        if (labels_[t.members[k]] != t.label[i]) bad("label", "pure leaf holds another label at node " + std::to_string(i));
   for (size_t i = 1; i < nodes; ++i)
     if (parents[i] != 1) bad("child_begin", "node " + std::to_string(i) + " is not reachable from the root");
   for (int l : labels_)

@@ -13,6 +13,9 @@
 #include <cmath>
 #include <limits>
 #include <vector>
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
 
 #include "features/feature_set.hpp"
 
@@ -100,10 +103,33 @@ inline void lane_bounds(const float* __restrict block, const float* __restrict u
   const float* X = block + G * kLanes;
   for (int g = 0; g < Gt; ++g) t += abs16(load16(X + g * kLanes) - ut[g]);
   Lanes16 h;
+#ifdef __AVX512F__
+  {
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 false positive inside _mm512_sqrt_ps
+    __m512 v;
+    __builtin_memcpy(&v, &h2, sizeof v);
+    v = _mm512_sqrt_ps(v);
+    __builtin_memcpy(&h, &v, sizeof v);
+#pragma GCC diagnostic pop
+  }
+#else
   for (int l = 0; l < kLanes; ++l) h[l] = std::sqrt(h2[l]);
+#endif
   const float keep = 1.0f - kBoundRelSlack;
   store16(tlb, t * keep - kBoundAbsSlack);
   store16(lb, (h * inv_pixels + t) * keep - kBoundAbsSlack);
+}
+
+// Bit l set when a[l] < b[l] (the lanes that need an exact distance).
+inline uint32_t less_mask(const float* a, const float* b) {
+#ifdef __AVX512F__
+  return _mm512_cmp_ps_mask(_mm512_loadu_ps(a), _mm512_loadu_ps(b), _CMP_LT_OQ);
+#else
+  uint32_t m = 0;
+  for (int l = 0; l < kLanes; ++l) m |= static_cast<uint32_t>(a[l] < b[l]) << l;
+  return m;
+#endif
 }
 
 // The bound summaries of a list of rows in blocks of 16 lanes: block b holds, contiguous,

@@ -228,9 +228,9 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
         } else {
           for (int l = 0; l < kLanes; ++l) lb[l] = -kInfF, tlb[l] = -kInfF;
         }
-        for (int l = 0; l < kLanes; ++l) {
+        for (uint32_t bits = less_mask(lb, &p.bestf[base]); bits != 0; bits &= bits - 1) {
+          const int l = __builtin_ctz(bits);
           const size_t lane = base + l;
-          if (!(lb[l] < p.bestf[lane])) continue;
           const size_t v = p.id[lane];
           const double best = p.bestd[lane];
           const double h = ex.hist(v);

@@ -64,7 +64,7 @@ features::FeatureSet synthetic_windows(const SyntheticOptions& o, std::vector<in
       double sum = 0.0;
       std::vector<double> t(o.texture_dims);
       for (int d = 0; d < o.texture_dims; ++d) {
-        t[d] = std::max(0.0, c.tex[d] * (1.0 + (noise ? 0.3 : o.texture_sd * 20) * rng.normal()));
+        t[d] = std::max(0.0, c.tex[d] * (1.0 + (noise ? 0.3 : o.texture_sd) * rng.normal()));
         sum += t[d];
       }
       for (int d = 0; d < o.texture_dims; ++d) fs.texture.push_back(static_cast<float>(sum > 0 ? t[d] / sum : 0.0));

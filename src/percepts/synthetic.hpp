@@ -15,7 +15,7 @@ struct SyntheticOptions {
   int window = 15;            // N: N*N pixels per window
   int texture_dims = 40;      // T
   double colour_sd = 0.01;    // per-pixel spread of H, S and V around the class colour
-  double texture_sd = 0.01;   // per-value spread of the texture around the class profile
+  double texture_sd = 0.05;   // relative per-value spread of the texture around the class profile
   int run_length = 12;        // windows come in runs of one class (like neighbouring windows)
   uint64_t seed = 1;          // util::Rng seed
   void Check() const;         // throws InputError naming the field

@@ -134,7 +134,7 @@ void plan_exp23(PresetPlan& plan, util::Rng& rng, bool with_ball) {
           c.pose = near_stripe(hw, r, r.bernoulli(0.5) ? 1 : -1, 1.0, 3.0, 15);
         } else {
           const double heading = (r.bernoulli(0.5) ? 0.0 : 180.0) + r.uniform(-20, 20);
-          c.pose = pose_at(r.uniform(0.6, length - 0.6), r.uniform(-0.8, 0.8), heading,
+          c.pose = pose_at(r.uniform(1.5, length - 2.5), r.uniform(-0.8, 0.8), heading,
                            r.uniform(-13, -3));
         }
         if (ball) c.ball = ball_in_view(hw, c.pose, plan.render, r);
@@ -194,7 +194,7 @@ void plan_exp4(PresetPlan& plan, util::Rng& rng) {
       sample = [&](util::Rng& r) {
         const double heading = r.bernoulli(0.3) ? (r.bernoulli(0.5) ? 1 : -1) * r.uniform(35, 70)
                                                 : 180.0 + r.uniform(-25, 25);
-        return Candidate{pose_at(r.uniform(0.6, length - 0.6), r.uniform(-0.7, 0.7), heading,
+        return Candidate{pose_at(r.uniform(1.5, length - 2.5), r.uniform(-0.7, 0.7), heading,
                                  r.uniform(-13, -3)),
                          {}};
       };

@@ -168,6 +168,14 @@ class WorkingMemory {
   // V(x) = w . x + b for a full input vector.
   double value_of_input(const std::vector<double>& x) const;
 
+  // The greedy choice a tick would make now (no exploration, nothing changed): pool indices
+  // (candidates, then the contents) for slots 0..k-1, the argmax of V with ties to the first
+  // content in enumeration order. exhaustive = true evaluates every distinct type tuple (the
+  // plain enumeration); false is the pruned search tick() uses. Both give the same choice;
+  // tests check it. considered (optional): the contents evaluated.
+  std::vector<int> greedy_choice(const std::vector<Chunk>& candidates, bool exhaustive = false,
+                                 uint64_t* considered = nullptr) const;
+
   // ---- inspection ----
   // The k largest conjunctive weights that learning has changed, largest first.
   std::vector<CodeWeight> top_codes(size_t k) const;
@@ -201,6 +209,16 @@ class WorkingMemory {
   void td_update(double delta);
   void absorb(const Input& x_prev, double target_minus_value_sign);
   SlotCode code_of(const Chunk& c, const std::string& what) const;
+  // Selection over a pool given by its slot codes (see greedy_choice).
+  std::vector<int> choose(const std::vector<SlotCode>& codes, bool exhaustive,
+                          uint64_t* considered) const;
+  // The pruned search of choose() for one-hot pools, over groups of equal hot index.
+  std::vector<int> choose_hot_pruned(const std::vector<std::vector<int>>& members,
+                                     const std::vector<int>& hot, const std::vector<double>& orw,
+                                     int kmax, uint64_t* considered) const;
+  // Upper bound of every conjunctive weight whose unit starts with the prefix p (codes of
+  // slots 0..d-1); *learned = whether some weight under it may differ from its initial value.
+  double prefix_bound(int d, uint64_t p, bool* learned) const;
 
   Options opt_;
   uint64_t S_ = 0, C_ = 0, W_ = 0, U_ = 0;
@@ -211,6 +229,13 @@ class WorkingMemory {
   bool dense_ = true;
   std::vector<double> conj_dense_;
   UnitMap conj_sparse_;
+  // Search bounds (no effect on what is computed). Dense store: max_tree_[j][p] = the largest
+  // conjunctive weight whose unit / (C+1)^j == p (j = 1..W; max_tree_[0] unused). Sparse
+  // store: learned_max_[d] maps a prefix of d slot codes to the largest value any changed
+  // weight under it has had (d = 0..W-1); unchanged weights are at most init_max_.
+  std::vector<std::vector<double>> max_tree_;
+  std::vector<UnitMap> learned_max_;
+  double init_max_ = 0.0;
   std::vector<std::string> feature_names_;
 
   std::vector<Chunk> contents_;

@@ -1,0 +1,108 @@
+// bench-mst: exact MST over the real frames' vectors (and a synthetic set), plain Prim vs the
+// lower-bound filter in the same run; median of repeats, share of exact pairs, peak RSS.
+#include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "features/extract.hpp"
+#include "percepts/mst.hpp"
+#include "percepts/synthetic.hpp"
+#include "util/error.hpp"
+#include "util/timer.hpp"
+
+using namespace wmscene;
+
+static features::FeatureSet load_frames(const std::string& dir, int max_frames, const std::string& device) {
+  std::vector<std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().extension() == ".jpg" || e.path().extension() == ".png") files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  if (max_frames > 0 && files.size() > static_cast<size_t>(max_frames)) files.resize(max_frames);
+  util::require(!files.empty(), "--images", "no .jpg/.png frames in " + dir);
+  features::Extractor ex(features::FeatureParams{}, features::DeviceSpec::parse(device));
+  features::FeatureSet all;
+  for (size_t i = 0; i < files.size(); ++i) {
+    const cv::Mat img = cv::imread(files[i]);
+    util::require(!img.empty(), files[i], "cannot be read");
+    auto f = ex.extract(img, files[i]);
+    if (i == 0) all = f.set;
+    else all.append(f.set);
+  }
+  return all;
+}
+
+int main(int argc, char** argv) {
+  return util::run_main("bench-mst", [&]() {
+    CLI::App app{"Exact MST benchmark: plain Prim vs lower-bound filter"};
+    std::string images = "../shared/data/rtabmap-hallway/lap1", device = "auto";
+    size_t synthetic = 66740;
+    int repeats = 3, plain_repeats = 1, threads = 2, frames = 0, core_k = 0;
+    bool json = false;
+    app.add_option("--images", images, "folder of real frames ('' to skip)");
+    app.add_option("--frames", frames, "use at most this many frames (0: all)");
+    app.add_option("--device", device, "feature device: auto|opencl|scalar");
+    app.add_option("--synthetic", synthetic, "rows of the synthetic set (0 to skip)");
+    app.add_option("--repeats", repeats, "runs of the filtered MST (median reported)");
+    app.add_option("--plain-repeats", plain_repeats, "runs of the plain Prim (0 to skip)");
+    app.add_option("--threads", threads, "MST threads");
+    app.add_option("--core-k", core_k, "also time a mutual-reachability tree with this k (0: no)");
+    app.add_flag("--json", json, "print one JSON line per data set");
+    CLI11_PARSE(app, argc, argv);
+    std::vector<std::pair<std::string, features::FeatureSet>> sets;
+    if (!images.empty() && std::filesystem::is_directory(images)) sets.push_back({"real", load_frames(images, frames, device)});
+    if (synthetic > 0) {
+      percepts::SyntheticOptions o;
+      o.rows = synthetic;
+      o.clusters = 12;
+      sets.push_back({"synthetic", percepts::synthetic_windows(o)});
+    }
+    for (auto& [name, set] : sets) {
+      auto run = [&](bool filter, int reps, int k) {
+        std::vector<double> secs;
+        percepts::Mst last;
+        for (int r = 0; r < reps; ++r) {
+          percepts::MstOptions o;
+          o.threads = threads;
+          o.lower_bound_filter = filter;
+          o.core_k = k;
+          util::Stopwatch clock;
+          last = percepts::minimum_spanning_tree(set, o);
+          secs.push_back(clock.seconds());
+        }
+        return std::make_pair(util::median(secs), last);
+      };
+      const auto [fs, f] = run(true, repeats, 0);
+      std::printf("%-9s rows %zu  filtered: %.2f s (median of %d, %d threads)  total weight %.9g\n", name.c_str(),
+                  set.rows(), fs, repeats, threads, f.total_weight);
+      std::printf("          exact histogram term %.3f%% of pairs, full distance %.3f%%\n",
+                  100.0 * f.stats.hist_exact / f.stats.pairs, 100.0 * f.stats.full_exact / f.stats.pairs);
+      double ps = 0;
+      bool same = true;
+      if (plain_repeats > 0) {
+        const auto [p_s, p] = run(false, plain_repeats, 0);
+        ps = p_s;
+        same = p.total_weight == f.total_weight;
+        for (size_t i = 0; same && i < p.edges.size(); ++i)
+          same = p.edges[i].u == f.edges[i].u && p.edges[i].v == f.edges[i].v;
+        std::printf("          plain Prim: %.2f s (median of %d)  ratio %.1fx  same tree: %s\n", ps, plain_repeats, ps / fs,
+                    same ? "yes" : "NO");
+      }
+      double ms = 0, cs = 0;
+      if (core_k > 0) {
+        const auto [m_s, m] = run(true, 1, core_k);
+        ms = m_s;
+        cs = m.stats.core_seconds;
+        std::printf("          mutual reachability k=%d: %.2f s (core distances %.2f s)\n", core_k, ms, cs);
+      }
+      std::printf("          peak RSS %.0f MiB\n", util::peak_rss_mib());
+      if (json)
+        std::printf("{\"set\":\"%s\",\"rows\":%zu,\"threads\":%d,\"filtered_s\":%.3f,\"plain_s\":%.3f,\"hist_exact_share\":%.5f,"
+                    "\"full_exact_share\":%.5f,\"same_tree\":%s,\"mr_s\":%.3f,\"core_s\":%.3f,\"peak_rss_mib\":%.0f}\n",
+                    name.c_str(), set.rows(), threads, fs, ps, double(f.stats.hist_exact) / f.stats.pairs,
+                    double(f.stats.full_exact) / f.stats.pairs, same ? "true" : "false", ms, cs, util::peak_rss_mib());
+    }
+    return 0;
+  });
+}

@@ -1,0 +1,67 @@
+// The HDF5 model file (docs/model-format.md): feature parameters, the labelled database,
+// the percept table, the search tree, and when trained the working memory and the baselines.
+// Written to a temporary file and renamed; every load checks shapes, types and index bounds
+// and names the bad field.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "baselines/baselines.hpp"
+#include "features/feature_set.hpp"
+#include "features/params.hpp"
+#include "index/search_tree.hpp"
+#include "wm/voting.hpp"
+
+namespace wmscene::model {
+
+constexpr int kModelFormatVersion = 1;
+
+struct Percept {
+  int id = 0;                       // 1..P (the label in the database)
+  std::string name;                 // percept_01, ... (renameable)
+  std::array<uint8_t, 3> bgr{128, 128, 128};  // display colour: mean colour of its windows
+  int64_t size = 0;                 // database rows with this label
+  std::vector<int32_t> frames;      // training frames it appears in (indices into provenance.files)
+  int64_t exemplar = -1;            // database row of an exemplar window
+};
+
+struct Provenance {
+  std::vector<std::string> files;   // training images as given
+  std::vector<std::string> hashes;  // their content fingerprints
+  uint64_t seed = 1;
+  std::string tool_version = WMSCENE_VERSION;
+  std::string created;              // UTC, ISO 8601
+  std::string options;              // the build options as JSON
+};
+
+struct Model {
+  features::FeatureParams params;
+  std::shared_ptr<features::FeatureSet> database;  // every training window
+  std::vector<int32_t> labels;      // per database row: 0 unassigned, 1..P
+  std::vector<int32_t> frame_of;    // per database row: training frame index
+  std::vector<Percept> percepts;    // index p - 1 holds percept p
+  index::TreeArrays tree;
+  index::SearchTreeOptions tree_options;
+  std::optional<wm::Voter> voter;   // trained working memory (voting task)
+  std::optional<baselines::Perceptron> perceptron;
+  std::optional<baselines::LinearSvm> svm;
+  std::string target_column;        // label column the classifiers were trained on
+  Provenance provenance;
+
+  // "unassigned" for 0, else the percept's name; InputError for an unknown label.
+  const std::string& percept_name(int label) const;
+  std::vector<std::string> percept_names() const;
+  // The search tree over the database (built from the stored arrays, validated).
+  index::SearchTree search_tree() const;
+};
+
+void save_model(const Model& m, const std::string& path);
+Model load_model(const std::string& path);
+
+std::string utc_now_iso8601();
+
+}  // namespace wmscene::model

@@ -1,0 +1,324 @@
+#include "pipeline/builder.hpp"
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "features/extract.hpp"
+#include "io/image.hpp"
+#include "io/labels.hpp"
+#include "percepts/mst.hpp"
+#include "percepts/table.hpp"
+#include "util/error.hpp"
+#include "util/fs.hpp"
+#include "util/log.hpp"
+#include "util/progress.hpp"
+#include "util/signals.hpp"
+#include "util/timer.hpp"
+
+namespace wmscene::pipeline {
+
+namespace fs = std::filesystem;
+using util::InputError;
+
+void ClassifierOptions::Check() const {
+  if (!enabled()) return;
+  util::require(!target_column.empty(), "--target", "is required with --labels");
+  util::require(wm_size >= 1 && wm_size <= 6, "--wm-size", "must be in 1..6");
+  util::require(epsilon >= 0 && epsilon <= 1, "--epsilon", "must be a probability in [0, 1]");
+  util::require(alpha > 0 && alpha <= 10, "--alpha", "must be in (0, 10]");
+  util::require(train_trials >= 2 && train_trials <= 1000000, "--train-trials", "must be in 2..1000000");
+}
+
+void BuildOptions::Check() const {
+  util::require(!images.empty(), "--images", "is required");
+  util::require(!out.empty(), "--out", "is required");
+  features::DeviceSpec::parse(device);
+  util::require(threads >= 1 && threads <= 256, "--threads", "must be in 1..256");
+  util::require(core_k >= 0 && core_k <= 1000, "--core-k", "must be in 0..1000");
+  params.Check();
+  cluster.Check();
+  tree.Check();
+  classifiers.Check();
+  perceive.Check();
+}
+
+std::vector<std::string> resolve_images(const std::string& spec) {
+  std::error_code ec;
+  if (fs::is_directory(spec, ec)) {
+    auto files = io::list_images(spec);
+    if (files.empty()) throw InputError("--images: folder '" + spec + "' holds no images");
+    return files;
+  }
+  if (!fs::exists(spec, ec)) throw InputError("--images: '" + spec + "' does not exist");
+  if (fs::path(spec).extension() != ".csv")
+    throw InputError("--images: '" + spec + "' is neither a folder nor a manifest .csv");
+  auto t = io::read_labels(spec, true);
+  if (t.paths.empty()) throw InputError("--images: manifest '" + spec + "' lists no files");
+  return t.paths;
+}
+
+std::string BuildReport::summary() const {
+  std::ostringstream s;
+  s << "images " << images << ", vectors " << vectors << ", unassigned " << unassigned << " ("
+    << (vectors ? 100.0 * unassigned / vectors : 0.0) << "%), search tree " << tree_nodes << " nodes, depth "
+    << tree_depth << "\n";
+  s << "stage                 seconds   peak RSS MiB\n";
+  for (const auto& st : stages) {
+    char line[128];
+    std::snprintf(line, sizeof line, "%-20s %8.2f %12.0f\n", st.name.c_str(), st.seconds, st.peak_rss_mib);
+    s << line;
+  }
+  return s.str();
+}
+
+namespace {
+
+// Mean BGR of each window (integral images).
+std::vector<std::array<float, 3>> window_means(const cv::Mat& bgr, const features::WindowGrid& g) {
+  cv::Mat integral;
+  cv::integral(bgr, integral, CV_64F);
+  std::vector<std::array<float, 3>> out(static_cast<size_t>(g.count()));
+  const double area = double(g.window) * g.window;
+  for (int w = 0; w < g.count(); ++w) {
+    const int x0 = g.x(w), y0 = g.y(w), x1 = x0 + g.window, y1 = y0 + g.window;
+    const cv::Vec3d s = integral.at<cv::Vec3d>(y1, x1) - integral.at<cv::Vec3d>(y0, x1) -
+                        integral.at<cv::Vec3d>(y1, x0) + integral.at<cv::Vec3d>(y0, x0);
+    for (int c = 0; c < 3; ++c) out[static_cast<size_t>(w)][static_cast<size_t>(c)] = static_cast<float>(s[c] / area);
+  }
+  return out;
+}
+
+void check_stop() {
+  if (util::stop_requested()) throw util::Error("interrupted; no model was written");
+}
+
+}  // namespace
+
+cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const features::WindowGrid& grid,
+                           const std::vector<int32_t>& labels) {
+  cv::Mat seg(bgr.size(), CV_8UC3, cv::Scalar(128, 128, 128));
+  // Paint windows in grid order at their shift-sized cells (the window's top-left M x M area
+  // plus the remainder at the right/bottom edge), so the segmentation tiles the frame.
+  for (int w = 0; w < grid.count(); ++w) {
+    const int col = w % grid.cols, row = w / grid.cols;
+    const int x0 = grid.x(w), y0 = grid.y(w);
+    const int x1 = col == grid.cols - 1 ? bgr.cols : x0 + grid.shift;
+    const int y1 = row == grid.rows - 1 ? bgr.rows : y0 + grid.shift;
+    const int l = labels[static_cast<size_t>(w)];
+    const cv::Scalar colour = l == 0 ? cv::Scalar(128, 128, 128)
+                                     : cv::Scalar(m.percepts[l - 1].bgr[0], m.percepts[l - 1].bgr[1], m.percepts[l - 1].bgr[2]);
+    cv::rectangle(seg, cv::Rect(x0, y0, std::min(x1, bgr.cols) - x0, std::min(y1, bgr.rows) - y0), colour, cv::FILLED);
+  }
+  cv::Mat out;
+  cv::hconcat(bgr, seg, out);
+  return out;
+}
+
+model::Model build_model(const BuildOptions& o, BuildReport* report) {
+  o.Check();
+  BuildReport rep;
+  util::Stopwatch stage;
+  auto end_stage = [&](const std::string& name) {
+    rep.stages.push_back({name, stage.seconds(), util::peak_rss_mib()});
+    util::log().info("{}: {:.2f} s", name, stage.seconds());
+    stage.restart();
+  };
+  const auto files = resolve_images(o.images);
+  // Refuse to overwrite a folder, and check the output folder before the long work.
+  if (fs::is_directory(o.out)) throw InputError("--out: '" + o.out + "' is a folder");
+  const fs::path out_parent = fs::path(o.out).parent_path();
+  if (!out_parent.empty() && !fs::is_directory(out_parent))
+    throw InputError("--out: folder '" + out_parent.string() + "' does not exist");
+
+  // 1. Features.
+  features::Extractor ex(o.params, features::DeviceSpec::parse(o.device));
+  util::log().info("features of {} images on {} ({})", files.size(), ex.device_name(), o.params.describe());
+  model::Model m;
+  m.params = o.params;
+  m.provenance.seed = o.seed;
+  m.provenance.created = model::utc_now_iso8601();
+  auto db = std::make_shared<features::FeatureSet>();
+  db->hist_bins = o.params.hist_bins();
+  db->texture_dims = o.params.texture_dims();
+  db->window_pixels = o.params.window * o.params.window;
+  std::vector<std::array<float, 3>> means;
+  std::vector<cv::Mat> kept_images;
+  std::vector<features::WindowGrid> grids;
+  {
+    util::Progress progress("features", files.size());
+    for (const auto& file : files) {
+      check_stop();
+      cv::Mat bgr;
+      try {
+        bgr = features::to_bgr8(io::load_image(file), file);
+        features::WindowGrid::of(bgr.cols, bgr.rows, o.params);
+      } catch (const InputError& e) {
+        if (o.on_bad_image == io::OnBadImage::Fail) throw;
+        util::log().warn("skipping {}", e.what());
+        continue;
+      }
+      const auto f = ex.extract(bgr, file);
+      const int frame = static_cast<int>(m.provenance.files.size());
+      db->append(f.set);
+      m.frame_of.insert(m.frame_of.end(), f.set.rows(), frame);
+      const auto wm = window_means(bgr, f.grid);
+      means.insert(means.end(), wm.begin(), wm.end());
+      m.provenance.files.push_back(file);
+      m.provenance.hashes.push_back(util::file_fingerprint(file));
+      if (!o.preview_dir.empty()) kept_images.push_back(bgr);
+      grids.push_back(f.grid);
+      progress.step();
+    }
+    progress.done();
+  }
+  if (db->rows() < 2) throw InputError("--images: fewer than two windows of readable training images");
+  rep.images = m.provenance.files.size();
+  rep.vectors = db->rows();
+  end_stage("features");
+
+  // 2. MST.
+  check_stop();
+  percepts::MstOptions mo;
+  mo.threads = o.threads;
+  mo.core_k = o.core_k;
+  if (db->texture_dims > 0) mo.texture_groups = std::min(mo.texture_groups, db->texture_dims);
+  const percepts::Mst mst = percepts::minimum_spanning_tree(*db, mo);
+  end_stage("mst");
+
+  // 3. Percepts.
+  check_stop();
+  percepts::ClusterOptions co = o.cluster;
+  co.threads = o.threads;
+  const percepts::Clustering cl = percepts::cluster_percepts(*db, mst, co);
+  const auto table = percepts::percept_table(*db, cl.labels, m.frame_of, means);
+  for (const auto& info : table) {
+    model::Percept p;
+    p.id = info.id;
+    char name[32];
+    std::snprintf(name, sizeof name, "percept_%02d", info.id);
+    p.name = name;
+    for (int c = 0; c < 3; ++c) p.bgr[static_cast<size_t>(c)] = static_cast<uint8_t>(std::lround(std::clamp(info.mean_bgr[static_cast<size_t>(c)], 0.0, 255.0)));
+    p.size = static_cast<int64_t>(info.size);
+    p.frames.assign(info.frames.begin(), info.frames.end());
+    p.exemplar = static_cast<int64_t>(info.exemplar);
+    m.percepts.push_back(p);
+  }
+  m.labels.assign(cl.labels.begin(), cl.labels.end());
+  for (int l : cl.labels) rep.unassigned += l == 0;
+  end_stage("percepts");
+
+  // 4. Search tree.
+  check_stop();
+  m.tree_options = o.tree;
+  m.tree_options.seed = o.seed;
+  m.database = db;
+  {
+    index::SearchTree tree(db, cl.labels, m.tree_options);
+    m.tree = tree.arrays();
+    rep.tree_depth = tree.depth();
+    rep.tree_nodes = tree.nodes();
+  }
+  end_stage("search tree");
+
+  nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
+                         {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"clusters", co.clusters},
+                         {"join", co.join}, {"join_factor", co.join_factor}, {"core_k", o.core_k},
+                         {"branching", o.tree.branching}, {"leaf_size", o.tree.leaf_size}};
+
+  // 5. Classifiers.
+  if (o.classifiers.enabled()) {
+    check_stop();
+    train_classifiers(m, o.classifiers, o.perceive, o.seed, o.on_bad_image);
+    opts["classifiers"] = {{"labels", o.classifiers.labels_csv}, {"target", o.classifiers.target_column},
+                           {"wm_size", o.classifiers.wm_size}, {"epsilon", o.classifiers.epsilon},
+                           {"alpha", o.classifiers.alpha}, {"train_trials", o.classifiers.train_trials}};
+    end_stage("classifiers");
+  }
+  m.provenance.options = opts.dump();
+
+  // 6. Write (atomic), then previews.
+  check_stop();
+  model::save_model(m, o.out);
+  end_stage("write");
+  if (!o.preview_dir.empty()) {
+    util::make_dirs(o.preview_dir);
+    size_t row = 0;
+    for (size_t i = 0; i < kept_images.size(); ++i) {
+      const size_t n = static_cast<size_t>(grids[i].count());
+      std::vector<int32_t> labels(m.labels.begin() + static_cast<long>(row), m.labels.begin() + static_cast<long>(row + n));
+      row += n;
+      const std::string name = fs::path(m.provenance.files[i]).stem().string() + "_segmentation.png";
+      cv::imwrite((fs::path(o.preview_dir) / name).string(), segmentation_image(m, kept_images[i], grids[i], labels));
+    }
+    end_stage("preview");
+  }
+  if (report) *report = rep;
+  return m;
+}
+
+void train_classifiers(model::Model& m, const ClassifierOptions& o, const PerceiveOptions& perceive, uint64_t seed,
+                       io::OnBadImage on_bad_image) {
+  o.Check();
+  const io::LabelTable table = io::read_labels(o.labels_csv, on_bad_image == io::OnBadImage::Fail);
+  const std::vector<int> labels = table.binary_column(o.target_column);
+  Perceiver perceiver(m, perceive);
+  std::vector<wm::VotingImage> images;
+  {
+    util::Progress progress("classifier images", table.paths.size());
+    for (size_t i = 0; i < table.paths.size(); ++i) {
+      check_stop();
+      cv::Mat img;
+      try {
+        img = io::load_image(table.paths[i]);
+      } catch (const InputError& e) {
+        if (on_bad_image == io::OnBadImage::Fail) throw;
+        util::log().warn("skipping {}", e.what());
+        continue;
+      }
+      const Perception p = perceiver.perceive(img, table.paths[i]);
+      images.push_back({perceiver.chunk_percepts(p), labels[i] == 1});
+      progress.step();
+    }
+    progress.done();
+  }
+  wm::VotingOptions vo;
+  vo.wm.capacity = o.wm_size;
+  vo.wm.epsilon = o.epsilon;
+  vo.wm.alpha = o.alpha;
+  vo.wm.init_mean = o.init_mean;
+  vo.wm.seed = seed;
+  vo.wm.separate_start_unit = o.separate_start_unit;
+  vo.train_trials = o.train_trials;
+  vo.seed = seed;
+  vo.percepts = m.percept_names();
+  const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
+  wm::Voter voter(vo.percepts, vo.wm);
+  baselines::Perceptron perceptron(vo.percepts);
+  std::vector<std::vector<double>> xs;
+  std::vector<bool> ys;
+  int correct = 0;
+  for (size_t i : schedule.train) {
+    const auto& img = images[i];
+    const wm::Vote v = voter.vote(img.percepts);
+    correct += v.target == img.target;
+    voter.feedback(img.target);
+    const auto x = baselines::presence_vector(img.percepts, vo.percepts);
+    perceptron.train(x, img.target);
+    xs.push_back(x);
+    ys.push_back(img.target);
+  }
+  voter.flush();
+  baselines::LinearSvm svm(vo.percepts);
+  svm.train(xs, ys);
+  util::log().info("classifiers trained on {} trials over {} images (WM correct while training: {})",
+                   schedule.train.size(), images.size(), correct);
+  m.voter = std::move(voter);
+  m.perceptron = std::move(perceptron);
+  m.svm = std::move(svm);
+  m.target_column = o.target_column;
+}
+
+}  // namespace wmscene::pipeline

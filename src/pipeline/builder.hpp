@@ -1,0 +1,77 @@
+// build-model: features of a training image set -> exact MST -> percepts -> labelled database
+// and search tree -> (optionally) the working memory and baselines trained on labelled images
+// -> one HDF5 model, written atomically.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "features/params.hpp"
+#include "index/search_tree.hpp"
+#include "io/frames.hpp"
+#include "model/model.hpp"
+#include "percepts/cluster.hpp"
+#include "pipeline/perceiver.hpp"
+#include "wm/voting.hpp"
+
+namespace wmscene::pipeline {
+
+struct ClassifierOptions {
+  std::string labels_csv;      // label CSV of the training images for the classifiers
+  std::string target_column;   // its 0/1 column
+  std::string images;          // images of the voting task (DIR or manifest); default: the CSV's files
+  int wm_size = 2;             // working memory capacity W
+  double epsilon = 0.0;        // exploration probability while training
+  double alpha = 0.1;          // TD learning rate
+  double init_mean = 0.25;     // initial weight mean m (paper: 0.25)
+  int train_trials = 80;       // the paper's protocol: alternating target / non-target
+  bool separate_start_unit = false;  // the fix flag of docs/wm.md (default off: faithful)
+  bool enabled() const { return !labels_csv.empty(); }
+  void Check() const;
+};
+
+struct BuildOptions {
+  std::string images;          // DIR or MANIFEST.csv of training images
+  std::string out;             // MODEL.h5
+  std::string device = "auto";
+  uint64_t seed = 1;
+  int threads = 2;
+  features::FeatureParams params;
+  percepts::ClusterOptions cluster;
+  int core_k = 0;              // > 0: mutual-reachability MST
+  index::SearchTreeOptions tree;
+  std::string preview_dir;     // --preview DIR: each image beside its segmentation
+  io::OnBadImage on_bad_image = io::OnBadImage::Fail;
+  ClassifierOptions classifiers;
+  PerceiveOptions perceive;    // blobs for the classifiers' chunks
+  void Check() const;
+};
+
+struct StageReport {
+  std::string name;
+  double seconds = 0;
+  double peak_rss_mib = 0;
+};
+
+struct BuildReport {
+  size_t images = 0, vectors = 0, unassigned = 0;
+  int tree_depth = 0;
+  size_t tree_nodes = 0;
+  std::vector<StageReport> stages;
+  std::string summary() const;  // a readable table
+};
+
+model::Model build_model(const BuildOptions& options, BuildReport* report = nullptr);
+
+// Trains the working memory and both baselines on labelled images and stores them in m
+// (the paper's protocol, wm::voting_schedule's training trials).
+void train_classifiers(model::Model& m, const ClassifierOptions& options, const PerceiveOptions& perceive,
+                       uint64_t seed, io::OnBadImage on_bad_image);
+
+// The images of DIR (sorted) or of a manifest CSV (its `file` column).
+std::vector<std::string> resolve_images(const std::string& spec);
+
+// Renders a training image beside its segmentation (percept colours; unassigned grey).
+cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const features::WindowGrid& grid,
+                           const std::vector<int32_t>& window_labels);
+
+}  // namespace wmscene::pipeline

@@ -1,0 +1,62 @@
+#include "pipeline/perceiver.hpp"
+
+#include <algorithm>
+#include <thread>
+
+#include "util/error.hpp"
+#include "util/timer.hpp"
+
+namespace wmscene::pipeline {
+
+void PerceiveOptions::Check() const {
+  features::DeviceSpec::parse(device);
+  blobs.Check();
+  util::require(threads >= 1 && threads <= 256, "--threads", "must be in 1..256");
+}
+
+Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
+    : model_(model),
+      options_(options),
+      extractor_((options.Check(), model.params), features::DeviceSpec::parse(options.device)),
+      tree_(model.search_tree()) {}
+
+Perception Perceiver::perceive(const cv::Mat& frame, const std::string& what) {
+  Perception p;
+  util::Stopwatch clock;
+  const features::FrameFeatures f = extractor_.extract(frame, what);
+  p.features_ms = clock.ms();
+  clock.restart();
+  p.grid = f.grid;
+  p.labels.cols = f.grid.cols;
+  p.labels.rows = f.grid.rows;
+  const size_t n = f.set.rows();
+  p.labels.labels.assign(n, 0);
+  const int threads = static_cast<int>(std::min<size_t>(static_cast<size_t>(options_.threads), std::max<size_t>(1, n / 256)));
+  std::vector<uint64_t> dist(static_cast<size_t>(threads), 0);
+  auto work = [&](int t) {
+    for (size_t r = static_cast<size_t>(t); r < n; r += static_cast<size_t>(threads)) {
+      const index::Neighbour nb = tree_.search(f.set, r);
+      p.labels.labels[r] = nb.label;
+      dist[static_cast<size_t>(t)] += nb.distance_computations;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+  for (auto d : dist) p.distance_computations += d;
+  p.labels_ms = clock.ms();
+  clock.restart();
+  p.chunks = scene::find_chunks(p.labels, options_.blobs, &p.blob_ids);
+  p.blobs_ms = clock.ms();
+  return p;
+}
+
+std::vector<std::string> Perceiver::chunk_percepts(const Perception& p) const {
+  std::vector<std::string> out;
+  out.reserve(p.chunks.size());
+  for (const auto& c : p.chunks) out.push_back(model_.percept_name(c.percept));
+  return out;
+}
+
+}  // namespace wmscene::pipeline

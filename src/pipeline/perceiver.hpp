@@ -1,0 +1,49 @@
+// From a frame to chunks with a model: features -> window labels through the model's search
+// tree -> blobs -> chunks. Shared by the runtime and by the classifier training of build-model.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "features/extract.hpp"
+#include "index/search_tree.hpp"
+#include "model/model.hpp"
+#include "scene/blobs.hpp"
+
+namespace wmscene::pipeline {
+
+struct PerceiveOptions {
+  std::string device = "auto";  // --device auto|opencl|opencl:N|scalar
+  scene::BlobOptions blobs;     // connectivity, minimum blob size
+  int threads = 2;              // threads for the window searches
+  void Check() const;
+};
+
+struct Perception {
+  features::WindowGrid grid;
+  scene::LabelGrid labels;            // per window: 0 unassigned, 1..P
+  std::vector<int32_t> blob_ids;      // per window: chunk index or -1
+  std::vector<scene::Chunk> chunks;
+  uint64_t distance_computations = 0;
+  double features_ms = 0, labels_ms = 0, blobs_ms = 0;
+};
+
+class Perceiver {
+ public:
+  // The model must outlive the perceiver.
+  Perceiver(const model::Model& model, const PerceiveOptions& options);
+  Perception perceive(const cv::Mat& frame, const std::string& what);
+  // The percept names of the chunks (one per blob), for the voting task.
+  std::vector<std::string> chunk_percepts(const Perception& p) const;
+  const features::Extractor& extractor() const { return extractor_; }
+
+ private:
+  const model::Model& model_;
+  PerceiveOptions options_;
+  features::Extractor extractor_;
+  index::SearchTree tree_;
+};
+
+}  // namespace wmscene::pipeline
