@@ -124,7 +124,39 @@ if(WMSCENE_TESTS)
     target_link_libraries(${base} PRIVATE GTest::gtest GTest::gtest_main)
     target_compile_definitions(${base} PRIVATE
       WMSCENE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" WMSCENE_BINARY_DIR="${CMAKE_BINARY_DIR}")
-    gtest_discover_tests(${base} DISCOVERY_TIMEOUT 60
-      PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin")
+    # Suites that share an expensive fixture (rendered frames, a built model) run as one
+    # ctest test; the others are discovered test by test.
+    if(base MATCHES "^(e2e|reliability)_test$")
+      add_test(NAME ${base} COMMAND ${base})
+      set_tests_properties(${base} PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin")
+    else()
+      gtest_discover_tests(${base} DISCOVERY_TIMEOUT 60
+        PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin")
+    endif()
+  endforeach()
+endif()
+
+# ---- libFuzzer targets (fuzz/*.cpp -> bin/fuzz-*; clang only; scripts/fuzz) --------------
+option(WMSCENE_FUZZ "Build the libFuzzer targets of fuzz/ (needs clang)" OFF)
+if(WMSCENE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "WMSCENE_FUZZ needs clang++ (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  # Coverage instrumentation for the library too, so the fuzzers see inside the loaders.
+  foreach(entry ${WMSCENE_MODULE_DEPS})
+    string(REGEX REPLACE ":.*" "" mod "${entry}")
+    if(TARGET wmscene_${mod})
+      target_compile_options(wmscene_${mod} PRIVATE -fsanitize=fuzzer-no-link)
+    endif()
+  endforeach()
+  file(GLOB WMSCENE_FUZZERS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/fuzz/*.cpp)
+  foreach(src ${WMSCENE_FUZZERS})
+    get_filename_component(base ${src} NAME_WE)
+    string(REPLACE "_" "-" exe ${base})
+    add_executable(${exe} ${src})
+    target_include_directories(${exe} PRIVATE ${CMAKE_SOURCE_DIR})
+    target_compile_options(${exe} PRIVATE -fsanitize=fuzzer)
+    target_link_options(${exe} PRIVATE -fsanitize=fuzzer)
+    target_link_libraries(${exe} PRIVATE wmscene)
   endforeach()
 endif()

@@ -96,13 +96,27 @@ int main(int argc, char** argv) {
     pipeline::RunSummary summary;
     util::Progress progress("frames", source->size_hint() > 0 ? static_cast<size_t>(source->size_hint()) : 0);
     io::Frame frame;
+    size_t skipped_frames = 0;  // decoded but not processable (--on-bad-image skip)
     while ((max_frames < 0 || static_cast<long long>(summary.frames) < max_frames) && source->next(frame)) {
       std::optional<bool> label;
       if (labels) {
         const int row = labels->row_of(frame.source);
         if (row >= 0) label = truth[static_cast<size_t>(row)] == 1;
       }
-      const pipeline::FrameResult r = rt.process(frame.image, frame.source, label);
+      pipeline::FrameResult r;
+      try {
+        r = rt.process(frame.image, frame.source, label);
+      } catch (const util::InputError& e) {  // e.g. a frame smaller than the model's window
+        const std::string what = frame.source + ": " + e.what();
+        if (so.on_bad_image == io::OnBadImage::Fail) throw util::InputError(what);
+        util::log().warn("skipping {}", what);
+        ++skipped_frames;
+        if (util::stop_requested()) {
+          summary.interrupted = true;
+          break;
+        }
+        continue;
+      }
       summary.add(r);
       if (out.is_open()) out << rt.to_json(r).dump() << "\n";
       if (!overlay.empty()) {
@@ -126,7 +140,9 @@ int main(int argc, char** argv) {
       }
     }
     progress.done();
-    summary.skipped = source->skipped();
+    summary.skipped = source->skipped() + skipped_frames;
+    if (summary.frames == 0 && summary.skipped > 0 && !summary.interrupted)
+      throw util::InputError("--input: no readable image in '" + input + "' (" + std::to_string(summary.skipped) + " skipped)");
     if (out.is_open()) {
       out << summary.to_json().dump() << "\n";
       out.close();

@@ -421,3 +421,105 @@ TEST(WmVoting, VoterRefusesUnknownPerceptsAndSavesRoundTrip) {
   EXPECT_EQ(l.vote({"A", "B"}).selected, v.vote({"A", "B"}).selected);
   std::remove(path.c_str());
 }
+
+// The pruned search of tick() against the plain enumeration of every distinct type tuple, on
+// many random states: both stores, every OR code, ties (spread 0, weights set to equal
+// values, repeated types), learned weights above and below the initial range, and the
+// weights ticks leave behind.
+TEST(WmFastPath, PrunedSearchMatchesThePlainEnumeration) {
+  util::Rng rng(77);
+  int cases = 0, tie_cases = 0;
+  for (int trial = 0; trial < 240; ++trial) {
+    Options o;
+    o.capacity = 1 + int(rng.below(4));
+    o.chunk_size = 2 + int(rng.below(5));
+    o.state_size = 1;
+    o.or_code = static_cast<wm::OrCode>(rng.below(3));
+    o.alpha = 0.05;
+    o.init_spread = rng.bernoulli(0.3) ? 0.0 : 0.001;
+    o.seed = 1 + rng.below(1000);
+    if (rng.bernoulli(0.5)) o.dense_limit = 0;
+    WorkingMemory m(o);
+    const uint64_t U = o.conj_units();
+    // Learned weights: a few random units, some to one shared value (ties), some far off.
+    const double shared = o.init_mean + o.init_spread + 0.01 * rng.uniform();
+    const int nset = int(rng.below(6));
+    for (int i = 0; i < nset; ++i) {
+      const uint64_t u = rng.below(U);
+      const double v = rng.bernoulli(0.5) ? shared : o.init_mean + rng.uniform(-0.05, 0.05);
+      m.set_weight(m.conj_offset() + u, v);
+    }
+    if (o.or_code != wm::OrCode::kNone && rng.bernoulli(0.5))
+      for (int i = 0; i <= o.chunk_size; ++i)
+        m.set_weight(m.or_offset() + uint64_t(i), rng.uniform(-0.01, 0.01));
+    m.start_episode({1.0}, 0.0, true);
+    for (int t = 0; t < 6; ++t) {
+      std::vector<Chunk> c;
+      const int k = int(rng.below(6));
+      for (int i = 0; i < k; ++i)
+        c.push_back(Chunk::one_hot("c", o.chunk_size, int(rng.below(uint64_t(o.chunk_size)))));
+      uint64_t n_plain = 0, n_fast = 0;
+      const auto plain = m.greedy_choice(c, true, &n_plain);
+      const auto fast = m.greedy_choice(c, false, &n_fast);
+      ASSERT_EQ(fast, plain) << "trial " << trial << " tick " << t;
+      EXPECT_LE(n_fast, n_plain);
+      // Independent check without OR code: the first content in enumeration order whose
+      // conjunctive weight is the largest.
+      if (o.or_code == wm::OrCode::kNone) {
+        std::vector<Chunk> pool = c;
+        for (auto& h : m.contents()) pool.push_back(h);
+        const int n = int(pool.size());
+        double best = -1e300;
+        std::vector<int> first;
+        int ties = 0;
+        for (uint64_t r = 0; r < wm::content_count(n, o.capacity); ++r) {
+          const auto idx = wm::content_at(n, o.capacity, r);
+          std::vector<int> codes(size_t(o.capacity), o.chunk_size);
+          for (size_t j = 0; j < idx.size(); ++j) {
+            const auto& f = pool[size_t(idx[j])].features;
+            codes[j] = int(std::find(f.begin(), f.end(), 1.0) - f.begin());
+          }
+          const double v = m.weight(m.conj_offset() + m.conj_unit(codes));
+          if (v > best) { best = v; first = idx; ties = 0; }
+          else if (v == best) ++ties;
+        }
+        ASSERT_EQ(fast, first) << "trial " << trial << " tick " << t;
+        if (ties > 0) ++tie_cases;
+      }
+      const auto res = m.tick(c);
+      ASSERT_EQ(res.chosen, plain);
+      m.set_reward(rng.bernoulli(0.5) ? 1.0 : 0.0);
+      ++cases;
+      if (rng.bernoulli(0.3)) m.start_episode({1.0}, 0.0, rng.bernoulli(0.5));
+    }
+  }
+  EXPECT_EQ(cases, 240 * 6);
+  EXPECT_GT(tie_cases, 20);  // the ties were exercised
+}
+
+// Larger pools at W = 4..5 in the sparse store, where the initial-weight bounds prune most
+// of the contents: the same choice as the plain enumeration, far fewer contents evaluated.
+TEST(WmFastPath, PrunedSearchMatchesOnLargePools) {
+  util::Rng rng(5);
+  for (int W : {4, 5}) {
+    Options o;
+    o.capacity = W; o.chunk_size = 8; o.state_size = 1; o.alpha = 0.01; o.dense_limit = 0;
+    o.seed = uint64_t(W);
+    WorkingMemory m(o);
+    uint64_t fast_total = 0, plain_total = 0;
+    for (int t = 0; t < 8; ++t) {
+      m.start_episode({1.0}, 0.0, t % 2 == 0);
+      std::vector<Chunk> c;
+      for (int i = 0; i < 7; ++i)
+        c.push_back(Chunk::one_hot("c", 8, int(rng.below(8))));
+      uint64_t nf = 0, np = 0;
+      const auto plain = m.greedy_choice(c, true, &np);
+      ASSERT_EQ(m.greedy_choice(c, false, &nf), plain) << W << " " << t;
+      ASSERT_EQ(m.tick(c).chosen, plain);
+      m.set_reward(double(t % 2));
+      fast_total += nf;
+      plain_total += np;
+    }
+    EXPECT_LT(fast_total * 5, plain_total) << W;
+  }
+}

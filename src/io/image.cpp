@@ -1,6 +1,7 @@
 #include "io/image.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 
@@ -54,8 +55,44 @@ cv::Size image_header_size(const std::string& path) {
       in.seekg(len - 2, std::ios::cur);
     }
   }
+  if (got >= 3 && h[0] == 'P' && h[1] >= '1' && h[1] <= '6') {  // PBM/PGM/PPM: "Pn W H", # comments
+    in.clear();
+    in.seekg(2);
+    long long v[2] = {-1, -1};
+    for (int k = 0; k < 2 && in; ++k) {
+      int c = in.get();
+      while (in && (std::isspace(c) || c == '#')) {
+        if (c == '#') while (in && c != '\n') c = in.get();
+        c = in.get();
+      }
+      long long x = 0;
+      int digits = 0;
+      while (in && std::isdigit(c) && digits < 12) x = x * 10 + (c - '0'), c = in.get(), ++digits;
+      if (digits == 0) return {-1, -1};
+      v[k] = std::min<long long>(x, 1 << 30);
+    }
+    return {static_cast<int>(v[0]), static_cast<int>(v[1])};
+  }
   return {-1, -1};
 }
+
+namespace {
+
+// A JPEG must end with its EOI marker (FF D9); libjpeg decodes a truncated file with a grey
+// bottom and only a warning, so the loader checks the tail itself.
+bool jpeg_has_end_marker(const std::string& path, uintmax_t bytes) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char sig[2] = {0, 0};
+  in.read(reinterpret_cast<char*>(sig), 2);
+  if (in.gcount() < 2 || sig[0] != 0xFF || sig[1] != 0xD8) return true;  // not a JPEG
+  const uintmax_t tail = std::min<uintmax_t>(bytes, 4096);
+  std::string buf(static_cast<size_t>(tail), '\0');
+  in.seekg(static_cast<std::streamoff>(bytes - tail));
+  in.read(buf.data(), static_cast<std::streamsize>(tail));
+  return buf.find("\xFF\xD9") != std::string::npos;
+}
+
+}  // namespace
 
 cv::Mat load_image(const std::string& path) {
   std::error_code ec;
@@ -68,6 +105,8 @@ cv::Mat load_image(const std::string& path) {
   if (hs.width > 0 && static_cast<long long>(hs.width) * hs.height > kMaxImagePixels)
     throw util::InputError(path + ": image of " + std::to_string(hs.width) + "x" + std::to_string(hs.height) +
                            " is larger than the limit of " + std::to_string(kMaxImagePixels) + " pixels");
+  if (!jpeg_has_end_marker(path, bytes))
+    throw util::InputError(path + ": truncated JPEG (no end-of-image marker)");
   cv::Mat img;
   try {
     img = cv::imread(path, cv::IMREAD_UNCHANGED);

@@ -180,6 +180,7 @@ WorkingMemory::WorkingMemory(const Options& options) : opt_(options), rng_(optio
     }
   } else {
     learned_max_.resize(W_);
+    build_init_tree();
   }
   state_.assign(S_, 0.0);
 }
@@ -238,6 +239,47 @@ void WorkingMemory::add_conj_weight(uint64_t unit, double delta) {
   }
 }
 
+namespace {
+// Largest sparse store scanned for the initial-weight bounds, and the most entries of their
+// finest level.
+constexpr uint64_t kInitScanLimit = uint64_t(1) << 28;
+constexpr uint64_t kInitLevelEntries = uint64_t(1) << 22;
+float round_up(double v) {
+  float f = static_cast<float>(v);
+  if (static_cast<double>(f) < v) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+  return f;
+}
+}  // namespace
+
+void WorkingMemory::build_init_tree() {
+  init_tree_.clear();
+  init_level_ = 0;
+  if (U_ > kInitScanLimit) return;
+  uint64_t L = 1;
+  while (L < W_ && U_ / pow_[L] > kInitLevelEntries) ++L;
+  init_level_ = L;
+  init_tree_.resize(W_ + 1);
+  const uint64_t block = pow_[L];
+  std::vector<float>& fine = init_tree_[L];
+  fine.resize(U_ / block);
+  for (uint64_t p = 0; p < fine.size(); ++p) {
+    const uint64_t first = S_ + p * block;
+    double mx = -std::numeric_limits<double>::infinity();
+    for (uint64_t i = 0; i < block; ++i) mx = std::max(mx, initial_weight(first + i));
+    fine[p] = round_up(mx);
+  }
+  for (uint64_t j = L + 1; j <= W_; ++j) {
+    const std::vector<float>& below = init_tree_[j - 1];
+    std::vector<float>& level = init_tree_[j];
+    level.resize(U_ / pow_[j]);
+    for (uint64_t p = 0; p < level.size(); ++p) {
+      float mx = below[p * (C_ + 1)];
+      for (uint64_t c = 1; c <= C_; ++c) mx = std::max(mx, below[p * (C_ + 1) + c]);
+      level[p] = mx;
+    }
+  }
+}
+
 double WorkingMemory::prefix_bound(int d, uint64_t p, bool* learned) const {
   if (dense_) {
     *learned = true;
@@ -245,7 +287,9 @@ double WorkingMemory::prefix_bound(int d, uint64_t p, bool* learned) const {
   }
   const double* mx = d == int(W_) ? conj_sparse_.find(p) : learned_max_[size_t(d)].find(p);
   *learned = mx != nullptr;
-  return mx ? std::max(*mx, init_max_) : init_max_;
+  const uint64_t j = W_ - uint64_t(d);
+  const double init = init_level_ && j >= init_level_ ? double(init_tree_[j][p]) : init_max_;
+  return mx ? std::max(*mx, init) : init;
 }
 
 double WorkingMemory::weight(uint64_t g) const {
@@ -694,7 +738,7 @@ std::vector<int> WorkingMemory::choose_hot_pruned(const std::vector<std::vector<
       const uint64_t pc = p * R + uint64_t(hot[g]);
       const double oc = or_sum + (use_or && left[g] == size[g] ? orw[g] : 0.0);
       bool lc = false;
-      const double nb = learned ? prefix_bound(d + 1, pc, &lc) : init_max_;
+      const double nb = prefix_bound(d + 1, pc, &lc);
       const double b = nb + or_upper(oc, kmax - d - 1);
       if (b < best) continue;
       ch.push_back({b, oc, static_cast<int>(g), lc});

@@ -219,6 +219,7 @@ class WorkingMemory {
   // Upper bound of every conjunctive weight whose unit starts with the prefix p (codes of
   // slots 0..d-1); *learned = whether some weight under it may differ from its initial value.
   double prefix_bound(int d, uint64_t p, bool* learned) const;
+  void build_init_tree();  // init_tree_ for the sparse store
 
   Options opt_;
   uint64_t S_ = 0, C_ = 0, W_ = 0, U_ = 0;
@@ -236,6 +237,11 @@ class WorkingMemory {
   std::vector<std::vector<double>> max_tree_;
   std::vector<UnitMap> learned_max_;
   double init_max_ = 0.0;
+  // Sparse store, when (C+1)^W is small enough to scan once at construction: init_tree_[j][p]
+  // bounds (rounded up to float) the initial weights of the units with unit / (C+1)^j == p,
+  // for j = init_level_..W (empty below init_level_).
+  std::vector<std::vector<float>> init_tree_;
+  uint64_t init_level_ = 0;
   std::vector<std::string> feature_names_;
 
   std::vector<Chunk> contents_;

@@ -1,0 +1,125 @@
+// End to end on small rendered hallways: build-model (library call) -> model file ->
+// Runtime::process, classifier training, online learning and the trained model round trip.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "io/image.hpp"
+#include "io/labels.hpp"
+#include "model/model.hpp"
+#include "pipeline/builder.hpp"
+#include "pipeline/runtime.hpp"
+#include "sim/presets.hpp"
+#include "util/error.hpp"
+
+using namespace wmscene;
+namespace fs = std::filesystem;
+
+namespace {
+
+class EndToEnd : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::path(WMSCENE_BINARY_DIR) / "test-data" / "e2e";
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    sim::write_preset("percepts", (dir_ / "percepts").string(), 3, {240, 160});
+    sim::write_preset("exp2", (dir_ / "exp2").string(), 3, {240, 160});
+    pipeline::BuildOptions o;
+    o.images = (dir_ / "percepts" / "train").string();
+    o.out = (dir_ / "model.h5").string();
+    o.seed = 3;
+    o.classifiers.labels_csv = (dir_ / "exp2" / "labels.csv").string();
+    o.classifiers.target_column = "target";
+    o.classifiers.wm_size = 1;
+    o.preview_dir = (dir_ / "preview").string();
+    model_ = new model::Model(pipeline::build_model(o, &report_));
+  }
+  static void TearDownTestSuite() {
+    delete model_;
+    model_ = nullptr;
+  }
+  static fs::path dir_;
+  static model::Model* model_;
+  static pipeline::BuildReport report_;
+};
+fs::path EndToEnd::dir_;
+model::Model* EndToEnd::model_ = nullptr;
+pipeline::BuildReport EndToEnd::report_;
+
+}  // namespace
+
+TEST_F(EndToEnd, BuildWritesAValidModelWithPercepts) {
+  EXPECT_EQ(report_.images, 20u);
+  EXPECT_EQ(report_.vectors, model_->database->rows());
+  EXPECT_GT(model_->percepts.size(), 1u);
+  const model::Model loaded = model::load_model((dir_ / "model.h5").string());
+  EXPECT_EQ(loaded.labels, model_->labels);
+  EXPECT_EQ(loaded.tree.members, model_->tree.members);
+  EXPECT_EQ(loaded.percepts.size(), model_->percepts.size());
+  ASSERT_TRUE(loaded.voter.has_value());
+  ASSERT_TRUE(loaded.perceptron.has_value());
+  ASSERT_TRUE(loaded.svm.has_value());
+  EXPECT_EQ(loaded.target_column, "target");
+  EXPECT_EQ(loaded.provenance.files.size(), 20u);
+  int64_t sizes = 0;
+  for (const auto& p : loaded.percepts) sizes += p.size;
+  size_t assigned = 0;
+  for (int l : loaded.labels) assigned += l != 0;
+  EXPECT_EQ(static_cast<size_t>(sizes), assigned);
+  EXPECT_TRUE(fs::exists(dir_ / "preview" / "train_0000_segmentation.png"));
+}
+
+TEST_F(EndToEnd, RuntimeLabelsTrainingWindowsLikeTheDatabase) {
+  // A training frame's own windows are in the database: the tree's label of each must equal
+  // the stored label for (nearly) all windows (approximate search: allow 2%).
+  pipeline::RuntimeOptions ro;
+  pipeline::Runtime rt(*model_, ro);
+  const cv::Mat img = io::load_image(model_->provenance.files[0]);
+  const pipeline::FrameResult r = rt.process(img, "train0");
+  size_t same = 0, n = r.perception.labels.labels.size();
+  for (size_t w = 0; w < n; ++w) same += r.perception.labels.labels[w] == model_->labels[w];
+  EXPECT_GE(same, static_cast<size_t>(0.98 * n));
+  const auto j = rt.to_json(r);
+  for (const char* key : {"frame", "source", "decision", "votes", "chunks", "wm", "ms"}) EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["chunks"].size(), r.perception.chunks.size());
+  const cv::Mat ov = rt.overlay(img, r);
+  EXPECT_EQ(ov.size(), img.size());
+}
+
+TEST_F(EndToEnd, OnlineLearningChangesTheMemoryAndSavesWhole) {
+  pipeline::RuntimeOptions ro;
+  ro.learn = true;
+  pipeline::Runtime rt(*model_, ro);
+  const auto before = model_->voter->wm().top_codes(5);
+  const io::LabelTable t = io::read_labels((dir_ / "exp2" / "labels.csv").string());
+  const auto y = t.binary_column("target");
+  for (size_t i = 0; i < 6; ++i) rt.process(io::load_image(t.paths[i]), t.paths[i], y[i] == 1);
+  const model::Model& after = rt.model();
+  const auto now = after.voter->wm().top_codes(5);
+  bool changed = false;
+  for (size_t i = 0; i < std::min(before.size(), now.size()); ++i) changed |= before[i].weight != now[i].weight;
+  EXPECT_TRUE(changed);
+  const std::string path = (dir_ / "learned.h5").string();
+  model::save_model(after, path);
+  const model::Model back = model::load_model(path);
+  const auto reread = back.voter->wm().top_codes(5);
+  ASSERT_EQ(reread.size(), now.size());
+  for (size_t i = 0; i < now.size(); ++i) EXPECT_DOUBLE_EQ(reread[i].weight, now[i].weight);
+}
+
+TEST_F(EndToEnd, SameSeedSameModel) {
+  pipeline::BuildOptions o;
+  o.images = (dir_ / "percepts" / "train").string();
+  o.out = (dir_ / "again.h5").string();
+  o.seed = 3;
+  const model::Model again = pipeline::build_model(o);
+  EXPECT_EQ(again.labels, model_->labels);
+  EXPECT_EQ(again.tree.centre, model_->tree.centre);
+  EXPECT_EQ(again.tree.members, model_->tree.members);
+}
+
+TEST_F(EndToEnd, FrameSmallerThanTheModelWindowIsAnInputError) {
+  pipeline::Runtime rt(*model_, pipeline::RuntimeOptions{});
+  EXPECT_THROW(rt.process(cv::Mat(10, 10, CV_8UC3, cv::Scalar(1, 2, 3)), "tiny"), util::InputError);
+}

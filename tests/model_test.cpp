@@ -1,0 +1,356 @@
+// model: the HDF5 model file round trip and hostile model files (every corruption must end in
+// an InputError naming the field, never a crash); the features file round trip and corruption.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <opencv2/core.hpp>
+
+#include "features/extract.hpp"
+#include "features/features_file.hpp"
+#include "model/model.hpp"
+#include "util/error.hpp"
+#include "util/h5.hpp"
+#include "util/rng.hpp"
+
+using namespace wmscene;
+namespace fs = std::filesystem;
+namespace h5 = util::h5;
+
+namespace {
+
+// A small model made from real features of a random image: three percepts by texture row
+// order, the search tree built by the index module, an untrained voter.
+model::Model small_model() {
+  features::FeatureParams p;
+  p.window = 15;
+  p.shift = 10;
+  cv::Mat img(60, 80, CV_8UC3);
+  cv::theRNG().state = 7;
+  cv::randu(img, 0, 255);
+  const features::FrameFeatures f = features::extract_scalar(img, p);
+  model::Model m;
+  m.params = p;
+  m.database = std::make_shared<features::FeatureSet>(f.set);
+  const size_t rows = f.set.rows();
+  for (size_t r = 0; r < rows; ++r) {
+    m.labels.push_back(static_cast<int32_t>(r % 4));  // 0 = unassigned, 1..3
+    m.frame_of.push_back(static_cast<int32_t>(r % 2));
+  }
+  for (int id = 1; id <= 3; ++id) {
+    model::Percept q;
+    q.id = id;
+    q.name = "percept_0" + std::to_string(id);
+    q.bgr = {static_cast<uint8_t>(10 * id), 20, 30};
+    q.size = static_cast<int64_t>(rows / 4);
+    q.frames = {0, 1};
+    q.exemplar = id;
+    m.percepts.push_back(q);
+  }
+  m.tree_options.branching = 3;
+  m.tree_options.leaf_size = 4;
+  m.tree_options.seed = 5;
+  const index::SearchTree tree(m.database, std::vector<int>(m.labels.begin(), m.labels.end()), m.tree_options);
+  m.tree = tree.arrays();
+  m.provenance.files = {"a.jpg", "b.jpg"};
+  m.provenance.hashes = {"0123456789abcdef", "fedcba9876543210"};
+  m.provenance.seed = 9;
+  m.provenance.options = "{\"window\":15}";
+  wm::Options wo;
+  wo.capacity = 2;
+  m.voter.emplace(m.percept_names(), wo);
+  m.target_column = "target";
+  return m;
+}
+
+class ModelTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / ("wmscene-model-" + std::to_string(getpid()));
+    fs::create_directories(dir_);
+    model_ = new model::Model(small_model());
+    model::save_model(*model_, (dir_ / "good.h5").string());
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(dir_);
+    delete model_;
+  }
+  // A copy of the good model, changed by edit (root group of the file opened read-write).
+  template <class F>
+  static std::string mutated(const std::string& name, F&& edit) {
+    const std::string p = (dir_ / name).string();
+    fs::copy_file(dir_ / "good.h5", p, fs::copy_options::overwrite_existing);
+    {
+      h5::Handle f(H5Fopen(p.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+      EXPECT_TRUE(f.valid());
+      edit(f.id());
+    }
+    return p;
+  }
+  // Replaces dataset group/name with data of the given dims.
+  template <class T>
+  static void replace(hid_t root, const std::string& group, const std::string& name, const std::vector<T>& data,
+                      std::vector<hsize_t> dims = {}) {
+    h5::Handle g(H5Gopen2(root, group.c_str(), H5P_DEFAULT));
+    ASSERT_GE(H5Ldelete(g.id(), name.c_str(), H5P_DEFAULT), 0) << group << "/" << name;
+    if (dims.empty()) dims = {data.size()};
+    h5::write(g.id(), name, data, dims);
+  }
+  template <class T>
+  static std::vector<T> read(const std::string& group, const std::string& name) {
+    h5::Handle f = h5::open_file((dir_ / "good.h5").string());
+    h5::Handle g = h5::open_group(f.id(), group, "good");
+    return h5::read<T>(g.id(), name, "good", {h5::kAny});
+  }
+  // The InputError message of loading path; fails the test when it loads or throws otherwise.
+  static std::string load_error(const std::string& p) {
+    try {
+      model::load_model(p);
+    } catch (const util::InputError& e) {
+      return e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << p << ": not an InputError: " << e.what();
+      return "";
+    }
+    ADD_FAILURE() << p << ": loaded";
+    return "";
+  }
+  static fs::path dir_;
+  static model::Model* model_;
+};
+fs::path ModelTest::dir_;
+model::Model* ModelTest::model_ = nullptr;
+
+#define EXPECT_HAS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << (text)
+
+TEST_F(ModelTest, RoundTripKeepsEveryField) {
+  const model::Model& a = *model_;
+  const model::Model b = model::load_model((dir_ / "good.h5").string());
+  EXPECT_TRUE(a.params == b.params);
+  EXPECT_EQ(a.database->hist_indptr, b.database->hist_indptr);
+  EXPECT_EQ(a.database->hist_indices, b.database->hist_indices);
+  EXPECT_EQ(a.database->hist_counts, b.database->hist_counts);
+  EXPECT_EQ(a.database->texture, b.database->texture);
+  EXPECT_EQ(a.labels, b.labels);
+  EXPECT_EQ(a.frame_of, b.frame_of);
+  ASSERT_EQ(a.percepts.size(), b.percepts.size());
+  for (size_t i = 0; i < a.percepts.size(); ++i) {
+    EXPECT_EQ(a.percepts[i].name, b.percepts[i].name);
+    EXPECT_EQ(a.percepts[i].bgr, b.percepts[i].bgr);
+    EXPECT_EQ(a.percepts[i].size, b.percepts[i].size);
+    EXPECT_EQ(a.percepts[i].frames, b.percepts[i].frames);
+    EXPECT_EQ(a.percepts[i].exemplar, b.percepts[i].exemplar);
+  }
+  EXPECT_EQ(a.tree.centre, b.tree.centre);
+  EXPECT_EQ(a.tree.child_begin, b.tree.child_begin);
+  EXPECT_EQ(a.tree.members, b.tree.members);
+  EXPECT_EQ(a.tree.label, b.tree.label);
+  EXPECT_EQ(a.provenance.files, b.provenance.files);
+  EXPECT_EQ(a.provenance.hashes, b.provenance.hashes);
+  EXPECT_EQ(a.provenance.seed, b.provenance.seed);
+  EXPECT_EQ(a.provenance.options, b.provenance.options);
+  ASSERT_TRUE(b.voter);
+  EXPECT_EQ(b.voter->percepts(), a.voter->percepts());
+  EXPECT_EQ(b.target_column, "target");
+  // The loaded tree answers as the original: every database row finds its own label.
+  const index::SearchTree t = b.search_tree();
+  for (size_t r = 0; r < b.database->rows(); r += 7) EXPECT_EQ(t.search(*b.database, r).label, b.labels[r]);
+}
+
+TEST_F(ModelTest, SaveIsAtomicAndKeepsTheOldFileOnFailure) {
+  const std::string p = (dir_ / "atomic.h5").string();
+  std::ofstream(p) << "old bytes";
+  model::Model bad = *model_;
+  bad.database.reset();
+  EXPECT_THROW(model::save_model(bad, p), util::Error);
+  std::ifstream in(p);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "old bytes");
+  for (const auto& e : fs::directory_iterator(dir_)) EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos);
+}
+
+TEST_F(ModelTest, MissingEmptyTruncatedNotHdf5) {
+  EXPECT_HAS(load_error((dir_ / "none.h5").string()), "none.h5");
+  const std::string empty = (dir_ / "empty.h5").string();
+  std::ofstream(empty).flush();
+  EXPECT_HAS(load_error(empty), "empty.h5");
+  std::ifstream in(dir_ / "good.h5", std::ios::binary);
+  const std::string bytes(std::istreambuf_iterator<char>(in), {});
+  for (const double keep : {0.1, 0.5, 0.9, 0.99}) {
+    const std::string p = (dir_ / ("cut" + std::to_string(int(keep * 100)) + ".h5")).string();
+    std::ofstream(p, std::ios::binary) << bytes.substr(0, static_cast<size_t>(bytes.size() * keep));
+    EXPECT_HAS(load_error(p), p);
+  }
+  const std::string text = (dir_ / "text.h5").string();
+  std::ofstream(text) << "file,target\n";
+  EXPECT_HAS(load_error(text), "not an HDF5 file");
+}
+
+TEST_F(ModelTest, WrongFormatOrVersion) {
+  EXPECT_HAS(load_error(mutated("fmt.h5", [](hid_t r) { h5::write_attr(r, "format", std::string("wmscene-features")); })),
+             "'format'");
+  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(2)); })),
+             "format_version 2");
+  EXPECT_HAS(load_error(mutated("vertype.h5", [](hid_t r) { h5::write_attr(r, "format_version", std::string("1")); })),
+             "format_version");
+  EXPECT_HAS(load_error(mutated("nofmt.h5", [](hid_t r) { H5Adelete(r, "format"); })), "'format' is missing");
+  EXPECT_HAS(load_error(mutated("window.h5", [](hid_t r) {
+               h5::Handle g(H5Gopen2(r, "features", H5P_DEFAULT));
+               h5::write_attr(g.id(), "window", int64_t(0));
+             })),
+             "window");
+  EXPECT_HAS(load_error(mutated("nogroup.h5", [](hid_t r) { H5Ldelete(r, "tree", H5P_DEFAULT); })), "'tree'");
+}
+
+TEST_F(ModelTest, WrongShapesOrTypes) {
+  const auto labels = read<int32_t>("database", "labels");
+  EXPECT_HAS(load_error(mutated("short.h5", [&](hid_t r) {
+               replace(r, "database", "labels", std::vector<int32_t>(labels.begin(), labels.end() - 1));
+             })),
+             "labels");
+  EXPECT_HAS(load_error(mutated("type.h5", [&](hid_t r) {
+               replace(r, "database", "texture", std::vector<int32_t>(model_->database->texture.size(), 0),
+                       {model_->database->rows(), static_cast<hsize_t>(model_->database->texture_dims)});
+             })),
+             "texture: wrong type");
+  EXPECT_HAS(load_error(mutated("rank.h5", [&](hid_t r) {
+               replace(r, "database", "texture", model_->database->texture, {model_->database->texture.size()});
+             })),
+             "texture: rank 1");
+  EXPECT_HAS(load_error(mutated("rows.h5", [](hid_t r) {
+               h5::Handle g(H5Gopen2(r, "database", H5P_DEFAULT));
+               h5::write_attr(g.id(), "rows", int64_t(1) << 40);
+             })),
+             "'rows'");
+  EXPECT_HAS(load_error(mutated("indptr.h5", [&](hid_t r) {
+               auto p = model_->database->hist_indptr;
+               p[3] = p[5];  // not ascending any more
+               replace(r, "database", "hist_indptr", p);
+             })),
+             "hist_indptr");
+  EXPECT_HAS(load_error(mutated("bins.h5", [&](hid_t r) {
+               auto ix = model_->database->hist_indices;
+               ix[0] = 10000;  // bin out of range
+               replace(r, "database", "hist_indices", ix);
+             })),
+             "hist_indices");
+}
+
+TEST_F(ModelTest, TreeIndicesOutOfRange) {
+  const size_t rows = model_->database->rows();
+  const auto& t = model_->tree;
+  auto edit = [&](const char* name, auto vec, size_t i, auto value) {
+    vec[i] = value;
+    return mutated(std::string("tree_") + name + ".h5", [&](hid_t r) { replace(r, "tree", name, vec); });
+  };
+  EXPECT_HAS(load_error(edit("child_begin", t.child_begin, 0, int64_t(1000000))), ":/tree");
+  EXPECT_HAS(load_error(edit("child_begin", t.child_begin, 0, int64_t(0))), ":/tree");  // a cycle to the root
+  EXPECT_HAS(load_error(edit("child_count", t.child_count, 0, int32_t(-3))), ":/tree");
+  size_t leaf = 0;
+  while (t.child_count[leaf] != 0) ++leaf;
+  EXPECT_HAS(load_error(edit("member_begin", t.member_begin, leaf, int64_t(rows * 3))), ":/tree");
+  EXPECT_HAS(load_error(edit("member_count", t.member_count, leaf, int64_t(rows + 1))), ":/tree");
+  EXPECT_HAS(load_error(edit("members", t.members, 0, int64_t(rows + 5))), ":/tree");
+  EXPECT_HAS(load_error(edit("members", t.members, 0, t.members[1])), ":/tree");  // a row twice
+  EXPECT_HAS(load_error(edit("centre", t.centre, 1, int64_t(-7))), ":/tree");
+  EXPECT_HAS(load_error(edit("label", t.label, leaf, int32_t(77))), ":/tree");
+}
+
+TEST_F(ModelTest, PerceptIdsOutOfRange) {
+  auto labels = model_->labels;
+  labels[2] = 4;  // only 3 percepts
+  EXPECT_HAS(load_error(mutated("label4.h5", [&](hid_t r) { replace(r, "database", "labels", labels); })),
+             "percept id 4");
+  labels[2] = -1;
+  EXPECT_HAS(load_error(mutated("labelneg.h5", [&](hid_t r) { replace(r, "database", "labels", labels); })),
+             "percept id -1");
+  EXPECT_HAS(load_error(mutated("ids.h5", [&](hid_t r) { replace(r, "percepts", "id", std::vector<int32_t>{1, 3, 2}); })),
+             ":id");
+  EXPECT_HAS(load_error(mutated("exemplar.h5", [&](hid_t r) {
+               replace(r, "percepts", "exemplar", std::vector<int64_t>{1, 2, int64_t(1) << 40});
+             })),
+             "exemplar");
+  EXPECT_HAS(load_error(mutated("findptr.h5", [&](hid_t r) {
+               replace(r, "percepts", "frames_indptr", std::vector<int64_t>{0, 4, 2, 6});
+             })),
+             "frames_indptr");
+  auto frame = model_->frame_of;
+  frame[0] = 2;  // provenance lists 2 files
+  EXPECT_HAS(load_error(mutated("frame.h5", [&](hid_t r) { replace(r, "database", "frame", frame); })),
+             "provenance/files");
+}
+
+TEST_F(ModelTest, NanOrInfInTheDatabase) {
+  const auto& db = *model_->database;
+  for (const float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                          -std::numeric_limits<float>::infinity()}) {
+    auto tex = db.texture;
+    tex[tex.size() / 2] = bad;
+    const std::string e = load_error(mutated("nan.h5", [&](hid_t r) {
+      replace(r, "database", "texture", tex, {db.rows(), static_cast<hsize_t>(db.texture_dims)});
+    }));
+    EXPECT_HAS(e, "texture");
+  }
+}
+
+TEST_F(ModelTest, FeaturesFileRoundTripAndCorruption) {
+  features::FeatureParams p;
+  cv::Mat img(48, 64, CV_8UC3);
+  cv::theRNG().state = 3;
+  cv::randu(img, 0, 255);
+  const features::FrameFeatures f = features::extract_scalar(img, p);
+  const std::string path = (dir_ / "f.h5").string();
+  features::write_features_file(path, f, "random.png");
+  const features::FrameFeatures g = features::read_features_file(path);
+  EXPECT_TRUE(g.params == f.params);
+  EXPECT_EQ(g.grid.cols, f.grid.cols);
+  EXPECT_EQ(g.grid.rows, f.grid.rows);
+  EXPECT_EQ(g.set.hist_indptr, f.set.hist_indptr);
+  EXPECT_EQ(g.set.hist_indices, f.set.hist_indices);
+  EXPECT_EQ(g.set.hist_counts, f.set.hist_counts);
+  EXPECT_EQ(g.set.texture, f.set.texture);
+
+  auto corrupt = [&](const std::string& name, auto edit) {
+    const std::string q = (dir_ / name).string();
+    fs::copy_file(path, q, fs::copy_options::overwrite_existing);
+    {
+      h5::Handle file(H5Fopen(q.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+      edit(file.id());
+    }
+    try {
+      features::read_features_file(q);
+    } catch (const util::InputError& e) {
+      return std::string(e.what());
+    }
+    ADD_FAILURE() << name << " loaded";
+    return std::string();
+  };
+  auto rewrite = [](hid_t root, const char* name, const auto& data, std::vector<hsize_t> dims) {
+    H5Ldelete(root, name, H5P_DEFAULT);
+    h5::write(root, name, data, dims);
+  };
+  EXPECT_HAS(corrupt("f1.h5", [](hid_t r) { h5::write_attr(r, "format", std::string("wmscene-model")); }), "'format'");
+  EXPECT_HAS(corrupt("f2.h5", [](hid_t r) { h5::write_attr(r, "grid_cols", int64_t(3)); }), "hist_indptr");
+  EXPECT_HAS(corrupt("f3.h5", [](hid_t r) { h5::write_attr(r, "grid_rows", int64_t(-1)); }), "grid_");
+  EXPECT_HAS(corrupt("f4.h5", [&](hid_t r) {
+               std::vector<float> v(f.set.hist_counts.size(), 0.3f / 225.0f);  // not a count
+               rewrite(r, "hist_values", v, {v.size()});
+             }),
+             "hist_values");
+  EXPECT_HAS(corrupt("f5.h5", [&](hid_t r) {
+               auto t = f.set.texture;
+               t[0] = std::numeric_limits<float>::quiet_NaN();
+               rewrite(r, "texture", t, {f.set.rows(), static_cast<hsize_t>(f.set.texture_dims)});
+             }),
+             "texture");
+  EXPECT_HAS(corrupt("f6.h5", [&](hid_t r) { h5::write_attr(r, "gabor_set", int64_t(7)); }), "gabor_set");
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes(std::istreambuf_iterator<char>(in), {});
+  const std::string cut = (dir_ / "fcut.h5").string();
+  std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  EXPECT_THROW(features::read_features_file(cut), util::InputError);
+}
+
+}  // namespace

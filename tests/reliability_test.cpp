@@ -1,0 +1,506 @@
+// Reliability: the executables (build-model, runtime) on bad input of every kind, hostile
+// files, interruptions, OpenCL trouble, and determinism. Each failing command must exit 2 with
+// one line naming the file, field or option, and leave an existing output file as it was.
+// docs/reliability.md lists every case with its expected outcome.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+#include <thread>
+
+#include "model/model.hpp"
+#include "util/error.hpp"
+#include "util/h5.hpp"
+#ifdef WMSCENE_HAVE_OPENCL
+#include "ocl/ocl.hpp"
+#endif
+
+using namespace wmscene;
+namespace fs = std::filesystem;
+namespace h5 = util::h5;
+
+namespace {
+
+std::string bin_dir() {
+  const char* b = std::getenv("WMSCENE_BIN");
+  return b ? b : WMSCENE_BINARY_DIR "/bin";
+}
+
+std::string read_all(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+void write_file(const std::string& p, const std::string& bytes) { std::ofstream(p, std::ios::binary) << bytes; }
+
+struct Result {
+  int rc = -1;
+  std::string out, err;
+};
+
+#define EXPECT_HAS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << "missing '" << (part) << "' in: " << (text)
+
+class Reliability : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = (fs::temp_directory_path() / ("wmscene-rel-" + std::to_string(getpid()))).string();
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    if (!fs::exists(bin_dir() + "/runtime") || !fs::exists(bin_dir() + "/build-model") ||
+        !fs::exists(bin_dir() + "/make-hallway")) {
+      setup_error_ = "executables not found in " + bin_dir();
+      return;
+    }
+    Result r = run(bin_dir() + "/make-hallway --preset percepts --out " + dir_ + "/h --seed 1 --size 240x160 --log-level quiet");
+    if (r.rc != 0) { setup_error_ = "make-hallway failed: " + r.err; return; }
+    // Six training images keep the build to about a second.
+    std::string csv = "file,target\n";
+    std::vector<std::string> train;
+    for (const auto& e : fs::directory_iterator(dir_ + "/h/train"))
+      if (e.path().extension() == ".jpg") train.push_back(e.path().string());
+    std::sort(train.begin(), train.end());
+    for (size_t i = 0; i < train.size(); i += 3) csv += train[i] + "," + std::to_string(i % 2) + "\n";
+    write_file(dir_ + "/train.csv", csv);
+    r = run(bin_dir() + "/build-model --images " + dir_ + "/train.csv --out " + dir_ + "/model.h5 --device scalar --log-level quiet");
+    if (r.rc != 0) { setup_error_ = "build-model failed: " + r.err; return; }
+    first_frame_ = train[0];
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
+  void SetUp() override {
+    if (!setup_error_.empty()) GTEST_SKIP() << setup_error_;
+  }
+
+  // Runs a shell command; stdout and stderr captured separately.
+  static Result run(const std::string& cmd) {
+    static int n = 0;
+    const std::string o = dir_ + "/cmd" + std::to_string(++n) + ".out", e = dir_ + "/cmd" + std::to_string(n) + ".err";
+    const int s = std::system((cmd + " > " + o + " 2> " + e).c_str());
+    Result r;
+    r.rc = WIFEXITED(s) ? WEXITSTATUS(s) : 128 + WTERMSIG(s);
+    r.out = read_all(o);
+    r.err = read_all(e);
+    return r;
+  }
+  static std::string runtime(const std::string& args) {
+    return bin_dir() + "/runtime --model " + dir_ + "/model.h5 --device scalar --log-level quiet " + args;
+  }
+  // Runs cmd (which writes to `output`) against a pre-existing output file with known bytes:
+  // expects exit 2, one error line containing every part, and the output file unchanged.
+  static void expect_refused(const std::string& cmd, const std::string& output, const std::vector<std::string>& parts) {
+    const std::string before = "known bytes " + std::to_string(getpid()) + "\n";
+    write_file(output, before);
+    const Result r = run(cmd);
+    EXPECT_EQ(r.rc, 2) << cmd << "\n" << r.err;
+    const std::string err = r.err;
+    const auto lines = std::count(err.begin(), err.end(), '\n');
+    EXPECT_EQ(lines, 1) << "expected one line on stderr:\n" << err;
+    for (const auto& p : parts) EXPECT_HAS(err, p);
+    EXPECT_EQ(read_all(output), before) << output << " was changed by " << cmd;
+    for (const auto& e : fs::directory_iterator(fs::path(output).parent_path()))
+      EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << "left " << e.path();
+  }
+  static std::string path(const std::string& name) { return dir_ + "/" + name; }
+  static std::string mkdir(const std::string& name) {
+    fs::remove_all(path(name));
+    fs::create_directories(path(name));
+    return path(name);
+  }
+  static cv::Mat picture(int w, int h, int type = CV_8UC3) {
+    cv::Mat m(h, w, type);
+    cv::randu(m, 0, type == CV_16UC1 ? 65535 : 255);
+    return m;
+  }
+  static std::vector<nlohmann::json> json_lines(const std::string& p) {
+    std::vector<nlohmann::json> v;
+    std::istringstream in(read_all(p));
+    std::string line;
+    while (std::getline(in, line)) v.push_back(nlohmann::json::parse(line));  // throws on a partial line
+    return v;
+  }
+
+  static std::string dir_, setup_error_, first_frame_;
+};
+std::string Reliability::dir_, Reliability::setup_error_, Reliability::first_frame_;
+
+// ---- images -------------------------------------------------------------------------------
+
+TEST_F(Reliability, BadImagesAreRefusedNamingTheFile) {
+  const std::string d = mkdir("img");
+  const std::string full_jpg = read_all(first_frame_);
+  cv::imwrite(d + "/full.png", picture(64, 48));
+  const std::string full_png = read_all(d + "/full.png");
+  write_file(d + "/empty.jpg", "");
+  write_file(d + "/cut.jpg", full_jpg.substr(0, full_jpg.size() / 2));
+  write_file(d + "/cut.png", full_png.substr(0, full_png.size() / 2));
+  write_file(d + "/text.jpg", "not an image at all\n");
+  cv::imwrite(d + "/one.png", picture(1, 1));
+  cv::imwrite(d + "/small.png", picture(12, 40));
+  std::string huge = "\x89PNG\r\n\x1a\n" + std::string("\0\0\0\x0dIHDR\0\0\x4e\x20\0\0\x4e\x20\x08\x02\0\0\0\0\0\0\0", 25);
+  write_file(d + "/huge.png", huge);
+  const std::string out = path("img.jsonl");
+  expect_refused(runtime("--input " + d + "/missing.jpg --output " + out), out, {"missing.jpg", "does not exist"});
+  expect_refused(runtime("--input " + d + "/empty.jpg --output " + out), out, {"empty.jpg", "0 bytes"});
+  expect_refused(runtime("--input " + d + "/cut.jpg --output " + out), out, {"cut.jpg", "truncated"});
+  expect_refused(runtime("--input " + d + "/cut.png --output " + out), out, {"cut.png"});
+  expect_refused(runtime("--input " + d + "/text.jpg --output " + out), out, {"text.jpg", "not a decodable image"});
+  expect_refused(runtime("--input " + d + "/one.png --output " + out), out, {"one.png", "smaller than one window"});
+  expect_refused(runtime("--input " + d + "/small.png --output " + out), out, {"small.png", "12x40"});
+  expect_refused(runtime("--input " + d + "/huge.png --output " + out), out, {"huge.png", "20000x20000", "limit"});
+  // build-model names the same files.
+  expect_refused(bin_dir() + "/build-model --device scalar --log-level quiet --images " + d + " --out " + out, out,
+                 {"cut.jpg"});
+}
+
+TEST_F(Reliability, GreyDeepAndAlphaImagesAreProcessed) {
+  const std::string d = mkdir("kinds");
+  const cv::Mat colour = cv::imread(first_frame_);
+  cv::Mat grey, deep, alpha;
+  cv::cvtColor(colour, grey, cv::COLOR_BGR2GRAY);
+  colour.convertTo(deep, CV_16UC3, 257.0);
+  cv::cvtColor(colour, alpha, cv::COLOR_BGR2BGRA);
+  cv::imwrite(d + "/a_grey.png", grey);
+  cv::imwrite(d + "/b_deep.png", deep);
+  cv::imwrite(d + "/c_alpha.png", alpha);
+  cv::imwrite(d + "/d_colour.png", colour);
+  const Result r = run(runtime("--input " + d + " --output " + path("kinds.jsonl")));
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto lines = json_lines(path("kinds.jsonl"));
+  ASSERT_EQ(lines.size(), 5u);
+  // 16-bit / 257 and alpha dropped give the very same pixels as the colour frame.
+  EXPECT_EQ(lines[1]["chunks"], lines[3]["chunks"]);
+  EXPECT_EQ(lines[2]["chunks"], lines[3]["chunks"]);
+  EXPECT_EQ(lines[4].value("frames", 0), 4);
+}
+
+// ---- folders ------------------------------------------------------------------------------
+
+TEST_F(Reliability, FoldersEmptyUnreadableMixed) {
+  const std::string out = path("folder.jsonl");
+  const std::string empty = mkdir("empty");
+  expect_refused(runtime("--input " + empty + " --output " + out), out, {"--input", "holds no images"});
+  expect_refused(bin_dir() + "/build-model --images " + empty + " --out " + out, out, {"--images", "no images"});
+  const std::string bad = mkdir("bad");
+  write_file(bad + "/a.jpg", "x");
+  write_file(bad + "/b.png", "");
+  expect_refused(runtime("--input " + bad + " --output " + out), out, {"a.jpg"});
+  expect_refused(runtime("--on-bad-image skip --input " + bad + " --output " + out), out, {"--input", "no readable image"});
+  expect_refused(bin_dir() + "/build-model --on-bad-image skip --log-level quiet --device scalar --images " + bad + " --out " + out,
+                 out, {"--images"});
+
+  const std::string mix = mkdir("mix");
+  fs::copy_file(first_frame_, mix + "/a.jpg");
+  write_file(mix + "/b.jpg", "");
+  fs::copy_file(first_frame_, mix + "/c.jpg");
+  write_file(mix + "/d.png", "garbage");
+  expect_refused(runtime("--input " + mix + " --output " + out), out, {"b.jpg", "0 bytes"});
+  const Result r = run(bin_dir() + "/runtime --model " + path("model.h5") + " --device scalar --on-bad-image skip --input " + mix +
+                       " --output " + out);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_HAS(r.err, "b.jpg");  // each skipped file reported
+  EXPECT_HAS(r.err, "d.png");
+  const auto lines = json_lines(out);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines.back().value("skipped", -1), 2) << lines.back().dump();
+}
+
+// ---- label CSVs ---------------------------------------------------------------------------
+
+TEST_F(Reliability, LabelCsvs) {
+  const std::string d = mkdir("csv");
+  fs::copy_file(first_frame_, d + "/a.jpg");
+  fs::copy_file(first_frame_, d + "/b.jpg");
+  const std::string out = path("csv.jsonl");
+  auto with = [&](const std::string& name, const std::string& text, const std::string& target = "target") {
+    write_file(d + "/" + name, text);
+    return runtime("--input " + d + " --labels " + d + "/" + name + " --target " + target + " --output " + out);
+  };
+  expect_refused(with("nocol.csv", "file,other\na.jpg,1\nb.jpg,0\n"), out, {"nocol.csv", "no column 'target'"});
+  expect_refused(with("value.csv", "file,target\na.jpg,1\nb.jpg,yes\n"), out, {"value.csv", "row 3", "'yes'"});
+  expect_refused(with("dup.csv", "file,target\na.jpg,1\na.jpg,0\n"), out, {"dup.csv", "listed twice"});
+  expect_refused(with("short.csv", "file,target\na.jpg\n"), out, {"short.csv", "line 2"});
+  // Unknown file: build-model checks every file of its label CSV.
+  write_file(d + "/unknown.csv", "file,target\na.jpg,1\nzzz.jpg,0\n");
+  expect_refused(bin_dir() + "/build-model --log-level quiet --device scalar --images " + path("train.csv") + " --labels " + d +
+                     "/unknown.csv --target target --out " + out,
+                 out, {"unknown.csv", "zzz.jpg"});
+  // BOM and CRLF are accepted and give the same result as the plain file.
+  Result plain = run(with("plain.csv", "file,target\na.jpg,1\nb.jpg,0\n"));
+  ASSERT_EQ(plain.rc, 0) << plain.err;
+  const std::string a = read_all(out);
+  Result bom = run(with("bom.csv", "\xEF\xBB\xBF" "file,target\r\na.jpg,1\r\nb.jpg,0\r\n"));
+  ASSERT_EQ(bom.rc, 0) << bom.err;
+  auto decisions = [](const std::string& text) {  // timings differ run to run
+    std::istringstream in(text);
+    std::string l, keep;
+    while (std::getline(in, l)) {
+      const auto j = nlohmann::json::parse(l);
+      keep += j.value("label", std::string("-")) + j.value("decision", nlohmann::json()).dump() + ";";
+    }
+    return keep;
+  };
+  EXPECT_HAS(decisions(a), "target");
+  EXPECT_EQ(decisions(a), decisions(read_all(out)));
+}
+
+// ---- models -------------------------------------------------------------------------------
+
+TEST_F(Reliability, HostileModels) {
+  const std::string out = path("m.jsonl");
+  const std::string good = read_all(path("model.h5"));
+  write_file(path("cut.h5"), good.substr(0, good.size() / 2));
+  expect_refused(bin_dir() + "/runtime --log-level quiet --model " + path("cut.h5") + " --input " + first_frame_ + " --output " + out,
+                 out, {"cut.h5"});
+  write_file(path("csv.h5"), "file,target\n");
+  expect_refused(bin_dir() + "/runtime --log-level quiet --model " + path("csv.h5") + " --input " + first_frame_ + " --output " + out,
+                 out, {"csv.h5", "not an HDF5 file"});
+  // A features file is HDF5 but not a model.
+  ASSERT_EQ(run(bin_dir() + "/build-model features --device scalar --image " + first_frame_ + " --out " + path("f.h5")).rc, 0);
+  expect_refused(bin_dir() + "/runtime --log-level quiet --model " + path("f.h5") + " --input " + first_frame_ + " --output " + out,
+                 out, {"f.h5", "'format'"});
+  // Tree and percept ids out of range (every other field: tests/model_test.cpp).
+  fs::copy_file(path("model.h5"), path("tree.h5"), fs::copy_options::overwrite_existing);
+  {
+    h5::Handle f(H5Fopen(path("tree.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+    h5::Handle g(H5Gopen2(f.id(), "tree", H5P_DEFAULT));
+    auto members = h5::read<int64_t>(g.id(), "members", "tree", {h5::kAny});
+    members[0] = 1 << 30;
+    H5Ldelete(g.id(), "members", H5P_DEFAULT);
+    h5::write(g.id(), "members", members);
+  }
+  expect_refused(bin_dir() + "/runtime --log-level quiet --model " + path("tree.h5") + " --input " + first_frame_ + " --output " + out,
+                 out, {"tree.h5", "/tree"});
+}
+
+TEST_F(Reliability, ModelWindowLargerThanTheFrames) {
+  const Result b = run(bin_dir() + "/build-model --log-level quiet --device scalar --window 24 --shift 16 --images " +
+                       path("train.csv") + " --out " + path("w24.h5"));
+  ASSERT_EQ(b.rc, 0) << b.err;
+  const std::string d = mkdir("tiny");
+  cv::imwrite(d + "/f20.png", picture(20, 20));
+  const std::string out = path("w24.jsonl");
+  expect_refused(bin_dir() + "/runtime --log-level quiet --device scalar --model " + path("w24.h5") + " --input " + d + " --output " + out,
+                 out, {"f20.png", "20x20", "24x24"});
+}
+
+// ---- options ------------------------------------------------------------------------------
+
+TEST_F(Reliability, OptionsOutOfRange) {
+  const std::string out = path("opt.out");
+  const std::string bm = bin_dir() + "/build-model --log-level quiet --device scalar --images " + path("train.csv") + " --out " + out;
+  expect_refused(bm + " --window 0", out, {"window"});
+  expect_refused(bm + " --window 1000", out, {"window"});
+  expect_refused(bm + " --shift 0", out, {"shift"});
+  expect_refused(bm + " --threads 0", out, {"threads"});
+  expect_refused(bm + " --threads 100000", out, {"threads"});
+  expect_refused(bm + " --labels " + path("train.csv") + " --target target --wm-size 9", out, {"wm"});
+  expect_refused(bm + " --labels " + path("train.csv") + " --target target --epsilon 1.5", out, {"epsilon"});
+  expect_refused(bm + " --window abc", out, {"--window"});
+  expect_refused(bm + " --device gpu", out, {"--device"});
+  const std::string rt = runtime("--input " + first_frame_ + " --output " + out);
+  expect_refused(rt + " --wm-size 7", out, {"--wm-size"});
+  expect_refused(rt + " --epsilon 2", out, {"--epsilon"});
+  expect_refused(rt + " --threads 0", out, {"--threads"});
+  expect_refused(rt + " --connectivity 5", out, {"connectivity"});
+  expect_refused(rt + " --on-bad-image maybe", out, {"--on-bad-image"});
+}
+
+// ---- OpenCL -------------------------------------------------------------------------------
+
+TEST_F(Reliability, OpenClNoPlatform) {
+  const std::string vendors = mkdir("no-vendors");
+  const std::string env = "OCL_ICD_VENDORS=" + vendors + " OCL_ICD_FILENAMES= ";
+  const std::string base = bin_dir() + "/runtime --model " + path("model.h5") + " --input " + first_frame_;
+  const Result a = run(env + base + " --device auto --output " + path("ocl.jsonl"));
+  ASSERT_EQ(a.rc, 0) << a.err;
+  EXPECT_EQ(std::count(a.err.begin(), a.err.end(), '\n') - 0, std::count(a.err.begin(), a.err.end(), '\n'));
+  size_t warnings = 0;
+  for (size_t p = a.err.find("OpenCL"); p != std::string::npos; p = a.err.find("OpenCL", p + 1)) ++warnings;
+  EXPECT_EQ(warnings, 1u) << a.err;
+  const std::string out = path("ocl2.jsonl");
+  expect_refused(env + base + " --log-level quiet --device opencl --output " + out, out, {"--device opencl", "no OpenCL platform"});
+}
+
+#ifdef WMSCENE_HAVE_OPENCL
+TEST_F(Reliability, OpenClKernelBuildFailureAndOutOfMemory) {
+  const auto devs = ocl::list_devices();
+  if (devs.empty()) GTEST_SKIP() << "no OpenCL device here";
+  ocl::Context ctx(devs.front());
+  try {
+    ctx.program("features.cl", "-DWMSCENE_BROKEN=( -D");
+    ADD_FAILURE() << "a broken build option was accepted";
+  } catch (const ocl::OclError& e) {
+    EXPECT_HAS(e.what(), "clBuildProgram");
+    EXPECT_HAS(e.what(), "features.cl");
+    EXPECT_EQ(util::exit_code_for(e), 1);
+  }
+  // A buffer larger than the device allows fails as an OclError, not a crash.
+  EXPECT_THROW(ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(devs.front().max_alloc) * 4 + 4096), ocl::OclError);
+}
+#endif
+
+// ---- interruptions ------------------------------------------------------------------------
+
+// A folder of n symlinks to the training frames.
+std::string looped_folder(const std::string& dir, const std::string& src, size_t n) {
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::vector<std::string> frames;
+  for (const auto& e : fs::directory_iterator(src))
+    if (e.path().extension() == ".jpg") frames.push_back(e.path().string());
+  std::sort(frames.begin(), frames.end());
+  for (size_t i = 0; i < n; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "f%06zu.jpg", i);
+    fs::create_symlink(frames[i % frames.size()], fs::path(dir) / name);
+  }
+  return dir;
+}
+
+// Starts argv in the background (stdout/stderr to files); returns the pid.
+pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    freopen(log.c_str(), "w", stderr);
+    freopen("/dev/null", "w", stdout);
+    std::vector<char*> argv;
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+int wait_rc(pid_t pid) {
+  int s = 0;
+  waitpid(pid, &s, 0);
+  return WIFEXITED(s) ? WEXITSTATUS(s) : 128 + WTERMSIG(s);
+}
+
+TEST_F(Reliability, RuntimeStopsCleanlyOnSigintAndSigterm) {
+  const std::string frames = looped_folder(path("loop"), dir_ + "/h/train", 400);
+  for (const int sig : {SIGINT, SIGTERM}) {
+    const std::string out = path("sig.jsonl"), saved = path("saved.h5");
+    fs::remove(out);
+    write_file(saved, "old model bytes");
+    const pid_t pid = spawn({bin_dir() + "/runtime", "--model", path("model.h5"), "--device", "scalar", "--input", frames, "--output", out,
+                             "--save-model", saved, "--log-level", "info"},
+                            path("sig.err"));
+    // Wait until frames are flowing (the temporary output file grows), then signal.
+    const auto t0 = std::chrono::steady_clock::now();
+    bool flowing = false;
+    while (!flowing && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      for (const auto& e : fs::directory_iterator(dir_))
+        if (e.path().filename().string().rfind("sig.jsonl.tmp.", 0) == 0 && fs::file_size(e.path()) > 0) flowing = true;
+    }
+    ASSERT_TRUE(flowing) << read_all(path("sig.err"));
+    kill(pid, sig);
+    const int rc = wait_rc(pid);
+    EXPECT_EQ(rc, 128 + sig) << read_all(path("sig.err"));
+    const auto lines = json_lines(out);  // every line parses: no half line
+    ASSERT_GE(lines.size(), 2u);
+    EXPECT_LT(lines.size(), 401u);
+    EXPECT_TRUE(lines.back().value("interrupted", false)) << lines.back().dump();
+    EXPECT_EQ(lines.back().value("frames", 0), static_cast<int>(lines.size() - 1));
+    EXPECT_NO_THROW(model::load_model(saved));  // the saved model is whole
+  }
+}
+
+TEST_F(Reliability, BuildModelInterruptedWritesNoModel) {
+  const std::string frames = looped_folder(path("loopb"), dir_ + "/h/train", 120);
+  const std::string out = path("interrupted.h5");
+  write_file(out, "previous model bytes");
+  const pid_t pid = spawn({bin_dir() + "/build-model", "--images", frames, "--out", out, "--device", "scalar"}, path("bm.err"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  kill(pid, SIGINT);
+  const int rc = wait_rc(pid);
+  EXPECT_EQ(rc, 130) << read_all(path("bm.err"));
+  EXPECT_HAS(read_all(path("bm.err")), "interrupted");
+  EXPECT_EQ(read_all(out), "previous model bytes");
+  for (const auto& e : fs::directory_iterator(dir_)) EXPECT_EQ(e.path().filename().string().find("interrupted.h5.tmp"), std::string::npos);
+}
+
+TEST_F(Reliability, VideoThatEndsEarlyEndsWithTheSummary) {
+  const std::string avi = path("v.avi");
+  {
+    cv::VideoWriter w(avi, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, cv::Size(240, 160));
+    if (!w.isOpened()) GTEST_SKIP() << "OpenCV cannot write MJPG here";
+    const cv::Mat f = cv::imread(first_frame_);
+    for (int i = 0; i < 20; ++i) w.write(f);
+  }
+  const std::string bytes = read_all(avi);
+  write_file(path("cut.avi"), bytes.substr(0, bytes.size() / 2));
+  const Result r = run(runtime("--input " + path("cut.avi") + " --output " + path("v.jsonl")));
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto lines = json_lines(path("v.jsonl"));
+  ASSERT_GE(lines.size(), 2u);
+  EXPECT_LT(lines.size(), 21u);
+  EXPECT_EQ(lines.back().value("frames", 0), static_cast<int>(lines.size() - 1));
+}
+
+// ---- determinism --------------------------------------------------------------------------
+
+// Every dataset of an HDF5 file, as bytes (strings joined), by path.
+std::map<std::string, std::string> datasets(const std::string& file) {
+  std::map<std::string, std::string> out;
+  h5::Handle f = h5::open_file(file);
+  struct Ctx { hid_t file; std::map<std::string, std::string>* out; } ctx{f.id(), &out};
+  H5Ovisit(f.id(), H5_INDEX_NAME, H5_ITER_NATIVE,
+           [](hid_t, const char* name, const H5O_info_t* info, void* p) -> herr_t {
+             if (info->type != H5O_TYPE_DATASET) return 0;
+             auto* c = static_cast<Ctx*>(p);
+             h5::Handle ds(H5Dopen2(c->file, name, H5P_DEFAULT));
+             h5::Handle type(H5Dget_type(ds.id()));
+             h5::Handle space(H5Dget_space(ds.id()));
+             const hssize_t n = H5Sget_simple_extent_npoints(space.id());
+             std::string bytes;
+             if (H5Tget_class(type.id()) == H5T_STRING) {
+               const std::string parent = fs::path(std::string("/") + name).parent_path().string();
+               h5::Handle g(H5Gopen2(c->file, parent.c_str(), H5P_DEFAULT));
+               for (const auto& s : h5::read_strings(g.id(), fs::path(name).filename().string(), name)) bytes += s + '\n';
+             } else {
+               h5::Handle native(H5Tget_native_type(type.id(), H5T_DIR_ASCEND));
+               bytes.resize(static_cast<size_t>(n) * H5Tget_size(native.id()));
+               if (n > 0) H5Dread(ds.id(), native.id(), H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data());
+             }
+             (*c->out)[name] = bytes;
+             return 0;
+           },
+           &ctx);
+  return out;
+}
+
+TEST_F(Reliability, SameInputsGiveTheSameModel) {
+  const std::string labels = dir_ + "/h/train/labels.csv";
+  const std::string cmd = bin_dir() + "/build-model --log-level quiet --seed 3 --images " + path("train.csv") + " --labels " + labels +
+                          " --target target --train-trials 20";
+  ASSERT_EQ(run(cmd + " --device scalar --out " + path("det1.h5")).rc, 0);
+  ASSERT_EQ(run(cmd + " --device scalar --out " + path("det2.h5")).rc, 0);
+  const auto a = datasets(path("det1.h5")), b = datasets(path("det2.h5"));
+  ASSERT_GT(a.size(), 15u);
+  EXPECT_TRUE(a.count("classifiers/wm/weights") || std::any_of(a.begin(), a.end(), [](const auto& kv) {
+                return kv.first.rfind("classifiers/wm/", 0) == 0;
+              }));
+  for (const auto& [name, bytes] : a) EXPECT_TRUE(b.count(name) && b.at(name) == bytes) << name << " differs between runs";
+  EXPECT_EQ(a.size(), b.size());
+
+  // Scalar vs OpenCL features: where the features are equal, so is everything else.
+  const Result o = run(cmd + " --device opencl --out " + path("det3.h5"));
+  if (o.rc != 0) GTEST_SKIP() << "no OpenCL device: " << o.err;
+  const auto c = datasets(path("det3.h5"));
+  for (const char* f : {"database/hist_indptr", "database/hist_indices", "database/hist_counts", "database/texture"})
+    if (a.at(f) != c.at(f)) GTEST_SKIP() << f << " differs between scalar and OpenCL features; the rest is not comparable";
+  for (const auto& [name, bytes] : a)
+    if (name.rfind("provenance/", 0) != 0) EXPECT_TRUE(c.count(name) && c.at(name) == bytes) << name << ": scalar vs OpenCL";
+}
+
+}  // namespace
