@@ -1,6 +1,8 @@
 // bench-features: per-stage median ms per frame of the scalar path, the OpenCL path and
 // OpenCV filter2D applying the same 80 masks, on synthetic textured frames.
 #include <CLI/CLI.hpp>
+#include <sys/resource.h>
+
 #include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -47,6 +49,14 @@ double opencl_gabor_flops(const features::GaborSet& set, int w, int h) {
     flops += 2.0 * taps * col_fma * double(w) * h;
   }
   return flops;
+}
+
+// CPU time of this process (all threads, user + system) in ms: a load-independent view of
+// the work a path does, beside its wall time.
+double cpu_ms() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return (u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e3 + (u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e3;
 }
 
 }  // namespace
@@ -104,6 +114,7 @@ int main(int argc, char** argv) {
     features::Extractor ex(params, features::DeviceSpec::parse(device));
     ex.extract(input[0]);
     std::vector<double> total, up, prep, hist, gabor, tex, down;
+    const double cpu0 = cpu_ms();
     for (int i = 0; i < frames; ++i) {
       ex.extract(input[i]);
       const auto& t = ex.last_times();
@@ -115,6 +126,7 @@ int main(int argc, char** argv) {
       tex.push_back(t.texture_ms);
       down.push_back(t.download_ms);
     }
+    const double opencl_cpu_ms = (cpu_ms() - cpu0) / frames;
     util::Stopwatch bc;
     ex.extract_batch(std::vector<cv::Mat>(input.begin(), input.begin() + frames));
     const double batch_ms = bc.ms() / frames;
@@ -127,7 +139,7 @@ int main(int argc, char** argv) {
         {"scalar_ms", scalar_ms}, {"opencl_ms", opencl_ms}, {"opencl_single_frame_ms", util::median(total)},
         {"opencl_batch_ms_per_frame", batch_ms}, {"opencv_filter2d_ms", cv_ms},
         {"speedup_vs_scalar", scalar_frames ? scalar_ms / opencl_ms : 0.0},
-        {"speedup_vs_opencv", cv_frames ? cv_ms / opencl_ms : 0.0}, {"gflops_opencl", gflops},
+        {"speedup_vs_opencv", cv_frames ? cv_ms / opencl_ms : 0.0}, {"gflops_opencl", gflops}, {"opencl_cpu_ms_per_frame", opencl_cpu_ms},
         {"gabor_gflop_per_frame", opencl_gabor_flops(params.gabor(), w, h) / 1e9},
         {"stages_ms", {{"upload", util::median(up)}, {"prepare", util::median(prep)}, {"histograms", util::median(hist)},
                        {"gabor", util::median(gabor)}, {"window_texture", util::median(tex)}, {"download", util::median(down)}}}};
@@ -141,6 +153,7 @@ int main(int argc, char** argv) {
     std::printf("%-44s %10.1f   (%d frames)\n", "OpenCV filter2D, 80 masks only", cv_ms, cv_frames);
     std::printf("%-44s %10.1f\n", "OpenCL full features, one frame at a time", util::median(total));
     std::printf("%-44s %10.1f\n", "OpenCL full features, batch, per frame", batch_ms);
+    std::printf("%-44s %10.1f\n", "OpenCL CPU time per frame (all threads)", opencl_cpu_ms);
     std::printf("  stages: upload %.2f  prepare %.2f  histograms %.2f  gabor %.2f  window texture %.2f  download %.2f\n",
                 util::median(up), util::median(prep), util::median(hist), util::median(gabor), util::median(tex), util::median(down));
     std::printf("speed-up vs scalar %.1fx, vs OpenCV filter2D %.1fx; Gabor %.2f GFLOP/frame at %.1f GFLOP/s\n",

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
     app.add_option("--core-k", core_k, "also time a mutual-reachability tree with this k (0: no)");
     app.add_flag("--json", json, "print one JSON line per data set");
     CLI11_PARSE(app, argc, argv);
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);  // one line at a time, also into a pipe
     std::vector<std::pair<std::string, features::FeatureSet>> sets;
     if (!images.empty() && std::filesystem::is_directory(images)) sets.push_back({"real", load_frames(images, frames, device)});
     if (synthetic > 0) {

@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
     app.add_option("--seed", tree_options.seed, "tree seed");
     app.add_flag("--json", json, "print one JSON line");
     CLI11_PARSE(app, argc, argv);
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);  // one line at a time, also into a pipe
     std::vector<std::string> files;
     for (const auto& e : std::filesystem::directory_iterator(images))
       if (e.path().extension() == ".jpg" || e.path().extension() == ".png") files.push_back(e.path().string());

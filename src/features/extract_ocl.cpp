@@ -1,4 +1,6 @@
 #include <cmath>
+#include <sys/resource.h>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 
@@ -187,11 +189,15 @@ struct OclEngine::Impl {
   // after each stage to time it.
   void enqueue(const cv::Mat& bgr, Staging& st, StageTimes* times) {
     util::Stopwatch clock, stage;
+    static const bool dbg = std::getenv("WMS_CPU") != nullptr;
+    auto cpu = [] { rusage u{}; getrusage(RUSAGE_SELF, &u); return (u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e3 + (u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e3; };
+    double c0 = cpu();
     auto mark = [&](double& slot) {
       if (!times) return;
       CL_CHECK(clFinish(ctx.queue()));
       slot = stage.ms();
       stage.restart();
+      if (dbg) { double c1 = cpu(); std::fprintf(stderr, "cpu %.2f ", c1 - c0); c0 = c1; }
     };
     ensure_size(bgr.cols, bgr.rows);
     st.grid = WindowGrid::of(bgr.cols, bgr.rows, params);
@@ -211,9 +217,9 @@ struct OclEngine::Impl {
     if (t > 0) {
       for (auto& pass : passes) {
         pass.rows.arg(0, d_grey).arg(1, stride).arg(2, h).arg(3, pad).arg(4, pw).arg(5, pass.row_taps).arg(6, d_rows);
-        run2d(pass.rows, static_cast<size_t>(stride / 8), static_cast<size_t>(h + 2 * pass.radius));
+        if (!std::getenv("WMS_NOROWS")) run2d(pass.rows, static_cast<size_t>(stride / 8), static_cast<size_t>(h + 2 * pass.radius));
         pass.cols.arg(0, d_rows).arg(1, stride).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag);
-        run2d(pass.cols, static_cast<size_t>(stride / 8), static_cast<size_t>(h));
+        if (!std::getenv("WMS_NOCOLS")) run2d(pass.cols, static_cast<size_t>(stride / 8), static_cast<size_t>(h));
       }
       mark(times ? times->gabor_ms : clock_unused);
       texture.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
