@@ -227,7 +227,7 @@ int run_exp1(const Exp1Args& a) {
         "docs/percepts.md), then the 9 `percepts/test` frames segmented through the model's search "
         "tree. A window's class is the majority class of its pixels in the ground-truth mask; for "
         "each class, the error is the share of its windows whose label is not the class's majority "
-        "percept (an unassigned window counts as an error). `merged` lists classes whose majority "
+        "percept; each cell gives it over all the class's windows (an unassigned window counts as an error) / over its assigned windows only. `merged` lists classes whose majority "
         "percept is the same percept (they are not told apart). Time per frame: median over the 9 "
         "test frames of features + labels + blobs (device: see below). Gabor set 0 = colour only.\n\n"
      << "| N | M | Gabor | percepts | unassigned (test) | BlackStripe | LightWindow | WoodPanel | WhiteFloor | "
@@ -285,9 +285,11 @@ int run_exp1(const Exp1Args& a) {
           continue;
         }
         const double err = 1.0 - double(best) / double(tot);
+        const int64_t assigned = tot - (counts[size_t(c)].count(0) ? counts[size_t(c)].at(0) : 0);
         sum += err, ++nsum;
         if (best_label) owner[best_label].push_back(c);
-        md << " | " << fmt("%.0f%%", 100 * err);
+        md << " | " << fmt("%.0f%%", 100 * err) << " / "
+           << (assigned ? fmt("%.0f%%", 100.0 * (1.0 - double(best) / double(assigned))) : std::string("-"));
       }
       std::string merged;
       for (auto& [l, cs] : owner)

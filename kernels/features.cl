@@ -47,51 +47,56 @@ __kernel void prepare(__global const uchar* bgr, const int width, const int heig
   if (inside >= 0 && inside < width) bins[y * width + inside] = (ushort)hsv_bin(b, g, r);
 }
 
-// One work-item per 8 windows (the lanes of ushort8): the window's N x N bins are sorted by a
+#define LANES 16
+#define ushortL ushort16
+#define vloadL vload16
+#define vstoreL vstore16
+
+// One work-item per LANES (16) windows (the lanes of ushort16): the window's N x N bins are sorted by a
 // bitonic network over NP (power of two >= NN) slots, padded with 0xFFFF, then run-length
 // coded: the distinct bins with their counts, ascending, into slots [w * NN, w * NN + len).
 // The network is branch-free across lanes, so it vectorises on CPUs.
 __kernel void hist_windows(__global const ushort* bins, const int width, const int cols,
                            const int windows, __global ushort* out_bins,
                            __global ushort* out_counts, __global int* out_len) {
-  const int w0 = get_global_id(0) * 8;
+  const int w0 = get_global_id(0) * LANES;
   if (w0 >= windows) return;
-  ushort k[NP * 8];
-  for (int l = 0; l < 8; ++l) {
+  ushort k[NP * LANES];
+  for (int l = 0; l < LANES; ++l) {
     const int w = min(w0 + l, windows - 1);
     const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
     int i = 0;
     for (int dy = 0; dy < WIN; ++dy) {
       __global const ushort* row = bins + (y0 + dy) * width + x0;
-      for (int dx = 0; dx < WIN; ++dx, ++i) k[i * 8 + l] = row[dx];
+      for (int dx = 0; dx < WIN; ++dx, ++i) k[i * LANES + l] = row[dx];
     }
-    for (; i < NP; ++i) k[i * 8 + l] = (ushort)0xFFFF;
+    for (; i < NP; ++i) k[i * LANES + l] = (ushort)0xFFFF;
   }
   for (int size = 2; size <= NP; size <<= 1) {
     for (int step = size >> 1; step > 0; step >>= 1) {
       for (int i = 0; i < NP; ++i) {
         const int j = i ^ step;
         if (j <= i) continue;
-        const ushort8 a = vload8(i, k), b = vload8(j, k);
-        const ushort8 lo = min(a, b), hi = max(a, b);
+        const ushortL a = vloadL(i, k), b = vloadL(j, k);
+        const ushortL lo = min(a, b), hi = max(a, b);
         if ((i & size) == 0) {
-          vstore8(lo, i, k);
-          vstore8(hi, j, k);
+          vstoreL(lo, i, k);
+          vstoreL(hi, j, k);
         } else {
-          vstore8(hi, i, k);
-          vstore8(lo, j, k);
+          vstoreL(hi, i, k);
+          vstoreL(lo, j, k);
         }
       }
     }
   }
-  for (int l = 0; l < 8 && w0 + l < windows; ++l) {
+  for (int l = 0; l < LANES && w0 + l < windows; ++l) {
     const int w = w0 + l;
     __global ushort* ob = out_bins + (size_t)w * NN;
     __global ushort* oc = out_counts + (size_t)w * NN;
     int n = 0;
     ushort cur = k[l], run = 0;
     for (int i = 0; i < NN; ++i) {
-      const ushort v = k[i * 8 + l];
+      const ushort v = k[i * LANES + l];
       if (v != cur) {
         ob[n] = cur;
         oc[n] = run;
@@ -107,21 +112,32 @@ __kernel void hist_windows(__global const ushort* bins, const int width, const i
   }
 }
 
-// Mean of each texture plane over each window, then divided by the window's sum over the T
-// planes (left as is when the sum is 0). mag: T planes of stride x height. out: windows x T.
-__kernel void window_texture(__global const float* mag, const int width, const int height,
+// Texture window means in two passes. First the vertical sums of every window row, 16
+// columns per work-item (stride is a multiple of 16): global (stride / 16, window rows, T);
+// sums[k][r][x] = sum over dy < WIN of mag[k][r*SHIFT + dy][x].
+__kernel void window_column_sums(__global const float* mag, const int stride, const int height,
+                                 const int grid_rows, __global float* sums) {
+  const int x = get_global_id(0) * 16, r = get_global_id(1), k = get_global_id(2);
+  if (x >= stride || r >= grid_rows) return;
+  __global const float* m = mag + ((size_t)k * height + (size_t)r * SHIFT) * stride + x;
+  float16 s = 0.0f;
+  for (int dy = 0; dy < WIN; ++dy) s += vload16(0, m + (size_t)dy * stride);
+  vstore16(s, 0, sums + ((size_t)k * grid_rows + r) * stride + x);
+}
+
+// Then per window: the horizontal sum of its column sums / (N * N) per plane, divided by the
+// window's sum over the T planes (left as is when the sum is 0). out: windows x T.
+__kernel void window_texture(__global const float* sums, const int stride, const int grid_rows,
                              const int cols, const int windows, const int planes,
                              __global float* out) {
   const int w = get_global_id(0);
   if (w >= windows) return;
-  const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
-  const size_t plane = (size_t)width * height;
+  const int c = w % cols, r = w / cols;
   float total = 0.0f;
   for (int k = 0; k < planes; ++k) {
-    __global const float* m = mag + k * plane + (size_t)y0 * width + x0;
+    __global const float* m = sums + ((size_t)k * grid_rows + r) * stride + c * SHIFT;
     float s = 0.0f;
-    for (int dy = 0; dy < WIN; ++dy)
-      for (int dx = 0; dx < WIN; ++dx) s += m[dy * width + dx];
+    for (int dx = 0; dx < WIN; ++dx) s += m[dx];
     s *= 1.0f / NN;
     out[(size_t)w * planes + k] = s;
     total += s;

@@ -54,7 +54,9 @@ int main(int argc, char** argv) {
     try {
       app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-      return app.exit(e) == 0 ? 0 : 2;
+      if (e.get_exit_code() == 0) return app.exit(e);  // --help
+      std::fprintf(stderr, "%s: error: %s (see --help)\n", "runtime", e.what());
+      return 2;
     }
     util::set_log_level(log_level);
     if (list_devices) {

@@ -226,7 +226,7 @@ TEST_F(ModelTest, WrongShapesOrTypes) {
              "'rows'");
   EXPECT_HAS(load_error(mutated("indptr.h5", [&](hid_t r) {
                auto p = model_->database->hist_indptr;
-               p[3] = p[5];  // not ascending any more
+               p[3] = p[2] - 1;  // decreasing
                replace(r, "database", "hist_indptr", p);
              })),
              "hist_indptr");

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <thread>
 
@@ -99,9 +100,13 @@ class Reliability : public ::testing::Test {
     write_file(output, before);
     const Result r = run(cmd);
     EXPECT_EQ(r.rc, 2) << cmd << "\n" << r.err;
-    const std::string err = r.err;
-    const auto lines = std::count(err.begin(), err.end(), '\n');
-    EXPECT_EQ(lines, 1) << "expected one line on stderr:\n" << err;
+    // One error line, "<program>: error: <message>" (warnings and libpng's own notes aside).
+    std::istringstream in(r.err);
+    std::string line, err;
+    int errors = 0;
+    while (std::getline(in, line))
+      if (line.find(": error: ") != std::string::npos && line.find("[wmscene]") == std::string::npos) ++errors, err = line;
+    EXPECT_EQ(errors, 1) << "expected one error line on stderr:\n" << r.err;
     for (const auto& p : parts) EXPECT_HAS(err, p);
     EXPECT_EQ(read_all(output), before) << output << " was changed by " << cmd;
     for (const auto& e : fs::directory_iterator(fs::path(output).parent_path()))
@@ -303,7 +308,7 @@ TEST_F(Reliability, OptionsOutOfRange) {
   expect_refused(bm + " --labels " + path("train.csv") + " --target target --wm-size 9", out, {"wm"});
   expect_refused(bm + " --labels " + path("train.csv") + " --target target --epsilon 1.5", out, {"epsilon"});
   expect_refused(bm + " --window abc", out, {"--window"});
-  expect_refused(bm + " --device gpu", out, {"--device"});
+  expect_refused(bin_dir() + "/build-model --images " + path("train.csv") + " --out " + out + " --device gpu", out, {"--device"});
   const std::string rt = runtime("--input " + first_frame_ + " --output " + out);
   expect_refused(rt + " --wm-size 7", out, {"--wm-size"});
   expect_refused(rt + " --epsilon 2", out, {"--epsilon"});
@@ -320,9 +325,10 @@ TEST_F(Reliability, OpenClNoPlatform) {
   const std::string base = bin_dir() + "/runtime --model " + path("model.h5") + " --input " + first_frame_;
   const Result a = run(env + base + " --device auto --output " + path("ocl.jsonl"));
   ASSERT_EQ(a.rc, 0) << a.err;
-  EXPECT_EQ(std::count(a.err.begin(), a.err.end(), '\n') - 0, std::count(a.err.begin(), a.err.end(), '\n'));
-  size_t warnings = 0;
-  for (size_t p = a.err.find("OpenCL"); p != std::string::npos; p = a.err.find("OpenCL", p + 1)) ++warnings;
+  size_t warnings = 0;  // warning lines about OpenCL
+  std::istringstream in(a.err);
+  for (std::string line; std::getline(in, line);)
+    if (line.find("warning") != std::string::npos && line.find("OpenCL") != std::string::npos) ++warnings;
   EXPECT_EQ(warnings, 1u) << a.err;
   const std::string out = path("ocl2.jsonl");
   expect_refused(env + base + " --log-level quiet --device opencl --output " + out, out, {"--device opencl", "no OpenCL platform"});

@@ -1,7 +1,4 @@
 #include <cmath>
-#include <sys/resource.h>
-#include <cstdio>
-#include <cstdlib>
 #include <cstring>
 
 #include "features/gabor.hpp"
@@ -12,6 +9,8 @@ namespace wmscene::features {
 
 namespace {
 
+constexpr int kVec = 16;  // pixels per work-item in the Gabor kernels (float16)
+static_assert(kVec % 16 == 0, "window_column_sums reads 16 columns a work-item");
 constexpr int kMaxDeviceWindow = 32;  // 8 x NP ushort slots in private memory
 
 struct LambdaPass {
@@ -52,11 +51,11 @@ struct OclEngine::Impl {
   ocl::Context ctx;
   GaborBank bank;
   std::vector<LambdaPass> passes;
-  ocl::Kernel prepare, hist, texture;
+  ocl::Kernel prepare, hist, column_sums, texture;
   int pad = 0;
   // Buffers for the current frame size.
-  int width = 0, height = 0, stride = 0;  // stride: width rounded up to 8
-  ocl::Buffer d_bgr, d_grey, d_bins, d_hist_bins, d_hist_counts, d_hist_len, d_rows, d_mag, d_tex;
+  int width = 0, height = 0, stride = 0;  // stride: width rounded up to kVec
+  ocl::Buffer d_bgr, d_grey, d_bins, d_hist_bins, d_hist_counts, d_hist_len, d_rows, d_mag, d_sums, d_tex;
 
   Impl(const FeatureParams& p, const ocl::DeviceInfo& dev) : params(p), ctx(dev), bank(GaborSet::paper(p.gabor_set == 0 ? 1 : p.gabor_set)) {
     const int nn = p.window * p.window;
@@ -68,6 +67,7 @@ struct OclEngine::Impl {
                                " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np2);
     prepare = ocl::Kernel(ctx.kernel("features.cl", common, "prepare"));
     hist = ocl::Kernel(ctx.kernel("features.cl", common, "hist_windows"));
+    column_sums = ocl::Kernel(ctx.kernel("features.cl", common, "window_column_sums"));
     texture = ocl::Kernel(ctx.kernel("features.cl", common, "window_texture"));
     if (p.gabor_set == 0) return;
     const GaborSet set = p.gabor();
@@ -81,28 +81,36 @@ struct OclEngine::Impl {
       const int has0 = plan.zero >= 0, has90 = plan.ninety >= 0, npair = static_cast<int>(plan.pairs.size());
       const std::string opts = "-cl-mad-enable -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
                                std::to_string(taps) + " -D NPAIR=" + std::to_string(npair) +
-                               " -D HAS0=" + std::to_string(has0) + " -D HAS90=" + std::to_string(has90);
+                               " -D HAS0=" + std::to_string(has0) + " -D HAS90=" + std::to_string(has90) +
+                               " -D VEC=" + std::to_string(kVec);
       pass.rows = ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_rows"));
       pass.cols = ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_cols"));
       pass.planes = 2 * has0 + 2 * npair + has90;
       auto filt = [&](int theta_index) -> const GaborFilter& { return bank.filters()[theta_index * nl + l]; };
       std::vector<float> rt, ct;
       std::vector<int> outs;
-      for (int t = 0; t < taps; ++t) {
+      // Row taps for offsets 0..R (the kernel uses a(-t) = conj a(t)); column taps for all.
+      const int r = pass.radius;
+      for (int t = r; t < taps; ++t) {
         if (has0) {
           rt.push_back(static_cast<float>(filt(plan.zero).row[t].real()));
           rt.push_back(static_cast<float>(filt(plan.zero).row[t].imag()));
-          ct.push_back(static_cast<float>(filt(plan.zero).col[t].real()));
         }
         for (auto [a, b] : plan.pairs) {
           (void)b;
           rt.push_back(static_cast<float>(filt(a).row[t].real()));
           rt.push_back(static_cast<float>(filt(a).row[t].imag()));
+        }
+        if (has90) rt.push_back(static_cast<float>(filt(plan.ninety).row[t].real()));
+      }
+      for (int t = 0; t < taps; ++t) {
+        if (has0) ct.push_back(static_cast<float>(filt(plan.zero).col[t].real()));
+        for (auto [a, b] : plan.pairs) {
+          (void)b;
           ct.push_back(static_cast<float>(filt(a).col[t].real()));
           ct.push_back(static_cast<float>(filt(a).col[t].imag()));
         }
         if (has90) {
-          rt.push_back(static_cast<float>(filt(plan.ninety).row[t].real()));
           ct.push_back(static_cast<float>(filt(plan.ninety).col[t].real()));
           ct.push_back(static_cast<float>(filt(plan.ninety).col[t].imag()));
         }
@@ -131,7 +139,7 @@ struct OclEngine::Impl {
     if (w == width && h == height) return;
     width = w;
     height = h;
-    stride = (w + 7) / 8 * 8;
+    stride = (w + kVec - 1) / kVec * kVec;
     const WindowGrid grid = WindowGrid::of(w, h, params);
     const size_t nn = static_cast<size_t>(params.window) * params.window;
     const size_t px = static_cast<size_t>(w) * h;
@@ -147,33 +155,17 @@ struct OclEngine::Impl {
       for (const auto& p : passes) max_planes = std::max(max_planes, p.planes), max_r = std::max(max_r, p.radius);
       d_rows = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(max_planes) * stride * (h + 2 * max_r) * sizeof(float));
       d_mag = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * stride * h * sizeof(float));
+      d_sums = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * grid.rows * stride * sizeof(float));
       d_tex = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, static_cast<size_t>(grid.count()) * t * sizeof(float));
     }
   }
 
-  static size_t env_size(const char* name, size_t dflt) {
-    const char* v = std::getenv(name);
-    return v ? static_cast<size_t>(std::atoi(v)) : dflt;
-  }
   void run2d(const ocl::Kernel& k, size_t gx, size_t gy) {
-    const size_t lx = env_size("WMS_LX", 0), ly = env_size("WMS_LY", 1);
-    if (lx == 0) {
-      const size_t global[2] = {gx, gy};
-      CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 2, nullptr, global, nullptr, 0, nullptr, nullptr));
-      return;
-    }
-    const size_t global[2] = {(gx + lx - 1) / lx * lx, (gy + ly - 1) / ly * ly};
-    const size_t local[2] = {lx, ly};
-    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 2, nullptr, global, local, 0, nullptr, nullptr));
+    const size_t global[2] = {gx, gy};
+    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 2, nullptr, global, nullptr, 0, nullptr, nullptr));
   }
   void run1d(const ocl::Kernel& k, size_t gx) {
-    const size_t l = env_size("WMS_L1", 0);
-    if (l == 0) {
-      CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 1, nullptr, &gx, nullptr, 0, nullptr, nullptr));
-      return;
-    }
-    const size_t g = (gx + l - 1) / l * l;
-    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 1, nullptr, &g, &l, 0, nullptr, nullptr));
+    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 1, nullptr, &gx, nullptr, 0, nullptr, nullptr));
   }
 
   // Host staging of one frame's raw results.
@@ -188,16 +180,12 @@ struct OclEngine::Impl {
   // Queues the whole frame; results land in st when st.done completes. With times, waits
   // after each stage to time it.
   void enqueue(const cv::Mat& bgr, Staging& st, StageTimes* times) {
-    util::Stopwatch clock, stage;
-    static const bool dbg = std::getenv("WMS_CPU") != nullptr;
-    auto cpu = [] { rusage u{}; getrusage(RUSAGE_SELF, &u); return (u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e3 + (u.ru_utime.tv_usec + u.ru_stime.tv_usec) / 1e3; };
-    double c0 = cpu();
-    auto mark = [&](double& slot) {
+    util::Stopwatch stage;
+    auto mark = [&](double StageTimes::*slot) {
       if (!times) return;
       CL_CHECK(clFinish(ctx.queue()));
-      slot = stage.ms();
+      times->*slot = stage.ms();
       stage.restart();
-      if (dbg) { double c1 = cpu(); std::fprintf(stderr, "cpu %.2f ", c1 - c0); c0 = c1; }
     };
     ensure_size(bgr.cols, bgr.rows);
     st.grid = WindowGrid::of(bgr.cols, bgr.rows, params);
@@ -206,25 +194,28 @@ struct OclEngine::Impl {
     const int w = bgr.cols, h = bgr.rows, pw = stride + 2 * pad;
     cl_command_queue q = ctx.queue();
     CL_CHECK(clEnqueueWriteBuffer(q, d_bgr.get(), CL_FALSE, 0, static_cast<size_t>(w) * h * 3, bgr.data, 0, nullptr, nullptr));
-    mark(times ? times->upload_ms : clock_unused);
+    mark(&StageTimes::upload_ms);
     prepare.arg(0, d_bgr).arg(1, w).arg(2, h).arg(3, pad).arg(4, pw).arg(5, d_grey).arg(6, d_bins);
     run2d(prepare, static_cast<size_t>(pw), static_cast<size_t>(h));
-    mark(times ? times->prepare_ms : clock_unused);
+    mark(&StageTimes::prepare_ms);
     hist.arg(0, d_bins).arg(1, w).arg(2, st.grid.cols).arg(3, nwin).arg(4, d_hist_bins).arg(5, d_hist_counts).arg(6, d_hist_len);
-    run1d(hist, static_cast<size_t>((nwin + 7) / 8));
-    mark(times ? times->hist_ms : clock_unused);
+    run1d(hist, static_cast<size_t>((nwin + 15) / 16));  // 16 windows a work-item
+    mark(&StageTimes::hist_ms);
     const int t = params.texture_dims();
     if (t > 0) {
       for (auto& pass : passes) {
         pass.rows.arg(0, d_grey).arg(1, stride).arg(2, h).arg(3, pad).arg(4, pw).arg(5, pass.row_taps).arg(6, d_rows);
-        if (!std::getenv("WMS_NOROWS")) run2d(pass.rows, static_cast<size_t>(stride / 8), static_cast<size_t>(h + 2 * pass.radius));
+        run2d(pass.rows, static_cast<size_t>(stride / kVec), static_cast<size_t>(h + 2 * pass.radius));
         pass.cols.arg(0, d_rows).arg(1, stride).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag);
-        if (!std::getenv("WMS_NOCOLS")) run2d(pass.cols, static_cast<size_t>(stride / 8), static_cast<size_t>(h));
+        run2d(pass.cols, static_cast<size_t>(stride / kVec), static_cast<size_t>(h));
       }
-      mark(times ? times->gabor_ms : clock_unused);
-      texture.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
+      mark(&StageTimes::gabor_ms);
+      column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
+      const size_t global3[3] = {static_cast<size_t>(stride / 16), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)};
+      CL_CHECK(clEnqueueNDRangeKernel(q, column_sums.get(), 3, nullptr, global3, nullptr, 0, nullptr, nullptr));
+      texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
       run1d(texture, static_cast<size_t>(nwin));
-      mark(times ? times->texture_ms : clock_unused);
+      mark(&StageTimes::texture_ms);
     }
     st.bins.resize(nwin * nn);
     st.counts.resize(nwin * nn);
@@ -242,7 +233,6 @@ struct OclEngine::Impl {
       times->download_ms = stage.ms();
     }
   }
-  double clock_unused = 0;
 
   FrameFeatures collect(Staging& st) {
     CL_CHECK(clWaitForEvents(1, &st.done));
