@@ -27,6 +27,7 @@
 #include "pipeline/perceiver.hpp"
 #include "pipeline/runtime.hpp"
 #include "plot.hpp"
+#include "scene/blobs.hpp"
 #include "sim/classes.hpp"
 #include "sim/hallway.hpp"
 #include "sim/presets.hpp"
@@ -358,6 +359,34 @@ Perceived perceive_dir(pipeline::Perceiver& perceiver, const std::string& dir) {
     bs.push_back(ball[i] == 1);
   }
   return perceive_frames(perceiver, frames, ts, bs);
+}
+
+// Chunks from the ground truth instead of the percepts: each window gets the majority class of
+// its pixels, blobs of equal class on the window grid (the same blob rule), one chunk per blob
+// named by its class (classes 1-9; Unknown gives none). Isolates the voting task from the vision.
+std::vector<wm::VotingImage> ground_truth_images(const std::string& dir, const scene::BlobOptions& blobs) {
+  const io::LabelTable t = io::read_labels(dir + "/labels.csv");
+  const auto target = t.binary_column("target");
+  std::vector<wm::VotingImage> out;
+  const features::FeatureParams params;
+  for (size_t i = 0; i < t.paths.size(); ++i) {
+    const cv::Mat mask = load_mask(t.paths[i]);
+    const auto g = features::WindowGrid::of(mask.cols, mask.rows, params);
+    scene::LabelGrid lg;
+    lg.cols = g.cols, lg.rows = g.rows;
+    for (int c : window_classes(mask, g)) lg.labels.push_back(c);
+    wm::VotingImage img;
+    img.target = target[i] == 1;
+    for (const auto& ch : scene::find_chunks(lg, blobs)) img.percepts.push_back(sim::class_name(sim::ClassId(ch.percept)));
+    out.push_back(std::move(img));
+  }
+  return out;
+}
+
+std::vector<std::string> ground_truth_vocab() {
+  std::vector<std::string> v;
+  for (int c = 1; c < sim::kNumClasses; ++c) v.push_back(sim::class_name(sim::ClassId(c)));
+  return v;
 }
 
 // exp3's plan with the ball moved so that share_t of the targets and share_n of the
@@ -779,6 +808,106 @@ int run_voting(const VotingArgs& a) {
          << baselines::run_svm_experiment(d.images, vo).test_total << " |\n";
     }
     md << "\n";
+  }
+
+  // Control: the voting task on ground-truth chunks.
+  {
+    const auto gvocab = ground_truth_vocab();
+    PerceptNames ident;
+    for (auto& n : gvocab) ident.by_model_name[n] = n;
+    const std::string dirs[3] = {a.exp2, a.exp3, a.exp4};
+    md << "### Control: the same task on ground-truth chunks\n\n"
+       << "The chunks taken from the masks instead of the percepts (each window's majority class, "
+          "4-connected blobs of equal class on the same 15/10 grid, one chunk per blob named by its "
+          "class, classes 1-9), so the working memory and the baselines are measured on chunk sets "
+          "like the paper's (and like WM-SPEC.md's synthetic ones). Same protocol and settings as "
+          "Table 6; mean (min-max) over seeds 1-" << a.seeds << ".\n\n"
+       << "| | Exp 2 | Exp 3 | Exp 4 |\n|---|---|---|---|\n";
+    std::vector<std::vector<wm::VotingImage>> gimgs;
+    for (auto& d : dirs) gimgs.push_back(ground_truth_images(d, po.blobs));
+    md << "| chunks per image, median |";
+    for (auto& g : gimgs) {
+      std::vector<double> n;
+      for (auto& img : g) n.push_back(double(img.percepts.size()));
+      md << " " << fmt("%.0f", util::median(n)) << " |";
+    }
+    md << "\n";
+    std::vector<std::vector<RunStats>> grun(3);
+    for (int W = 1; W <= 3; ++W)
+      for (int k = 0; k < 2; ++k) {
+        md << "| WM W=" << W << " eps " << fmt("%.2f", eps[k]) << " |";
+        for (size_t e = 0; e < 3; ++e) {
+          grun[e].push_back(run_wm(gimgs[e], gvocab, W, eps[k], a.alpha, a.seeds));
+          md << " " << grun[e].back().cell() << " |";
+        }
+        md << "\n";
+      }
+    md << "| WM W=1 / 2 / 3, eps 0, alpha 1e-4 |";
+    for (size_t e = 0; e < 3; ++e) {
+      md << " ";
+      for (int W = 1; W <= 3; ++W)
+        md << (W > 1 ? " / " : "") << fmt("%.0f", run_wm(gimgs[e], gvocab, W, 0.0, 1e-4, a.seeds).mean());
+      md << " |";
+    }
+    md << "\n";
+    auto vo = voting_options(gvocab, 1, 0, a.alpha, 1);
+    vo.learn_during_test = false;
+    md << "| perceptron (frozen) |";
+    for (auto& g : gimgs) md << " " << baselines::run_perceptron_experiment(g, vo).test_total << " |";
+    md << "\n| SVM |";
+    for (auto& g : gimgs) md << " " << baselines::run_svm_experiment(g, vo).test_total << " |";
+    md << "\n\nLargest learned weights on ground-truth chunks (seed 1, eps 0):\n\n| exp | W | peak 1 | peak 2 | peak 3 |\n|---|---|---|---|---|\n";
+    for (size_t e = 0; e < 3; ++e)
+      for (int W = 1; W <= 3; ++W) {
+        const auto& codes = grun[e][size_t((W - 1) * 2)].first.top_codes;
+        md << "| " << e + 2 << " | " << W;
+        for (size_t c = 0; c < 3; ++c)
+          md << " | " << (c < codes.size() ? code_text(codes[c], ident) + fmt(" (%.3f)", codes[c].weight) : std::string("-"));
+        md << " |\n";
+      }
+    // Learning curves on ground-truth chunks.
+    std::vector<cv::Mat> panels;
+    for (size_t e = 0; e < 3; ++e) {
+      plot::PlotOptions p;
+      p.width = 400, p.height = 250;
+      p.title = "Exp " + std::to_string(e + 2) + ", ground-truth chunks: learning curves";
+      p.xlabel = "training trial";
+      p.ylabel = "share correct (window 25)";
+      p.ymin = 0, p.ymax = 1.05;
+      std::vector<plot::Series> ss;
+      for (int W = 1; W <= 3; ++W) {
+        plot::Series sr;
+        sr.label = "WM W=" + std::to_string(W);
+        sr.y = grun[e][size_t((W - 1) * 2)].first.train_curve;
+        sr.colour = plot::palette(size_t(W - 1));
+        ss.push_back(sr);
+      }
+      auto vo1 = voting_options(gvocab, 1, 0, a.alpha, 1);
+      plot::Series sp;
+      sp.label = "perceptron";
+      sp.y = baselines::run_perceptron_experiment(gimgs[e], vo1).train_curve;
+      sp.colour = plot::palette(3);
+      ss.push_back(sp);
+      plot::Series sv;
+      sv.label = "SVM";
+      sv.y = wm::sliding_mean(svm_online_correct(gimgs[e], vo1), 25);
+      sv.colour = plot::palette(4);
+      ss.push_back(sv);
+      panels.push_back(plot::line_plot(p, ss));
+    }
+    for (size_t e = 0; e < 3; ++e) {
+      plot::PlotOptions p;
+      p.width = 400, p.height = 250;
+      p.title = "Exp " + std::to_string(e + 2) + ", ground-truth chunks: WM weights, W = 2";
+      p.xlabel = "conjunctive unit";
+      p.ylabel = "weight";
+      plot::Series sr;
+      sr.y = grun[e][2].conj_weights;
+      sr.thickness = 1;
+      panels.push_back(plot::line_plot(p, {sr}));
+    }
+    plot::write_png(a.images + "/voting-ground-truth.png", plot::tile(panels, 3));
+    md << "\n![ground-truth chunks](images/voting-ground-truth.png)\n\n";
   }
 
   // Alpha = toolkit default, for the comparison with WM-SPEC.md's second block.

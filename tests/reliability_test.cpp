@@ -340,7 +340,7 @@ TEST_F(Reliability, OpenClKernelBuildFailureAndOutOfMemory) {
   if (devs.empty()) GTEST_SKIP() << "no OpenCL device here";
   ocl::Context ctx(devs.front());
   try {
-    ctx.program("features.cl", "-DWMSCENE_BROKEN=( -D");
+    ctx.program("features.cl", "-Dfloat=wmscene_no_such_type");  // the source no longer compiles
     ADD_FAILURE() << "a broken build option was accepted";
   } catch (const ocl::OclError& e) {
     EXPECT_HAS(e.what(), "clBuildProgram");
@@ -486,27 +486,26 @@ std::map<std::string, std::string> datasets(const std::string& file) {
 }
 
 TEST_F(Reliability, SameInputsGiveTheSameModel) {
-  const std::string labels = dir_ + "/h/train/labels.csv";
-  const std::string cmd = bin_dir() + "/build-model --log-level quiet --seed 3 --images " + path("train.csv") + " --labels " + labels +
-                          " --target target --train-trials 20";
+  const std::string cmd = bin_dir() + "/build-model --log-level quiet --seed 3 --images " + path("train.csv") + " --labels " +
+                          path("train.csv") + " --target target --train-trials 10";
   ASSERT_EQ(run(cmd + " --device scalar --out " + path("det1.h5")).rc, 0);
   ASSERT_EQ(run(cmd + " --device scalar --out " + path("det2.h5")).rc, 0);
   const auto a = datasets(path("det1.h5")), b = datasets(path("det2.h5"));
   ASSERT_GT(a.size(), 15u);
-  EXPECT_TRUE(a.count("classifiers/wm/weights") || std::any_of(a.begin(), a.end(), [](const auto& kv) {
-                return kv.first.rfind("classifiers/wm/", 0) == 0;
-              }));
+  EXPECT_TRUE(std::any_of(a.begin(), a.end(), [](const auto& kv) { return kv.first.rfind("classifiers/wm/", 0) == 0; }));
   for (const auto& [name, bytes] : a) EXPECT_TRUE(b.count(name) && b.at(name) == bytes) << name << " differs between runs";
   EXPECT_EQ(a.size(), b.size());
 
-  // Scalar vs OpenCL features: where the features are equal, so is everything else.
-  const Result o = run(cmd + " --device opencl --out " + path("det3.h5"));
+  // Scalar vs OpenCL: colour-only features are integer counts, equal on both paths, so every
+  // other field must be equal too.
+  ASSERT_EQ(run(cmd + " --gabor-set 0 --device scalar --out " + path("det3.h5")).rc, 0);
+  const Result o = run(cmd + " --gabor-set 0 --device opencl --out " + path("det4.h5"));
   if (o.rc != 0) GTEST_SKIP() << "no OpenCL device: " << o.err;
-  const auto c = datasets(path("det3.h5"));
-  for (const char* f : {"database/hist_indptr", "database/hist_indices", "database/hist_counts", "database/texture"})
-    if (a.at(f) != c.at(f)) GTEST_SKIP() << f << " differs between scalar and OpenCL features; the rest is not comparable";
-  for (const auto& [name, bytes] : a)
-    if (name.rfind("provenance/", 0) != 0) EXPECT_TRUE(c.count(name) && c.at(name) == bytes) << name << ": scalar vs OpenCL";
+  const auto c = datasets(path("det3.h5")), d = datasets(path("det4.h5"));
+  for (const char* f : {"database/hist_indptr", "database/hist_indices", "database/hist_counts"})
+    if (c.at(f) != d.at(f)) GTEST_SKIP() << f << " differs between scalar and OpenCL features; the rest is not comparable";
+  for (const auto& [name, bytes] : c)
+    if (name.rfind("provenance/", 0) != 0) EXPECT_TRUE(d.count(name) && d.at(name) == bytes) << name << ": scalar vs OpenCL";
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include "pipeline/builder.hpp"
 
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -208,6 +209,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   }
   m.labels.assign(cl.labels.begin(), cl.labels.end());
   for (int l : cl.labels) rep.unassigned += l == 0;
+  if (!o.names_csv.empty()) rename_percepts(m, o.names_csv);
   end_stage("percepts");
 
   // 4. Search tree.
@@ -257,6 +259,31 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   }
   if (report) *report = rep;
   return m;
+}
+
+void rename_percepts(model::Model& m, const std::string& names_csv) {
+  std::ifstream in(names_csv);
+  if (!in) throw InputError("--names: cannot read " + names_csv);
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line == "percept,name") continue;
+    const auto comma = line.find(',');
+    const std::string where = names_csv + ": line " + std::to_string(line_no);
+    if (comma == std::string::npos) throw InputError(where + ": expected 'percept_NN,new_name'");
+    const std::string from = line.substr(0, comma), to = line.substr(comma + 1);
+    if (to.empty() || to.size() > 100 || to.find_first_of(",\"\n") != std::string::npos)
+      throw InputError(where + ": bad new name '" + to + "'");
+    model::Percept* hit = nullptr;
+    for (auto& p : m.percepts) {
+      if (p.name == to) throw InputError(where + ": name '" + to + "' is already taken");
+      if (p.name == from) hit = &p;
+    }
+    if (!hit) throw InputError(where + ": no percept named '" + from + "'");
+    hit->name = to;
+  }
 }
 
 void train_classifiers(model::Model& m, const ClassifierOptions& o, const PerceiveOptions& perceive, uint64_t seed,

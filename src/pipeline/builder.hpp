@@ -40,6 +40,7 @@ struct BuildOptions {
   int core_k = 0;              // > 0: mutual-reachability MST
   index::SearchTreeOptions tree;
   std::string preview_dir;     // --preview DIR: each image beside its segmentation
+  std::string names_csv;       // --names CSV: lines "percept_NN,new_name" renaming percepts
   io::OnBadImage on_bad_image = io::OnBadImage::Fail;
   ClassifierOptions classifiers;
   PerceiveOptions perceive;    // blobs for the classifiers' chunks
@@ -66,6 +67,10 @@ model::Model build_model(const BuildOptions& options, BuildReport* report = null
 // (the paper's protocol, wm::voting_schedule's training trials).
 void train_classifiers(model::Model& m, const ClassifierOptions& options, const PerceiveOptions& perceive,
                        uint64_t seed, io::OnBadImage on_bad_image);
+
+// Renames percepts from a CSV of "old,new" lines (a header "percept,name" is allowed);
+// InputError naming the file and line for unknown or duplicate names.
+void rename_percepts(model::Model& m, const std::string& names_csv);
 
 // The images of DIR (sorted) or of a manifest CSV (its `file` column).
 std::vector<std::string> resolve_images(const std::string& spec);
