@@ -364,23 +364,34 @@ Perceived perceive_dir(pipeline::Perceiver& perceiver, const std::string& dir) {
 // Chunks from the ground truth instead of the percepts: each window gets the majority class of
 // its pixels, blobs of equal class on the window grid (the same blob rule), one chunk per blob
 // named by its class (classes 1-9; Unknown gives none). Isolates the voting task from the vision.
-std::vector<wm::VotingImage> ground_truth_images(const std::string& dir, const scene::BlobOptions& blobs) {
-  const io::LabelTable t = io::read_labels(dir + "/labels.csv");
-  const auto target = t.binary_column("target");
+std::vector<wm::VotingImage> ground_truth_chunks(const std::vector<cv::Mat>& masks, const std::vector<bool>& targets,
+                                                const scene::BlobOptions& blobs) {
   std::vector<wm::VotingImage> out;
   const features::FeatureParams params;
-  for (size_t i = 0; i < t.paths.size(); ++i) {
-    const cv::Mat mask = load_mask(t.paths[i]);
+  for (size_t i = 0; i < masks.size(); ++i) {
+    const cv::Mat& mask = masks[i];
     const auto g = features::WindowGrid::of(mask.cols, mask.rows, params);
     scene::LabelGrid lg;
     lg.cols = g.cols, lg.rows = g.rows;
     for (int c : window_classes(mask, g)) lg.labels.push_back(c);
     wm::VotingImage img;
-    img.target = target[i] == 1;
+    img.target = targets[i];
     for (const auto& ch : scene::find_chunks(lg, blobs)) img.percepts.push_back(sim::class_name(sim::ClassId(ch.percept)));
     out.push_back(std::move(img));
   }
   return out;
+}
+
+std::vector<wm::VotingImage> ground_truth_images(const std::string& dir, const scene::BlobOptions& blobs) {
+  const io::LabelTable t = io::read_labels(dir + "/labels.csv");
+  const auto target = t.binary_column("target");
+  std::vector<cv::Mat> masks;
+  std::vector<bool> ts;
+  for (size_t i = 0; i < t.paths.size(); ++i) {
+    masks.push_back(load_mask(t.paths[i]));
+    ts.push_back(target[i] == 1);
+  }
+  return ground_truth_chunks(masks, ts, blobs);
 }
 
 std::vector<std::string> ground_truth_vocab() {
@@ -392,7 +403,8 @@ std::vector<std::string> ground_truth_vocab() {
 // exp3's plan with the ball moved so that share_t of the targets and share_n of the
 // non-targets show it; frames rendered in memory.
 std::vector<cv::Mat> render_exp3_variant(uint64_t seed, double share_t, double share_n,
-                                         std::vector<bool>* targets, std::vector<bool>* balls) {
+                                         std::vector<bool>* targets, std::vector<bool>* balls,
+                                         std::vector<cv::Mat>* masks) {
   sim::PresetPlan plan = sim::plan_preset("exp3", seed);
   auto& frames = plan.sets.at(0).frames;
   std::vector<size_t> t_idx, n_idx;
@@ -435,7 +447,9 @@ std::vector<cv::Mat> render_exp3_variant(uint64_t seed, double share_t, double s
       }
       if (!ok) throw util::Error("exp3 variant: found no ball position for frame " + f.stem);
     }
-    out.push_back(sim::render_planned(plan, f).image);
+    sim::Frame fr = sim::render_planned(plan, f);
+    out.push_back(fr.image);
+    masks->push_back(fr.mask);
     targets->push_back(f.target);
     balls->push_back(f.ball.present);
   }
@@ -709,6 +723,7 @@ int run_voting(const VotingArgs& a) {
       po2.xlabel = "training trial";
       po2.ylabel = "share correct";
       po2.ymin = 0, po2.ymax = 1.05;
+      po2.legend_bottom = true;
       std::vector<plot::Series> ss;
       for (int W = 1; W <= 3; ++W) {
         plot::Series s;
@@ -748,6 +763,7 @@ int run_voting(const VotingArgs& a) {
       pt.xlabel = "test trial";
       pt.ylabel = "share correct";
       pt.ymin = 0, pt.ymax = 1.05;
+      pt.legend_bottom = true;
       std::vector<plot::Series> st;
       for (int W = 1; W <= 3; ++W) {
         plot::Series s;
@@ -778,19 +794,26 @@ int run_voting(const VotingArgs& a) {
           "given share of the targets / non-targets (a ball is placed 1.7-4.5 m in front of the camera, "
           "checked to cover >= 0.2% of the frame and to keep the label; the poses, lighting and noise "
           "are the preset's). 80/20 is the preset itself. Correct of 5000, mean (min-max) over seeds 1-"
-       << a.seeds << "; GreenBall = share of images with a GreenBall chunk (targets / non-targets).\n\n"
+       << a.seeds << "; GreenBall = share of images with a GreenBall chunk (targets / non-targets). "
+          "The rows marked `gt` use ground-truth chunks of the same frames (the control below).\n\n"
        << "| ball in targets / non-targets | GreenBall chunks T / NT | W=1 eps 0 | W=2 eps 0 | W=3 eps 0 | W=1 eps 0.05 | W=2 eps 0.05 | W=3 eps 0.05 | perceptron | SVM |\n"
        << "|---|---|---|---|---|---|---|---|---|---|\n";
     const std::pair<double, double> shares[] = {{0.5, 0.5}, {0.8, 0.2}, {1.0, 0.0}};
+    std::vector<std::vector<wm::VotingImage>> variant_gt;
     for (auto [st, sn] : shares) {
       Perceived d;
+      std::vector<wm::VotingImage> gt;
       if (st == 0.8 && sn == 0.2) {
         d = exps[1].data;
+        gt = ground_truth_images(a.exp3, po.blobs);
       } else {
         std::vector<bool> ts, bs;
-        const auto frames = render_exp3_variant(a.exp3_seed, st, sn, &ts, &bs);
+        std::vector<cv::Mat> masks;
+        const auto frames = render_exp3_variant(a.exp3_seed, st, sn, &ts, &bs, &masks);
         d = perceive_frames(perceiver, frames, ts, bs);
+        gt = ground_truth_chunks(masks, ts, po.blobs);
       }
+      variant_gt.push_back(gt);
       int bt = 0, bn = 0, nt = 0, nn = 0;
       for (auto& img : d.images) {
         bool has = false;
@@ -806,6 +829,24 @@ int run_voting(const VotingArgs& a) {
       vo.learn_during_test = false;
       md << " | " << baselines::run_perceptron_experiment(d.images, vo).test_total << " | "
          << baselines::run_svm_experiment(d.images, vo).test_total << " |\n";
+    }
+    const auto gvocab = ground_truth_vocab();
+    for (size_t v = 0; v < variant_gt.size(); ++v) {
+      const auto& gt = variant_gt[v];
+      int bt = 0, bn = 0, nt = 0, nn = 0;
+      for (auto& img : gt) {
+        const bool has = std::find(img.percepts.begin(), img.percepts.end(), "GreenBall") != img.percepts.end();
+        (img.target ? nt : nn)++;
+        (img.target ? bt : bn) += has;
+      }
+      md << "| gt " << fmt("%.0f", 100 * shares[v].first) << "/" << fmt("%.0f", 100 * shares[v].second) << " | "
+         << fmt("%.0f%%", 100.0 * bt / nt) << " / " << fmt("%.0f%%", 100.0 * bn / nn);
+      for (int k = 0; k < 2; ++k)
+        for (int W = 1; W <= 3; ++W) md << " | " << run_wm(gt, gvocab, W, eps[k], a.alpha, a.seeds).cell();
+      auto vo = voting_options(gvocab, 1, 0, a.alpha, 1);
+      vo.learn_during_test = false;
+      md << " | " << baselines::run_perceptron_experiment(gt, vo).test_total << " | "
+         << baselines::run_svm_experiment(gt, vo).test_total << " |\n";
     }
     md << "\n";
   }
@@ -874,6 +915,7 @@ int run_voting(const VotingArgs& a) {
       p.xlabel = "training trial";
       p.ylabel = "share correct (window 25)";
       p.ymin = 0, p.ymax = 1.05;
+      p.legend_bottom = true;
       std::vector<plot::Series> ss;
       for (int W = 1; W <= 3; ++W) {
         plot::Series sr;

@@ -33,7 +33,8 @@ struct PlotOptions {
   std::string xlabel, ylabel;     // axis labels
   double xmin = NAN, xmax = NAN;  // axis range; NaN = from the data
   double ymin = NAN, ymax = NAN;
-  bool legend = true;             // legend in the upper right corner when labelled series exist
+  bool legend = true;             // legend when labelled series exist
+  bool legend_bottom = false;     // legend in the lower right corner instead of the upper right
   void Check() const {
     util::require(width >= 120 && width <= 4000, "plot width", "must be in 120..4000");
     util::require(height >= 90 && height <= 4000, "plot height", "must be in 90..4000");
@@ -172,7 +173,7 @@ inline cv::Mat line_plot(const PlotOptions& o, const std::vector<Series>& series
       }
     if (n > 0) {
       const int lw = wmax + 34, lh = 14 * n + 6;
-      const cv::Rect box(area.x + area.width - lw - 4, area.y + 4, lw, lh);
+      const cv::Rect box(area.x + area.width - lw - 4, o.legend_bottom ? area.y + area.height - lh - 4 : area.y + 4, lw, lh);
       cv::rectangle(img, box, cv::Scalar(255, 255, 255), cv::FILLED);
       cv::rectangle(img, box, cv::Scalar(160, 160, 160), 1);
       int k = 0;

@@ -215,6 +215,15 @@ TEST_F(ModelTest, WrongShapesOrTypes) {
                        {model_->database->rows(), static_cast<hsize_t>(model_->database->texture_dims)});
              })),
              "texture: wrong type");
+  // A dataset that declares far more values than the file stores (refused before allocating).
+  EXPECT_HAS(load_error(mutated("sparse.h5", [&](hid_t r) {
+               h5::Handle g(H5Gopen2(r, "database", H5P_DEFAULT));
+               H5Ldelete(g.id(), "labels", H5P_DEFAULT);
+               hsize_t n = model_->database->rows();
+               h5::Handle space(H5Screate_simple(1, &n, nullptr));
+               h5::Handle ds(H5Dcreate2(g.id(), "labels", H5T_NATIVE_INT32, space.id(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+             })),
+             "labels: declares");
   EXPECT_HAS(load_error(mutated("rank.h5", [&](hid_t r) {
                replace(r, "database", "texture", model_->database->texture, {model_->database->texture.size()});
              })),
@@ -274,6 +283,11 @@ TEST_F(ModelTest, PerceptIdsOutOfRange) {
              "exemplar");
   EXPECT_HAS(load_error(mutated("findptr.h5", [&](hid_t r) {
                replace(r, "percepts", "frames_indptr", std::vector<int64_t>{0, 4, 2, 6});
+             })),
+             "frames_indptr");
+  // Ends right but jumps past the end in the middle (found by fuzz-model: an over-read).
+  EXPECT_HAS(load_error(mutated("findptr2.h5", [&](hid_t r) {
+               replace(r, "percepts", "frames_indptr", std::vector<int64_t>{0, int64_t(1) << 36, 3, 6});
              })),
              "frames_indptr");
   auto frame = model_->frame_of;

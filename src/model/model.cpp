@@ -194,8 +194,9 @@ Model load_model(const std::string& path) {
     const auto sizes = h5::read<int64_t>(pg.id(), "size", w, {p});
     const auto exemplars = h5::read<int64_t>(pg.id(), "exemplar", w, {p});
     const auto findptr = h5::read<int64_t>(pg.id(), "frames_indptr", w, {p + 1});
-    const auto frames = h5::read<int32_t>(pg.id(), "frames", w, {h5::kAny});
     const int64_t rows = static_cast<int64_t>(m.database->rows());
+    // Each (percept, frame) pair has at least one database row of that percept in that frame.
+    const auto frames = h5::read<int32_t>(pg.id(), "frames", w, {h5::kAny}, nullptr, static_cast<size_t>(rows));
     if (findptr[0] != 0 || findptr[p] != static_cast<int64_t>(frames.size()))
       throw InputError(w + ":frames_indptr: does not cover frames");
     for (hsize_t i = 0; i < p; ++i) {
@@ -209,7 +210,8 @@ Model load_model(const std::string& path) {
       if (q.size < 0 || q.size > rows) throw InputError(w + ":size: entry " + std::to_string(i) + " is out of range");
       q.exemplar = exemplars[i];
       if (q.exemplar < -1 || q.exemplar >= rows) throw InputError(w + ":exemplar: entry " + std::to_string(i) + " is out of range");
-      if (findptr[i + 1] < findptr[i]) throw InputError(w + ":frames_indptr: decreases");
+      if (findptr[i + 1] < findptr[i] || findptr[i + 1] > static_cast<int64_t>(frames.size()))
+        throw InputError(w + ":frames_indptr: decreases or runs past frames at entry " + std::to_string(i + 1));
       q.frames.assign(frames.begin() + findptr[i], frames.begin() + findptr[i + 1]);
       m.percepts.push_back(std::move(q));
     }

@@ -240,6 +240,16 @@ std::vector<T> read(hid_t loc, const std::string& name, const std::string& where
     total *= dims[i];
   }
   if (total > max_elems) throw InputError(field + ": too large");
+  // A hostile file can declare a huge dataset with little or no stored data (unallocated
+  // chunks read as fill values, or compression far beyond deflate's ~1000:1): refuse it
+  // before allocating.
+  if (total > 0) {
+    const double stored = static_cast<double>(H5Dget_storage_size(ds.id()));
+    const double bytes = static_cast<double>(total) * static_cast<double>(H5Tget_size(type.id()));
+    if (stored == 0 || bytes > stored * 1100.0 + 65536.0)
+      throw InputError(field + ": declares " + std::to_string(total) + " values but the file holds " +
+                       std::to_string(static_cast<long long>(stored)) + " bytes of them");
+  }
   std::vector<T> v(total);
   if (total > 0 && H5Dread(ds.id(), native_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
     throw InputError(field + ": cannot be read (corrupt, truncated or out-of-range values)");
