@@ -1,5 +1,6 @@
 #include "index/nearest.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -18,6 +19,48 @@ struct Scatter {
 };
 thread_local Scatter tls;
 }  // namespace
+
+double texture_l1(const float* a, const float* b, int T) {
+  typedef float F8 __attribute__((vector_size(32)));
+  typedef double D8 __attribute__((vector_size(64)));
+  D8 acc = {};
+  int k = 0;
+  for (; k + 8 <= T; k += 8) {
+    F8 x, y;
+    __builtin_memcpy(&x, a + k, sizeof x);
+    __builtin_memcpy(&y, b + k, sizeof y);
+    const D8 d = __builtin_convertvector(x, D8) - __builtin_convertvector(y, D8);
+    acc += d < 0 ? -d : d;
+  }
+  double t = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
+  for (; k < T; ++k) t += std::fabs(double(a[k]) - double(b[k]));
+  return t;
+}
+
+PackedRows PackedRows::of(const features::FeatureSet& db, const std::vector<int64_t>& rows) {
+  PackedRows p;
+  const int T = db.texture_dims;
+  p.texture_dims = T;
+  p.row = rows;
+  p.begin.reserve(rows.size() + 1);
+  p.sq.reserve(rows.size());
+  p.texture.assign(rows.size() * T, 0.0f);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    int64_t sq = 0;
+    if (rows[i] >= 0) {
+      const size_t r = static_cast<size_t>(rows[i]);
+      for (int64_t k = db.hist_indptr[r]; k < db.hist_indptr[r + 1]; ++k) {
+        p.bins.push_back(db.hist_indices[k]);
+        p.counts.push_back(db.hist_counts[k]);
+        sq += int64_t(db.hist_counts[k]) * db.hist_counts[k];
+      }
+      std::copy(db.texture_row(r), db.texture_row(r) + T, p.texture.begin() + i * T);
+    }
+    p.sq.push_back(sq);
+    p.begin.push_back(static_cast<int64_t>(p.bins.size()));
+  }
+  return p;
+}
 
 QueryDistance::QueryDistance(const features::FeatureSet& db) : db_(db), sq_norm_(db.rows(), 0) {
   for (size_t r = 0; r < db.rows(); ++r)
@@ -52,10 +95,17 @@ double QueryDistance::operator()(size_t r) const {
   for (int64_t k = db_.hist_indptr[r]; k < db_.hist_indptr[r + 1]; ++k)
     dot += int64_t(s.dense[db_.hist_indices[k]]) * db_.hist_counts[k];
   const int64_t sq = s.sq + sq_norm_[r] - 2 * dot;
-  const float* a = s.texture.data();
-  const float* b = db_.texture_row(r);
-  double t = 0.0;
-  for (int k = 0; k < db_.texture_dims; ++k) t += std::fabs(double(a[k]) - double(b[k]));
+  const double t = texture_l1(s.texture.data(), db_.texture_row(r), db_.texture_dims);
+  return std::sqrt(static_cast<double>(sq)) / db_.window_pixels + t;
+}
+
+double QueryDistance::operator()(const PackedRows& p, size_t i) const {
+  const Scatter& s = tls;
+  const int32_t* dense = s.dense.data();
+  int64_t dot = 0;
+  for (int64_t k = p.begin[i]; k < p.begin[i + 1]; ++k) dot += int64_t(dense[p.bins[k]]) * p.counts[k];
+  const int64_t sq = s.sq + p.sq[i] - 2 * dot;
+  const double t = texture_l1(s.texture.data(), p.texture.data() + i * p.texture_dims, p.texture_dims);
   return std::sqrt(static_cast<double>(sq)) / db_.window_pixels + t;
 }
 

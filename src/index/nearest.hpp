@@ -25,6 +25,27 @@ class NearestNeighbour {
   virtual Neighbour search(const features::FeatureSet& query, size_t row) const = 0;
 };
 
+// L1 distance of two float rows of length T, accumulated in double in 8 lanes (vectorised,
+// same result on every target: fixed lane order and reduction order).
+double texture_l1(const float* a, const float* b, int T);
+
+// A copy of chosen database rows laid out one after another (for sequential distance loops):
+// position p holds database row row[p]; its bins and counts are bins/counts[begin[p] ..
+// begin[p+1]), its texture texture[p * texture_dims ..), its exact squared count norm sq[p].
+// A position with row -1 is empty (never used in a distance).
+struct PackedRows {
+  int texture_dims = 0;
+  std::vector<int64_t> row;
+  std::vector<int64_t> begin{0};
+  std::vector<int32_t> bins;
+  std::vector<int32_t> counts;
+  std::vector<int64_t> sq;
+  std::vector<float> texture;
+  // Packs rows[i] of db at position i (rows[i] == -1: an empty position).
+  static PackedRows of(const features::FeatureSet& db, const std::vector<int64_t>& rows);
+  size_t size() const { return row.size(); }
+};
+
 // Exact distances from one query row to database rows: the query's counts are scattered into
 // a dense per-thread array, database squared norms are precomputed; integer histogram terms,
 // texture L1 in double (equal to features::distance up to rounding of the final sum).
@@ -37,6 +58,9 @@ class QueryDistance {
   // Loads a query row into this thread's scatter array (clears the previous one).
   void load(const features::FeatureSet& query, size_t row) const;
   double operator()(size_t db_row) const;
+  // The same distance to position p of a packed copy of the database's rows (bit-identical to
+  // operator()(rows.row[p])).
+  double operator()(const PackedRows& rows, size_t p) const;
 
  private:
   const features::FeatureSet& db_;

@@ -147,6 +147,10 @@ void RunSummary::add(const FrameResult& r) {
   ++frames;
   targets += r.decision;
   latency_ms.push_back(r.total_ms);
+  features_ms.push_back(r.perception.features_ms);
+  labels_ms.push_back(r.perception.labels_ms);
+  blobs_ms.push_back(r.perception.blobs_ms);
+  vote_ms.push_back(r.vote_ms);
   if (r.label) {
     ++labelled;
     correct += *r.label == r.decision;
@@ -157,6 +161,9 @@ nlohmann::json RunSummary::to_json() const {
   nlohmann::json j = {{"summary", true}, {"frames", frames}, {"target_decisions", targets},
                       {"non_target_decisions", frames - targets}, {"skipped", skipped},
                       {"latency_ms", {{"median", util::median(latency_ms)}, {"p95", util::quantile(latency_ms, 0.95)}}},
+                      {"stage_median_ms", {{"features", util::median(features_ms)}, {"labels", util::median(labels_ms)},
+                                           {"blobs", util::median(blobs_ms)}, {"vote", util::median(vote_ms)}}},
+                      {"frames_per_second", latency_ms.empty() ? 0.0 : 1000.0 / util::median(latency_ms)},
                       {"interrupted", interrupted}};
   if (labelled) j["accuracy"] = double(correct) / labelled, j["labelled"] = labelled;
   return j;
@@ -164,9 +171,12 @@ nlohmann::json RunSummary::to_json() const {
 
 std::string RunSummary::text() const {
   char buf[512];
-  std::snprintf(buf, sizeof buf, "frames %zu: %zu target, %zu non-target%s; latency median %.1f ms, p95 %.1f ms",
+  std::snprintf(buf, sizeof buf,
+                "frames %zu: %zu target, %zu non-target%s; latency median %.1f ms, p95 %.1f ms (features %.1f, labels %.1f, "
+                "blobs %.2f, vote %.3f)",
                 frames, targets, frames - targets, skipped ? (", " + std::to_string(skipped) + " skipped").c_str() : "",
-                util::median(latency_ms), util::quantile(latency_ms, 0.95));
+                util::median(latency_ms), util::quantile(latency_ms, 0.95), util::median(features_ms),
+                util::median(labels_ms), util::median(blobs_ms), util::median(vote_ms));
   std::string s = buf;
   if (labelled) {
     std::snprintf(buf, sizeof buf, "; accuracy %.1f%% (%zu of %zu labelled)", 100.0 * correct / labelled, correct, labelled);

@@ -66,6 +66,7 @@ class Runtime {
 struct RunSummary {
   size_t frames = 0, targets = 0, labelled = 0, correct = 0, skipped = 0;
   std::vector<double> latency_ms;
+  std::vector<double> features_ms, labels_ms, blobs_ms, vote_ms;  // per-stage, per frame
   bool interrupted = false;
   void add(const FrameResult& r);
   nlohmann::json to_json() const;

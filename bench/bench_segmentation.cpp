@@ -1,0 +1,229 @@
+// bench-segmentation: percept quality against make-hallway ground truth, per class and cut rule.
+// Features of the training frames (once), the exact MST (plain, and mutual reachability for the
+// rules that ask for it), percepts with each rule, the search tree of the labelled database,
+// then every window of the test frames labelled through the tree (the model's single descent,
+// as pipeline::Perceiver does). A window's ground-truth class is the majority class of its
+// mask pixels. Per class: the best percept's purity (share of its test windows of that class)
+// and coverage (share of the class's test windows it holds); the goal (issue 4) is purity >=
+// 0.8 and coverage >= 0.6 for each of the paper's six classes. Optionally (--real DIR) the same
+// rules on unlabelled real frames: unassigned share, percept sizes, frames they recur in.
+#include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+#include "features/coarsen.hpp"
+#include "features/extract.hpp"
+#include "index/search_tree.hpp"
+#include "io/image.hpp"
+#include "percepts/cluster.hpp"
+#include "percepts/mst.hpp"
+#include "percepts/table.hpp"
+#include "sim/classes.hpp"
+#include "util/error.hpp"
+#include "util/timer.hpp"
+
+using namespace wmscene;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Frames {
+  features::FeatureSet set;
+  std::vector<int> frame_of;  // per row
+  std::vector<int> truth;     // per row: majority mask class, -1 without masks
+  size_t frames = 0;
+};
+
+Frames load(const std::string& dir, bool masks, features::Extractor& ex, const features::CoarsenOptions& co) {
+  Frames out;
+  const auto files = io::list_images(dir);
+  util::require(!files.empty(), dir, "holds no images");
+  features::FeatureSet all;
+  for (size_t i = 0; i < files.size(); ++i) {
+    const cv::Mat img = io::load_image(files[i]);
+    auto f = ex.extract(img, files[i]);
+    if (i == 0) all = f.set;
+    else all.append(f.set);
+    out.frame_of.insert(out.frame_of.end(), f.set.rows(), static_cast<int>(i));
+    if (masks) {
+      const fs::path mp = fs::path(dir) / "masks" / (fs::path(files[i]).stem().string() + ".png");
+      const cv::Mat mask = cv::imread(mp.string(), cv::IMREAD_UNCHANGED);
+      util::require(!mask.empty() && mask.type() == CV_8UC1 && mask.size() == img.size(), mp.string(),
+                    "missing or not an 8-bit mask of the frame's size");
+      for (int w = 0; w < f.grid.count(); ++w) {
+        int count[256] = {0};
+        for (int y = f.grid.y(w); y < f.grid.y(w) + f.grid.window; ++y)
+          for (int x = f.grid.x(w); x < f.grid.x(w) + f.grid.window; ++x) ++count[mask.at<uint8_t>(y, x)];
+        out.truth.push_back(static_cast<int>(std::max_element(count, count + 256) - count));
+      }
+    }
+  }
+  out.frames = files.size();
+  out.set = co.identity() ? std::move(all) : features::coarsen(all, ex.params(), co);
+  return out;
+}
+
+struct Rule {
+  std::string name;
+  percepts::ClusterOptions options;
+  bool mutual = false;  // mutual-reachability tree
+};
+
+std::string pct(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.0f", 100.0 * x);
+  return b;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return util::run_main("bench-segmentation", [&]() {
+    CLI::App app{"Segmentation against make-hallway ground truth, per class and cut rule"};
+    std::string train, test, real, device = "auto", only, soft;
+    int threads = 2, core_k = 10, h_merge = 1, s_merge = 1, v_merge = 1;
+    app.add_option("--train", train, "training frames with masks/ (make-hallway --preset percepts: DIR/train)")->required();
+    app.add_option("--test", test, "test frames with masks/ (DIR/test)")->required();
+    app.add_option("--real", real, "also run the rules on these unlabelled frames ('' to skip)");
+    app.add_option("--device", device, "feature device: auto|opencl|scalar");
+    app.add_option("--threads", threads, "threads");
+    app.add_option("--core-k", core_k, "k of the mutual-reachability tree");
+    app.add_option("--only", only, "run only the rules whose name contains this");
+    app.add_option("--h-merge", h_merge, "coarsen: hue bins merged");
+    app.add_option("--s-merge", s_merge, "coarsen: saturation bins merged");
+    app.add_option("--v-merge", v_merge, "coarsen: value bins merged");
+    app.add_option("--soft", soft, "coarsen: soft-binned axes (subset of hsv)");
+    CLI11_PARSE(app, argc, argv);
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);
+    features::CoarsenOptions co;
+    co.h_merge = h_merge;
+    co.s_merge = s_merge;
+    co.v_merge = v_merge;
+    co.soft_axes = soft;
+    features::Extractor ex(features::FeatureParams{}, features::DeviceSpec::parse(device));
+    co.Check(ex.params());
+    std::printf("histogram for the distance: %s\n", co.describe().c_str());
+
+    std::vector<Rule> rules;
+    auto add = [&](const std::string& name, auto edit, bool mutual = false) {
+      Rule r{name, {}, mutual};
+      r.options.threads = threads;
+      edit(r.options);
+      if (only.empty() || name.find(only) != std::string::npos) rules.push_back(r);
+    };
+    add("condensed (default)", [](auto&) {});
+    add("condensed m=0.005", [](auto& o) { o.min_cluster_size = 0.005; });
+    add("condensed m=0.02", [](auto& o) { o.min_cluster_size = 0.02; });
+    add("condensed m=0.05", [](auto& o) { o.min_cluster_size = 0.05; });
+    add("condensed join=none", [](auto& o) { o.join = "none"; });
+    add("condensed join 1.5", [](auto& o) { o.join_factor = 1.5; });
+    add("condensed join 2.0", [](auto& o) { o.join_factor = 2.0; });
+    add("condensed join 3.0", [](auto& o) { o.join_factor = 3.0; });
+    for (int k = 6; k <= 12; k += 2)
+      add("longest-edges K=" + std::to_string(k), [k](auto& o) { o.rule = "longest-edges"; o.clusters = k; });
+    add("mutual k=" + std::to_string(core_k) + " condensed", [](auto&) {}, true);
+
+    const std::vector<int> classes{1, 2, 3, 4, 5, 6};
+    util::Stopwatch clock;
+    Frames tr = load(train, true, ex, co), te = load(test, true, ex, co);
+    std::printf("features: %zu train rows (%zu frames), %zu test rows (%zu frames), %.1f s\n", tr.set.rows(),
+                tr.frames, te.set.rows(), te.frames, clock.seconds());
+    std::map<bool, percepts::Mst> trees;
+    auto tree_of = [&](const features::FeatureSet& set, bool mutual) {
+      percepts::MstOptions mo;
+      mo.threads = threads;
+      mo.core_k = mutual ? core_k : 0;
+      if (set.texture_dims > 0) mo.texture_groups = std::min(mo.texture_groups, set.texture_dims);
+      util::Stopwatch c;
+      auto t = percepts::minimum_spanning_tree(set, mo);
+      std::printf("mst (%s): %.1f s\n", mutual ? "mutual" : "plain", c.seconds());
+      return t;
+    };
+    auto db = std::make_shared<const features::FeatureSet>(tr.set);
+
+    std::printf("\n| rule | P | test unassigned %% |");
+    for (int c : classes) std::printf(" %s pur/cov |", sim::class_names()[c].c_str());
+    std::printf(" goal |\n|---|---|---|");
+    for (size_t i = 0; i < classes.size(); ++i) std::printf("---|");
+    std::printf("---|\n");
+    std::vector<std::string> details;
+    for (const Rule& r : rules) {
+      if (!trees.count(r.mutual)) trees[r.mutual] = tree_of(tr.set, r.mutual);
+      const percepts::Clustering cl = percepts::cluster_percepts(tr.set, trees[r.mutual], r.options);
+      index::SearchTree st(db, cl.labels, index::SearchTreeOptions{});
+      const int P = cl.clusters;
+      std::vector<std::vector<size_t>> cnt(static_cast<size_t>(P + 1), std::vector<size_t>(sim::kNumClasses, 0));
+      std::vector<size_t> per_class(sim::kNumClasses, 0), per_percept(static_cast<size_t>(P + 1), 0);
+      for (size_t w = 0; w < te.set.rows(); ++w) {
+        const int l = st.search(te.set, w).label;
+        ++cnt[static_cast<size_t>(l)][static_cast<size_t>(te.truth[w])];
+        ++per_class[static_cast<size_t>(te.truth[w])];
+        ++per_percept[static_cast<size_t>(l)];
+      }
+      std::printf("| %s | %d | %s |", r.name.c_str(), P, pct(double(per_percept[0]) / te.set.rows()).c_str());
+      int met = 0;
+      for (int c : classes) {
+        int best = 0;
+        bool best_pure = false;
+        double best_cov = -1;
+        for (int p = 1; p <= P; ++p) {
+          if (!per_percept[p]) continue;
+          const double pur = double(cnt[p][c]) / per_percept[p], cov = per_class[c] ? double(cnt[p][c]) / per_class[c] : 0;
+          const bool pure = pur >= 0.8;
+          if ((pure && !best_pure) || (pure == best_pure && cov > best_cov)) {
+            best = p;
+            best_pure = pure;
+            best_cov = cov;
+          }
+        }
+        if (best == 0 || per_class[c] == 0) {
+          std::printf(" - |");
+          continue;
+        }
+        const double pur = double(cnt[best][c]) / per_percept[best], cov = double(cnt[best][c]) / per_class[c];
+        const bool ok = pur >= 0.8 && cov >= 0.6;
+        met += ok;
+        std::printf(" %s/%s%s |", pct(pur).c_str(), pct(cov).c_str(), ok ? " ok" : "");
+      }
+      std::printf(" %d/6 |\n", met);
+      // Details: every percept's test share and majority class.
+      std::string d = r.name + ": train unassigned " + pct(double(std::count(cl.labels.begin(), cl.labels.end(), 0)) / cl.labels.size()) + "%;";
+      for (int p = 1; p <= P; ++p) {
+        const auto& row = cnt[p];
+        const int maj = static_cast<int>(std::max_element(row.begin(), row.end()) - row.begin());
+        d += " " + std::to_string(p) + ":" + pct(double(per_percept[p]) / te.set.rows()) + "%" +
+             sim::class_names()[maj].substr(0, 5) + "(" + pct(per_percept[p] ? double(row[maj]) / per_percept[p] : 0) + ")";
+      }
+      details.push_back(d);
+    }
+    std::printf("\nper rule: test share of each percept, its majority class (purity %%)\n");
+    for (const auto& d : details) std::printf("  %s\n", d.c_str());
+
+    if (real.empty()) return 0;
+    Frames re = load(real, false, ex, co);
+    std::printf("\nreal frames %s: %zu rows, %zu frames\n", real.c_str(), re.set.rows(), re.frames);
+    trees.clear();
+    std::printf("| rule | P | unassigned %% | largest %% | percepts: %% of rows / frames |\n|---|---|---|---|---|\n");
+    for (const Rule& r : rules) {
+      if (r.options.rule == "longest-edges" && r.options.clusters != 12) continue;
+      if (!trees.count(r.mutual)) trees[r.mutual] = tree_of(re.set, r.mutual);
+      const percepts::Clustering cl = percepts::cluster_percepts(re.set, trees[r.mutual], r.options);
+      const auto table = percepts::percept_table(re.set, cl.labels, re.frame_of, {});
+      size_t un = std::count(cl.labels.begin(), cl.labels.end(), 0), largest = 0;
+      std::string s;
+      for (const auto& t : table) {
+        largest = std::max(largest, t.size);
+        char b[48];
+        std::snprintf(b, sizeof b, " %.1f/%zu", 100.0 * t.size / re.set.rows(), t.frames.size());
+        s += b;
+      }
+      std::printf("| %s | %d | %s | %.1f |%s |\n", r.name.c_str(), cl.clusters, pct(double(un) / re.set.rows()).c_str(),
+                  100.0 * largest / re.set.rows(), s.c_str());
+    }
+    return 0;
+  });
+}
