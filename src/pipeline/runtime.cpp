@@ -11,7 +11,7 @@ namespace wmscene::pipeline {
 
 void RuntimeOptions::Check() const {
   perceive.Check();
-  util::require(wm_size >= 0 && wm_size <= 6, "--wm-size", "must be in 1..6");
+  util::require(wm_size >= 0 && wm_size <= 6, "--wm-size", "must be in 1..6 (0 = the model's)");
   util::require(epsilon < 0 || epsilon <= 1, "--epsilon", "must be a probability in [0, 1]");
   util::require(alpha > 0 && alpha <= 10, "--alpha", "must be in (0, 10]");
 }
