@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <sstream>
 
 #include "features/extract.hpp"
 #include "index/flann_baseline.hpp"
@@ -35,6 +36,12 @@ int main(int argc, char** argv) {
     app.add_option("--branching", tree_options.branching, "tree branching");
     app.add_option("--leaf-size", tree_options.leaf_size, "tree leaf size");
     app.add_option("--seed", tree_options.seed, "tree seed");
+    std::vector<int> flann_checks{1, 50, 200, 800};
+    app.add_option("--flann-checks", flann_checks, "FLANN leaf budgets measured (none: skip FLANN)");
+    // Tree variants measured beside the paper's, each "trials:spill:max_leaves" (branching and
+    // leaf size from --branching / --leaf-size).
+    std::vector<std::string> variants{"1:0.05:8", "1:0.1:8", "4:0:1", "4:0.05:8", "4:0.1:8", "8:0.1:8"};
+    app.add_option("--variants", variants, "tree variants centre_trials:spill:max_leaves");
     app.add_flag("--json", json, "print one JSON line");
     CLI11_PARSE(app, argc, argv);
     std::setvbuf(stdout, nullptr, _IOLBF, 0);  // one line at a time, also into a pipe
@@ -69,8 +76,11 @@ int main(int argc, char** argv) {
     std::printf("tree: %zu nodes, %zu leaves, depth %d, built in %.2f s\n", tree.nodes(), tree.leaves(), tree.depth(),
                 tree_build);
     clock.restart();
-    index::FlannBaseline flann(db, cl.labels);
-    std::printf("FLANN: reduced dense form %zu dims, built in %.2f s\n", flann.dense_dims(), clock.seconds());
+    std::unique_ptr<index::FlannBaseline> flann;
+    if (!flann_checks.empty()) {
+      flann = std::make_unique<index::FlannBaseline>(db, cl.labels);
+      std::printf("FLANN: reduced dense form %zu dims, built in %.2f s\n", flann->dense_dims(), clock.seconds());
+    }
     index::BruteForce exact(db, cl.labels);
     std::vector<std::vector<int>> truth(queries.size());
     size_t windows = 0;
@@ -103,13 +113,24 @@ int main(int argc, char** argv) {
     measure("tree checks=1", [&](const features::FeatureSet& q, size_t r) { return tree.search(q, r, 1); });
     measure("tree checks=4", [&](const features::FeatureSet& q, size_t r) { return tree.search(q, r, 4); });
     measure("tree checks=16", [&](const features::FeatureSet& q, size_t r) { return tree.search(q, r, 16); });
-    for (int checks : {1, 50, 200, 800})
+    for (const std::string& v : variants) {
+      index::SearchTreeOptions o = tree_options;
+      char sep1 = 0, sep2 = 0;
+      std::istringstream in(v);
+      in >> o.centre_trials >> sep1 >> o.spill >> sep2 >> o.max_leaves;
+      util::require(in && sep1 == ':' && sep2 == ':', "--variants", "expected trials:spill:max_leaves, got " + v);
+      clock.restart();
+      index::SearchTree vt(db, cl.labels, o);
+      std::printf("tree %s: %zu nodes, depth %d, built in %.2f s\n", v.c_str(), vt.nodes(), vt.depth(), clock.seconds());
+      measure("tree " + v, [&](const features::FeatureSet& q, size_t r) { return vt.search(q, r, 1); });
+    }
+    for (int checks : flann_checks)
       measure("FLANN checks=" + std::to_string(checks),
-              [&](const features::FeatureSet& q, size_t r) { return flann.search(q, r, checks); });
+              [&](const features::FeatureSet& q, size_t r) { return flann->search(q, r, checks); });
     std::printf("%zu query frames, %.0f windows each; exact-NN labels are the reference\n", queries.size(), per_frame);
-    std::printf("%-18s %12s %16s %12s %14s\n", "method", "ms/frame", "ms/3337 windows", "agree %", "dist/query");
+    std::printf("%-20s %12s %16s %12s %14s\n", "method", "ms/frame", "ms/3337 windows", "agree %", "dist/query");
     for (const auto& r : rows)
-      std::printf("%-18s %12.2f %16.2f %12.2f %14.1f\n", r.name.c_str(), r.ms_frame, r.ms_3337, r.agree, r.comps);
+      std::printf("%-20s %12.2f %16.2f %12.2f %14.1f\n", r.name.c_str(), r.ms_frame, r.ms_3337, r.agree, r.comps);
     if (json) {
       std::printf("{\"db_rows\":%zu,\"percepts\":%d,\"tree_nodes\":%zu,\"tree_depth\":%d,\"results\":[", db->rows(),
                   cl.clusters, tree.nodes(), tree.depth());

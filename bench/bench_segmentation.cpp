@@ -123,6 +123,11 @@ int main(int argc, char** argv) {
     add("condensed join 1.5", [](auto& o) { o.join_factor = 1.5; });
     add("condensed join 2.0", [](auto& o) { o.join_factor = 2.0; });
     add("condensed join 3.0", [](auto& o) { o.join_factor = 3.0; });
+    add("eom m=0.01", [](auto& o) { o.select = "eom"; });
+    add("eom m=0.005", [](auto& o) { o.select = "eom"; o.min_cluster_size = 0.005; });
+    add("eom m=0.005 join 2.0", [](auto& o) { o.select = "eom"; o.min_cluster_size = 0.005; o.join_factor = 2.0; });
+    add("eom m=0.002", [](auto& o) { o.select = "eom"; o.min_cluster_size = 0.002; });
+    add("eom m=0.01 max=0.1", [](auto& o) { o.select = "eom"; o.max_cluster_size = 0.1; });
     for (int k = 6; k <= 12; k += 2)
       add("longest-edges K=" + std::to_string(k), [k](auto& o) { o.rule = "longest-edges"; o.clusters = k; });
     add("mutual k=" + std::to_string(core_k) + " condensed", [](auto&) {}, true);

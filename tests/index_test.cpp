@@ -182,6 +182,76 @@ TEST(SearchTree, FromArraysRoundTripAndRejectsCorruption) {
   EXPECT_THROW(index::SearchTree::from_arrays(db, std::vector<int>(5, 0), tree.arrays()), util::InputError);
 }
 
+TEST(QueryDistance, PackedRowsBitIdentical) {
+  std::vector<int> labels;
+  const auto db = clustered(300, 4, 3, &labels);
+  std::vector<int64_t> order;
+  for (size_t r = 0; r < db->rows(); ++r) order.push_back(static_cast<int64_t>((r * 37) % db->rows()));
+  order.push_back(-1);  // an empty position is allowed (never used)
+  const auto packed = index::PackedRows::of(*db, order);
+  ASSERT_EQ(packed.size(), order.size());
+  index::QueryDistance qd(*db);
+  for (size_t a = 0; a < db->rows(); a += 11) {
+    qd.load(*db, a);
+    for (size_t p = 0; p + 1 < packed.size(); ++p) ASSERT_EQ(qd(packed, p), qd(order[p])) << a << " " << p;
+  }
+}
+
+TEST(SearchTree, CentreTrialsTreeIsExactWithAllLeavesAndRoundTrips) {
+  std::vector<int> labels;
+  std::shared_ptr<FeatureSet> db, q;
+  db_and_queries(1500, 200, 6, 7, &db, &labels, &q);
+  index::BruteForce exact(db, labels);
+  index::SearchTreeOptions o;
+  o.centre_trials = 4;
+  index::SearchTree tree(db, labels, o);
+  const auto copy = index::SearchTree::from_arrays(db, labels, tree.arrays(), o);
+  const int all = static_cast<int>(tree.leaves());
+  for (size_t r = 0; r < q->rows(); ++r) {
+    const auto e = exact.search(*q, r), t = tree.search(*q, r, all);
+    EXPECT_EQ(t.distance, e.distance) << "query " << r;
+    EXPECT_EQ(t.index, e.index) << "query " << r;
+    EXPECT_EQ(copy.search(*q, r).index, tree.search(*q, r).index);
+  }
+}
+
+TEST(SearchTree, SpillDescentAgainstBruteForce) {
+  std::vector<int> labels;
+  std::shared_ptr<FeatureSet> db, q;
+  db_and_queries(4000, 600, 8, 4, &db, &labels, &q);
+  index::BruteForce exact(db, labels);
+  index::QueryDistance qd(*db);
+  index::SearchTreeOptions paper, spill;
+  spill.spill = 0.1;
+  spill.max_leaves = 8;
+  index::SearchTree a(db, labels, paper);
+  const auto b = index::SearchTree::from_arrays(db, labels, a.arrays(), spill);
+  size_t agree_a = 0, agree_b = 0, comps_a = 0, comps_b = 0;
+  for (size_t r = 0; r < q->rows(); ++r) {
+    const auto e = exact.search(*q, r), x = a.search(*q, r), y = b.search(*q, r);
+    agree_a += x.label == e.label;
+    agree_b += y.label == e.label;
+    comps_a += x.distance_computations;
+    comps_b += y.distance_computations;
+    // The answer is a real row at its true distance, never nearer than the exact NN.
+    ASSERT_GE(y.index, 0);
+    qd.load(*q, r);
+    EXPECT_EQ(y.distance, qd(static_cast<size_t>(y.index))) << "query " << r;
+    EXPECT_GE(y.distance, e.distance);
+    EXPECT_LE(y.distance, x.distance) << "the spill descent includes the greedy path";
+  }
+  EXPECT_GE(agree_b, agree_a);
+  EXPECT_GE(comps_b, comps_a);
+  // A spill wide enough to reach every leaf is the exact search.
+  index::SearchTreeOptions wide;
+  wide.spill = 10.0;
+  wide.max_leaves = static_cast<int>(a.leaves());
+  const auto c = index::SearchTree::from_arrays(db, labels, a.arrays(), wide);
+  size_t exact_hits = 0;
+  for (size_t r = 0; r < q->rows(); r += 5) exact_hits += c.search(*q, r).distance == exact.search(*q, r).distance;
+  EXPECT_GT(exact_hits, 0u);
+}
+
 TEST(SearchTree, RejectsBadOptionsAndLayouts) {
   std::vector<int> labels;
   const auto db = clustered(100, 2, 9, &labels);
@@ -192,6 +262,13 @@ TEST(SearchTree, RejectsBadOptionsAndLayouts) {
   o.leaf_size = 0;
   EXPECT_THROW(index::SearchTree(db, labels, o), util::InputError);
   EXPECT_THROW(index::SearchTree(db, std::vector<int>(3, 0)), util::InputError);
+  for (int field = 0; field < 3; ++field) {
+    index::SearchTreeOptions bad;
+    if (field == 0) bad.centre_trials = 0;
+    if (field == 1) bad.spill = -0.1;
+    if (field == 2) bad.max_leaves = 0;
+    EXPECT_THROW(bad.Check(), util::InputError) << field;
+  }
   index::SearchTree tree(db, labels);
   FeatureSet other = *db;
   other.texture_dims = 4;

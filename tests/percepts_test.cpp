@@ -11,6 +11,7 @@
 
 #include "features/extract.hpp"
 #include "features/feature_set.hpp"
+#include "percepts/bounds.hpp"
 #include "percepts/cluster.hpp"
 #include "percepts/mst.hpp"
 #include "percepts/synthetic.hpp"
@@ -174,6 +175,45 @@ TEST(Mst, DeterministicAcrossThreads) {
     EXPECT_EQ(a.edges[i].v, b.edges[i].v);
     EXPECT_EQ(a.edges[i].weight, b.edges[i].weight);
   }
+}
+
+TEST(Mst, HalfRoundingWithinItsStatedError) {
+  util::Rng rng(21);
+  for (int i = 0; i < 20000; ++i) {
+    const float x = static_cast<float>(i % 4 == 0 ? rng.uniform(0, 1e-4) : rng.uniform(0, 300));
+    const float y = percepts::detail::half_to_float(percepts::detail::float_to_half(x));
+    EXPECT_LE(std::fabs(double(y) - x), std::ldexp(1.0, -11) * x + std::ldexp(1.0, -25)) << x;
+  }
+  EXPECT_EQ(percepts::detail::half_to_float(percepts::detail::float_to_half(1.0f)), 1.0f);
+  EXPECT_EQ(percepts::detail::half_to_float(percepts::detail::float_to_half(225.0f)), 225.0f);
+}
+
+TEST(Mst, HalfColumnBoundIsALowerBound) {
+  // The half-precision bound against the exact distance on every pair of a random set.
+  const FeatureSet s = random_set(400, 17);
+  const auto sum = percepts::summarise(s, 32, 16);
+  std::vector<uint32_t> rows(s.rows());
+  for (size_t i = 0; i < rows.size(); ++i) rows[i] = static_cast<uint32_t>(i);
+  percepts::detail::HalfColumns cols;
+  cols.fill(sum, rows, nullptr, s.window_pixels);
+  const int G = sum.hist_groups, Gt = sum.texture_groups;
+  float lb[16], tlb[16];
+  size_t tight = 0;
+  for (size_t a = 0; a < s.rows(); a += 3)
+    for (size_t base = 0; base < s.rows(); base += 16) {
+      percepts::detail::lane_bounds_half(cols.block(base), &cols.slack[base], &sum.hist_norm[a * G],
+                                         &sum.texture_sum[a * Gt], G, Gt, 1.0f / s.window_pixels, lb, tlb);
+      for (size_t l = 0; l < 16 && base + l < s.rows(); ++l) {
+        const size_t b = base + l;
+        const double d = features::distance(s, a, s, b);
+        ASSERT_LE(lb[l], d) << a << " " << b;
+        percepts::ExactDistance ex(s, sum.sq_norm);
+        ex.load(a);
+        ASSERT_LE(tlb[l], ex.texture(b)) << a << " " << b;
+        tight += lb[l] > 0.5 * d;
+      }
+    }
+  EXPECT_GT(tight, 0u);  // the bound is not trivially zero
 }
 
 TEST(Mst, RejectsBadOptions) {

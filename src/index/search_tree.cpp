@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <deque>
+#include <limits>
 #include <queue>
 #include <string>
 
@@ -15,6 +16,9 @@ void SearchTreeOptions::Check() const {
   util::require(leaf_size >= 1, "SearchTreeOptions.leaf_size", "must be at least 1");
   util::require(checks >= 1, "SearchTreeOptions.checks", "must be at least 1");
   util::require(max_depth >= 1, "SearchTreeOptions.max_depth", "must be at least 1");
+  util::require(centre_trials >= 1 && centre_trials <= 1000, "SearchTreeOptions.centre_trials", "must be in 1..1000");
+  util::require(spill >= 0.0 && spill <= 10.0, "SearchTreeOptions.spill", "must be in 0..10");
+  util::require(max_leaves >= 1, "SearchTreeOptions.max_leaves", "must be at least 1");
 }
 
 SearchTree::SearchTree(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
@@ -30,6 +34,12 @@ SearchTree::SearchTree(std::shared_ptr<const features::FeatureSet> db, std::vect
   util::require(labels_.size() == db_->rows(), "SearchTree labels", "length differs from the database rows");
   for (int l : labels_) util::require(l >= 0, "SearchTree labels", "negative label");
   build();
+  pack();
+}
+
+void SearchTree::pack() {
+  leaf_rows_ = PackedRows::of(*db_, t_.members);
+  centre_rows_ = PackedRows::of(*db_, t_.centre);
 }
 
 void SearchTree::build() {
@@ -58,8 +68,8 @@ void SearchTree::build() {
     queue.push_back({add_node(-1), std::move(all), 0});
   }
   const int B = options_.branching;
-  std::vector<double> best_d;
-  std::vector<int> best_c;
+  std::vector<double> cand_d;
+  std::vector<int> best_c, cand_c;
   while (!queue.empty()) {
     Pending p = std::move(queue.front());
     queue.pop_front();
@@ -68,29 +78,43 @@ void SearchTree::build() {
     std::vector<std::vector<uint32_t>> groups;
     std::vector<int64_t> centres;
     if (!pure && p.rows.size() > static_cast<size_t>(options_.leaf_size) && p.depth < options_.max_depth) {
-      for (int attempt = 0; attempt < 8; ++attempt) {
-        centres.clear();
-        while (centres.size() < static_cast<size_t>(B)) {
+      std::vector<int64_t> trial;
+      double best_cost = std::numeric_limits<double>::infinity();
+      int done = 0;
+      for (int attempt = 0; attempt < 8 * options_.centre_trials && done < options_.centre_trials; ++attempt) {
+        trial.clear();
+        while (trial.size() < static_cast<size_t>(B)) {
           const int64_t c = p.rows[rng.below(p.rows.size())];
-          if (std::find(centres.begin(), centres.end(), c) == centres.end()) centres.push_back(c);
+          if (std::find(trial.begin(), trial.end(), c) == trial.end()) trial.push_back(c);
         }
-        best_d.assign(p.rows.size(), std::numeric_limits<double>::infinity());
-        best_c.assign(p.rows.size(), 0);
+        cand_d.assign(p.rows.size(), std::numeric_limits<double>::infinity());
+        cand_c.assign(p.rows.size(), 0);
         for (int j = 0; j < B; ++j) {
-          dist_.load(*db_, centres[j]);
+          dist_.load(*db_, trial[j]);
           for (size_t i = 0; i < p.rows.size(); ++i) {
             const double d = dist_(p.rows[i]);
-            if (d < best_d[i]) {
-              best_d[i] = d;
-              best_c[i] = j;
+            if (d < cand_d[i]) {
+              cand_d[i] = d;
+              cand_c[i] = j;
             }
           }
         }
+        std::vector<size_t> sizes(B, 0);
+        for (int c : cand_c) ++sizes[c];
+        if (std::count_if(sizes.begin(), sizes.end(), [](size_t z) { return z > 0; }) < 2)
+          continue;  // all rows at one centre (duplicates): draw again
+        ++done;
+        double cost = 0.0;
+        for (double d : cand_d) cost += d;
+        if (cost < best_cost) {
+          best_cost = cost;
+          centres = trial;
+          best_c.swap(cand_c);
+        }
+      }
+      if (!centres.empty()) {
         groups.assign(B, {});
         for (size_t i = 0; i < p.rows.size(); ++i) groups[best_c[i]].push_back(p.rows[i]);
-        const int nonempty = static_cast<int>(std::count_if(groups.begin(), groups.end(), [](const auto& g) { return !g.empty(); }));
-        if (nonempty >= 2) break;
-        groups.clear();  // all rows at one centre (duplicates): draw again
       }
     }
     if (groups.empty()) {
@@ -117,6 +141,7 @@ SearchTree SearchTree::from_arrays(std::shared_ptr<const features::FeatureSet> d
   tree.options_.branching = tree.t_.branching;
   tree.options_.leaf_size = tree.t_.leaf_size;
   tree.validate();
+  tree.pack();
   return tree;
 }
 
@@ -205,32 +230,36 @@ Neighbour SearchTree::search(const features::FeatureSet& q, size_t row, int chec
   dist_.load(q, row);
   Neighbour best;
   uint32_t count = 0;
-  auto search_leaf = [&](size_t node) {
-    const int64_t b = t_.member_begin[node], e = b + t_.member_count[node];
-    for (int64_t k = b; k < e; ++k) {
-      const int64_t r = t_.members[k];
-      const double d = dist_(r);
-      ++count;
-      if (d < best.distance || (d == best.distance && r < best.index)) {
-        best.distance = d;
-        best.index = r;
-      }
+  auto offer = [&](double d, int64_t r) {
+    if (d < best.distance || (d == best.distance && r < best.index)) {
+      best.distance = d;
+      best.index = r;
     }
   };
-  if (checks <= 1) {
+  auto search_leaf = [&](size_t node) {
+    const int64_t b = t_.member_begin[node], e = b + t_.member_count[node];
+    for (int64_t k = b; k < e; ++k) offer(dist_(leaf_rows_, k), t_.members[k]);
+    count += static_cast<uint32_t>(e - b);
+  };
+  double ds[64];
+  auto centre_distances = [&](size_t node) {
+    const size_t b = t_.child_begin[node];
+    size_t next = b;
+    for (int32_t c = 0; c < t_.child_count[node]; ++c) {
+      ds[c] = dist_(centre_rows_, b + c);
+      if (ds[c] < ds[next - b]) next = b + c;
+    }
+    count += t_.child_count[node];
+    return next;
+  };
+  if (checks <= 1 && options_.spill <= 0.0) {
+    // The paper: greedy descent; a pure leaf answers with its label (and its centre).
     size_t node = 0;
     double node_d = std::numeric_limits<double>::infinity();
     while (t_.child_count[node] > 0) {
-      size_t next = 0;
-      double nd = std::numeric_limits<double>::infinity();
-      for (int32_t c = 0; c < t_.child_count[node]; ++c) {
-        const size_t child = t_.child_begin[node] + c;
-        const double d = dist_(t_.centre[child]);
-        ++count;
-        if (d < nd) nd = d, next = child;
-      }
+      const size_t next = centre_distances(node);
+      node_d = ds[next - t_.child_begin[node]];
       node = next;
-      node_d = nd;
     }
     if (t_.label[node] >= 0 && node != 0) {
       best.index = t_.centre[node];
@@ -240,6 +269,50 @@ Neighbour SearchTree::search(const features::FeatureSet& q, size_t row, int chec
       return best;
     }
     search_leaf(node);
+  } else if (checks <= 1) {
+    // Spill descent: the nearest child and every child within (1 + spill) of it, nearest first,
+    // up to max_leaves leaves. A pure leaf counts with its centre's distance and its label.
+    int leaves_left = options_.max_leaves;
+    int pure_label = -1;
+    struct Frame {
+      size_t node;
+      double d;
+    };
+    std::vector<Frame> stack{{0, std::numeric_limits<double>::infinity()}};
+    while (!stack.empty() && leaves_left > 0) {
+      const Frame f = stack.back();
+      stack.pop_back();
+      if (t_.child_count[f.node] == 0) {
+        --leaves_left;
+        if (t_.label[f.node] >= 0 && f.node != 0) {
+          const int64_t r = t_.centre[f.node];
+          if (f.d < best.distance || (f.d == best.distance && r < best.index)) {
+            best.distance = f.d;
+            best.index = r;
+            pure_label = t_.label[f.node];
+          }
+        } else {
+          const int64_t before = best.index;
+          search_leaf(f.node);
+          if (best.index != before) pure_label = -1;
+        }
+        continue;
+      }
+      const size_t b = t_.child_begin[f.node];
+      const size_t next = centre_distances(f.node);
+      const double limit = ds[next - b] * (1.0 + options_.spill);
+      // Push the spilled children farthest first so the nearest is popped first.
+      Frame order[64];
+      int m = 0;
+      for (int32_t c = 0; c < t_.child_count[f.node]; ++c)
+        if (b + c != next && ds[c] <= limit) order[m++] = {b + c, ds[c]};
+      std::sort(order, order + m, [](const Frame& x, const Frame& y) { return x.d > y.d || (x.d == y.d && x.node > y.node); });
+      for (int k = 0; k < m; ++k) stack.push_back(order[k]);
+      stack.push_back({next, ds[next - b]});
+    }
+    best.label = pure_label >= 0 ? pure_label : (best.index >= 0 ? labels_[best.index] : 0);
+    best.distance_computations = count;
+    return best;
   } else {
     using Branch = std::pair<double, size_t>;
     std::priority_queue<Branch, std::vector<Branch>, std::greater<Branch>> heap;
@@ -249,15 +322,8 @@ Neighbour SearchTree::search(const features::FeatureSet& q, size_t row, int chec
       size_t node = heap.top().second;
       heap.pop();
       while (t_.child_count[node] > 0) {
-        size_t next = 0;
-        double nd = std::numeric_limits<double>::infinity();
         const size_t b = t_.child_begin[node];
-        std::vector<double> ds(t_.child_count[node]);
-        for (int32_t c = 0; c < t_.child_count[node]; ++c) {
-          ds[c] = dist_(t_.centre[b + c]);
-          ++count;
-          if (ds[c] < nd) nd = ds[c], next = b + c;
-        }
+        const size_t next = centre_distances(node);
         for (int32_t c = 0; c < t_.child_count[node]; ++c)
           if (b + c != next) heap.push({ds[c], b + c});
         node = next;

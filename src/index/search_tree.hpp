@@ -5,6 +5,8 @@
 // mixed leaf is searched exhaustively. With checks > 1 the search goes on best-bin-first
 // (unexplored branches ordered by the query's distance to their centre) over that many
 // leaves, searching every reached leaf, pure or not; checks >= leaves() gives the exact NN.
+// The search reads a copy of the database laid out leaf by leaf (and the centres node by node),
+// so its distance loops run over contiguous memory.
 #pragma once
 #include <cstdint>
 #include <memory>
@@ -21,6 +23,14 @@ struct SearchTreeOptions {
   uint64_t seed = 1;     // util::Rng seed for the centre draws
   int checks = 1;        // leaves searched per query (1: the paper's single descent)
   int max_depth = 200;   // a node this deep becomes a leaf whatever its size
+  // Centre draws per node: each draw is `branching` random rows; the draw with the smallest
+  // sum of row-to-nearest-centre distances is kept (1: the paper's single random draw).
+  int centre_trials = 1;
+  // Single-descent search (checks = 1) also descends into every child whose centre distance is
+  // at most (1 + spill) x the nearest child's (0: the paper's greedy descent). Reached pure
+  // leaves count with their centre's distance, mixed leaves are searched; the nearest wins.
+  double spill = 0.0;
+  int max_leaves = 8;    // with spill > 0: at most this many leaves reached per query (>= 1)
   // Throws InputError naming the field.
   void Check() const;
 };
@@ -65,12 +75,15 @@ class SearchTree : public NearestNeighbour {
              const SearchTreeOptions& options);
   void build();
   void validate() const;
+  void pack();  // the leaf-ordered and node-ordered copies below
 
   std::shared_ptr<const features::FeatureSet> db_;
   std::vector<int> labels_;
   SearchTreeOptions options_;
   QueryDistance dist_;
   TreeArrays t_;
+  PackedRows leaf_rows_;    // position k: database row members[k] (leaf members contiguous)
+  PackedRows centre_rows_;  // position i: the centre row of node i (children contiguous)
 };
 
 }  // namespace wmscene::index

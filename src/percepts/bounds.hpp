@@ -160,6 +160,76 @@ struct Columns {
 };
 
 
+// Half-precision bound columns (half the bytes of Columns per lane; the Prim scan is bound by
+// memory). Values are rounded to the nearest half; the rounding error of a lane is at most
+// 2^-11 of each value (plus 2^-25 absolute for tiny ones), and slack[lane] holds a safe upper
+// bound of what it can take off the bound (2^-11 ||counts|| / N^2 + 2^-11 sum|texture| +
+// Gt 2^-24, widened by 1 %), subtracted so the bound stays a lower bound.
+uint16_t float_to_half(float x);  // round to nearest even, finite inputs of a bound's range
+float half_to_float(uint16_t h);
+
+struct HalfColumns {
+  size_t cap = 0;     // lanes (rows rounded up to 16)
+  size_t stride = 0;  // halves per block
+  int G = 0, Gt = 0;
+  std::vector<uint16_t> data;
+  std::vector<float> core, slack;
+  const uint16_t* block(size_t base) const { return data.data() + (base / kLanes) * stride; }
+  uint16_t& hist(size_t lane, int g) { return data[(lane / kLanes) * stride + g * kLanes + lane % kLanes]; }
+  uint16_t& tex(size_t lane, int g) { return data[(lane / kLanes) * stride + (G + g) * kLanes + lane % kLanes]; }
+  void fill(const BoundSummaries& s, const std::vector<uint32_t>& rows, const std::vector<double>* cores, int window_pixels);
+  void move_lane(size_t to, size_t from) {
+    for (int g = 0; g < G; ++g) hist(to, g) = hist(from, g);
+    for (int g = 0; g < Gt; ++g) tex(to, g) = tex(from, g);
+    core[to] = core[from];
+    slack[to] = slack[from];
+  }
+};
+
+#ifdef __AVX512F__
+inline Lanes16 load16h(const uint16_t* p) {
+  const __m512 v = _mm512_maskz_cvtph_ps(0xffff, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+  Lanes16 r;
+  __builtin_memcpy(&r, &v, sizeof r);
+  return r;
+}
+#else
+inline Lanes16 load16h(const uint16_t* p) {
+  Lanes16 r;
+  for (int l = 0; l < kLanes; ++l) r[l] = half_to_float(p[l]);
+  return r;
+}
+#endif
+
+// lane_bounds on a HalfColumns block; slack: the block's 16 lane slacks.
+inline void lane_bounds_half(const uint16_t* __restrict block, const float* __restrict slack, const float* __restrict uh,
+                             const float* __restrict ut, int G, int Gt, float inv_pixels, float* __restrict lb,
+                             float* __restrict tlb) {
+  Lanes16 h2 = {}, t = {};
+  for (int g = 0; g < G; ++g) {
+    const Lanes16 d = load16h(block + g * kLanes) - uh[g];
+    h2 += d * d;
+  }
+  const uint16_t* X = block + G * kLanes;
+  for (int g = 0; g < Gt; ++g) t += abs16(load16h(X + g * kLanes) - ut[g]);
+  Lanes16 h;
+#ifdef __AVX512F__
+  {
+    __m512 v;
+    __builtin_memcpy(&v, &h2, sizeof v);
+    v = _mm512_maskz_sqrt_ps(0xffff, v);
+    __builtin_memcpy(&h, &v, sizeof v);
+  }
+#else
+  for (int l = 0; l < kLanes; ++l) h[l] = std::sqrt(h2[l]);
+#endif
+  const float keep = 1.0f - kBoundRelSlack;
+  const Lanes16 sl = load16(slack);
+  store16(tlb, t * keep - kBoundAbsSlack - sl);
+  store16(lb, (h * inv_pixels + t) * keep - kBoundAbsSlack - sl);
+}
+
+
 }  // namespace detail
 
 }  // namespace wmscene::percepts

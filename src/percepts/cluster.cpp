@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <thread>
 
@@ -19,6 +20,10 @@ void ClusterOptions::Check() const {
   if (rule == "condensed")
     util::require(min_cluster_size > 0.0 && min_cluster_size <= 0.5, "ClusterOptions.min_cluster_size",
                   "must be a fraction in (0, 0.5]");
+  util::require(select == "leaf" || select == "eom", "ClusterOptions.select",
+                "must be 'leaf' or 'eom', not '" + select + "'");
+  util::require(max_cluster_size > 0.0 && max_cluster_size <= 1.0, "ClusterOptions.max_cluster_size",
+                "must be a fraction in (0, 1]");
   if (rule == "longest-edges") util::require(clusters >= 1, "ClusterOptions.clusters", "must be at least 1 for longest-edges");
   util::require(join == "nearest-core" || join == "none", "ClusterOptions.join",
                 "must be 'nearest-core' or 'none', not '" + join + "'");
@@ -134,12 +139,21 @@ Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOp
   out.min_size = m;
 
   // Condensed tree: clusters born at a dendrogram node; a leaf cluster has no child clusters.
+  // Stability (excess of mass, lambda = 1 / distance): every row leaving cluster c at distance
+  // h (falling out in a small side, or all rows when c splits or ends) adds 1/h - 1/birth(c).
   struct Cluster {
     uint32_t node;
     double birth;
+    size_t parent;
     bool split = false;
+    double stability = 0.0;
   };
-  std::vector<Cluster> clusters{{static_cast<uint32_t>(nodes - 1), std::numeric_limits<double>::infinity()}};
+  double tiny = std::numeric_limits<double>::infinity();  // lambda cap for zero-length edges
+  for (const auto& x : e)
+    if (x.weight > 0) tiny = std::min(tiny, x.weight);
+  tiny = std::isfinite(tiny) ? tiny * 0.5 : 1.0;
+  auto lambda = [&](double h) { return std::isinf(h) ? 0.0 : 1.0 / std::max(h, tiny); };
+  std::vector<Cluster> clusters{{static_cast<uint32_t>(nodes - 1), std::numeric_limits<double>::infinity(), kNone}};
   std::vector<std::pair<uint32_t, size_t>> stack{{static_cast<uint32_t>(nodes - 1), 0}};
   while (!stack.empty()) {
     const auto [x, c] = stack.back();
@@ -147,22 +161,60 @@ Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOp
     if (x < n) continue;
     const uint32_t a = left[x], b = right[x];
     const bool big_a = size[a] >= m, big_b = size[b] >= m;
+    const double gain = lambda(height[x]) - lambda(clusters[c].birth);
     if (big_a && big_b) {
       clusters[c].split = true;
-      clusters.push_back({a, height[x]});
+      clusters[c].stability += double(size[x]) * gain;
+      clusters.push_back({a, height[x], c});
       stack.push_back({a, clusters.size() - 1});
-      clusters.push_back({b, height[x]});
+      clusters.push_back({b, height[x], c});
       stack.push_back({b, clusters.size() - 1});
     } else if (big_a) {
+      clusters[c].stability += double(size[b]) * gain;
       stack.push_back({a, c});
     } else if (big_b) {
+      clusters[c].stability += double(size[a]) * gain;
       stack.push_back({b, c});
+    } else {
+      clusters[c].stability += double(size[x]) * gain;
+    }
+  }
+  // Which clusters become percepts: the leaves, or the excess-of-mass choice (bottom-up, a
+  // cluster is kept instead of its descendants when its stability is at least theirs; the root
+  // and clusters above max_cluster_size are never kept).
+  std::vector<char> chosen(clusters.size(), 0);
+  if (options.select == "leaf") {
+    for (size_t c = 0; c < clusters.size(); ++c) chosen[c] = !clusters[c].split;
+  } else {
+    const size_t cap = static_cast<size_t>(std::floor(options.max_cluster_size * n));
+    std::vector<double> best(clusters.size(), 0.0), below(clusters.size(), 0.0);
+    std::vector<char> keep(clusters.size(), 0);
+    for (size_t c = clusters.size(); c-- > 0;) {
+      const bool can = c != 0 && size[clusters[c].node] <= cap;
+      if (!clusters[c].split) {
+        keep[c] = can || c == 0;
+        best[c] = can ? clusters[c].stability : 0.0;
+      } else if (can && clusters[c].stability >= below[c]) {
+        keep[c] = 1;
+        best[c] = clusters[c].stability;
+      } else {
+        best[c] = below[c];
+      }
+      if (clusters[c].parent != kNone) below[clusters[c].parent] += best[c];
+    }
+    // Top-down: a kept cluster with no kept ancestor is chosen.
+    std::vector<char> covered(clusters.size(), 0);
+    for (size_t c = 0; c < clusters.size(); ++c) {
+      const bool up = clusters[c].parent != kNone && (covered[clusters[c].parent] || chosen[clusters[c].parent]);
+      covered[c] = up;
+      chosen[c] = !up && keep[c];
     }
   }
   std::vector<std::vector<uint32_t>> groups;
   std::vector<double> scale, birth;
-  for (const Cluster& c : clusters) {
-    if (c.split) continue;
+  for (size_t ci = 0; ci < clusters.size(); ++ci) {
+    if (!chosen[ci]) continue;
+    const Cluster& c = clusters[ci];
     std::vector<uint32_t> rows, todo{c.node};
     while (!todo.empty()) {
       const uint32_t x = todo.back();

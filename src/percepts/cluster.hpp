@@ -27,6 +27,8 @@ namespace wmscene::percepts {
 struct ClusterOptions {
   std::string rule = "condensed";     // "condensed" | "longest-edges"
   double min_cluster_size = 0.01;     // condensed: smallest cluster, a fraction of the rows in (0, 0.5]
+  std::string select = "leaf";        // condensed: "leaf" (leaf clusters) | "eom" (excess of mass, capped)
+  double max_cluster_size = 0.25;     // eom: no selected cluster holds more than this fraction of the rows
   int clusters = 0;                   // longest-edges: K >= 1 components
   std::string join = "nearest-core";  // condensed: "nearest-core" | "none" (how outside rows join cores)
   double join_factor = 1.25;          // nearest-core: multiple of the core's longest internal MST edge

@@ -47,18 +47,16 @@ class SpinBarrier {
 
 // One thread's share of the vertices outside the tree (swap-removal keeps them dense).
 struct Partition {
-  Columns c;
+  HalfColumns c;
   std::vector<float> bestf;   // best distance rounded up to float (-inf for empty lanes)
   std::vector<double> bestd;  // best distance to the tree
   std::vector<uint32_t> id;   // row of each lane
   size_t m = 0;               // live lanes
 
-  void remove_lane(size_t lane, std::vector<uint32_t>& pos, int G, int Gt) {
+  void remove_lane(size_t lane, std::vector<uint32_t>& pos) {
     const size_t last = m - 1;
     if (lane != last) {
-      for (int g = 0; g < G; ++g) c.hist(lane, g) = c.hist(last, g);
-      for (int g = 0; g < Gt; ++g) c.tex(lane, g) = c.tex(last, g);
-      c.core[lane] = c.core[last];
+      c.move_lane(lane, last);
       bestf[lane] = bestf[last];
       bestd[lane] = bestd[last];
       id[lane] = id[last];
@@ -102,45 +100,64 @@ std::vector<double> core_distances(const features::FeatureSet& set, int k, const
   const int T = std::min<int>(options.threads, static_cast<int>(n));
   std::vector<Counters> counters(T);
   std::atomic<size_t> next{0};
+  // Rows are processed kTile at a time: each block of bounds is read once for the whole tile
+  // (the scan is bound by memory otherwise).
+  constexpr size_t kTile = 8;
   auto work = [&](int t) {
-    ExactDistance ex(set, s.sq_norm);
-    std::priority_queue<double> heap;  // the k smallest distances so far (max on top)
+    std::vector<ExactDistance> ex;
+    for (size_t i = 0; i < kTile; ++i) ex.emplace_back(set, s.sq_norm);
+    std::vector<std::priority_queue<double>> heap(kTile);  // the k smallest distances so far (max on top)
     float lb[kLanes], tlb[kLanes];
-    Counters& cnt = counters[t];
+    Counters cnt;
     for (;;) {
       const size_t a = next.fetch_add(64);
       if (a >= n) break;
-      for (size_t row = a; row < std::min(n, a + 64); ++row) {
-        ex.load(row);
-        heap = {};
-        auto offer = [&](size_t b) {
-          const double d = ex.distance(b);
+      for (size_t row0 = a; row0 < std::min(n, a + 64); row0 += kTile) {
+        const size_t tile = std::min(kTile, n - row0);
+        size_t lo[kTile], hi[kTile];
+        float thr[kTile];
+        for (size_t i = 0; i < tile; ++i) {
+          const size_t row = row0 + i;
+          ex[i].load(row);
+          heap[i] = {};
+          // Seed with the neighbouring rows (neighbouring windows of a frame), then filter.
+          lo[i] = row >= static_cast<size_t>(k) ? row - k : 0;
+          hi[i] = std::min(n, row + k + 1);
+        }
+        auto offer = [&](size_t i, size_t b) {
+          const double d = ex[i].distance(b);
           ++cnt.full;
-          if (heap.size() < static_cast<size_t>(k)) heap.push(d);
-          else if (d < heap.top()) {
-            heap.pop();
-            heap.push(d);
+          auto& h = heap[i];
+          if (h.size() < static_cast<size_t>(k)) h.push(d);
+          else if (d < h.top()) {
+            h.pop();
+            h.push(d);
           }
+          if (h.size() == static_cast<size_t>(k)) thr[i] = float_above(h.top());
         };
-        // Seed with the neighbouring rows (neighbouring windows of a frame), then filter.
-        const size_t lo = row >= static_cast<size_t>(k) ? row - k : 0;
-        const size_t hi = std::min(n, row + k + 1);
-        for (size_t b = lo; b < hi; ++b)
-          if (b != row) offer(b);
-        const float* uh = &s.hist_norm[row * G];
-        const float* ut = &s.texture_sum[row * Gt];
+        for (size_t i = 0; i < tile; ++i) {
+          thr[i] = kInfF;
+          for (size_t b = lo[i]; b < hi[i]; ++b)
+            if (b != row0 + i) offer(i, b);
+        }
         for (size_t base = 0; base < n; base += kLanes) {
-          lane_bounds(cols.block(base), uh, ut, G, Gt, inv_pixels, lb, tlb);
-          const float thr = float_above(heap.top());
-          cnt.pairs += kLanes;
-          for (int l = 0; l < kLanes; ++l) {
-            const size_t b = base + l;
-            if (lb[l] < thr && b < n && b != row && (b < lo || b >= hi)) offer(b);
+          const float* blk = cols.block(base);
+          for (size_t i = 0; i < tile; ++i) {
+            const size_t row = row0 + i;
+            lane_bounds(blk, &s.hist_norm[row * G], &s.texture_sum[row * Gt], G, Gt, inv_pixels, lb, tlb);
+            uint32_t bits = 0;
+            for (int l = 0; l < kLanes; ++l) bits |= static_cast<uint32_t>(lb[l] < thr[i]) << l;
+            for (; bits != 0; bits &= bits - 1) {
+              const size_t b = base + __builtin_ctz(bits);
+              if (b < n && b != row && (b < lo[i] || b >= hi[i])) offer(i, b);
+            }
           }
         }
-        core[row] = heap.top();
+        cnt.pairs += tile * round_up(n);
+        for (size_t i = 0; i < tile; ++i) core[row0 + i] = heap[i].top();
       }
     }
+    counters[t] = cnt;
   };
   std::vector<std::thread> pool;
   for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
@@ -181,7 +198,7 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
     std::vector<uint32_t> rows;
     for (size_t r = lo; r < hi; ++r) rows.push_back(static_cast<uint32_t>(r));
     Partition& p = parts[t];
-    p.c.fill(s, rows, mr ? &out.core_distance : nullptr);
+    p.c.fill(s, rows, mr ? &out.core_distance : nullptr, set.window_pixels);
     p.bestf.assign(p.c.cap, -kInfF);
     p.bestd.assign(p.c.cap, kInf);
     p.id.assign(p.c.cap, kNone);
@@ -208,11 +225,11 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
   auto work = [&](int t) {
     Partition& p = parts[t];
     ExactDistance ex(set, s.sq_norm);
-    Counters& cnt = counters[t];
+    Counters cnt;  // local: the threads' counters would share a cache line
     float lb[kLanes], tlb[kLanes];
     size_t u = 0;
     for (size_t iter = 1; iter < n; ++iter) {
-      if (owner_of(u) == t) p.remove_lane(pos[u], pos, G, Gt);
+      if (owner_of(u) == t) p.remove_lane(pos[u], pos);
       ex.load(u);
       const float* uh = &s.hist_norm[u * G];
       const float* ut = &s.texture_sum[u * Gt];
@@ -222,7 +239,7 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
       Candidate mine;
       for (size_t base = 0; base < p.m; base += kLanes) {
         if (filter) {
-          lane_bounds(p.c.block(base), uh, ut, G, Gt, inv_pixels, lb, tlb);
+          lane_bounds_half(p.c.block(base), &p.c.slack[base], uh, ut, G, Gt, inv_pixels, lb, tlb);
           if (mr)
             for (int l = 0; l < kLanes; ++l) lb[l] = std::max(lb[l], std::max(core_uf, p.c.core[base + l]));
         } else {
@@ -267,6 +284,7 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
       u = next.row;
       if (t == 0) out.edges.push_back({parent[u], static_cast<uint32_t>(u), next.value});
     }
+    counters[t] = cnt;
   };
   std::vector<std::thread> pool;
   for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
