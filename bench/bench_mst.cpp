@@ -40,6 +40,8 @@ int main(int argc, char** argv) {
     size_t synthetic = 66740;
     int repeats = 3, plain_repeats = 1, threads = 2, frames = 0, core_k = 0;
     bool json = false;
+    percepts::MstOptions defaults;
+    int hist_groups = defaults.hist_groups, texture_groups = defaults.texture_groups;
     app.add_option("--images", images, "folder of real frames ('' to skip)");
     app.add_option("--frames", frames, "use at most this many frames (0: all)");
     app.add_option("--device", device, "feature device: auto|opencl|scalar");
@@ -48,6 +50,8 @@ int main(int argc, char** argv) {
     app.add_option("--plain-repeats", plain_repeats, "runs of the plain Prim (0 to skip)");
     app.add_option("--threads", threads, "MST threads");
     app.add_option("--core-k", core_k, "also time a mutual-reachability tree with this k (0: no)");
+    app.add_option("--hist-groups", hist_groups, "histogram groups of the lower bound");
+    app.add_option("--texture-groups", texture_groups, "texture groups of the lower bound");
     app.add_flag("--json", json, "print one JSON line per data set");
     CLI11_PARSE(app, argc, argv);
     std::setvbuf(stdout, nullptr, _IOLBF, 0);  // one line at a time, also into a pipe
@@ -68,6 +72,8 @@ int main(int argc, char** argv) {
           o.threads = threads;
           o.lower_bound_filter = filter;
           o.core_k = k;
+          o.hist_groups = hist_groups;
+          o.texture_groups = texture_groups;
           util::Stopwatch clock;
           last = percepts::minimum_spanning_tree(set, o);
           secs.push_back(clock.seconds());

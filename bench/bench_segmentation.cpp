@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
     app.add_option("--device", device, "feature device: auto|opencl|scalar");
     app.add_option("--threads", threads, "threads");
     app.add_option("--core-k", core_k, "k of the mutual-reachability tree");
-    app.add_option("--only", only, "run only the rules whose name contains this");
+    app.add_option("--only", only, "run only the rules whose name contains one of these comma-separated strings");
     app.add_option("--h-merge", h_merge, "coarsen: hue bins merged");
     app.add_option("--s-merge", s_merge, "coarsen: saturation bins merged");
     app.add_option("--v-merge", v_merge, "coarsen: value bins merged");
@@ -113,7 +113,13 @@ int main(int argc, char** argv) {
       Rule r{name, {}, mutual};
       r.options.threads = threads;
       edit(r.options);
-      if (only.empty() || name.find(only) != std::string::npos) rules.push_back(r);
+      bool hit = only.empty();
+      for (size_t a = 0; !hit && a <= only.size();) {  // comma-separated substrings
+        const size_t b = std::min(only.find(',', a), only.size());
+        hit = b > a && name.find(only.substr(a, b - a)) != std::string::npos;
+        a = b + 1;
+      }
+      if (hit) rules.push_back(r);
     };
     add("condensed (default)", [](auto&) {});
     add("condensed m=0.005", [](auto& o) { o.min_cluster_size = 0.005; });

@@ -10,6 +10,8 @@
 //    core of its nearest core row q when d(row, q) <= join_factor * scale(core(q)), where
 //    scale = the longest MST edge inside that core. By the MST property every outside row is
 //    at least that far from the core, so join_factor <= 1 joins nothing. Others get label 0.
+//    select = "eom" replaces the leaves by HDBSCAN's excess-of-mass choice among condensed-tree
+//    clusters (never the root, never one above max_cluster_size of the rows).
 //  * "longest-edges" (the paper): remove the K - 1 longest edges; the K components are the
 //    percepts (every row labelled).
 // Labels 1..P are ordered by size (descending), ties by smallest row. Deterministic: edge

@@ -133,7 +133,8 @@ std::vector<double> core_distances(const features::FeatureSet& set, int k, const
             h.pop();
             h.push(d);
           }
-          if (h.size() == static_cast<size_t>(k)) thr[i] = float_above(h.top());
+          // A k-th distance of 0 cannot improve: -inf stops the filter for this row.
+          if (h.size() == static_cast<size_t>(k)) thr[i] = h.top() <= 0.0 ? -kInfF : float_above(h.top());
         };
         for (size_t i = 0; i < tile; ++i) {
           thr[i] = kInfF;
@@ -144,6 +145,7 @@ std::vector<double> core_distances(const features::FeatureSet& set, int k, const
           const float* blk = cols.block(base);
           for (size_t i = 0; i < tile; ++i) {
             const size_t row = row0 + i;
+            if (thr[i] == -kInfF) continue;
             lane_bounds(blk, &s.hist_norm[row * G], &s.texture_sum[row * Gt], G, Gt, inv_pixels, lb, tlb);
             uint32_t bits = 0;
             for (int l = 0; l < kLanes; ++l) bits |= static_cast<uint32_t>(lb[l] < thr[i]) << l;
@@ -258,7 +260,9 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
           if (mr) d = std::max(d, std::max(core_u, core[v]));
           if (d < best) {
             p.bestd[lane] = d;
-            p.bestf[lane] = float_above(d);
+            // At its floor (0, or its core distance in mutual reachability) nothing can beat d:
+            // the lane leaves the filter for good (duplicate windows would pass it every step).
+            p.bestf[lane] = d <= (mr ? core[v] : 0.0) ? -kInfF : float_above(d);
             parent[v] = static_cast<uint32_t>(u);
           }
         }

@@ -1,0 +1,163 @@
+// The excess-of-mass selection of the condensed tree on a constructed tree with known answers,
+// and the histogram coarsening (merge / soft bins) against a dense brute force.
+#include <gtest/gtest.h>
+
+#include <set>
+#include <vector>
+
+#include "features/coarsen.hpp"
+#include "percepts/cluster.hpp"
+#include "util/error.hpp"
+#include "util/rng.hpp"
+
+using namespace wmscene;
+
+namespace {
+
+// 20 rows: A1 = 0..4, A2 = 5..9, B = 10..19; chains of 0.1 inside each; A1-A2 joined at
+// `inner`, A-B at 1.0.
+std::vector<percepts::MstEdge> two_level_tree(double inner) {
+  std::vector<percepts::MstEdge> e;
+  for (uint32_t r = 0; r < 20; ++r)
+    if (r != 4 && r != 9 && r != 19) e.push_back({r, r + 1, 0.1});
+  e.push_back({4, 5, inner});
+  e.push_back({9, 10, 1.0});
+  return e;
+}
+
+std::set<std::set<uint32_t>> groups_of(const percepts::Clustering& cl) {
+  std::vector<std::set<uint32_t>> g(static_cast<size_t>(cl.clusters));
+  for (uint32_t r = 0; r < cl.labels.size(); ++r)
+    if (cl.labels[r] > 0) g[static_cast<size_t>(cl.labels[r] - 1)].insert(r);
+  return {g.begin(), g.end()};
+}
+
+std::set<uint32_t> range(uint32_t a, uint32_t b) {
+  std::set<uint32_t> s;
+  for (uint32_t r = a; r < b; ++r) s.insert(r);
+  return s;
+}
+
+}  // namespace
+
+TEST(ClusterEom, ParentKeptWhenMoreStableThanItsChildren) {
+  percepts::ClusterOptions o;
+  o.min_cluster_size = 0.25;  // m = 5 rows
+  o.join = "none";
+  // A's split at 0.15: A's stability 10 * (1/0.15 - 1) = 56.7 exceeds A1 + A2 = 2 * 5 * (10 - 6.67).
+  const auto e = two_level_tree(0.15);
+  const auto leaf = percepts::cut_tree(20, e, o);
+  EXPECT_EQ(groups_of(leaf), (std::set<std::set<uint32_t>>{range(0, 5), range(5, 10), range(10, 20)}));
+  o.select = "eom";
+  o.max_cluster_size = 1.0;
+  const auto eom = percepts::cut_tree(20, e, o);
+  EXPECT_EQ(groups_of(eom), (std::set<std::set<uint32_t>>{range(0, 10), range(10, 20)}));
+  // The size cap forbids A and B (10 rows > 8): A's children come back, B (a leaf) is left out.
+  o.max_cluster_size = 0.4;
+  EXPECT_EQ(groups_of(percepts::cut_tree(20, e, o)), (std::set<std::set<uint32_t>>{range(0, 5), range(5, 10)}));
+}
+
+TEST(ClusterEom, ChildrenKeptWhenTheSplitIsDeep) {
+  percepts::ClusterOptions o;
+  o.min_cluster_size = 0.25;
+  o.join = "none";
+  o.select = "eom";
+  o.max_cluster_size = 1.0;
+  // A's split at 0.5: A's stability 10 * (2 - 1) = 10 is below A1 + A2 = 2 * 5 * (10 - 2).
+  const auto eom = percepts::cut_tree(20, two_level_tree(0.5), o);
+  EXPECT_EQ(groups_of(eom), (std::set<std::set<uint32_t>>{range(0, 5), range(5, 10), range(10, 20)}));
+  o.select = "nonsense";
+  EXPECT_THROW(o.Check(), util::InputError);
+  o.select = "eom";
+  o.max_cluster_size = 0.0;
+  EXPECT_THROW(o.Check(), util::InputError);
+}
+
+// Dense brute force: scatter, merge, then (1, 2, 1) along each soft axis in turn.
+static std::vector<int64_t> dense_coarse(const features::FeatureSet& s, size_t r, const features::FeatureParams& p,
+                                         const features::CoarsenOptions& o) {
+  const int H = p.h_bins / o.h_merge, S = p.s_bins / o.s_merge, V = p.v_bins / o.v_merge;
+  std::vector<int64_t> d(static_cast<size_t>(H * S * V), 0);
+  for (int64_t k = s.hist_indptr[r]; k < s.hist_indptr[r + 1]; ++k) {
+    const int b = s.hist_indices[k];
+    const int h = b / (p.s_bins * p.v_bins), sv = (b / p.v_bins) % p.s_bins, v = b % p.v_bins;
+    d[static_cast<size_t>(((h / o.h_merge) * S + sv / o.s_merge) * V + v / o.v_merge)] += s.hist_counts[k];
+  }
+  const int dims[3] = {H, S, V};
+  for (int axis = 0; axis < 3; ++axis) {
+    if (o.soft_axes.find("hsv"[axis]) == std::string::npos) continue;
+    std::vector<int64_t> out(d.size(), 0);
+    for (int h = 0; h < H; ++h)
+      for (int sv = 0; sv < S; ++sv)
+        for (int v = 0; v < V; ++v) {
+          int c[3] = {h, sv, v};
+          const int64_t x = d[static_cast<size_t>((h * S + sv) * V + v)];
+          for (int off = -1; off <= 1; ++off) {
+            int q[3] = {c[0], c[1], c[2]};
+            q[axis] += off;
+            if (axis == 0) q[0] = (q[0] + H) % H;
+            else if (q[axis] < 0 || q[axis] >= dims[axis]) q[axis] = c[axis];
+            out[static_cast<size_t>((q[0] * S + q[1]) * V + q[2])] += x * (off == 0 ? 2 : 1);
+          }
+        }
+    d = out;
+  }
+  return d;
+}
+
+TEST(Coarsen, MatchesDenseBruteForce) {
+  features::FeatureParams p;
+  p.h_bins = 12;
+  p.s_bins = 4;
+  p.v_bins = 6;
+  features::FeatureSet s;
+  s.hist_bins = p.hist_bins();
+  s.texture_dims = 2;
+  s.window_pixels = 25;
+  util::Rng rng(7);
+  for (int r = 0; r < 40; ++r) {
+    std::set<int> bins;
+    while (bins.size() < 1 + rng.below(5)) bins.insert(static_cast<int>(rng.below(static_cast<uint64_t>(s.hist_bins))));
+    int left = 25;
+    int i = 0;
+    for (int b : bins) {
+      const int c = ++i == static_cast<int>(bins.size()) ? left : 1 + static_cast<int>(rng.below(static_cast<uint64_t>(left - (static_cast<int>(bins.size()) - i))));
+      left -= c;
+      s.hist_indices.push_back(b);
+      s.hist_counts.push_back(static_cast<uint16_t>(c));
+    }
+    s.hist_indptr.push_back(static_cast<int64_t>(s.hist_indices.size()));
+    s.texture.push_back(static_cast<float>(rng.uniform()));
+    s.texture.push_back(static_cast<float>(rng.uniform()));
+  }
+  s.Check("constructed");
+  for (const char* soft : {"", "v", "hs", "hsv"})
+    for (int vm : {1, 2, 3}) {
+      features::CoarsenOptions o;
+      o.v_merge = vm;
+      o.h_merge = vm == 3 ? 4 : 1;
+      o.soft_axes = soft;
+      const features::FeatureSet c = features::coarsen(s, p, o);
+      c.Check("coarsened");
+      ASSERT_EQ(c.rows(), s.rows());
+      EXPECT_EQ(c.texture, s.texture);
+      EXPECT_EQ(c.window_pixels, 25 << (2 * std::string(soft).size()));
+      for (size_t r = 0; r < s.rows(); ++r) {
+        const auto want = dense_coarse(s, r, p, o);
+        std::vector<int64_t> got(want.size(), 0);
+        int64_t total = 0;
+        for (int64_t k = c.hist_indptr[r]; k < c.hist_indptr[r + 1]; ++k) {
+          got[static_cast<size_t>(c.hist_indices[k])] = c.hist_counts[k];
+          total += c.hist_counts[k];
+        }
+        EXPECT_EQ(got, want) << "row " << r << " " << o.describe();
+        EXPECT_EQ(total, c.window_pixels);
+      }
+    }
+  features::CoarsenOptions bad;
+  bad.v_merge = 4;  // does not divide 6
+  EXPECT_THROW(features::coarsen(s, p, bad), util::InputError);
+  bad.v_merge = 1;
+  bad.soft_axes = "vv";
+  EXPECT_THROW(features::coarsen(s, p, bad), util::InputError);
+}
