@@ -131,9 +131,14 @@ TEST(Mst, MatchesBruteForcePrim) {
         const auto mst = percepts::minimum_spanning_tree(s, o);
         ASSERT_EQ(mst.edges.size(), s.rows() - 1);
         EXPECT_NEAR(mst.total_weight, total(ref), 1e-9 * total(ref)) << "seed " << seed;
-        if (distinct.size() == ref.size()) EXPECT_EQ(edge_set(mst.edges), edge_set(ref));
-        if (filter) EXPECT_LT(mst.stats.full_exact, mst.stats.pairs);
-        else EXPECT_EQ(mst.stats.full_exact, mst.stats.pairs);
+        if (distinct.size() == ref.size()) {
+          EXPECT_EQ(edge_set(mst.edges), edge_set(ref));
+        }
+        if (filter) {
+          EXPECT_LT(mst.stats.full_exact, mst.stats.pairs);
+        } else {
+          EXPECT_EQ(mst.stats.full_exact, mst.stats.pairs);
+        }
       }
   }
 }
