@@ -19,6 +19,7 @@
 #include "util/log.hpp"
 #include "util/progress.hpp"
 #include "util/signals.hpp"
+#include "util/timer.hpp"
 
 using namespace wmscene;
 namespace fs = std::filesystem;
@@ -81,7 +82,10 @@ int main(int argc, char** argv) {
       truth = labels->binary_column(target);
     }
     // Open everything that can fail on bad input before the first frame.
-    pipeline::Runtime rt(model::load_model(model_path), o);
+    util::Stopwatch load_clock;
+    model::Model loaded = model::load_model(model_path);
+    const double load_ms = load_clock.ms();
+    pipeline::Runtime rt(std::move(loaded), o);
     auto source = io::open_source(input, so);
     std::unique_ptr<util::AtomicFile> out_file;
     std::ofstream out;
@@ -93,7 +97,8 @@ int main(int argc, char** argv) {
     const bool overlay_video = !overlay.empty() && (fs::path(overlay).extension() == ".avi" || fs::path(overlay).extension() == ".mp4");
     cv::VideoWriter video;
     if (!overlay.empty() && !overlay_video) util::make_dirs(overlay);
-    util::log().info("model {} ({} percepts), device {}", model_path, rt.model().percepts.size(), rt.device_name());
+    util::log().info("model {} ({} percepts, {} database rows) loaded in {:.0f} ms; device {}", model_path,
+                     rt.model().percepts.size(), rt.model().database->rows(), load_ms, rt.device_name());
 
     pipeline::RunSummary summary;
     util::Progress progress("frames", source->size_hint() > 0 ? static_cast<size_t>(source->size_hint()) : 0);

@@ -337,7 +337,9 @@ TEST(Cluster, JoinRuleMatchesBruteForce) {
       joined += want > 0;
     }
     EXPECT_EQ(cl.joined, joined);
-    if (factor == 1.0) EXPECT_EQ(joined, 0u) << "by the MST property nothing is that close to a core";
+    if (factor == 1.0) {
+      EXPECT_EQ(joined, 0u) << "by the MST property nothing is that close to a core";
+    }
     if (factor == 1e9) {
       EXPECT_EQ(joined, static_cast<size_t>(std::count(cores.labels.begin(), cores.labels.end(), 0)));
     }

@@ -503,9 +503,13 @@ TEST_F(Reliability, SameInputsGiveTheSameModel) {
   if (o.rc != 0) GTEST_SKIP() << "no OpenCL device: " << o.err;
   const auto c = datasets(path("det3.h5")), d = datasets(path("det4.h5"));
   for (const char* f : {"database/hist_indptr", "database/hist_indices", "database/hist_counts"})
-    if (c.at(f) != d.at(f)) GTEST_SKIP() << f << " differs between scalar and OpenCL features; the rest is not comparable";
+    if (c.at(f) != d.at(f)) {
+      GTEST_SKIP() << f << " differs between scalar and OpenCL features; the rest is not comparable";
+    }
   for (const auto& [name, bytes] : c)
-    if (name.rfind("provenance/", 0) != 0) EXPECT_TRUE(d.count(name) && d.at(name) == bytes) << name << ": scalar vs OpenCL";
+    if (name.rfind("provenance/", 0) != 0) {
+      EXPECT_TRUE(d.count(name) && d.at(name) == bytes) << name << ": scalar vs OpenCL";
+    }
 }
 
 }  // namespace
