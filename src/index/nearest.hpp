@@ -25,9 +25,7 @@ class NearestNeighbour {
   virtual Neighbour search(const features::FeatureSet& query, size_t row) const = 0;
 };
 
-// L1 distance of two float rows of length T, accumulated in double in 8 lanes (vectorised,
-// same result on every target: fixed lane order and reduction order).
-double texture_l1(const float* a, const float* b, int T);
+using features::texture_l1;  // the texture term (features/feature_set.hpp)
 
 // A copy of chosen database rows laid out one after another (for sequential distance loops):
 // position p holds database row row[p]; its bins and counts are bins/counts[begin[p] ..

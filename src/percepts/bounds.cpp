@@ -68,24 +68,7 @@ double ExactDistance::hist(size_t other) const {
 }
 
 double ExactDistance::texture(size_t other) const {
-  const float* a = set_.texture_row(row_);
-  const float* b = set_.texture_row(other);
-  // Eight double lanes (vectorised; a fixed lane and reduction order, so every target agrees).
-  typedef float F8 __attribute__((vector_size(32)));
-  typedef double D8 __attribute__((vector_size(64)));
-  const int T = set_.texture_dims;
-  D8 acc = {};
-  int k = 0;
-  for (; k + 8 <= T; k += 8) {
-    F8 x, y;
-    __builtin_memcpy(&x, a + k, sizeof x);
-    __builtin_memcpy(&y, b + k, sizeof y);
-    const D8 d = __builtin_convertvector(x, D8) - __builtin_convertvector(y, D8);
-    acc += d < 0 ? -d : d;
-  }
-  double t = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
-  for (; k < T; ++k) t += std::fabs(static_cast<double>(a[k]) - static_cast<double>(b[k]));
-  return t;
+  return features::texture_l1(set_.texture_row(row_), set_.texture_row(other), set_.texture_dims);
 }
 
 namespace detail {
