@@ -1,6 +1,8 @@
 // bench-features: per-stage median ms per frame of the scalar path, the OpenCL path and
 // OpenCV filter2D applying the same 80 masks, on synthetic textured frames.
 #include <CLI/CLI.hpp>
+
+#include "util/cli.hpp"
 #include <sys/resource.h>
 
 #include <cmath>
@@ -73,11 +75,7 @@ int main(int argc, char** argv) {
     app.add_option("--size", size, "frame size WxH");
     app.add_option("--device", device, "OpenCL device: opencl or opencl:N");
     app.add_flag("--json", json, "print one JSON object instead of the table");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      return app.exit(e) == 0 ? 0 : 2;
-    }
+    if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-features", rc)) return rc;
     int w = 0, h = 0;
     if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 15 || h < 15 || w > 8192 || h > 8192)
       throw util::InputError("--size: '" + size + "' is not WxH with 15..8192");

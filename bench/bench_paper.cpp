@@ -7,6 +7,8 @@
 //   bench-paper voting --train DIR --exp2 DIR --exp3 DIR --exp4 DIR ...          (Exp 2-5, 4.3)
 //   bench-paper real   --data DIR --work DIR --md FILE                           (real frames)
 #include <CLI/CLI.hpp>
+
+#include "util/cli.hpp"
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -1210,11 +1212,7 @@ int main(int argc, char** argv) {
     c3->add_option("--device", r.device, "auto|opencl|opencl:N|scalar");
     c3->add_option("--seeds", r.seeds, "WM seeds")->check(CLI::Range(1, 50));
     c3->add_option("--overlays", r.overlays, "overlays per target column")->check(CLI::Range(0, 1000));
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      return app.exit(e) == 0 ? 0 : 2;
-    }
+    if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-paper", rc)) return rc;
     util::set_log_level(log_level);
     v.variants = !no_variants;
     if (c1->parsed()) return run_exp1(e1);

@@ -9,6 +9,8 @@
 // "distinct" draws them without repetition, avoiding the held types while C allows (when
 // K + W > C every type is used and the rest repeat as little as possible).
 #include <CLI/CLI.hpp>
+
+#include "util/cli.hpp"
 #include <algorithm>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -74,11 +76,7 @@ int main(int argc, char** argv) {
         ->check(CLI::IsMember({"repeated", "distinct", "both"}));
     app.add_option("--budget", budget_s, "seconds per configuration (at least 5 ticks)");
     app.add_option("--seed", seed, "candidate draws and weights");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      return app.exit(e) == 0 ? 0 : 2;
-    }
+    if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-wm", rc)) return rc;
     std::vector<int> Ws, Ks = {6, 12}, Cs = {12, 24};
     if (only_w) Ws = {only_w};
     else for (int W = 1; W <= max_w; ++W) Ws.push_back(W);

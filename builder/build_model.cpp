@@ -2,6 +2,8 @@
 //   build-model --images DIR|MANIFEST.csv --out MODEL.h5 [options]
 //   build-model features --image IMG --out FEATURES.h5 [--device D]
 #include <CLI/CLI.hpp>
+
+#include "util/cli.hpp"
 #include <iostream>
 #include <optional>
 
@@ -67,13 +69,7 @@ int main(int argc, char** argv) {
     feat->add_option("--out", fout, "the features file to write")->required();
     feat->add_option("--device", fdevice, "auto|opencl|opencl:N|scalar");
     add_feature_options(*feat, fp);
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      if (e.get_exit_code() == 0) return app.exit(e);  // --help
-      std::fprintf(stderr, "%s: error: %s (see --help)\n", "build-model", e.what());
-      return 2;
-    }
+    if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "build-model", rc)) return rc;
     util::set_log_level(log_level);
     o.on_bad_image = io::parse_on_bad_image(on_bad);
 

@@ -1,6 +1,8 @@
 // runtime: binds the command line onto pipeline::RuntimeOptions and runs the library's
 // Runtime over a frame stream.
 #include <CLI/CLI.hpp>
+
+#include "util/cli.hpp"
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -52,13 +54,7 @@ int main(int argc, char** argv) {
     app.add_option("--camera-timeout", camera_timeout, "seconds to wait for a camera frame before ending");
     app.add_option("--max-frames", max_frames, "stop after this many frames");
     app.add_option("--log-level", log_level, "quiet, info or debug");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      if (e.get_exit_code() == 0) return app.exit(e);  // --help
-      std::fprintf(stderr, "%s: error: %s (see --help)\n", "runtime", e.what());
-      return 2;
-    }
+    if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "runtime", rc)) return rc;
     util::set_log_level(log_level);
     if (list_devices) {
 #ifdef WMSCENE_HAVE_OPENCL

@@ -1,6 +1,8 @@
 // make-hallway: renders the simulated hallway's frame sets (presets) with ground truth.
 // Thin front end: options -> sim::write_preset / sim::write_contact_sheet.
 #include <CLI/CLI.hpp>
+
+#include "util/cli.hpp"
 #include <opencv2/core/utility.hpp>
 
 #include "sim/presets.hpp"
@@ -27,12 +29,7 @@ int main(int argc, char** argv) {
     app.add_option("--sheet-columns", sheet_columns, "thumbnails per row (default 6)");
     app.add_option("--thumb", thumb_text, "thumbnail size WIDTHxHEIGHT (default 180x120)");
     app.add_option("--log-level", log_level, "quiet, info or debug");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      const int rc = app.exit(e);
-      return rc == 0 ? 0 : 2;
-    }
+    if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "make-hallway", rc)) return rc;
     wmscene::util::set_log_level(log_level);
     wmscene::util::require(threads >= 0, "--threads", "must not be negative");
     if (threads > 0) cv::setNumThreads(threads);
