@@ -560,6 +560,17 @@ std::string code_text(const wm::CodeWeight& c, const PerceptNames& names) {
   return s;
 }
 
+// A 400 x 250 plot panel with its title and axis labels.
+plot::PlotOptions panel(const std::string& title, const std::string& xlabel, const std::string& ylabel) {
+  plot::PlotOptions o;
+  o.width = 400, o.height = 250;
+  o.title = title;
+  o.xlabel = xlabel;
+  o.ylabel = ylabel;
+  return o;
+}
+
+
 struct VotingArgs {
   std::string train, exp2, exp3, exp4, md, images, work, device = "auto", model;
   int seeds = 5;
@@ -707,11 +718,7 @@ int run_voting(const VotingArgs& a) {
     std::vector<cv::Mat> panels;
     for (int W = 1; W <= 3; ++W) {
       const auto& rs = runs[e][size_t((W - 1) * 2)];
-      plot::PlotOptions po2;
-      po2.width = 400, po2.height = 250;
-      po2.title = exps[e].name + ": WM weights, W = " + std::to_string(W);
-      po2.xlabel = "conjunctive unit";
-      po2.ylabel = "weight";
+      plot::PlotOptions po2 = panel(exps[e].name + ": WM weights, W = " + std::to_string(W), "conjunctive unit", "weight");
       plot::Series s;
       s.y = rs.conj_weights;
       s.thickness = 1;
@@ -719,11 +726,7 @@ int run_voting(const VotingArgs& a) {
       panels.push_back(plot::line_plot(po2, {s}));
     }
     {
-      plot::PlotOptions po2;
-      po2.width = 400, po2.height = 250;
-      po2.title = exps[e].name + ": learning curves (window 25)";
-      po2.xlabel = "training trial";
-      po2.ylabel = "share correct";
+      plot::PlotOptions po2 = panel(exps[e].name + ": learning curves (window 25)", "training trial", "share correct");
       po2.ymin = 0, po2.ymax = 1.05;
       po2.legend_bottom = true;
       std::vector<plot::Series> ss;
@@ -748,22 +751,14 @@ int run_voting(const VotingArgs& a) {
       panels.push_back(plot::line_plot(po2, ss));
       // Perceptron weights (Fig. 15).
       const auto w = perceptron_weights(exps[e].data.images, vo);
-      plot::PlotOptions pw;
-      pw.width = 400, pw.height = 250;
-      pw.title = exps[e].name + ": perceptron weights";
-      pw.xlabel = "percept index (table above, from 0)";
-      pw.ylabel = "weight";
+      plot::PlotOptions pw = panel(exps[e].name + ": perceptron weights", "percept index (table above, from 0)", "weight");
       plot::Series sb;
       sb.y = w;
       sb.bars = true;
       sb.colour = plot::palette(3);
       panels.push_back(plot::line_plot(pw, {sb}));
       // Perceptron test performance over the test trials when learning (Fig. 17).
-      plot::PlotOptions pt;
-      pt.width = 400, pt.height = 250;
-      pt.title = exps[e].name + ": test trials, sliding mean 100";
-      pt.xlabel = "test trial";
-      pt.ylabel = "share correct";
+      plot::PlotOptions pt = panel(exps[e].name + ": test trials, sliding mean 100", "test trial", "share correct");
       pt.ymin = 0, pt.ymax = 1.05;
       pt.legend_bottom = true;
       std::vector<plot::Series> st;
@@ -911,11 +906,7 @@ int run_voting(const VotingArgs& a) {
     // Learning curves on ground-truth chunks.
     std::vector<cv::Mat> panels;
     for (size_t e = 0; e < 3; ++e) {
-      plot::PlotOptions p;
-      p.width = 400, p.height = 250;
-      p.title = "Exp " + std::to_string(e + 2) + ", ground-truth chunks: learning curves";
-      p.xlabel = "training trial";
-      p.ylabel = "share correct (window 25)";
+      plot::PlotOptions p = panel("Exp " + std::to_string(e + 2) + ", ground-truth chunks: learning curves", "training trial", "share correct (window 25)");
       p.ymin = 0, p.ymax = 1.05;
       p.legend_bottom = true;
       std::vector<plot::Series> ss;
@@ -940,11 +931,7 @@ int run_voting(const VotingArgs& a) {
       panels.push_back(plot::line_plot(p, ss));
     }
     for (size_t e = 0; e < 3; ++e) {
-      plot::PlotOptions p;
-      p.width = 400, p.height = 250;
-      p.title = "Exp " + std::to_string(e + 2) + ", ground-truth chunks: WM weights, W = 2";
-      p.xlabel = "conjunctive unit";
-      p.ylabel = "weight";
+      plot::PlotOptions p = panel("Exp " + std::to_string(e + 2) + ", ground-truth chunks: WM weights, W = 2", "conjunctive unit", "weight");
       plot::Series sr;
       sr.y = grun[e][2].conj_weights;
       sr.thickness = 1;
