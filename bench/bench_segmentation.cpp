@@ -14,9 +14,11 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <thread>
 
 #include "features/coarsen.hpp"
 #include "features/extract.hpp"
+#include "index/nearest.hpp"
 #include "index/search_tree.hpp"
 #include "io/image.hpp"
 #include "percepts/cluster.hpp"
@@ -79,13 +81,46 @@ std::string pct(double x) {
   return b;
 }
 
+// The exact 1-NN class of sampled test windows: how separable the classes are per window under
+// the distance, before any clustering.
+void nn_ceiling(const Frames& tr, const Frames& te, size_t sample, int threads) {
+  auto db = std::make_shared<const features::FeatureSet>(tr.set);
+  const index::BruteForce bf(db, tr.truth);
+  std::vector<size_t> rows;
+  const size_t step = std::max<size_t>(1, te.set.rows() / sample);
+  for (size_t w = 0; w < te.set.rows(); w += step) rows.push_back(w);
+  std::vector<int> got(rows.size());
+  util::Stopwatch c;
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t)
+    pool.emplace_back([&, t] {
+      for (size_t i = static_cast<size_t>(t); i < rows.size(); i += static_cast<size_t>(threads))
+        got[i] = bf.search(te.set, rows[i]).label;
+    });
+  for (auto& th : pool) th.join();
+  std::vector<size_t> n(sim::kNumClasses, 0), hit(sim::kNumClasses, 0), as(sim::kNumClasses, 0);
+  size_t all = 0;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const int truth = te.truth[rows[i]];
+    ++n[static_cast<size_t>(truth)];
+    ++as[static_cast<size_t>(got[i])];
+    if (got[i] == truth) ++hit[static_cast<size_t>(truth)], ++all;
+  }
+  std::printf("exact 1-NN class of %zu test windows (%.1f s): %s%% agree;", rows.size(), c.seconds(),
+              pct(double(all) / rows.size()).c_str());
+  for (int k = 1; k < sim::kNumClasses; ++k)
+    if (n[k]) std::printf(" %s %s/%s (n=%zu)", sim::class_names()[k].substr(0, 5).c_str(),
+                          pct(double(hit[k]) / n[k]).c_str(), pct(as[k] ? double(hit[k]) / as[k] : 0).c_str(), n[k]);
+  std::printf("  [recall/precision %%]\n");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   return util::run_main("bench-segmentation", [&]() {
     CLI::App app{"Segmentation against make-hallway ground truth, per class and cut rule"};
     std::string train, test, real, device = "auto", only, soft;
-    int threads = 2, core_k = 10, h_merge = 1, s_merge = 1, v_merge = 1;
+    int threads = 2, core_k = 10, h_merge = 1, s_merge = 1, v_merge = 1, nn_sample = 0;
     app.add_option("--train", train, "training frames with masks/ (make-hallway --preset percepts: DIR/train)")->required();
     app.add_option("--test", test, "test frames with masks/ (DIR/test)")->required();
     app.add_option("--real", real, "also run the rules on these unlabelled frames ('' to skip)");
@@ -97,6 +132,9 @@ int main(int argc, char** argv) {
     app.add_option("--s-merge", s_merge, "coarsen: saturation bins merged");
     app.add_option("--v-merge", v_merge, "coarsen: value bins merged");
     app.add_option("--soft", soft, "coarsen: soft-binned axes (subset of hsv)");
+    app.add_option("--nn-sample", nn_sample,
+                   "also label this many test windows (evenly spaced) by the true class of their exact nearest "
+                   "training window: the per-class ceiling of any clustering under this distance (0: skip)");
     CLI11_PARSE(app, argc, argv);
     std::setvbuf(stdout, nullptr, _IOLBF, 0);
     features::CoarsenOptions co;
@@ -143,6 +181,7 @@ int main(int argc, char** argv) {
     Frames tr = load(train, true, ex, co), te = load(test, true, ex, co);
     std::printf("features: %zu train rows (%zu frames), %zu test rows (%zu frames), %.1f s\n", tr.set.rows(),
                 tr.frames, te.set.rows(), te.frames, clock.seconds());
+    if (nn_sample > 0) nn_ceiling(tr, te, static_cast<size_t>(nn_sample), threads);
     std::map<bool, percepts::Mst> trees;
     auto tree_of = [&](const features::FeatureSet& set, bool mutual) {
       percepts::MstOptions mo;

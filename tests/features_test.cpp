@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "features/coarsen.hpp"
 #include "features/extract.hpp"
 #include "features/gabor.hpp"
 #include "features/hsv.hpp"
@@ -112,6 +113,51 @@ TEST(Params, BadValuesNameTheField) {
   EXPECT_THROW(p.Check(), util::InputError);
   EXPECT_THROW(DeviceSpec::parse("gpu"), util::InputError);
   EXPECT_EQ(DeviceSpec::parse("opencl:1").index, 1);
+}
+
+TEST(Params, BinsOption) {
+  FeatureParams p;
+  parse_bins("10x5x5", p);
+  EXPECT_EQ(p.h_bins, 10);
+  EXPECT_EQ(p.s_bins, 5);
+  EXPECT_EQ(p.v_bins, 5);
+  EXPECT_EQ(p.hist_bins(), 250);
+  for (const char* bad : {"", "10x5", "10x5x5x1", "10x-5x5", "10x0x5", "axbxc", "10x5x5 ", "1000x100x100", "99999x1x1"}) {
+    FeatureParams q;
+    try {
+      parse_bins(bad, q);
+      ADD_FAILURE() << bad;
+    } catch (const util::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--bins"), std::string::npos) << e.what();
+      EXPECT_EQ(q, FeatureParams{}) << "a bad --bins must leave the parameters as they were";
+    }
+  }
+  FeatureParams big;  // 16-bit bin indices, 0xFFFF reserved
+  big.h_bins = 1000;
+  big.s_bins = 66;
+  big.v_bins = 1;
+  EXPECT_THROW(big.Check(), util::InputError);
+  big.s_bins = 65;
+  EXPECT_NO_THROW(big.Check());
+}
+
+// Coarse hard bins computed directly equal the paper's 100x10x10 histogram with its bins
+// merged (10, 2, 2 into one): the integer binning floors once, so the two agree exactly.
+TEST(Scalar, CoarseBinsEqualMergedPaperBins) {
+  const cv::Mat frame = random_frame(90, 60, 5);
+  FeatureParams paper, coarse;
+  parse_bins("10x5x5", coarse);
+  const auto a = extract_scalar(frame, paper), b = extract_scalar(frame, coarse);
+  CoarsenOptions merge;
+  merge.h_merge = 10;
+  merge.s_merge = 2;
+  merge.v_merge = 2;
+  const FeatureSet m = coarsen(a.set, paper, merge);
+  ASSERT_EQ(b.set.hist_bins, 250);
+  EXPECT_EQ(m.hist_indptr, b.set.hist_indptr);
+  EXPECT_EQ(m.hist_indices, b.set.hist_indices);
+  EXPECT_EQ(m.hist_counts, b.set.hist_counts);
+  EXPECT_EQ(m.texture, b.set.texture);
 }
 
 // Scalar Gabor responses vs an independent 2-D correlation (OpenCV filter2D with masks built
@@ -239,6 +285,9 @@ TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
     p.gabor_set = set;
     expect_paths_agree(frame, p, "gabor set " + std::to_string(set));
   }
+  FeatureParams coarse;
+  parse_bins("10x5x5", coarse);
+  expect_paths_agree(frame, coarse, "bins 10x5x5");
   const int n[] = {18, 21, 24}, m[] = {12, 14, 16};
   for (int i = 0; i < 3; ++i) {
     FeatureParams p;

@@ -43,11 +43,39 @@ void FeatureParams::Check() const {
   require(h_bins >= 1 && h_bins <= 1000, "h_bins", "must be in 1..1000");
   require(s_bins >= 1 && s_bins <= 100, "s_bins", "must be in 1..100");
   require(v_bins >= 1 && v_bins <= 100, "v_bins", "must be in 1..100");
+  // Bin indices travel as 16-bit values (the per-pixel bin image and the device buffers, where
+  // 0xFFFF marks an empty slot).
+  require(hist_bins() <= 65535, "h_bins * s_bins * v_bins",
+          "must be at most 65535, got " + std::to_string(hist_bins()));
   require(gabor_set >= 0 && gabor_set <= 3, "gabor_set",
           "must be 0 (colour only), 1, 2 or 3, got " + std::to_string(gabor_set));
   require(radius_rule == "ceil3sigma", "radius_rule", "only 'ceil3sigma' is supported, got '" + radius_rule + "'");
   require(border == "reflect101", "border", "only 'reflect101' is supported, got '" + border + "'");
   require(texture_norm == "sum", "texture_norm", "only 'sum' is supported, got '" + texture_norm + "'");
+}
+
+void parse_bins(const std::string& text, FeatureParams& p) {
+  int v[3] = {0, 0, 0};
+  size_t at = 0;
+  for (int i = 0; i < 3; ++i) {
+    size_t used = 0;
+    const size_t end = i < 2 ? text.find('x', at) : text.size();
+    const std::string part = end == std::string::npos ? std::string() : text.substr(at, end - at);
+    bool ok = !part.empty() && part.size() <= 4 && part.find_first_not_of("0123456789") == std::string::npos;
+    if (ok) v[i] = std::stoi(part, &used);
+    require(ok && used == part.size(), "--bins", "must be HxSxV with positive integers (e.g. 100x10x10), got '" + text + "'");
+    at = end + 1;
+  }
+  FeatureParams q = p;
+  q.h_bins = v[0];
+  q.s_bins = v[1];
+  q.v_bins = v[2];
+  try {
+    q.Check();
+  } catch (const util::InputError& e) {
+    throw util::InputError("--bins: " + std::string(e.what()) + " (got '" + text + "')");
+  }
+  p = q;
 }
 
 bool FeatureParams::operator==(const FeatureParams& o) const {

@@ -43,6 +43,10 @@ struct FeatureParams {
   std::string describe() const;  // "N=15 M=10 bins=100x10x10 gabor=I"
 };
 
+// "HxSxV" (e.g. "100x10x10") into params.h_bins, s_bins, v_bins; InputError naming --bins when
+// the text is not three positive integers joined by 'x' or the bins are out of range.
+void parse_bins(const std::string& text, FeatureParams& params);
+
 // The grid of N x N windows shifted by M (no window crosses the border), row-major.
 struct WindowGrid {
   int cols = 0, rows = 0, window = 0, shift = 0;
