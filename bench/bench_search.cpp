@@ -43,6 +43,10 @@ int main(int argc, char** argv) {
     std::vector<std::string> variants{"1:0.05:8", "1:0.1:8", "4:0:1", "4:0.05:8", "4:0.1:8", "8:0.1:8"};
     app.add_option("--variants", variants, "tree variants centre_trials:spill:max_leaves");
     app.add_flag("--json", json, "print one JSON line");
+    features::FeatureParams params;
+    app.add_option_function<std::string>(
+        "--bins", [&params](const std::string& v) { features::parse_bins(v, params); }, "colour histogram bins HxSxV");
+    app.add_flag("--achromatic", params.achromatic, "lowest saturation bin in hue bin 0");
     CLI11_PARSE(app, argc, argv);
     std::setvbuf(stdout, nullptr, _IOLBF, 0);  // one line at a time, also into a pipe
     std::vector<std::string> files;
@@ -50,7 +54,8 @@ int main(int argc, char** argv) {
       if (e.path().extension() == ".jpg" || e.path().extension() == ".png") files.push_back(e.path().string());
     std::sort(files.begin(), files.end());
     util::require(files.size() > static_cast<size_t>(test_frames), "--images", "needs more frames than --test-frames");
-    features::Extractor ex(features::FeatureParams{}, features::DeviceSpec::parse(device));
+    features::Extractor ex(params, features::DeviceSpec::parse(device));
+    std::printf("features: %s\n", params.describe().c_str());
     auto db = std::make_shared<features::FeatureSet>();
     std::vector<features::FeatureSet> queries;
     for (size_t i = 0; i < files.size(); ++i) {

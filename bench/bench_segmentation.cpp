@@ -37,6 +37,7 @@ struct Frames {
   features::FeatureSet set;
   std::vector<int> frame_of;  // per row
   std::vector<int> truth;     // per row: majority mask class, -1 without masks
+  std::vector<float> share;   // per row: that class's share of the window's pixels
   size_t frames = 0;
 };
 
@@ -60,7 +61,9 @@ Frames load(const std::string& dir, bool masks, features::Extractor& ex, const f
         int count[256] = {0};
         for (int y = f.grid.y(w); y < f.grid.y(w) + f.grid.window; ++y)
           for (int x = f.grid.x(w); x < f.grid.x(w) + f.grid.window; ++x) ++count[mask.at<uint8_t>(y, x)];
-        out.truth.push_back(static_cast<int>(std::max_element(count, count + 256) - count));
+        const int* top = std::max_element(count, count + 256);
+        out.truth.push_back(static_cast<int>(top - count));
+        out.share.push_back(static_cast<float>(*top) / float(f.grid.window * f.grid.window));
       }
     }
   }
@@ -132,6 +135,8 @@ int main(int argc, char** argv) {
     app.add_option("--s-merge", s_merge, "coarsen: saturation bins merged");
     app.add_option("--v-merge", v_merge, "coarsen: value bins merged");
     app.add_option("--soft", soft, "coarsen: soft-binned axes (subset of hsv)");
+    bool achromatic = false;
+    app.add_flag("--achromatic", achromatic, "coarsen: the lowest saturation bin (after merging) in hue bin 0");
     app.add_option("--nn-sample", nn_sample,
                    "also label this many test windows (evenly spaced) by the true class of their exact nearest "
                    "training window: the per-class ceiling of any clustering under this distance (0: skip)");
@@ -142,6 +147,7 @@ int main(int argc, char** argv) {
     co.s_merge = s_merge;
     co.v_merge = v_merge;
     co.soft_axes = soft;
+    co.achromatic = achromatic;
     features::Extractor ex(features::FeatureParams{}, features::DeviceSpec::parse(device));
     co.Check(ex.params());
     std::printf("histogram for the distance: %s\n", co.describe().c_str());
@@ -181,6 +187,16 @@ int main(int argc, char** argv) {
     Frames tr = load(train, true, ex, co), te = load(test, true, ex, co);
     std::printf("features: %zu train rows (%zu frames), %zu test rows (%zu frames), %.1f s\n", tr.set.rows(),
                 tr.frames, te.set.rows(), te.frames, clock.seconds());
+    {  // How mixed the test windows are: no per-window rule can be pure on mixed windows.
+      std::printf("test windows whose majority class holds >= 80%% of the pixels, per class:");
+      for (int c = 1; c < sim::kNumClasses; ++c) {
+        size_t n = 0, pure = 0;
+        for (size_t w = 0; w < te.truth.size(); ++w)
+          if (te.truth[w] == c) ++n, pure += te.share[w] >= 0.8f;
+        if (n) std::printf(" %s %s%% (n=%zu)", sim::class_names()[c].substr(0, 5).c_str(), pct(double(pure) / n).c_str(), n);
+      }
+      std::printf("\n");
+    }
     if (nn_sample > 0) nn_ceiling(tr, te, static_cast<size_t>(nn_sample), threads);
     std::map<bool, percepts::Mst> trees;
     auto tree_of = [&](const features::FeatureSet& set, bool mutual) {

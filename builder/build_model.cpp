@@ -27,6 +27,8 @@ void add_feature_options(CLI::App& app, features::FeatureParams& p) {
   app.add_option_function<std::string>(
       "--bins", [&p](const std::string& v) { features::parse_bins(v, p); },
       "colour histogram bins HxSxV (paper: 100x10x10; docs/results/percepts.md measures 10x5x5)");
+  app.add_flag("--achromatic", p.achromatic,
+               "pixels of the lowest saturation bin go to hue bin 0 (their hue is noise); off in the paper");
 }
 
 }  // namespace

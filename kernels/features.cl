@@ -1,5 +1,5 @@
 // Feature kernels of wmscene (DESIGN.md "default feature definition").
-// Build options (-D): H_BINS S_BINS V_BINS  WIN (N)  SHIFT (M)  NN (= WIN * WIN)
+// Build options (-D): H_BINS S_BINS V_BINS ACHROMATIC (0/1)  WIN (N)  SHIFT (M)  NN (= WIN * WIN)
 // Scalar twins: src/features/hsv.hpp (hsv_bin) and src/features/extract.cpp.
 
 int reflect101(int p, int n) {
@@ -28,6 +28,7 @@ int hsv_bin(int b, int g, int r) {
   }
   const int sb = mx == 0 ? 0 : min((S_BINS * d) / mx, S_BINS - 1);
   const int vb = min((V_BINS * mx) / 255, V_BINS - 1);
+  if (ACHROMATIC && sb == 0) hb = 0;
   return (hb * S_BINS + sb) * V_BINS + vb;
 }
 

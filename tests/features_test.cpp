@@ -21,7 +21,7 @@ using namespace wmscene::features;
 
 namespace {
 
-int bin(int b, int g, int r) { return hsv_bin(b, g, r, 100, 10, 10); }
+int bin(int b, int g, int r) { return hsv_bin(b, g, r, 100, 10, 10, false); }
 
 cv::Mat random_frame(int w, int h, uint64_t seed) {
   util::Rng rng(seed);
@@ -76,6 +76,13 @@ TEST(Hsv, HandComputedPixels) {
   // h = 0.01 exactly at H = 3.6 deg: R = 250, B = 0, G = 15 -> H = 60 * 15 / 250 = 3.6 -> bin 1.
   EXPECT_EQ(bin(0, 15, 250) / 100, 1);
   EXPECT_EQ(bin(0, 14, 250) / 100, 0);
+  // Achromatic: a near-white pixel (S = 10/210 < 0.1) keeps its hue bin 8 (H = 60 * 5/10 = 30
+  // deg -> h = 0.083) in the paper's binning and goes to hue bin 0 with the option; a pixel
+  // of S bin 1 keeps its hue either way.
+  EXPECT_EQ(bin(200, 205, 210), 8 * 100 + 0 * 10 + 8);
+  EXPECT_EQ(hsv_bin(200, 205, 210, 100, 10, 10, true), 8);
+  EXPECT_EQ(hsv_bin(180, 195, 210, 100, 10, 10, true), bin(180, 195, 210));  // S = 30/210 -> sb 1
+  EXPECT_EQ(hsv_bin(180, 195, 210, 100, 10, 10, true) / 100, 8);
 }
 
 TEST(WindowGrid, CountsForDesignAndTable2) {
@@ -158,6 +165,14 @@ TEST(Scalar, CoarseBinsEqualMergedPaperBins) {
   EXPECT_EQ(m.hist_indices, b.set.hist_indices);
   EXPECT_EQ(m.hist_counts, b.set.hist_counts);
   EXPECT_EQ(m.texture, b.set.texture);
+  // Likewise with the achromatic rule: the merged S bin 0 is the coarse S bin 0.
+  coarse.achromatic = true;
+  merge.achromatic = true;
+  const auto c = extract_scalar(frame, coarse);
+  const FeatureSet mc = coarsen(a.set, paper, merge);
+  EXPECT_EQ(mc.hist_indices, c.set.hist_indices);
+  EXPECT_EQ(mc.hist_counts, c.set.hist_counts);
+  EXPECT_NE(mc.hist_indices, m.hist_indices) << "the frame has low-saturation pixels of several hues";
 }
 
 // Scalar Gabor responses vs an independent 2-D correlation (OpenCV filter2D with masks built
@@ -288,6 +303,11 @@ TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
   FeatureParams coarse;
   parse_bins("10x5x5", coarse);
   expect_paths_agree(frame, coarse, "bins 10x5x5");
+  coarse.achromatic = true;
+  expect_paths_agree(frame, coarse, "bins 10x5x5 achromatic");
+  FeatureParams paper_achromatic;
+  paper_achromatic.achromatic = true;
+  expect_paths_agree(frame, paper_achromatic, "bins 100x10x10 achromatic");
   const int n[] = {18, 21, 24}, m[] = {12, 14, 16};
   for (int i = 0; i < 3; ++i) {
     FeatureParams p;

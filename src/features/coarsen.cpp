@@ -10,7 +10,7 @@ namespace wmscene::features {
 
 std::string CoarsenOptions::describe() const {
   return "merge=" + std::to_string(h_merge) + "x" + std::to_string(s_merge) + "x" + std::to_string(v_merge) +
-         " soft=" + (soft_axes.empty() ? std::string("none") : soft_axes);
+         " soft=" + (soft_axes.empty() ? std::string("none") : soft_axes) + (achromatic ? " achromatic" : "");
 }
 
 void CoarsenOptions::Check(const FeatureParams& p) const {
@@ -55,8 +55,8 @@ FeatureSet coarsen(const FeatureSet& set, const FeatureParams& p, const CoarsenO
     for (int64_t k = set.hist_indptr[r]; k < set.hist_indptr[r + 1]; ++k) {
       const int b = set.hist_indices[static_cast<size_t>(k)];
       const int64_t c = set.hist_counts[static_cast<size_t>(k)];
-      const int h = (b / (p.s_bins * p.v_bins)) / o.h_merge, s = ((b / p.v_bins) % p.s_bins) / o.s_merge,
-                v = (b % p.v_bins) / o.v_merge;
+      const int s = ((b / p.v_bins) % p.s_bins) / o.s_merge, v = (b % p.v_bins) / o.v_merge;
+      const int h = o.achromatic && s == 0 ? 0 : (b / (p.s_bins * p.v_bins)) / o.h_merge;
       for (int dh = sh ? -1 : 0; dh <= (sh ? 1 : 0); ++dh)
         for (int ds = ss ? -1 : 0; ds <= (ss ? 1 : 0); ++ds)
           for (int dv = sv ? -1 : 0; dv <= (sv ? 1 : 0); ++dv) {

@@ -20,7 +20,10 @@ struct CoarsenOptions {
   int s_merge = 1;            // saturation bins merged into one (divides params.s_bins), >= 1
   int v_merge = 1;            // value bins merged into one (divides params.v_bins), >= 1
   std::string soft_axes;      // axes spread with the (1, 2, 1) kernel: subset of "hsv", "" none
-  bool identity() const { return h_merge == 1 && s_merge == 1 && v_merge == 1 && soft_axes.empty(); }
+  bool achromatic = false;    // after merging, counts of the lowest saturation bin go to hue bin 0
+  bool identity() const {
+    return h_merge == 1 && s_merge == 1 && v_merge == 1 && soft_axes.empty() && !achromatic;
+  }
   std::string describe() const;  // "merge=1x1x2 soft=v"
   // Throws InputError naming the field (also against params: merge factors must divide bins).
   void Check(const FeatureParams& params) const;

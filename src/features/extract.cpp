@@ -38,7 +38,7 @@ void hsv_bins_and_grey(const cv::Mat& bgr, const FeatureParams& p, cv::Mat& bins
     auto* b = bins.ptr<uint16_t>(y);
     auto* g = grey.ptr<double>(y);
     for (int x = 0; x < bgr.cols; ++x, px += 3) {
-      b[x] = static_cast<uint16_t>(hsv_bin(px[0], px[1], px[2], p.h_bins, p.s_bins, p.v_bins));
+      b[x] = static_cast<uint16_t>(hsv_bin(px[0], px[1], px[2], p.h_bins, p.s_bins, p.v_bins, p.achromatic));
       g[x] = (0.299 * px[2] + 0.587 * px[1] + 0.114 * px[0]) / 255.0;
     }
   }

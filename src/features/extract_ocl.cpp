@@ -63,7 +63,7 @@ struct OclEngine::Impl {
     while (np2 < nn) np2 <<= 1;
     const std::string common = "-cl-mad-enable -D H_BINS=" + std::to_string(p.h_bins) +
                                " -D S_BINS=" + std::to_string(p.s_bins) + " -D V_BINS=" +
-                               std::to_string(p.v_bins) + " -D WIN=" + std::to_string(p.window) +
+                               std::to_string(p.v_bins) + " -D ACHROMATIC=" + (p.achromatic ? "1" : "0") + " -D WIN=" + std::to_string(p.window) +
                                " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np2);
     prepare = ocl::Kernel(ctx.kernel("features.cl", common, "prepare"));
     hist = ocl::Kernel(ctx.kernel("features.cl", common, "hist_windows"));

@@ -1,6 +1,7 @@
 // The HSV bin of one pixel (DESIGN.md, paper eq. 1), computed exactly in integers:
 // with d = MAX - MIN and H = 60 X / d degrees (X in [0, 6d)), h = H / 360 and
 // floor(h * hb) = floor(hb X / (6 d)); S = d / MAX and V = MAX / 255 likewise.
+// achromatic: a pixel of the lowest saturation bin goes to hue bin 0 (FeatureParams).
 // kernels/features.cl holds the same arithmetic for the device.
 #pragma once
 #include <algorithm>
@@ -8,7 +9,7 @@
 
 namespace wmscene::features {
 
-inline int hsv_bin(int b, int g, int r, int h_bins, int s_bins, int v_bins) {
+inline int hsv_bin(int b, int g, int r, int h_bins, int s_bins, int v_bins, bool achromatic) {
   const int mx = std::max(r, std::max(g, b));
   const int mn = std::min(r, std::min(g, b));
   const int d = mx - mn;
@@ -27,6 +28,7 @@ inline int hsv_bin(int b, int g, int r, int h_bins, int s_bins, int v_bins) {
   }
   const int sb = mx == 0 ? 0 : std::min((s_bins * d) / mx, s_bins - 1);
   const int vb = std::min((v_bins * mx) / 255, v_bins - 1);
+  if (achromatic && sb == 0) hb = 0;
   return (hb * s_bins + sb) * v_bins + vb;
 }
 

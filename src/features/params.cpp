@@ -80,7 +80,7 @@ void parse_bins(const std::string& text, FeatureParams& p) {
 
 bool FeatureParams::operator==(const FeatureParams& o) const {
   return window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
-         v_bins == o.v_bins && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
+         v_bins == o.v_bins && achromatic == o.achromatic && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
          border == o.border && texture_norm == o.texture_norm;
 }
 
@@ -88,7 +88,7 @@ std::string FeatureParams::describe() const {
   static const char* names[] = {"none", "I", "II", "III"};
   std::ostringstream s;
   s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins
-    << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
+    << (achromatic ? " achromatic" : "") << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
   return s.str();
 }
 

@@ -27,6 +27,10 @@ struct FeatureParams {
   int window = 15;  // N: window side in pixels
   int shift = 10;   // M: step between windows in pixels
   int h_bins = 100, s_bins = 10, v_bins = 10;
+  // Off (the paper): every pixel's hue counts. On: pixels of the lowest saturation bin (S <
+  // 1 / s_bins) go to hue bin 0, since their hue is mostly noise (white, grey and black
+  // surfaces otherwise spread over every hue bin; docs/results/percepts.md).
+  bool achromatic = false;
   int gabor_set = 1;     // 1..3, or 0 for colour only (no texture values)
   std::string radius_rule = "ceil3sigma";
   std::string border = "reflect101";
