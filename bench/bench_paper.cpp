@@ -573,9 +573,10 @@ plot::PlotOptions panel(const std::string& title, const std::string& xlabel, con
 
 struct VotingArgs {
   std::string train, exp2, exp3, exp4, md, images, work, device = "auto", model;
+  std::string title = "Experiments 2-5: the voting task", image_prefix = "voting-";
   int seeds = 5;
   uint64_t exp3_seed = 1;
-  bool variants = true;
+  bool variants = true, ground_truth_control = true;
   double alpha = 0.1;
 };
 
@@ -607,8 +608,8 @@ int run_voting(const VotingArgs& a) {
                            {"Experiment 4", perceive_dir(perceiver, a.exp4)}};
 
   std::ostringstream md;
-  md << "## Experiments 2-5: the voting task\n\n"
-     << "One model learned from `percepts/train` (N = 15, M = 10, Gabor set I, " << m.percepts.size()
+  md << "## " << a.title << "\n\n"
+     << "One model learned from `percepts/train` (" << m.params.describe() << ", " << m.percepts.size()
      << " percepts; " << (rep.stages.empty() ? "loaded" : "built") << " in " << fmt("%.1f", build_s)
      << " s); every frame of `exp2`, `exp3` and `exp4` perceived through it (4-connected blobs, "
         "every blob a chunk). Percepts are named by the majority ground-truth class of their "
@@ -779,7 +780,7 @@ int run_voting(const VotingArgs& a) {
       panels.push_back(plot::line_plot(pt, st));
     }
     // Layout: 3 weight panels, then learning curve, perceptron weights, test curve.
-    const std::string file = std::string("voting-") + slug[e] + ".png";
+    const std::string file = a.image_prefix + slug[e] + ".png";
     plot::write_png(a.images + "/" + file, plot::tile(panels, 3));
     md << "![" << exps[e].name << "](images/" << file << ")\n\n";
   }
@@ -848,8 +849,8 @@ int run_voting(const VotingArgs& a) {
     md << "\n";
   }
 
-  // Control: the voting task on ground-truth chunks.
-  {
+  // Control: the voting task on ground-truth chunks (does not depend on the model).
+  if (a.ground_truth_control) {
     const auto gvocab = ground_truth_vocab();
     PerceptNames ident;
     for (auto& n : gvocab) ident.by_model_name[n] = n;
@@ -937,8 +938,8 @@ int run_voting(const VotingArgs& a) {
       sr.thickness = 1;
       panels.push_back(plot::line_plot(p, {sr}));
     }
-    plot::write_png(a.images + "/voting-ground-truth.png", plot::tile(panels, 3));
-    md << "\n![ground-truth chunks](images/voting-ground-truth.png)\n\n";
+    plot::write_png(a.images + "/" + a.image_prefix + "ground-truth.png", plot::tile(panels, 3));
+    md << "\n![ground-truth chunks](images/" << a.image_prefix << "ground-truth.png)\n\n";
   }
 
   // Alpha = toolkit default, for the comparison with WM-SPEC.md's second block.
@@ -1186,11 +1187,15 @@ int main(int argc, char** argv) {
     c2->add_option("--images", v.images, "folder for the PNGs")->required();
     c2->add_option("--model", v.model, "model file: loaded when it exists, else built there");
     c2->add_option("--device", v.device, "auto|opencl|opencl:N|scalar");
+    c2->add_option("--title", v.title, "heading of the Markdown fragment");
+    c2->add_option("--image-prefix", v.image_prefix, "file-name prefix of the PNGs");
     c2->add_option("--seeds", v.seeds, "seeds per setting")->check(CLI::Range(1, 50));
     c2->add_option("--alpha", v.alpha, "WM learning rate")->check(CLI::Range(1e-9, 10.0));
     c2->add_option("--exp3-seed", v.exp3_seed, "make-hallway seed of the exp3 folder (for the variants)");
     bool no_variants = false;
     c2->add_flag("--no-variants", no_variants, "skip the distractor-share variants");
+    bool no_control = false;
+    c2->add_flag("--no-control", no_control, "skip the control on ground-truth chunks");
     RealArgs r;
     auto* c3 = app.add_subcommand("real", "Leave-one-out on real labelled frames");
     c3->add_option("--data", r.data, "folder with labels.csv")->required();
@@ -1202,6 +1207,7 @@ int main(int argc, char** argv) {
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-paper", rc)) return rc;
     util::set_log_level(log_level);
     v.variants = !no_variants;
+    v.ground_truth_control = !no_control;
     if (c1->parsed()) return run_exp1(e1);
     if (c2->parsed()) return run_voting(v);
     if (c3->parsed()) return run_real(r);

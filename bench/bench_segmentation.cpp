@@ -216,46 +216,58 @@ int main(int argc, char** argv) {
     std::printf(" goal |\n|---|---|---|");
     for (size_t i = 0; i < classes.size(); ++i) std::printf("---|");
     std::printf("---|\n");
-    std::vector<std::string> details;
+    std::vector<std::string> details, clean_rows;
     for (const Rule& r : rules) {
       if (!trees.count(r.mutual)) trees[r.mutual] = tree_of(tr.set, r.mutual);
       const percepts::Clustering cl = percepts::cluster_percepts(tr.set, trees[r.mutual], r.options);
       index::SearchTree st(db, cl.labels, index::SearchTreeOptions{});
       const int P = cl.clusters;
-      std::vector<std::vector<size_t>> cnt(static_cast<size_t>(P + 1), std::vector<size_t>(sim::kNumClasses, 0));
-      std::vector<size_t> per_class(sim::kNumClasses, 0), per_percept(static_cast<size_t>(P + 1), 0);
+      // Counts over every test window, and over the clean ones (majority class >= 80% of the
+      // window's pixels): a mixed window's majority is a coin toss for any per-window rule.
+      using Counts = std::vector<std::vector<size_t>>;
+      Counts cnt(static_cast<size_t>(P + 1), std::vector<size_t>(sim::kNumClasses, 0)), cnt_clean = cnt;
       for (size_t w = 0; w < te.set.rows(); ++w) {
         const int l = st.search(te.set, w).label;
         ++cnt[static_cast<size_t>(l)][static_cast<size_t>(te.truth[w])];
-        ++per_class[static_cast<size_t>(te.truth[w])];
-        ++per_percept[static_cast<size_t>(l)];
+        if (te.share[w] >= 0.8f) ++cnt_clean[static_cast<size_t>(l)][static_cast<size_t>(te.truth[w])];
       }
-      std::printf("| %s | %d | %s |", r.name.c_str(), P, pct(double(per_percept[0]) / te.set.rows()).c_str());
-      int met = 0;
-      for (int c : classes) {
-        int best = 0;
-        bool best_pure = false;
-        double best_cov = -1;
-        for (int p = 1; p <= P; ++p) {
-          if (!per_percept[p]) continue;
-          const double pur = double(cnt[p][c]) / per_percept[p], cov = per_class[c] ? double(cnt[p][c]) / per_class[c] : 0;
-          const bool pure = pur >= 0.8;
-          if ((pure && !best_pure) || (pure == best_pure && cov > best_cov)) {
-            best = p;
-            best_pure = pure;
-            best_cov = cov;
+      // " pur/cov |" per class (the best percept: the purity >= 80% one with the largest
+      // coverage, else the largest coverage) and " met/6 |".
+      auto score = [&](const Counts& n) {
+        std::vector<size_t> per_class(sim::kNumClasses, 0), per_percept(static_cast<size_t>(P + 1), 0);
+        for (int p = 0; p <= P; ++p)
+          for (int c = 0; c < sim::kNumClasses; ++c) per_class[c] += n[p][c], per_percept[p] += n[p][c];
+        std::string row;
+        int met = 0;
+        for (int c : classes) {
+          int best = 0;
+          bool best_pure = false;
+          double best_cov = -1;
+          for (int p = 1; p <= P; ++p) {
+            if (!per_percept[p] || !per_class[c]) continue;
+            const double pur = double(n[p][c]) / per_percept[p], cov = double(n[p][c]) / per_class[c];
+            const bool pure = pur >= 0.8;
+            if ((pure && !best_pure) || (pure == best_pure && cov > best_cov)) best = p, best_pure = pure, best_cov = cov;
           }
+          if (best == 0) {
+            row += " - |";
+            continue;
+          }
+          const double pur = double(n[best][c]) / per_percept[best], cov = double(n[best][c]) / per_class[c];
+          const bool ok = pur >= 0.8 && cov >= 0.6;
+          met += ok;
+          row += " " + pct(pur) + "/" + pct(cov) + (ok ? " ok" : "") + " |";
         }
-        if (best == 0 || per_class[c] == 0) {
-          std::printf(" - |");
-          continue;
-        }
-        const double pur = double(cnt[best][c]) / per_percept[best], cov = double(cnt[best][c]) / per_class[c];
-        const bool ok = pur >= 0.8 && cov >= 0.6;
-        met += ok;
-        std::printf(" %s/%s%s |", pct(pur).c_str(), pct(cov).c_str(), ok ? " ok" : "");
-      }
-      std::printf(" %d/6 |\n", met);
+        size_t all = 0;
+        for (size_t x : per_percept) all += x;
+        return "| " + r.name + " | " + std::to_string(P) + " | " + pct(all ? double(per_percept[0]) / all : 0) + " |" +
+               row + " " + std::to_string(met) + "/6 |";
+      };
+      std::printf("%s\n", score(cnt).c_str());
+      clean_rows.push_back(score(cnt_clean));
+      std::vector<size_t> per_percept(static_cast<size_t>(P + 1), 0);
+      for (int p = 0; p <= P; ++p)
+        for (size_t x : cnt[p]) per_percept[p] += x;
       // Details: every percept's test share and majority class.
       std::string d = r.name + ": train unassigned " + pct(double(std::count(cl.labels.begin(), cl.labels.end(), 0)) / cl.labels.size()) + "%;";
       for (int p = 1; p <= P; ++p) {
@@ -266,6 +278,8 @@ int main(int argc, char** argv) {
       }
       details.push_back(d);
     }
+    std::printf("\nthe same, clean test windows only (majority class >= 80%% of the pixels)\n");
+    for (const auto& row : clean_rows) std::printf("%s\n", row.c_str());
     std::printf("\nper rule: test share of each percept, its majority class (purity %%)\n");
     for (const auto& d : details) std::printf("  %s\n", d.c_str());
 
