@@ -81,7 +81,8 @@ static std::vector<int64_t> dense_coarse(const features::FeatureSet& s, size_t r
   for (int64_t k = s.hist_indptr[r]; k < s.hist_indptr[r + 1]; ++k) {
     const int b = s.hist_indices[k];
     const int h = b / (p.s_bins * p.v_bins), sv = (b / p.v_bins) % p.s_bins, v = b % p.v_bins;
-    d[static_cast<size_t>(((h / o.h_merge) * S + sv / o.s_merge) * V + v / o.v_merge)] += s.hist_counts[k];
+    const int hq = o.achromatic && sv / o.s_merge == 0 ? 0 : h / o.h_merge;  // achromatic: hue bin 0
+    d[static_cast<size_t>((hq * S + sv / o.s_merge) * V + v / o.v_merge)] += s.hist_counts[k];
   }
   const int dims[3] = {H, S, V};
   for (int axis = 0; axis < 3; ++axis) {
@@ -136,7 +137,9 @@ TEST(Coarsen, MatchesDenseBruteForce) {
       features::CoarsenOptions o;
       o.v_merge = vm;
       o.h_merge = vm == 3 ? 4 : 1;
+      o.s_merge = vm == 2 ? 2 : 1;
       o.soft_axes = soft;
+      o.achromatic = vm != 1;
       const features::FeatureSet c = features::coarsen(s, p, o);
       c.Check("coarsened");
       ASSERT_EQ(c.rows(), s.rows());
