@@ -87,6 +87,30 @@ TEST_F(EndToEnd, RuntimeLabelsTrainingWindowsLikeTheDatabase) {
   EXPECT_EQ(ov.size(), img.size());
 }
 
+// The recommended settings (coarse achromatic bins) travel through the model file: the
+// runtime extracts with them, so a training frame's windows get their stored labels back.
+TEST_F(EndToEnd, CoarseAchromaticBinsTravelThroughTheModel) {
+  pipeline::BuildOptions o;
+  o.images = (dir_ / "percepts" / "train").string();
+  o.out = (dir_ / "model-coarse.h5").string();
+  o.seed = 3;
+  features::parse_bins("10x5x5", o.params);
+  o.params.achromatic = true;
+  o.cluster.min_cluster_size = 0.005;
+  pipeline::build_model(o, nullptr);
+  const model::Model m = model::load_model(o.out);
+  EXPECT_TRUE(m.params.achromatic);
+  EXPECT_EQ(m.params.hist_bins(), 250);
+  EXPECT_EQ(m.database->hist_bins, 250);
+  EXPECT_GT(m.percepts.size(), 1u);
+  pipeline::Runtime rt(m, pipeline::RuntimeOptions{});
+  const pipeline::FrameResult r = rt.process(io::load_image(m.provenance.files[0]), "train0");
+  size_t same = 0;
+  const size_t n = r.perception.labels.labels.size();
+  for (size_t w = 0; w < n; ++w) same += r.perception.labels.labels[w] == m.labels[w];
+  EXPECT_GE(same, static_cast<size_t>(0.98 * n));
+}
+
 TEST_F(EndToEnd, OnlineLearningChangesTheMemoryAndSavesWhole) {
   pipeline::RuntimeOptions ro;
   ro.learn = true;
