@@ -1013,7 +1013,9 @@ int run_voting(const VotingArgs& a) {
 // Real frames: leave-one-out
 
 struct RealArgs {
-  std::string data, work, md, device = "auto";
+  std::string data, work, md, device = "auto", title = "Leave-one-out on the real frames";
+  features::FeatureParams params;  // the paper's unless --bins / --achromatic
+  double min_cluster_size = percepts::ClusterOptions{}.min_cluster_size;
   int seeds = 5;
   int overlays = 6;
 };
@@ -1035,7 +1037,13 @@ int run_real(const RealArgs& a) {
   const io::LabelTable table = io::read_labels(csv);
   pipeline::BuildReport rep;
   util::Stopwatch sw;
-  const model::Model m = build(csv, a.work + "/real-model.h5", features::FeatureParams{}, a.device, &rep);
+  pipeline::BuildOptions bo;
+  bo.images = csv;
+  bo.out = a.work + "/real-model.h5";
+  bo.device = a.device;
+  bo.params = a.params;
+  bo.cluster.min_cluster_size = a.min_cluster_size;
+  const model::Model m = pipeline::build_model(bo, &rep);
   const double build_s = sw.seconds();
   const auto vocab = m.percept_names();
   pipeline::PerceiveOptions po;
@@ -1049,8 +1057,9 @@ int run_real(const RealArgs& a) {
     nchunks.push_back(double(chunks.back().size()));
   }
   std::ostringstream md;
-  md << "## Leave-one-out on the real frames\n\n"
-     << table.paths.size() << " frames, percepts learned (unsupervised) from all of them: " << m.percepts.size()
+  md << "## " << a.title << "\n\n"
+     << table.paths.size() << " frames (" << m.params.describe() << ", min cluster size "
+     << a.min_cluster_size << "), percepts learned (unsupervised) from all of them: " << m.percepts.size()
      << " percepts, " << fmt("%.0f%%", 100.0 * double(rep.unassigned) / double(std::max<size_t>(1, rep.vectors)))
      << " of the " << rep.vectors << " training windows unassigned; model built in " << fmt("%.1f", build_s)
      << " s. Chunks per frame: median " << fmt("%.0f", util::median(nchunks)) << " (min "
@@ -1204,6 +1213,11 @@ int main(int argc, char** argv) {
     c3->add_option("--device", r.device, "auto|opencl|opencl:N|scalar");
     c3->add_option("--seeds", r.seeds, "WM seeds")->check(CLI::Range(1, 50));
     c3->add_option("--overlays", r.overlays, "overlays per target column")->check(CLI::Range(0, 1000));
+    c3->add_option("--title", r.title, "heading of the Markdown fragment");
+    c3->add_option_function<std::string>(
+        "--bins", [&r](const std::string& b) { features::parse_bins(b, r.params); }, "colour histogram bins HxSxV");
+    c3->add_flag("--achromatic", r.params.achromatic, "lowest saturation bin in hue bin 0");
+    c3->add_option("--min-cluster-size", r.min_cluster_size, "condensed rule: smallest percept (fraction)");
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-paper", rc)) return rc;
     util::set_log_level(log_level);
     v.variants = !no_variants;
