@@ -6,6 +6,7 @@
 #include "util/error.hpp"
 #include "util/h5.hpp"
 #include "util/rng.hpp"
+#include "util/wire.hpp"
 
 namespace wmscene::baselines {
 
@@ -14,11 +15,10 @@ void check_x(const std::vector<double>& x, size_t k, const std::string& what) {
   util::require(x.size() == k, what,
                 "vector has " + std::to_string(x.size()) + " values, expected " + std::to_string(k));
 }
-std::vector<double> finite_vec(hid_t g, const std::string& name, const std::string& where,
-                               hsize_t n) {
-  auto v = util::h5::read<double>(g, name, where, {n});
+void require_finite_n(const std::vector<double>& v, size_t n, const std::string& name, const std::string& where) {
+  util::require(v.size() == n, where + " " + name,
+                "has " + std::to_string(v.size()) + " values, expected " + std::to_string(n));
   for (double d : v) util::require(std::isfinite(d), where + " " + name, "value is not finite");
-  return v;
 }
 std::vector<std::string> vocab(const wm::VotingOptions& o, const std::vector<wm::VotingImage>& im) {
   return o.percepts.empty() ? wm::percept_vocabulary(im) : o.percepts;
@@ -74,14 +74,39 @@ void Perceptron::save(hid_t g) const {
 Perceptron Perceptron::load(hid_t g, const std::string& where) {
   const auto fmt = util::h5::read_attr_string(g, "format", where);
   util::require(fmt == "wmscene-perceptron", where + " format", "'" + fmt + "' is not wmscene-perceptron");
-  PerceptronOptions o;
-  o.alpha = util::h5::read_attr_double(g, "alpha", where);
-  try { o.Check(); } catch (const util::InputError& e) { throw util::InputError(where + ": " + e.what()); }
+  const double alpha = util::h5::read_attr_double(g, "alpha", where);
   const auto percepts = util::h5::read_strings(g, "percepts", where);
+  return from_stored(alpha, percepts, util::h5::read<double>(g, "weights", where, {percepts.size()}),
+                     util::h5::read<double>(g, "bias", where, {1}), where);
+}
+Perceptron Perceptron::from_stored(double alpha, const std::vector<std::string>& percepts,
+                                   std::vector<double> weights, const std::vector<double>& bias,
+                                   const std::string& where) {
+  PerceptronOptions o;
+  o.alpha = alpha;
+  try { o.Check(); } catch (const util::InputError& e) { throw util::InputError(where + ": " + e.what()); }
+  require_finite_n(weights, percepts.size(), "weights", where);
+  require_finite_n(bias, 1, "bias", where);
   Perceptron p(percepts, o);
-  p.w_ = finite_vec(g, "weights", where, percepts.size());
-  p.bias_ = finite_vec(g, "bias", where, 1)[0];
+  p.w_ = std::move(weights);
+  p.bias_ = bias[0];
   return p;
+}
+void Perceptron::write(util::wire::Writer& w) const {
+  w(opt_.alpha);
+  w(percepts_);
+  w(w_);
+  w(std::vector<double>{bias_});
+}
+Perceptron Perceptron::read(util::wire::Reader& r, const std::string& where) {
+  double alpha = 0;
+  std::vector<std::string> percepts;
+  std::vector<double> weights, bias;
+  r(alpha);
+  r(percepts);
+  r(weights);
+  r(bias);
+  return from_stored(alpha, percepts, std::move(weights), bias, where);
 }
 
 LinearSvm::LinearSvm(const std::vector<std::string>& percepts, const SvmOptions& o)
@@ -138,14 +163,39 @@ void LinearSvm::save(hid_t g) const {
 LinearSvm LinearSvm::load(hid_t g, const std::string& where) {
   const auto fmt = util::h5::read_attr_string(g, "format", where);
   util::require(fmt == "wmscene-linear-svm", where + " format", "'" + fmt + "' is not wmscene-linear-svm");
-  SvmOptions o;
-  o.c = util::h5::read_attr_double(g, "c", where);
-  try { o.Check(); } catch (const util::InputError& e) { throw util::InputError(where + ": " + e.what()); }
+  const double c = util::h5::read_attr_double(g, "c", where);
   const auto percepts = util::h5::read_strings(g, "percepts", where);
+  return from_stored(c, percepts, util::h5::read<double>(g, "weights", where, {percepts.size()}),
+                     util::h5::read<double>(g, "bias", where, {1}), where);
+}
+LinearSvm LinearSvm::from_stored(double c, const std::vector<std::string>& percepts,
+                                 std::vector<double> weights, const std::vector<double>& bias,
+                                 const std::string& where) {
+  SvmOptions o;
+  o.c = c;
+  try { o.Check(); } catch (const util::InputError& e) { throw util::InputError(where + ": " + e.what()); }
+  require_finite_n(weights, percepts.size(), "weights", where);
+  require_finite_n(bias, 1, "bias", where);
   LinearSvm s(percepts, o);
-  s.w_ = finite_vec(g, "weights", where, percepts.size());
-  s.b_ = finite_vec(g, "bias", where, 1)[0];
+  s.w_ = std::move(weights);
+  s.b_ = bias[0];
   return s;
+}
+void LinearSvm::write(util::wire::Writer& w) const {
+  w(opt_.c);
+  w(percepts_);
+  w(w_);
+  w(std::vector<double>{b_});
+}
+LinearSvm LinearSvm::read(util::wire::Reader& r, const std::string& where) {
+  double c = 0;
+  std::vector<std::string> percepts;
+  std::vector<double> weights, bias;
+  r(c);
+  r(percepts);
+  r(weights);
+  r(bias);
+  return from_stored(c, percepts, std::move(weights), bias, where);
 }
 
 BaselineResult run_perceptron_experiment(const std::vector<wm::VotingImage>& images,

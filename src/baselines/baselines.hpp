@@ -33,8 +33,15 @@ class Perceptron {
   const std::vector<std::string>& percepts() const { return percepts_; }
   void save(hid_t group) const;
   static Perceptron load(hid_t group, const std::string& where);
+  // The same content through util/wire.hpp (the isolated model loader), read through the
+  // same checks as load().
+  void write(util::wire::Writer& w) const;
+  static Perceptron read(util::wire::Reader& r, const std::string& where);
 
  private:
+  static Perceptron from_stored(double alpha, const std::vector<std::string>& percepts,
+                                std::vector<double> weights, const std::vector<double>& bias,
+                                const std::string& where);
   std::vector<std::string> percepts_;
   PerceptronOptions opt_;
   std::vector<double> w_;
@@ -58,8 +65,13 @@ class LinearSvm {
   double bias() const { return b_; }
   void save(hid_t group) const;
   static LinearSvm load(hid_t group, const std::string& where);
+  void write(util::wire::Writer& w) const;  // as Perceptron::write / read
+  static LinearSvm read(util::wire::Reader& r, const std::string& where);
 
  private:
+  static LinearSvm from_stored(double c, const std::vector<std::string>& percepts,
+                               std::vector<double> weights, const std::vector<double>& bias,
+                               const std::string& where);
   std::vector<std::string> percepts_;
   SvmOptions opt_;
   std::vector<double> w_;

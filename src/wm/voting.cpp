@@ -6,6 +6,7 @@
 
 #include "util/error.hpp"
 #include "util/h5.hpp"
+#include "util/wire.hpp"
 #include "util/rng.hpp"
 #include "util/timer.hpp"
 
@@ -139,13 +140,33 @@ void Voter::save(hid_t group) const {
 Voter Voter::load(hid_t group, const std::string& where) {
   WorkingMemory wm = WorkingMemory::load(group, where);
   auto percepts = util::h5::read_strings(group, "percepts", where);
+  const double sv = util::h5::read_attr_double(group, "state_value", where);
+  return from_stored(std::move(wm), std::move(percepts), sv, where);
+}
+
+Voter Voter::from_stored(WorkingMemory wm, std::vector<std::string> percepts, double sv,
+                         const std::string& where) {
   util::require(2 * percepts.size() == size_t(wm.options().chunk_size), where + " percepts",
                 "has " + std::to_string(percepts.size()) + " names, chunk_size is " +
                     std::to_string(wm.options().chunk_size));
   util::require(wm.options().state_size == 1, where + " state_size", "a voter has one state");
-  const double sv = util::h5::read_attr_double(group, "state_value", where);
   util::require(std::isfinite(sv), where + " state_value", "must be finite");
   return Voter(std::move(percepts), std::move(wm), sv);
+}
+
+void Voter::write(util::wire::Writer& w) const {
+  wm_.write(w);
+  w(percepts_);
+  w(state_value_);
+}
+
+Voter Voter::read(util::wire::Reader& r, const std::string& where) {
+  WorkingMemory wm = WorkingMemory::read(r, where);
+  std::vector<std::string> percepts;
+  r(percepts);
+  double sv = 0;
+  r(sv);
+  return from_stored(std::move(wm), std::move(percepts), sv, where);
 }
 
 // ---------------------------------------------------------------------------------------------

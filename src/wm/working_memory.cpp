@@ -11,6 +11,7 @@
 
 #include "util/error.hpp"
 #include "util/h5.hpp"
+#include "util/wire.hpp"
 
 namespace wmscene::wm {
 
@@ -970,22 +971,50 @@ WorkingMemory WorkingMemory::load(hid_t group, const std::string& where) {
   o.seed = parse_u64(h5::read_attr_string(group, "seed", where), where + " seed");
   o.separate_start_unit = int_attr("separate_start_unit", 0, 1) == 1;
   o.dense_limit = parse_u64(h5::read_attr_string(group, "dense_limit", where), where + " dense_limit");
+  const auto st = h5::read<double>(group, "state_weights", where, {hsize_t(o.state_size)});
+  const auto orw = h5::read<double>(group, "or_weights", where, {hsize_t(o.chunk_size) + 1});
+  const auto bias = h5::read<double>(group, "bias", where, {2});
+  std::vector<hsize_t> dims;
+  const auto units = h5::read<uint64_t>(group, "conj_units", where, {h5::kAny}, &dims);
+  const auto vals = h5::read<double>(group, "conj_weights", where, {dims[0]});
+  std::vector<std::string> names;
+  const bool has_names = h5::has(group, "feature_names");
+  if (has_names) names = h5::read_strings(group, "feature_names", where);
+  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, where);
+}
+
+namespace {
+// A stored memory may not make the loader allocate more dense conjunctive weights than this
+// (128 MiB; the default dense_limit is 2^21): a hostile model must not exhaust memory.
+constexpr uint64_t kMaxStoredDense = uint64_t(1) << 24;
+}  // namespace
+
+WorkingMemory WorkingMemory::from_stored(const Options& o, const std::vector<double>& st,
+                                         const std::vector<double>& orw, const std::vector<double>& bias,
+                                         const std::vector<uint64_t>& units, const std::vector<double>& vals,
+                                         const std::vector<std::string>* names, const std::string& where) {
   try {
     o.Check();
   } catch (const InputError& e) {
     throw InputError(where + ": " + e.what());
   }
-  WorkingMemory wm(o);
-  const auto st = h5::read<double>(group, "state_weights", where, {hsize_t(o.state_size)});
-  const auto orw = h5::read<double>(group, "or_weights", where, {hsize_t(o.chunk_size + 1)});
-  const auto bias = h5::read<double>(group, "bias", where, {2});
+  // Shapes before the memory is made: its size follows the options, these follow the data.
+  auto shape = [&](const std::vector<double>& v, uint64_t n, const char* name) {
+    util::require(v.size() == n, where + " " + name,
+                  "has " + std::to_string(v.size()) + " values, expected " + std::to_string(n));
+  };
+  shape(st, uint64_t(o.state_size), "state_weights");
+  shape(orw, uint64_t(o.chunk_size) + 1, "or_weights");
+  shape(bias, 2, "bias");
+  shape(vals, units.size(), "conj_weights");
+  util::require(!(o.conj_units() <= o.dense_limit && o.conj_units() > kMaxStoredDense), where + " dense_limit",
+                "a dense store of " + std::to_string(o.conj_units()) + " conjunctive weights is larger than " +
+                    std::to_string(kMaxStoredDense));
   require_finite(st, where + " state_weights");
   require_finite(orw, where + " or_weights");
   require_finite(bias, where + " bias");
-  std::vector<hsize_t> dims;
-  const auto units = h5::read<uint64_t>(group, "conj_units", where, {h5::kAny}, &dims);
-  const auto vals = h5::read<double>(group, "conj_weights", where, {dims[0]});
   require_finite(vals, where + " conj_weights");
+  WorkingMemory wm(o);
   for (size_t i = 0; i < units.size(); ++i) {
     util::require(units[i] < wm.U_, where + " conj_units",
                   "unit " + std::to_string(units[i]) + " >= (chunk_size+1)^capacity");
@@ -998,14 +1027,73 @@ WorkingMemory WorkingMemory::load(hid_t group, const std::string& where) {
   wm.start_unit_w_ = bias[1];
   for (size_t i = 0; i < units.size(); ++i)
     wm.add_conj_weight(units[i], vals[i] - wm.conj_weight(units[i]));
-  if (h5::has(group, "feature_names")) {
-    const auto names = h5::read_strings(group, "feature_names", where);
-    util::require(names.size() == wm.C_, where + " feature_names",
-                  "has " + std::to_string(names.size()) + " names, chunk_size is " +
+  if (names != nullptr) {
+    util::require(names->size() == wm.C_, where + " feature_names",
+                  "has " + std::to_string(names->size()) + " names, chunk_size is " +
                       std::to_string(wm.C_));
-    wm.feature_names_ = names;
+    wm.feature_names_ = *names;
   }
   return wm;
+}
+
+void WorkingMemory::write(util::wire::Writer& w) const {
+  const Options& o = opt_;
+  w(o.capacity);
+  w(o.chunk_size);
+  w(o.state_size);
+  w(static_cast<int32_t>(o.or_code));
+  w(o.alpha);
+  w(o.gamma);
+  w(o.lambda);
+  w(o.epsilon);
+  w(o.init_mean);
+  w(o.init_spread);
+  w(o.seed);
+  w(o.separate_start_unit);
+  w(o.dense_limit);
+  w(std::vector<double>(small_w_.begin(), small_w_.begin() + long(S_)));
+  w(std::vector<double>(small_w_.begin() + long(S_), small_w_.begin() + long(S_ + C_ + 1)));
+  w(std::vector<double>{small_w_[S_ + C_ + 1], start_unit_w_});
+  const auto units = changed_units();
+  std::vector<double> vals;
+  for (uint64_t u : units) vals.push_back(conj_weight(u));
+  w(units);
+  w(vals);
+  w(!feature_names_.empty());
+  w(feature_names_);
+}
+
+WorkingMemory WorkingMemory::read(util::wire::Reader& r, const std::string& where) {
+  Options o;
+  r(o.capacity);
+  r(o.chunk_size);
+  r(o.state_size);
+  int32_t or_code = 0;
+  r(or_code);
+  util::require(or_code >= 0 && or_code <= static_cast<int32_t>(OrCode::kNoisyOr), where + " or_code",
+                std::to_string(or_code) + " is not an OR code");
+  o.or_code = static_cast<OrCode>(or_code);
+  r(o.alpha);
+  r(o.gamma);
+  r(o.lambda);
+  r(o.epsilon);
+  r(o.init_mean);
+  r(o.init_spread);
+  r(o.seed);
+  r(o.separate_start_unit);
+  r(o.dense_limit);
+  std::vector<double> st, orw, bias, vals;
+  std::vector<uint64_t> units;
+  r(st);
+  r(orw);
+  r(bias);
+  r(units);
+  r(vals);
+  bool has_names = false;
+  r(has_names);
+  std::vector<std::string> names;
+  r(names);
+  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, where);
 }
 
 }  // namespace wmscene::wm

@@ -16,6 +16,11 @@
 
 #include "util/rng.hpp"
 
+namespace wmscene::util::wire {
+class Writer;
+class Reader;
+}  // namespace wmscene::util::wire
+
 namespace wmscene::wm {
 
 // Open-addressing map unit -> weight for the changed conjunctive weights (keys < 2^63).
@@ -192,6 +197,10 @@ class WorkingMemory {
   void save(hid_t group) const;
   // Validates every field (types, shapes, ranges, NaN); messages name where + field.
   static WorkingMemory load(hid_t group, const std::string& where);
+  // The same content through util/wire.hpp (the isolated model loader); read() makes the
+  // memory through the same checks as load().
+  void write(util::wire::Writer& w) const;
+  static WorkingMemory read(util::wire::Reader& r, const std::string& where);
 
  private:
   struct Input {  // a sparse input vector: global index -> value (bias included)
@@ -202,6 +211,13 @@ class WorkingMemory {
     std::vector<std::pair<int, double>> nz;  // non-zero features (general path)
   };
 
+  // What save() stores, checked (options, every shape against them, finite weights, units in
+  // range and ascending, one name per feature), then the memory; load() and read() end here.
+  static WorkingMemory from_stored(const Options& o, const std::vector<double>& state_weights,
+                                   const std::vector<double>& or_weights, const std::vector<double>& bias,
+                                   const std::vector<uint64_t>& conj_units,
+                                   const std::vector<double>& conj_weights,
+                                   const std::vector<std::string>* feature_names, const std::string& where);
   double conj_weight(uint64_t unit) const;
   void add_conj_weight(uint64_t unit, double delta);
   double value_of(const Input& x) const;
