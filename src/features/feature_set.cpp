@@ -49,6 +49,7 @@ void FeatureSet::Check(const std::string& where) const {
   for (size_t r = 0; r < n; ++r) {
     const int64_t b = hist_indptr[r], e = hist_indptr[r + 1];
     if (e < b) bad("hist_indptr", "decreases at row " + std::to_string(r));
+    if (e > static_cast<int64_t>(hist_indices.size())) bad("hist_indptr", "runs past the indices at row " + std::to_string(r));
     int64_t sum = 0;
     for (int64_t k = b; k < e; ++k) {
       if (hist_indices[k] < 0 || hist_indices[k] >= hist_bins) bad("hist_indices", "bin out of range at row " + std::to_string(r));

@@ -145,6 +145,16 @@ SearchTree SearchTree::from_arrays(std::shared_ptr<const features::FeatureSet> d
   return tree;
 }
 
+void SearchTree::check_arrays(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
+                              TreeArrays arrays, const SearchTreeOptions& options) {
+  options.Check();
+  util::require(db != nullptr, "search_tree", "no database");
+  SearchTree tree(std::move(db), std::move(labels), std::move(arrays), options);
+  tree.options_.branching = tree.t_.branching;
+  tree.options_.leaf_size = tree.t_.leaf_size;
+  tree.validate();
+}
+
 void SearchTree::validate() const {
   const TreeArrays& t = t_;
   auto bad = [](const std::string& field, const std::string& why) {

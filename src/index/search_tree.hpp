@@ -59,6 +59,9 @@ class SearchTree : public NearestNeighbour {
   // in exactly one leaf, acyclic, pure labels consistent) and throws InputError naming it.
   static SearchTree from_arrays(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
                                 TreeArrays arrays, const SearchTreeOptions& options = {});
+  // The same checks without building the tree's search copies (a model loader's validation).
+  static void check_arrays(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
+                           TreeArrays arrays, const SearchTreeOptions& options = {});
 
   Neighbour search(const features::FeatureSet& query, size_t row) const override;
   // The same with another leaf budget (checks >= 1).
