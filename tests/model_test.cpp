@@ -1,8 +1,10 @@
 // model: the HDF5 model file round trip and hostile model files (every corruption must end in
 // an InputError naming the field, never a crash); the features file round trip and corruption.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +16,7 @@
 #include "model/model.hpp"
 #include "util/error.hpp"
 #include "util/h5.hpp"
+#include "util/isolate.hpp"
 #include "util/rng.hpp"
 
 using namespace wmscene;
@@ -65,6 +68,82 @@ model::Model small_model() {
   m.target_column = "target";
   return m;
 }
+
+// Every field of two models (the classifiers through their public state).
+void expect_same_model(const model::Model& a, const model::Model& b) {
+  EXPECT_TRUE(a.params == b.params);
+  const auto &da = *a.database, &db = *b.database;
+  EXPECT_EQ(da.hist_bins, db.hist_bins);
+  EXPECT_EQ(da.texture_dims, db.texture_dims);
+  EXPECT_EQ(da.window_pixels, db.window_pixels);
+  EXPECT_EQ(da.hist_indptr, db.hist_indptr);
+  EXPECT_EQ(da.hist_indices, db.hist_indices);
+  EXPECT_EQ(da.hist_counts, db.hist_counts);
+  EXPECT_EQ(da.texture, db.texture);
+  EXPECT_EQ(a.labels, b.labels);
+  EXPECT_EQ(a.frame_of, b.frame_of);
+  ASSERT_EQ(a.percepts.size(), b.percepts.size());
+  for (size_t i = 0; i < a.percepts.size(); ++i) {
+    EXPECT_EQ(a.percepts[i].id, b.percepts[i].id);
+    EXPECT_EQ(a.percepts[i].name, b.percepts[i].name);
+    EXPECT_EQ(a.percepts[i].bgr, b.percepts[i].bgr);
+    EXPECT_EQ(a.percepts[i].size, b.percepts[i].size);
+    EXPECT_EQ(a.percepts[i].frames, b.percepts[i].frames);
+    EXPECT_EQ(a.percepts[i].exemplar, b.percepts[i].exemplar);
+  }
+  EXPECT_EQ(a.tree.branching, b.tree.branching);
+  EXPECT_EQ(a.tree.leaf_size, b.tree.leaf_size);
+  EXPECT_EQ(a.tree.centre, b.tree.centre);
+  EXPECT_EQ(a.tree.child_begin, b.tree.child_begin);
+  EXPECT_EQ(a.tree.child_count, b.tree.child_count);
+  EXPECT_EQ(a.tree.member_begin, b.tree.member_begin);
+  EXPECT_EQ(a.tree.member_count, b.tree.member_count);
+  EXPECT_EQ(a.tree.label, b.tree.label);
+  EXPECT_EQ(a.tree.members, b.tree.members);
+  EXPECT_EQ(a.tree_options.branching, b.tree_options.branching);
+  EXPECT_EQ(a.tree_options.leaf_size, b.tree_options.leaf_size);
+  EXPECT_EQ(a.tree_options.seed, b.tree_options.seed);
+  EXPECT_EQ(a.tree_options.checks, b.tree_options.checks);
+  ASSERT_EQ(a.voter.has_value(), b.voter.has_value());
+  if (a.voter) {
+    const wm::WorkingMemory &wa = a.voter->wm(), &wb = b.voter->wm();
+    EXPECT_EQ(a.voter->percepts(), b.voter->percepts());
+    EXPECT_EQ(wa.feature_names(), wb.feature_names());
+    EXPECT_EQ(wa.options().capacity, wb.options().capacity);
+    EXPECT_EQ(wa.options().chunk_size, wb.options().chunk_size);
+    EXPECT_EQ(wa.options().seed, wb.options().seed);
+    EXPECT_EQ(wa.options().alpha, wb.options().alpha);
+    EXPECT_EQ(wa.options().separate_start_unit, wb.options().separate_start_unit);
+    EXPECT_EQ(wa.changed_units(), wb.changed_units());
+    ASSERT_EQ(wa.num_weights(), wb.num_weights());
+    for (uint64_t g = 0; g < wa.num_weights(); ++g) ASSERT_EQ(wa.weight(g), wb.weight(g)) << g;
+  }
+  ASSERT_EQ(a.perceptron.has_value(), b.perceptron.has_value());
+  if (a.perceptron) {
+    EXPECT_EQ(a.perceptron->percepts(), b.perceptron->percepts());
+    EXPECT_EQ(a.perceptron->weights(), b.perceptron->weights());
+    EXPECT_EQ(a.perceptron->bias(), b.perceptron->bias());
+  }
+  ASSERT_EQ(a.svm.has_value(), b.svm.has_value());
+  if (a.svm) {
+    EXPECT_EQ(a.svm->weights(), b.svm->weights());
+    EXPECT_EQ(a.svm->bias(), b.svm->bias());
+  }
+  EXPECT_EQ(a.target_column, b.target_column);
+  EXPECT_EQ(a.provenance.files, b.provenance.files);
+  EXPECT_EQ(a.provenance.hashes, b.provenance.hashes);
+  EXPECT_EQ(a.provenance.seed, b.provenance.seed);
+  EXPECT_EQ(a.provenance.tool_version, b.provenance.tool_version);
+  EXPECT_EQ(a.provenance.created, b.provenance.created);
+  EXPECT_EQ(a.provenance.options, b.provenance.options);
+}
+
+void expect_no_child_left() {
+  errno = 0;
+  EXPECT_EQ(waitpid(-1, nullptr, WNOHANG), -1) << "a child process is left";
+  EXPECT_EQ(errno, ECHILD);
+}
+
 
 class ModelTest : public ::testing::Test {
  protected:
@@ -360,11 +439,152 @@ TEST_F(ModelTest, FeaturesFileRoundTripAndCorruption) {
              }),
              "texture");
   EXPECT_HAS(corrupt("f6.h5", [&](hid_t r) { h5::write_attr(r, "gabor_set", int64_t(7)); }), "gabor_set");
+  EXPECT_HAS(corrupt("f7.h5", [&](hid_t r) { h5::write_attr(r, "achromatic", int64_t(2)); }), "achromatic");
+  {  // The achromatic option round-trips; a file written before it existed (no attribute) reads as off.
+    features::FeatureParams pa;
+    pa.achromatic = true;
+    const std::string pa_path = (dir_ / "fa.h5").string();
+    features::write_features_file(pa_path, features::extract_scalar(img, pa), "random.png");
+    EXPECT_TRUE(features::read_features_file(pa_path).params.achromatic);
+    {
+      h5::Handle file(H5Fopen(pa_path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+      ASSERT_GE(H5Adelete(file.id(), "achromatic"), 0);
+    }
+    EXPECT_FALSE(features::read_features_file(pa_path).params.achromatic);
+  }
   std::ifstream in(path, std::ios::binary);
   const std::string bytes(std::istreambuf_iterator<char>(in), {});
   const std::string cut = (dir_ / "fcut.h5").string();
   std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
   EXPECT_THROW(features::read_features_file(cut), util::InputError);
+}
+
+// The isolated loader (the child reads the HDF5 file, the parent decodes and validates the
+// wire form) gives exactly what the in-process loader gives: every field, trained classifiers
+// included.
+TEST_F(ModelTest, IsolatedLoadKeepsEveryField) {
+  model::Model rich = *model_;
+  const auto names = rich.percept_names();
+  for (uint64_t u = 1; u < 40; u += 3) {  // learned conjunctive weights (sparse in the file)
+    auto& w = rich.voter->wm();
+    w.set_weight(w.conj_offset() + u, 0.5 + 0.01 * static_cast<double>(u));
+  }
+  rich.perceptron.emplace(names);
+  rich.perceptron->train({1, 0, 1}, true);
+  rich.perceptron->train({0, 1, 0}, false);
+  rich.svm.emplace(names);
+  rich.svm->train({{1, 0, 1}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}}, {true, false, true, false});
+  rich.provenance.created = model::utc_now_iso8601();
+  const std::string p = (dir_ / "rich.h5").string();
+  model::save_model(rich, p);
+  const model::Model in_process = model::load_model_in_process(p);
+  const model::Model isolated = model::load_model(p);
+  expect_same_model(in_process, isolated);
+  expect_same_model(rich, isolated);
+  EXPECT_EQ(model::model_to_wire(in_process), model::model_to_wire(isolated));
+  expect_no_child_left();
+}
+
+// The files that crash or hang libhdf5 1.10.8 in process (found by fuzz-model and
+// fuzz-features) end in an InputError naming the file, through both isolated loaders.
+TEST_F(ModelTest, FilesThatCrashLibhdf5AreContained) {
+  const fs::path dir = fs::path(WMSCENE_SOURCE_DIR) / "fuzz" / "hdf5-crashes";
+  util::IsolateOptions o;
+  o.timeout_s = 5;  // the hang takes far longer; the default is 30 s
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string p = e.path().string();
+    ++files;
+    for (int kind = 0; kind < 2; ++kind) {
+      try {
+        if (kind == 0)
+          (void)model::load_model(p, o);
+        else
+          (void)features::read_features_file(p, o);
+        ADD_FAILURE() << p << " loaded";
+      } catch (const util::InputError& err) {
+        EXPECT_HAS(err.what(), p);
+      }
+    }
+  }
+  EXPECT_EQ(files, 3u);
+  expect_no_child_left();
+}
+
+// The parent's side of the trust boundary: a cut or bit-flipped wire buffer decodes to an
+// InputError or to a model that passed validate_model, never to a crash or a bad model.
+TEST_F(ModelTest, CorruptWireBuffersAreRefused) {
+  const std::string good = model::model_to_wire(*model_);
+  EXPECT_NO_THROW(model::model_from_wire(good, "m.h5"));
+  for (size_t n = 0; n < good.size(); n += n < 256 ? 1 : good.size() / 97)
+    EXPECT_THROW(model::model_from_wire(good.substr(0, n), "m.h5"), util::InputError) << n;
+  EXPECT_THROW(model::model_from_wire(good + '\0', "m.h5"), util::InputError);
+  util::Rng rng(11);
+  size_t refused = 0;
+  for (int i = 0; i < 400; ++i) {
+    std::string bad = good;
+    // Bits in the first 4 KiB (header, parameters, the database's counts and indices) and
+    // anywhere.
+    const size_t at = i % 2 == 0 ? rng.below(std::min<size_t>(4096, bad.size())) : rng.below(bad.size());
+    bad[at] = static_cast<char>(bad[at] ^ (1 << rng.below(8)));
+    try {
+      const model::Model m = model::model_from_wire(bad, "m.h5");
+      model::validate_model(m, "m.h5");  // what came through is valid
+      (void)m.search_tree();
+    } catch (const util::InputError& e) {
+      EXPECT_HAS(e.what(), "m.h5");
+      ++refused;
+    }
+  }
+  EXPECT_GT(refused, 50u);
+  // A features buffer is not a model, and the other way round.
+  features::FeatureParams fp;
+  cv::Mat img(40, 40, CV_8UC3, cv::Scalar(10, 200, 30));
+  const std::string fw = features::features_to_wire(features::extract_scalar(img, fp));
+  EXPECT_THROW(model::model_from_wire(fw, "m.h5"), util::InputError);
+  EXPECT_THROW(features::features_from_wire(good, "f.h5"), util::InputError);
+  EXPECT_NO_THROW(features::features_from_wire(fw, "f.h5"));
+  for (size_t n = 0; n < fw.size(); n += 1 + n / 8)
+    EXPECT_THROW(features::features_from_wire(fw.substr(0, n), "f.h5"), util::InputError) << n;
+}
+
+// validate_model is the one check of a model in memory: it catches what the HDF5 reader's
+// shapes would have caught too, for a model that comes from anywhere.
+TEST_F(ModelTest, ValidateModelChecksTheShapesAgainstEachOther) {
+  auto error = [](const model::Model& m) {
+    try {
+      model::validate_model(m, "m.h5");
+    } catch (const util::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("valid");
+  };
+  EXPECT_EQ(error(*model_), "valid");
+  model::Model m = *model_;
+  m.labels.pop_back();
+  EXPECT_HAS(error(m), "m.h5:/database: labels or frame");
+  m = *model_;
+  auto db = std::make_shared<features::FeatureSet>(*m.database);
+  db->hist_indptr[2] = static_cast<int64_t>(db->hist_indices.size()) + 100;  // past the end mid-way
+  m.database = db;
+  EXPECT_HAS(error(m), "hist_indptr");
+  m = *model_;
+  m.params.gabor_set = 2;  // T = 16, the database holds 40
+  EXPECT_HAS(error(m), "differ from /features");
+  m = *model_;
+  m.tree_options.leaf_size = m.tree.leaf_size + 1;
+  EXPECT_HAS(error(m), "m.h5:/tree");
+  m = *model_;
+  m.percepts[1].name = "";
+  EXPECT_HAS(error(m), "m.h5:/percepts:name");
+}
+
+// A child that returns garbage instead of a model: the parent refuses it.
+TEST_F(ModelTest, AChildReturningGarbageIsRefused) {
+  const std::string p = (dir_ / "good.h5").string();
+  const util::IsolatedResult r = util::run_isolated(p, [] { return std::string(1000, '\x5a'); });
+  EXPECT_THROW(model::model_from_wire(r.bytes(), p), util::InputError);
+  expect_no_child_left();
 }
 
 }  // namespace

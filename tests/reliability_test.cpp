@@ -282,6 +282,12 @@ TEST_F(Reliability, HostileModels) {
   }
   expect_refused(bin_dir() + "/runtime --log-level quiet --model " + path("tree.h5") + " --input " + first_frame_ + " --output " + out,
                  out, {"tree.h5", "/tree"});
+  // A file on which libhdf5 1.10.8 itself overflows a heap buffer (found by fuzz-model): the
+  // model is read in a child process, so the runtime refuses it like any bad file (under ASan
+  // the child's crash is reported as "the HDF5 reader crashed on this file").
+  const std::string hostile = WMSCENE_SOURCE_DIR "/fuzz/hdf5-crashes/model-attr-overflow.h5";
+  expect_refused(bin_dir() + "/runtime --log-level quiet --model " + hostile + " --input " + first_frame_ + " --output " + out,
+                 out, {"model-attr-overflow.h5"});
 }
 
 TEST_F(Reliability, ModelWindowLargerThanTheFrames) {

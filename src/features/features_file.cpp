@@ -15,6 +15,7 @@ void write_params(hid_t obj, const FeatureParams& p) {
   h5::write_attr(obj, "h_bins", int64_t(p.h_bins));
   h5::write_attr(obj, "s_bins", int64_t(p.s_bins));
   h5::write_attr(obj, "v_bins", int64_t(p.v_bins));
+  h5::write_attr(obj, "achromatic", int64_t(p.achromatic ? 1 : 0));
   h5::write_attr(obj, "gabor_set", int64_t(p.gabor_set));
   h5::write_attr(obj, "radius_rule", p.radius_rule);
   h5::write_attr(obj, "border", p.border);
@@ -34,18 +35,27 @@ FeatureParams read_params(hid_t obj, const std::string& where) {
   p.h_bins = small_int("h_bins");
   p.s_bins = small_int("s_bins");
   p.v_bins = small_int("v_bins");
+  if (h5::has_attr(obj, "achromatic")) {  // absent in files written before it existed: off
+    const int a = small_int("achromatic");
+    if (a != 0 && a != 1) throw util::InputError(where + ": attribute 'achromatic' must be 0 or 1");
+    p.achromatic = a == 1;
+  }
   p.gabor_set = small_int("gabor_set");
   p.radius_rule = h5::read_attr_string(obj, "radius_rule", where);
   p.border = h5::read_attr_string(obj, "border", where);
   p.texture_norm = h5::read_attr_string(obj, "texture_norm", where);
+  validate_params(p, where);
+  if (small_int("texture_dims") != p.texture_dims())
+    throw util::InputError(where + ": attribute 'texture_dims' does not match gabor_set");
+  return p;
+}
+
+void validate_params(const FeatureParams& p, const std::string& where) {
   try {
     p.Check();
   } catch (const util::InputError& e) {
     throw util::InputError(where + ": feature parameters: " + e.what());
   }
-  if (small_int("texture_dims") != p.texture_dims())
-    throw util::InputError(where + ": attribute 'texture_dims' does not match gabor_set");
-  return p;
 }
 
 void write_features_file(const std::string& path, const FrameFeatures& f, const std::string& source) {
@@ -71,7 +81,39 @@ void write_features_file(const std::string& path, const FrameFeatures& f, const 
   out.commit();
 }
 
-FrameFeatures read_features_file(const std::string& path) {
+namespace {
+
+// A layout change of these structs must reach wire_fields / wire_set_fields (features_file.hpp)
+// and frame_fields below; these sizes are here to say so when it happens.
+static_assert(sizeof(FeatureParams) == 8 * sizeof(int) + 3 * sizeof(std::string),  // 6 ints, a bool, padding
+              "FeatureParams changed: carry the new field in wire_fields (features_file.hpp), "
+              "write_params and read_params, then update this check");
+static_assert(sizeof(FeatureSet) == 4 * sizeof(int) + 4 * sizeof(std::vector<int>),
+              "FeatureSet changed: carry the new field in wire_set_fields (features_file.hpp), "
+              "then update this check");
+static_assert(sizeof(WindowGrid) == 4 * sizeof(int) && sizeof(FrameFeatures) ==
+                  sizeof(FeatureParams) + sizeof(WindowGrid) + sizeof(FeatureSet),
+              "WindowGrid / FrameFeatures changed: carry the new field in frame_fields "
+              "(features_file.cpp), then update this check");
+
+template <class IO, class F>
+void frame_fields(IO& io, F& f) {
+  wire_fields(io, f.params);
+  io(f.grid.cols);
+  io(f.grid.rows);
+  io(f.grid.window);
+  io(f.grid.shift);
+  wire_set_fields(io, f.set);
+}
+
+void check_grid(int64_t cols, int64_t rows, const std::string& where) {
+  if (cols < 1 || rows < 1 || cols > 100000 || rows > 100000 || cols * rows > 50000000)
+    throw util::InputError(where + ": grid_cols / grid_rows out of range");
+}
+
+// The HDF5 part: every dataset's type and shape checked before it is allocated; the rest of
+// the checks are validate_frame_features'.
+FrameFeatures read_features_hdf5(const std::string& path) {
   h5::Handle file = h5::open_file(path);
   const hid_t root = file.id();
   const std::string where = path;
@@ -86,8 +128,7 @@ FrameFeatures read_features_file(const std::string& path) {
   f.params = read_params(root, where);
   const int64_t cols = h5::read_attr_int(root, "grid_cols", where);
   const int64_t rows = h5::read_attr_int(root, "grid_rows", where);
-  if (cols < 1 || rows < 1 || cols > 100000 || rows > 100000 || cols * rows > 50000000)
-    throw util::InputError(where + ": grid_cols / grid_rows out of range");
+  check_grid(cols, rows, where);
   f.grid.cols = static_cast<int>(cols);
   f.grid.rows = static_cast<int>(rows);
   f.grid.window = f.params.window;
@@ -109,7 +150,56 @@ FrameFeatures read_features_file(const std::string& path) {
       throw util::InputError(where + ":hist_values: entry " + std::to_string(k) + " is not a count / N^2");
     s.hist_counts[k] = static_cast<uint16_t>(std::lround(c));
   }
+  return f;
+}
+
+}  // namespace
+
+void validate_frame_features(const FrameFeatures& f, const std::string& where) {
+  validate_params(f.params, where);
+  check_grid(f.grid.cols, f.grid.rows, where);
+  if (f.grid.window != f.params.window || f.grid.shift != f.params.shift)
+    throw util::InputError(where + ": the grid's window / shift differ from the feature parameters");
+  const FeatureSet& s = f.set;
+  if (s.hist_bins != f.params.hist_bins() || s.texture_dims != f.params.texture_dims() ||
+      s.window_pixels != f.params.window * f.params.window)
+    throw util::InputError(where + ": the feature set's bins, T or N^2 differ from the feature parameters");
+  if (s.hist_indptr.size() != static_cast<size_t>(f.grid.count()) + 1)
+    throw util::InputError(where + ":hist_indptr: " + std::to_string(s.hist_indptr.size()) + " entries, expected windows + 1 = " +
+                           std::to_string(f.grid.count() + 1));
   s.Check(where);
+}
+
+FrameFeatures read_features_file_in_process(const std::string& path) {
+  FrameFeatures f = read_features_hdf5(path);
+  validate_frame_features(f, path);
+  return f;
+}
+
+FrameFeatures read_features_file(const std::string& path, const util::IsolateOptions& options) {
+  util::IsolateOptions o = options;
+  o.reader = "the HDF5 reader";
+  const util::IsolatedResult r = util::run_isolated_stream(path, [&](const util::ResultSink& out) {
+    const FrameFeatures f = read_features_hdf5(path);
+    util::wire::Writer w("features", out);
+    frame_fields(w, f);
+    w.finish();
+  }, o);
+  return features_from_wire(r.bytes(), path);
+}
+
+std::string features_to_wire(const FrameFeatures& f) {
+  util::wire::Writer w("features");
+  frame_fields(w, f);
+  return w.take();
+}
+
+FrameFeatures features_from_wire(std::string_view bytes, const std::string& where) {
+  util::wire::Reader r(bytes, "features", where + ": wire result");
+  FrameFeatures f;
+  frame_fields(r, f);
+  r.finish();
+  validate_frame_features(f, where);
   return f;
 }
 

@@ -6,6 +6,8 @@
 
 #include "features/feature_set.hpp"
 #include "util/h5.hpp"
+#include "util/isolate.hpp"
+#include "util/wire.hpp"
 
 namespace wmscene::features {
 
@@ -15,9 +17,51 @@ constexpr int kFeaturesFormatVersion = 1;
 void write_params(hid_t obj, const FeatureParams& p);
 FeatureParams read_params(hid_t obj, const std::string& where);
 
+// The fields of FeatureParams / FeatureSet in one order for both directions of util/wire.hpp
+// (io: a wire::Writer with P const, or a wire::Reader). A new field is one line here (and one
+// in write_params / read_params for the files).
+template <class IO, class P>
+void wire_fields(IO& io, P& p) {
+  io(p.window);
+  io(p.shift);
+  io(p.h_bins);
+  io(p.s_bins);
+  io(p.v_bins);
+  io(p.achromatic);
+  io(p.gabor_set);
+  io(p.radius_rule);
+  io(p.border);
+  io(p.texture_norm);
+}
+template <class IO, class S>
+void wire_set_fields(IO& io, S& s) {
+  io(s.hist_bins);
+  io(s.texture_dims);
+  io(s.window_pixels);
+  io(s.hist_indptr);
+  io(s.hist_indices);
+  io(s.hist_counts);
+  io(s.texture);
+}
+// FeatureParams::Check(), with messages naming where.
+void validate_params(const FeatureParams& p, const std::string& where);
+
 // Written atomically (temporary file + rename).
 void write_features_file(const std::string& path, const FrameFeatures& f, const std::string& source);
-// Validates every field; InputError naming the file and field otherwise.
-FrameFeatures read_features_file(const std::string& path);
+
+// Reads path in a child process (util::run_isolated: a crash or hang inside libhdf5 on a
+// corrupt or hostile file becomes an InputError), then decodes and validates the child's result
+// here (features_from_wire). What the executables call.
+FrameFeatures read_features_file(const std::string& path, const util::IsolateOptions& options = {});
+// The same in this process: read + validate_frame_features. For the child itself and for tests;
+// a hostile file can crash libhdf5 (and so this process) here.
+FrameFeatures read_features_file_in_process(const std::string& path);
+// Every check of a features file's content in memory (parameters, grid, the set's shapes and
+// values against both); InputError naming where and the field. Both readers run it.
+void validate_frame_features(const FrameFeatures& f, const std::string& where);
+
+// The wire form (util/wire.hpp) of a features file's content; from_wire decodes and validates.
+std::string features_to_wire(const FrameFeatures& f);
+FrameFeatures features_from_wire(std::string_view bytes, const std::string& where);
 
 }  // namespace wmscene::features

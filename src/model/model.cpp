@@ -7,6 +7,7 @@
 #include "util/error.hpp"
 #include "util/fs.hpp"
 #include "util/h5.hpp"
+#include "util/wire.hpp"
 
 namespace wmscene::model {
 
@@ -122,14 +123,6 @@ void write_model_body(hid_t root, const Model& m) {
   }
 }
 
-int64_t bounded_int(hid_t obj, const char* name, const std::string& where, int64_t lo, int64_t hi) {
-  const int64_t v = h5::read_attr_int(obj, name, where);
-  if (v < lo || v > hi)
-    throw InputError(where + ": attribute '" + name + "' = " + std::to_string(v) + " is outside " +
-                     std::to_string(lo) + ".." + std::to_string(hi));
-  return v;
-}
-
 }  // namespace
 
 void save_model(const Model& m, const std::string& path) {
@@ -143,7 +136,114 @@ void save_model(const Model& m, const std::string& path) {
   out.commit();
 }
 
-Model load_model(const std::string& path) {
+namespace {
+
+// A layout change of these structs must reach the wire form below (model_fields and its
+// helpers); the sizes are checked here to say so when it happens (every member is 8-byte
+// aligned, so the sums hold without padding).
+static_assert(sizeof(Model) ==
+                  sizeof(features::FeatureParams) + sizeof(std::shared_ptr<features::FeatureSet>) +
+                      3 * sizeof(std::vector<int32_t>) + sizeof(index::TreeArrays) +
+                      sizeof(index::SearchTreeOptions) + sizeof(std::optional<wm::Voter>) +
+                      sizeof(std::optional<baselines::Perceptron>) +
+                      sizeof(std::optional<baselines::LinearSvm>) + sizeof(std::string) + sizeof(Provenance),
+              "Model changed: carry the new field in model_fields (model.cpp), check it in "
+              "validate_model, then update this check");
+static_assert(sizeof(Percept) == 8 + sizeof(std::string) + 8 + 8 + sizeof(std::vector<int32_t>) + 8,
+              "Percept changed: carry the new field in percept_fields (model.cpp), then update this check");
+static_assert(sizeof(Provenance) == 2 * sizeof(std::vector<std::string>) + 8 + 3 * sizeof(std::string),
+              "Provenance changed: carry the new field in provenance_fields (model.cpp), then update this check");
+static_assert(sizeof(index::TreeArrays) == 2 * sizeof(int32_t) + 7 * sizeof(std::vector<int64_t>),
+              "TreeArrays changed: carry the new field in tree_fields (model.cpp), then update this check");
+
+// The wire form (util/wire.hpp): one list of fields per struct for both directions (IO is a
+// wire::Writer with const structs, or a wire::Reader). A new field is one line here.
+template <class IO, class P>
+void percept_fields(IO& io, P& p) {
+  io(p.id);
+  io(p.name);
+  io(p.bgr);
+  io(p.size);
+  io(p.frames);
+  io(p.exemplar);
+}
+constexpr size_t kPerceptMinBytes = 4 + 8 + 3 + 8 + 8 + 8;
+
+template <class IO, class P>
+void provenance_fields(IO& io, P& p) {
+  io(p.files);
+  io(p.hashes);
+  io(p.seed);
+  io(p.tool_version);
+  io(p.created);
+  io(p.options);
+}
+
+template <class IO, class T>
+void tree_fields(IO& io, T& t) {
+  io(t.branching);
+  io(t.leaf_size);
+  io(t.centre);
+  io(t.child_begin);
+  io(t.child_count);
+  io(t.member_begin);
+  io(t.member_count);
+  io(t.label);
+  io(t.members);
+}
+
+// An optional classifier: a flag, then the object's own write / read (which validates).
+template <class IO, class C>
+void classifier_field(IO& io, C& c, const std::string& where) {
+  bool has = c.has_value();
+  io(has);
+  if (!has) return;
+  if constexpr (IO::kReading)
+    c.emplace(C::value_type::read(io, where));
+  else
+    c->write(io);
+}
+
+template <class IO, class M>
+void model_fields(IO& io, M& m, const std::string& where) {
+  features::wire_fields(io, m.params);
+  if constexpr (IO::kReading) {
+    auto db = std::make_shared<features::FeatureSet>();
+    features::wire_set_fields(io, *db);
+    m.database = std::move(db);
+  } else {
+    features::wire_set_fields(io, *m.database);
+  }
+  io(m.labels);
+  io(m.frame_of);
+  util::wire::list(io, m.percepts, kPerceptMinBytes, [](IO& i, auto& p) { percept_fields(i, p); });
+  tree_fields(io, m.tree);
+  // The stored tree options (the others are not in the file either).
+  io(m.tree_options.branching);
+  io(m.tree_options.leaf_size);
+  io(m.tree_options.seed);
+  io(m.tree_options.checks);
+  const std::string c = where + ":/classifiers";
+  classifier_field(io, m.voter, c + "/wm");
+  classifier_field(io, m.perceptron, c + "/perceptron");
+  classifier_field(io, m.svm, c + "/svm");
+  io(m.target_column);
+  provenance_fields(io, m.provenance);
+}
+
+void check_range(int64_t v, const char* name, const std::string& where, int64_t lo, int64_t hi) {
+  if (v < lo || v > hi)
+    throw InputError(where + ": attribute '" + name + "' = " + std::to_string(v) + " is outside " +
+                     std::to_string(lo) + ".." + std::to_string(hi));
+}
+
+constexpr int64_t kMaxRows = 200000000;
+constexpr int64_t kMaxPercepts = 1 << 20;
+
+// The HDF5 part of loading: every dataset's type class and shape is checked against the others
+// before it is allocated (h5::read), and the CSR of the percepts' frames is checked before it is
+// cut; every other check is validate_model's.
+Model read_model_hdf5(const std::string& path) {
   h5::Handle file = h5::open_file(path);
   const hid_t root = file.id();
   const std::string& where = path;
@@ -166,7 +266,8 @@ Model load_model(const std::string& path) {
   {
     const std::string w = where + ":/database";
     h5::Handle dg = h5::open_group(root, "database", where);
-    const int64_t rows = bounded_int(dg.id(), "rows", w, 1, 200000000);
+    const int64_t rows = h5::read_attr_int(dg.id(), "rows", w);
+    check_range(rows, "rows", w, 1, kMaxRows);
     auto db = std::make_shared<features::FeatureSet>();
     db->hist_bins = m.params.hist_bins();
     db->texture_dims = m.params.texture_dims();
@@ -177,7 +278,6 @@ Model load_model(const std::string& path) {
                                          static_cast<size_t>(n) * db->window_pixels);
     db->hist_counts = h5::read<uint16_t>(dg.id(), "hist_counts", w, {db->hist_indices.size()});
     db->texture = h5::read<float>(dg.id(), "texture", w, {n, static_cast<hsize_t>(db->texture_dims)});
-    db->Check(w);
     m.labels = h5::read<int32_t>(dg.id(), "labels", w, {n});
     m.frame_of = h5::read<int32_t>(dg.id(), "frame", w, {n});
     m.database = std::move(db);
@@ -186,7 +286,7 @@ Model load_model(const std::string& path) {
     const std::string w = where + ":/percepts";
     h5::Handle pg = h5::open_group(root, "percepts", where);
     std::vector<hsize_t> dims;
-    const auto ids = h5::read<int32_t>(pg.id(), "id", w, {h5::kAny}, &dims, 1 << 20);
+    const auto ids = h5::read<int32_t>(pg.id(), "id", w, {h5::kAny}, &dims, kMaxPercepts);
     const hsize_t p = dims[0];
     const auto names = h5::read_strings(pg.id(), "name", w, p);
     if (names.size() != p) throw InputError(w + ":name: length differs from id");
@@ -194,41 +294,38 @@ Model load_model(const std::string& path) {
     const auto sizes = h5::read<int64_t>(pg.id(), "size", w, {p});
     const auto exemplars = h5::read<int64_t>(pg.id(), "exemplar", w, {p});
     const auto findptr = h5::read<int64_t>(pg.id(), "frames_indptr", w, {p + 1});
-    const int64_t rows = static_cast<int64_t>(m.database->rows());
     // Each (percept, frame) pair has at least one database row of that percept in that frame.
-    const auto frames = h5::read<int32_t>(pg.id(), "frames", w, {h5::kAny}, nullptr, static_cast<size_t>(rows));
+    const auto frames = h5::read<int32_t>(pg.id(), "frames", w, {h5::kAny}, nullptr, m.database->rows());
     if (findptr[0] != 0 || findptr[p] != static_cast<int64_t>(frames.size()))
       throw InputError(w + ":frames_indptr: does not cover frames");
     for (hsize_t i = 0; i < p; ++i) {
       Percept q;
       q.id = ids[i];
-      if (q.id != static_cast<int>(i) + 1) throw InputError(w + ":id: entry " + std::to_string(i) + " is not " + std::to_string(i + 1));
       q.name = names[i];
-      if (q.name.empty() || q.name.size() > 200) throw InputError(w + ":name: entry " + std::to_string(i) + " is empty or too long");
       q.bgr = {colours[3 * i], colours[3 * i + 1], colours[3 * i + 2]};
       q.size = sizes[i];
-      if (q.size < 0 || q.size > rows) throw InputError(w + ":size: entry " + std::to_string(i) + " is out of range");
       q.exemplar = exemplars[i];
-      if (q.exemplar < -1 || q.exemplar >= rows) throw InputError(w + ":exemplar: entry " + std::to_string(i) + " is out of range");
       if (findptr[i + 1] < findptr[i] || findptr[i + 1] > static_cast<int64_t>(frames.size()))
         throw InputError(w + ":frames_indptr: decreases or runs past frames at entry " + std::to_string(i + 1));
       q.frames.assign(frames.begin() + findptr[i], frames.begin() + findptr[i + 1]);
       m.percepts.push_back(std::move(q));
     }
-    for (size_t i = 0; i < m.labels.size(); ++i)
-      if (m.labels[i] < 0 || m.labels[i] > static_cast<int32_t>(p))
-        throw InputError(where + ":/database:labels: row " + std::to_string(i) + " has percept id " +
-                         std::to_string(m.labels[i]) + " outside 0.." + std::to_string(p));
   }
   {
     const std::string w = where + ":/tree";
     h5::Handle tg = h5::open_group(root, "tree", where);
-    m.tree.branching = static_cast<int32_t>(bounded_int(tg.id(), "branching", w, 2, 64));
-    m.tree.leaf_size = static_cast<int32_t>(bounded_int(tg.id(), "leaf_size", w, 1, 1000000));
+    const int64_t branching = h5::read_attr_int(tg.id(), "branching", w);
+    const int64_t leaf_size = h5::read_attr_int(tg.id(), "leaf_size", w);
+    const int64_t checks = h5::read_attr_int(tg.id(), "checks", w);
+    check_range(branching, "branching", w, 2, 64);
+    check_range(leaf_size, "leaf_size", w, 1, 1000000);
+    check_range(checks, "checks", w, 1, 1000000);
+    m.tree.branching = static_cast<int32_t>(branching);
+    m.tree.leaf_size = static_cast<int32_t>(leaf_size);
     m.tree_options.branching = m.tree.branching;
     m.tree_options.leaf_size = m.tree.leaf_size;
     m.tree_options.seed = static_cast<uint64_t>(h5::read_attr_int(tg.id(), "seed", w));
-    m.tree_options.checks = static_cast<int>(bounded_int(tg.id(), "checks", w, 1, 1000000));
+    m.tree_options.checks = static_cast<int>(checks);
     const size_t max_nodes = 4 * m.database->rows() + 16;
     m.tree.centre = h5::read<int64_t>(tg.id(), "centre", w, {h5::kAny}, nullptr, max_nodes);
     const hsize_t nodes = m.tree.centre.size();
@@ -238,11 +335,6 @@ Model load_model(const std::string& path) {
     m.tree.member_count = h5::read<int64_t>(tg.id(), "member_count", w, {nodes});
     m.tree.label = h5::read<int32_t>(tg.id(), "label", w, {nodes});
     m.tree.members = h5::read<int64_t>(tg.id(), "members", w, {m.database->rows()});
-    try {
-      (void)m.search_tree();  // validates every index
-    } catch (const InputError& e) {
-      throw InputError(w + ": " + e.what());
-    }
   }
   {
     const std::string w = where + ":/provenance";
@@ -250,9 +342,6 @@ Model load_model(const std::string& path) {
     m.provenance.files = h5::read_strings(prov.id(), "files", w);
     m.provenance.hashes = h5::read_strings(prov.id(), "hashes", w);
     m.provenance.options = h5::read_attr_string(prov.id(), "options", w);
-    for (size_t i = 0; i < m.frame_of.size(); ++i)
-      if (m.frame_of[i] < 0 || m.frame_of[i] >= static_cast<int32_t>(std::max<size_t>(m.provenance.files.size(), 1)))
-        throw InputError(where + ":/database:frame: row " + std::to_string(i) + " names a frame outside provenance/files");
   }
   if (h5::has(root, "classifiers")) {
     const std::string w = where + ":/classifiers";
@@ -261,11 +350,6 @@ Model load_model(const std::string& path) {
     if (h5::has(cg.id(), "wm")) {
       h5::Handle g = h5::open_group(cg.id(), "wm", w);
       m.voter = wm::Voter::load(g.id(), w + "/wm");
-      for (const auto& name : m.voter->percepts()) {
-        bool known = false;
-        for (const auto& p : m.percepts) known = known || p.name == name;
-        if (!known) throw InputError(w + "/wm: percept '" + name + "' is not in the percept table");
-      }
     }
     if (h5::has(cg.id(), "perceptron")) {
       h5::Handle g = h5::open_group(cg.id(), "perceptron", w);
@@ -276,6 +360,104 @@ Model load_model(const std::string& path) {
       m.svm = baselines::LinearSvm::load(g.id(), w + "/svm");
     }
   }
+  return m;
+}
+
+}  // namespace
+
+void validate_model(const Model& m, const std::string& where) {
+  features::validate_params(m.params, where + ":/features");
+  if (!m.database) throw InputError(where + ":/database: missing");
+  const features::FeatureSet& db = *m.database;
+  const int64_t rows = static_cast<int64_t>(db.rows());
+  {
+    const std::string w = where + ":/database";
+    check_range(rows, "rows", w, 1, kMaxRows);
+    if (db.hist_bins != m.params.hist_bins() || db.texture_dims != m.params.texture_dims() ||
+        db.window_pixels != m.params.window * m.params.window)
+      throw InputError(w + ": the bins, T or N^2 of the database differ from /features");
+    db.Check(w);
+    if (m.labels.size() != db.rows() || m.frame_of.size() != db.rows())
+      throw InputError(w + ": labels or frame: length differs from rows (" + std::to_string(rows) + ")");
+  }
+  {
+    const std::string w = where + ":/percepts";
+    const size_t p = m.percepts.size();
+    if (p > static_cast<size_t>(kMaxPercepts)) throw InputError(w + ":id: more than " + std::to_string(kMaxPercepts) + " percepts");
+    size_t frames = 0;
+    for (size_t i = 0; i < p; ++i) {
+      const Percept& q = m.percepts[i];
+      if (q.id != static_cast<int>(i) + 1) throw InputError(w + ":id: entry " + std::to_string(i) + " is not " + std::to_string(i + 1));
+      if (q.name.empty() || q.name.size() > 200) throw InputError(w + ":name: entry " + std::to_string(i) + " is empty or too long");
+      if (q.size < 0 || q.size > rows) throw InputError(w + ":size: entry " + std::to_string(i) + " is out of range");
+      if (q.exemplar < -1 || q.exemplar >= rows) throw InputError(w + ":exemplar: entry " + std::to_string(i) + " is out of range");
+      frames += q.frames.size();
+    }
+    // Each (percept, frame) pair has at least one database row of that percept in that frame.
+    if (frames > db.rows()) throw InputError(w + ":frames: more entries than database rows");
+    for (size_t i = 0; i < m.labels.size(); ++i)
+      if (m.labels[i] < 0 || m.labels[i] > static_cast<int32_t>(p))
+        throw InputError(where + ":/database:labels: row " + std::to_string(i) + " has percept id " +
+                         std::to_string(m.labels[i]) + " outside 0.." + std::to_string(p));
+  }
+  {
+    const std::string w = where + ":/tree";
+    check_range(m.tree.branching, "branching", w, 2, 64);
+    check_range(m.tree.leaf_size, "leaf_size", w, 1, 1000000);
+    check_range(m.tree_options.checks, "checks", w, 1, 1000000);
+    if (m.tree_options.branching != m.tree.branching || m.tree_options.leaf_size != m.tree.leaf_size)
+      throw InputError(w + ": the tree options differ from the tree's branching / leaf_size");
+    if (m.tree.centre.size() > 4 * db.rows() + 16) throw InputError(w + ":centre: more nodes than 4 x rows + 16");
+    try {
+      index::SearchTree::check_arrays(m.database, std::vector<int>(m.labels.begin(), m.labels.end()), m.tree,
+                                      m.tree_options);  // every index
+    } catch (const InputError& e) {
+      throw InputError(w + ": " + e.what());
+    }
+  }
+  for (size_t i = 0; i < m.frame_of.size(); ++i)
+    if (m.frame_of[i] < 0 || m.frame_of[i] >= static_cast<int32_t>(std::max<size_t>(m.provenance.files.size(), 1)))
+      throw InputError(where + ":/database:frame: row " + std::to_string(i) + " names a frame outside provenance/files");
+  if (m.voter) {
+    for (const auto& name : m.voter->percepts()) {
+      bool known = false;
+      for (const auto& p : m.percepts) known = known || p.name == name;
+      if (!known) throw InputError(where + ":/classifiers/wm: percept '" + name + "' is not in the percept table");
+    }
+  }
+}
+
+Model load_model_in_process(const std::string& path) {
+  Model m = read_model_hdf5(path);
+  validate_model(m, path);
+  return m;
+}
+
+Model load_model(const std::string& path, const util::IsolateOptions& options) {
+  util::IsolateOptions o = options;
+  o.reader = "the HDF5 reader";
+  const util::IsolatedResult r = util::run_isolated_stream(path, [&](const util::ResultSink& out) {
+    const Model m = read_model_hdf5(path);
+    util::wire::Writer w("model", out);
+    model_fields(w, m, std::string());
+    w.finish();
+  }, o);
+  return model_from_wire(r.bytes(), path);
+}
+
+std::string model_to_wire(const Model& m) {
+  if (!m.database) throw util::Error("model_to_wire: the model has no database");
+  util::wire::Writer w("model");
+  model_fields(w, m, std::string());
+  return w.take();
+}
+
+Model model_from_wire(std::string_view bytes, const std::string& where) {
+  util::wire::Reader r(bytes, "model", where + ": wire result");
+  Model m;
+  model_fields(r, m, where);
+  r.finish();
+  validate_model(m, where);
   return m;
 }
 

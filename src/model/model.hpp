@@ -1,19 +1,22 @@
 // The HDF5 model file (docs/model-format.md): feature parameters, the labelled database,
 // the percept table, the search tree, and when trained the working memory and the baselines.
 // Written to a temporary file and renamed; every load checks shapes, types and index bounds
-// and names the bad field.
+// and names the bad field. load_model reads the HDF5 file in a child process (libhdf5 is not
+// safe on hostile files) and validates what the child sends back (docs/reliability.md).
 #pragma once
 #include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "baselines/baselines.hpp"
 #include "features/feature_set.hpp"
 #include "features/params.hpp"
 #include "index/search_tree.hpp"
+#include "util/isolate.hpp"
 #include "wm/voting.hpp"
 
 namespace wmscene::model {
@@ -60,7 +63,26 @@ struct Model {
 };
 
 void save_model(const Model& m, const std::string& path);
-Model load_model(const std::string& path);
+
+// Reads path in a child process (util::run_isolated: a crash or hang inside libhdf5 on a
+// corrupt or hostile file becomes an InputError naming the file), then decodes and validates
+// the child's result here (model_from_wire). What the executables call; call it before starting
+// threads (see util/isolate.hpp).
+Model load_model(const std::string& path, const util::IsolateOptions& options = {});
+// The same in this process: read + validate_model. For the child itself and for tests; a
+// hostile file can crash libhdf5 (and so this process) here.
+Model load_model_in_process(const std::string& path);
+// Every check of a model in memory: feature parameters; the database's shapes and values
+// against them; labels, frames and percepts against the rows and the percept table; the tree's
+// options and every index (SearchTree::check_arrays); the WM's percepts in the percept table.
+// (The classifiers check themselves when made: wm::Voter::load / read etc.) InputError naming
+// where:/group:field. Both loaders run it.
+void validate_model(const Model& m, const std::string& where);
+
+// The wire form (util/wire.hpp) the isolated loader carries from the child; from_wire decodes
+// (every read bounds-checked) and then runs validate_model.
+std::string model_to_wire(const Model& m);
+Model model_from_wire(std::string_view bytes, const std::string& where);
 
 std::string utc_now_iso8601();
 
