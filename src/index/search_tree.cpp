@@ -133,26 +133,27 @@ void SearchTree::build() {
   }
 }
 
-SearchTree SearchTree::from_arrays(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
-                                   TreeArrays arrays, const SearchTreeOptions& options) {
+SearchTree SearchTree::validated(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
+                                 TreeArrays arrays, const SearchTreeOptions& options) {
   options.Check();
   util::require(db != nullptr, "search_tree", "no database");
   SearchTree tree(std::move(db), std::move(labels), std::move(arrays), options);
   tree.options_.branching = tree.t_.branching;
   tree.options_.leaf_size = tree.t_.leaf_size;
   tree.validate();
+  return tree;
+}
+
+SearchTree SearchTree::from_arrays(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
+                                   TreeArrays arrays, const SearchTreeOptions& options) {
+  SearchTree tree = validated(std::move(db), std::move(labels), std::move(arrays), options);
   tree.pack();
   return tree;
 }
 
 void SearchTree::check_arrays(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
                               TreeArrays arrays, const SearchTreeOptions& options) {
-  options.Check();
-  util::require(db != nullptr, "search_tree", "no database");
-  SearchTree tree(std::move(db), std::move(labels), std::move(arrays), options);
-  tree.options_.branching = tree.t_.branching;
-  tree.options_.leaf_size = tree.t_.leaf_size;
-  tree.validate();
+  (void)validated(std::move(db), std::move(labels), std::move(arrays), options);
 }
 
 void SearchTree::validate() const {

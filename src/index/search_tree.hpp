@@ -77,6 +77,9 @@ class SearchTree : public NearestNeighbour {
   SearchTree(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels, TreeArrays arrays,
              const SearchTreeOptions& options);
   void build();
+  // The tree over the stored arrays, every index checked (no search copies yet).
+  static SearchTree validated(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels,
+                              TreeArrays arrays, const SearchTreeOptions& options);
   void validate() const;
   void pack();  // the leaf-ordered and node-ordered copies below
 
