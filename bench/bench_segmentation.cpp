@@ -122,8 +122,9 @@ void nn_ceiling(const Frames& tr, const Frames& te, size_t sample, int threads) 
 int main(int argc, char** argv) {
   return util::run_main("bench-segmentation", [&]() {
     CLI::App app{"Segmentation against make-hallway ground truth, per class and cut rule"};
-    std::string train, test, real, device = "auto", only, soft;
-    int threads = 2, core_k = 10, h_merge = 1, s_merge = 1, v_merge = 1, nn_sample = 0;
+    std::string train, test, real, device = "auto", only;
+    int threads = 2, core_k = 10, nn_sample = 0;
+    features::CoarsenOptions co;  // the histogram the distance sees (identity: the paper's)
     app.add_option("--train", train, "training frames with masks/ (make-hallway --preset percepts: DIR/train)")->required();
     app.add_option("--test", test, "test frames with masks/ (DIR/test)")->required();
     app.add_option("--real", real, "also run the rules on these unlabelled frames ('' to skip)");
@@ -131,23 +132,16 @@ int main(int argc, char** argv) {
     app.add_option("--threads", threads, "threads");
     app.add_option("--core-k", core_k, "k of the mutual-reachability tree");
     app.add_option("--only", only, "run only the rules whose name contains one of these comma-separated strings");
-    app.add_option("--h-merge", h_merge, "coarsen: hue bins merged");
-    app.add_option("--s-merge", s_merge, "coarsen: saturation bins merged");
-    app.add_option("--v-merge", v_merge, "coarsen: value bins merged");
-    app.add_option("--soft", soft, "coarsen: soft-binned axes (subset of hsv)");
-    bool achromatic = false;
-    app.add_flag("--achromatic", achromatic, "coarsen: the lowest saturation bin (after merging) in hue bin 0");
+    app.add_option("--h-merge", co.h_merge, "coarsen: hue bins merged");
+    app.add_option("--s-merge", co.s_merge, "coarsen: saturation bins merged");
+    app.add_option("--v-merge", co.v_merge, "coarsen: value bins merged");
+    app.add_option("--soft", co.soft_axes, "coarsen: soft-binned axes (subset of hsv)");
+    app.add_flag("--achromatic", co.achromatic, "coarsen: the lowest saturation bin (after merging) in hue bin 0");
     app.add_option("--nn-sample", nn_sample,
                    "also label this many test windows (evenly spaced) by the true class of their exact nearest "
                    "training window: the per-class ceiling of any clustering under this distance (0: skip)");
     CLI11_PARSE(app, argc, argv);
     std::setvbuf(stdout, nullptr, _IOLBF, 0);
-    features::CoarsenOptions co;
-    co.h_merge = h_merge;
-    co.s_merge = s_merge;
-    co.v_merge = v_merge;
-    co.soft_axes = soft;
-    co.achromatic = achromatic;
     features::Extractor ex(features::FeatureParams{}, features::DeviceSpec::parse(device));
     co.Check(ex.params());
     std::printf("histogram for the distance: %s\n", co.describe().c_str());
