@@ -21,6 +21,7 @@
 #include <set>
 #include <sstream>
 
+#include "features/cli_options.hpp"
 #include "baselines/baselines.hpp"
 #include "io/image.hpp"
 #include "io/labels.hpp"
@@ -1214,9 +1215,7 @@ int main(int argc, char** argv) {
     c3->add_option("--seeds", r.seeds, "WM seeds")->check(CLI::Range(1, 50));
     c3->add_option("--overlays", r.overlays, "overlays per target column")->check(CLI::Range(0, 1000));
     c3->add_option("--title", r.title, "heading of the Markdown fragment");
-    c3->add_option_function<std::string>(
-        "--bins", [&r](const std::string& b) { features::parse_bins(b, r.params); }, "colour histogram bins HxSxV");
-    c3->add_flag("--achromatic", r.params.achromatic, "lowest saturation bin in hue bin 0");
+    features::add_histogram_options(*c3, r.params);
     c3->add_option("--min-cluster-size", r.min_cluster_size, "condensed rule: smallest percept (fraction)");
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-paper", rc)) return rc;
     util::set_log_level(log_level);

@@ -9,6 +9,7 @@
 #include <memory>
 #include <sstream>
 
+#include "features/cli_options.hpp"
 #include "features/extract.hpp"
 #include "index/flann_baseline.hpp"
 #include "index/nearest.hpp"
@@ -44,9 +45,7 @@ int main(int argc, char** argv) {
     app.add_option("--variants", variants, "tree variants centre_trials:spill:max_leaves");
     app.add_flag("--json", json, "print one JSON line");
     features::FeatureParams params;
-    app.add_option_function<std::string>(
-        "--bins", [&params](const std::string& v) { features::parse_bins(v, params); }, "colour histogram bins HxSxV");
-    app.add_flag("--achromatic", params.achromatic, "lowest saturation bin in hue bin 0");
+    features::add_histogram_options(app, params);
     CLI11_PARSE(app, argc, argv);
     std::setvbuf(stdout, nullptr, _IOLBF, 0);  // one line at a time, also into a pipe
     std::vector<std::string> files;

@@ -7,6 +7,7 @@
 #include <iostream>
 #include <optional>
 
+#include "features/cli_options.hpp"
 #include "features/extract.hpp"
 #include "features/features_file.hpp"
 #include "io/image.hpp"
@@ -24,11 +25,7 @@ void add_feature_options(CLI::App& app, features::FeatureParams& p) {
   app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
   app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
   app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");
-  app.add_option_function<std::string>(
-      "--bins", [&p](const std::string& v) { features::parse_bins(v, p); },
-      "colour histogram bins HxSxV (paper: 100x10x10; docs/results/percepts.md measures 10x5x5)");
-  app.add_flag("--achromatic", p.achromatic,
-               "pixels of the lowest saturation bin go to hue bin 0 (their hue is noise); off in the paper");
+  features::add_histogram_options(app, p);
 }
 
 }  // namespace

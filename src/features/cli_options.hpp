@@ -1,0 +1,21 @@
+// Command-line options of the colour histogram (--bins, --achromatic), shared by build-model
+// and the benchmarks that build models. Header-only: the executables link CLI11, the library
+// does not.
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <string>
+
+#include "features/params.hpp"
+
+namespace wmscene::features {
+
+inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
+  app.add_option_function<std::string>(
+      "--bins", [&p](const std::string& v) { parse_bins(v, p); },
+      "colour histogram bins HxSxV (paper: 100x10x10; docs/results/percepts.md measures 10x5x5)");
+  app.add_flag("--achromatic", p.achromatic,
+               "pixels of the lowest saturation bin go to hue bin 0 (their hue is noise); off in the paper");
+}
+
+}  // namespace wmscene::features
