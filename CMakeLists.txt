@@ -42,7 +42,8 @@ set(WMSCENE_MODULE_DEPS
   "baselines:wm,util"
   "sim:util"
   "model:features,percepts,index,wm,baselines,util"
-  "pipeline:model,io,scene,features,index,wm,baselines,percepts,ocl,util")
+  "pipeline:model,io,scene,features,index,wm,baselines,percepts,ocl,util"
+  "eval:pipeline,model,io,scene,features,index,wm,baselines,percepts,util")
 add_library(wmscene INTERFACE)
 foreach(entry ${WMSCENE_MODULE_DEPS})
   string(REPLACE ":" ";" parts "${entry}")
@@ -88,6 +89,7 @@ function(wmscene_executable name source)
 endfunction()
 wmscene_executable(build-model builder/build_model.cpp)
 wmscene_executable(runtime runtime/runtime.cpp)
+wmscene_executable(evaluate evaluate/evaluate.cpp)
 file(GLOB WMSCENE_TOOLS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/*.cpp)
 foreach(src ${WMSCENE_TOOLS})
   get_filename_component(base ${src} NAME_WE)

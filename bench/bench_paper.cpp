@@ -29,7 +29,7 @@
 #include "pipeline/builder.hpp"
 #include "pipeline/perceiver.hpp"
 #include "pipeline/runtime.hpp"
-#include "plot.hpp"
+#include "util/plot.hpp"
 #include "scene/blobs.hpp"
 #include "sim/classes.hpp"
 #include "sim/hallway.hpp"

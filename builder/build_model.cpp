@@ -7,7 +7,7 @@
 #include <iostream>
 #include <optional>
 
-#include "features/cli_options.hpp"
+#include "pipeline/cli_options.hpp"
 #include "features/extract.hpp"
 #include "features/features_file.hpp"
 #include "io/image.hpp"
@@ -19,17 +19,6 @@
 
 using namespace wmscene;
 
-namespace {
-
-void add_feature_options(CLI::App& app, features::FeatureParams& p) {
-  app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
-  app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
-  app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");
-  features::add_histogram_options(app, p);
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   return util::run_main("build-model", [&]() -> int {
     util::install_stop_handlers();
@@ -39,30 +28,15 @@ int main(int argc, char** argv) {
     std::string cut = "condensed", on_bad = "fail", log_level = "info";
     app.add_option("--images", o.images, "training images: a folder or a manifest CSV");
     app.add_option("--out", o.out, "the model file to write (HDF5)");
-    app.add_option("--device", o.device, "auto|opencl|opencl:N|scalar");
-    app.add_option("--seed", o.seed, "seed of every random choice");
-    app.add_option("--threads", o.threads, "threads for the MST and the searches");
-    app.add_option("--cut", cut, "percepts from the MST: condensed (default) or longest-edges");
-    app.add_option("--clusters", o.cluster.clusters, "longest-edges: number of percepts K (implies --cut longest-edges)");
-    app.add_option("--min-cluster-size", o.cluster.min_cluster_size, "condensed: smallest percept, a fraction of the vectors");
-    app.add_option("--join", o.cluster.join, "condensed: nearest-core (default) or none");
-    app.add_option("--join-factor", o.cluster.join_factor, "nearest-core: multiple of a core's longest internal MST edge");
-    app.add_option("--core-k", o.core_k, "mutual-reachability MST with this k (0: plain distance)");
-    app.add_option("--branching", o.tree.branching, "search tree: centres per node");
-    app.add_option("--leaf-size", o.tree.leaf_size, "search tree: largest leaf");
+    pipeline::add_percept_options(app, o, cut);
     app.add_option("--preview", o.preview_dir, "write each training image beside its segmentation here (PNG)");
     app.add_option("--names", o.names_csv, "CSV of 'percept_NN,new_name' lines renaming percepts (before the classifiers)");
     app.add_option("--on-bad-image", on_bad, "skip or fail (default) on an unreadable image");
     app.add_option("--labels", o.classifiers.labels_csv, "label CSV: train the WM and baselines on these images");
     app.add_option("--target", o.classifiers.target_column, "the label column of --labels");
     app.add_option("--wm-size", o.classifiers.wm_size, "working memory capacity W (1..6)");
-    app.add_option("--epsilon", o.classifiers.epsilon, "exploration probability while training");
-    app.add_option("--alpha", o.classifiers.alpha, "TD learning rate of the WM");
-    app.add_option("--train-trials", o.classifiers.train_trials, "training trials, alternating target / non-target");
-    app.add_flag("--separate-start-unit", o.classifiers.separate_start_unit, "WM fix flag (docs/wm.md); off = faithful");
-    app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "classifier chunks: smallest blob in windows");
+    pipeline::add_classifier_options(app, o.classifiers);
     app.add_option("--log-level", log_level, "quiet, info or debug");
-    add_feature_options(app, o.params);
 
     CLI::App* feat = app.add_subcommand("features", "write the features of one image (features HDF5 file)");
     std::string image, fout, fdevice = "auto";
@@ -70,7 +44,7 @@ int main(int argc, char** argv) {
     feat->add_option("--image", image, "the image")->required();
     feat->add_option("--out", fout, "the features file to write")->required();
     feat->add_option("--device", fdevice, "auto|opencl|opencl:N|scalar");
-    add_feature_options(*feat, fp);
+    pipeline::add_feature_options(*feat, fp);
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "build-model", rc)) return rc;
     util::set_log_level(log_level);
     o.on_bad_image = io::parse_on_bad_image(on_bad);
@@ -88,8 +62,7 @@ int main(int argc, char** argv) {
                   double(nnz) / f.grid.count(), f.set.texture_dims, ms, ex.device_name().c_str(), fout.c_str());
       return 0;
     }
-    if (o.cluster.clusters > 0) cut = "longest-edges";
-    o.cluster.rule = cut;
+    pipeline::apply_cut(o, cut);
     if (o.images.empty()) throw util::InputError("--images: required (a folder or a manifest CSV)");
     if (o.out.empty()) throw util::InputError("--out: required (the model file)");
     pipeline::BuildReport report;

@@ -7,7 +7,7 @@ macro(wmscene_require found package)
 endmacro()
 
 find_package(Threads REQUIRED)
-find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs videoio ml)
+find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs videoio ml features2d)
 wmscene_require(OpenCV_FOUND libopencv-dev "OpenCV")
 find_package(Eigen3 QUIET NO_MODULE)
 wmscene_require(Eigen3_FOUND libeigen3-dev "Eigen3")

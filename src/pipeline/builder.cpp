@@ -118,8 +118,39 @@ cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const feat
   return out;
 }
 
-model::Model build_model(const BuildOptions& o, BuildReport* report) {
-  o.Check();
+FeatureCorpus extract_corpus(const std::vector<std::string>& files, const features::FeatureParams& params,
+                             const std::string& device, io::OnBadImage on_bad_image, bool keep_images) {
+  features::Extractor ex(params, features::DeviceSpec::parse(device));
+  util::log().info("features of {} images on {} ({})", files.size(), ex.device_name(), params.describe());
+  FeatureCorpus c;
+  c.device = ex.device_name();
+  util::Progress progress("features", files.size());
+  for (const auto& file : files) {
+    check_stop();
+    cv::Mat bgr;
+    try {
+      bgr = features::to_bgr8(io::load_image(file), file);
+      features::WindowGrid::of(bgr.cols, bgr.rows, params);
+    } catch (const InputError& e) {
+      if (on_bad_image == io::OnBadImage::Fail) throw;
+      util::log().warn("skipping {}", e.what());
+      continue;
+    }
+    util::Stopwatch clock;
+    c.frames.push_back(ex.extract(bgr, file));
+    c.extract_ms.push_back(clock.ms());
+    c.means.push_back(window_means(bgr, c.frames.back().grid));
+    c.files.push_back(file);
+    c.hashes.push_back(util::file_fingerprint(file));
+    if (keep_images) c.images.push_back(bgr);
+    progress.step();
+  }
+  progress.done();
+  return c;
+}
+
+model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& o,
+                            BuildReport* report) {
   BuildReport rep;
   util::Stopwatch stage;
   auto end_stage = [&](const std::string& name) {
@@ -127,16 +158,6 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
     util::log().info("{}: {:.2f} s", name, stage.seconds());
     stage.restart();
   };
-  const auto files = resolve_images(o.images);
-  // Refuse to overwrite a folder, and check the output folder before the long work.
-  if (fs::is_directory(o.out)) throw InputError("--out: '" + o.out + "' is a folder");
-  const fs::path out_parent = fs::path(o.out).parent_path();
-  if (!out_parent.empty() && !fs::is_directory(out_parent))
-    throw InputError("--out: folder '" + out_parent.string() + "' does not exist");
-
-  // 1. Features.
-  features::Extractor ex(o.params, features::DeviceSpec::parse(o.device));
-  util::log().info("features of {} images on {} ({})", files.size(), ex.device_name(), o.params.describe());
   model::Model m;
   m.params = o.params;
   m.provenance.seed = o.seed;
@@ -146,41 +167,22 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   db->texture_dims = o.params.texture_dims();
   db->window_pixels = o.params.window * o.params.window;
   std::vector<std::array<float, 3>> means;
-  std::vector<cv::Mat> kept_images;
-  std::vector<features::WindowGrid> grids;
-  {
-    util::Progress progress("features", files.size());
-    for (const auto& file : files) {
-      check_stop();
-      cv::Mat bgr;
-      try {
-        bgr = features::to_bgr8(io::load_image(file), file);
-        features::WindowGrid::of(bgr.cols, bgr.rows, o.params);
-      } catch (const InputError& e) {
-        if (o.on_bad_image == io::OnBadImage::Fail) throw;
-        util::log().warn("skipping {}", e.what());
-        continue;
-      }
-      const auto f = ex.extract(bgr, file);
-      const int frame = static_cast<int>(m.provenance.files.size());
-      db->append(f.set);
-      m.frame_of.insert(m.frame_of.end(), f.set.rows(), frame);
-      const auto wm = window_means(bgr, f.grid);
-      means.insert(means.end(), wm.begin(), wm.end());
-      m.provenance.files.push_back(file);
-      m.provenance.hashes.push_back(util::file_fingerprint(file));
-      if (!o.preview_dir.empty()) kept_images.push_back(bgr);
-      grids.push_back(f.grid);
-      progress.step();
-    }
-    progress.done();
+  for (size_t i : use) {
+    if (i >= corpus.frames.size()) throw util::Error("learn_percepts: frame index out of range");
+    const auto& f = corpus.frames[i];
+    if (!(f.params == o.params)) throw InputError(corpus.files[i] + ": features of other parameters than the build's");
+    const int frame = static_cast<int>(m.provenance.files.size());
+    db->append(f.set);
+    m.frame_of.insert(m.frame_of.end(), f.set.rows(), frame);
+    means.insert(means.end(), corpus.means[i].begin(), corpus.means[i].end());
+    m.provenance.files.push_back(corpus.files[i]);
+    m.provenance.hashes.push_back(corpus.hashes[i]);
   }
   if (db->rows() < 2) throw InputError("--images: fewer than two windows of readable training images");
   rep.images = m.provenance.files.size();
   rep.vectors = db->rows();
-  end_stage("features");
 
-  // 2. MST.
+  // MST.
   check_stop();
   percepts::MstOptions mo;
   mo.threads = o.threads;
@@ -189,7 +191,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   const percepts::Mst mst = percepts::minimum_spanning_tree(*db, mo);
   end_stage("mst");
 
-  // 3. Percepts.
+  // Percepts.
   check_stop();
   percepts::ClusterOptions co = o.cluster;
   co.threads = o.threads;
@@ -209,10 +211,9 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   }
   m.labels.assign(cl.labels.begin(), cl.labels.end());
   for (int l : cl.labels) rep.unassigned += l == 0;
-  if (!o.names_csv.empty()) rename_percepts(m, o.names_csv);
   end_stage("percepts");
 
-  // 4. Search tree.
+  // Search tree.
   check_stop();
   m.tree_options = o.tree;
   m.tree_options.seed = o.seed;
@@ -224,7 +225,46 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
     rep.tree_nodes = tree.nodes();
   }
   end_stage("search tree");
+  if (report) *report = rep;
+  return m;
+}
 
+model::Model build_model(const BuildOptions& o, BuildReport* report) {
+  o.Check();
+  util::Stopwatch stage;
+  const auto files = resolve_images(o.images);
+  // Refuse to overwrite a folder, and check the output folder before the long work.
+  if (fs::is_directory(o.out)) throw InputError("--out: '" + o.out + "' is a folder");
+  const fs::path out_parent = fs::path(o.out).parent_path();
+  if (!out_parent.empty() && !fs::is_directory(out_parent))
+    throw InputError("--out: folder '" + out_parent.string() + "' does not exist");
+
+  // 1. Features.
+  const FeatureCorpus corpus = extract_corpus(files, o.params, o.device, o.on_bad_image, !o.preview_dir.empty());
+  BuildReport rep;
+  rep.stages.push_back({"features", stage.seconds(), util::peak_rss_mib()});
+  util::log().info("features: {:.2f} s", stage.seconds());
+
+  // 2-4. MST, percepts, search tree.
+  std::vector<size_t> all(corpus.frames.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+  BuildReport learned;
+  model::Model m = learn_percepts(corpus, all, o, &learned);
+  rep.images = learned.images;
+  rep.vectors = learned.vectors;
+  rep.unassigned = learned.unassigned;
+  rep.tree_depth = learned.tree_depth;
+  rep.tree_nodes = learned.tree_nodes;
+  rep.stages.insert(rep.stages.end(), learned.stages.begin(), learned.stages.end());
+  if (!o.names_csv.empty()) rename_percepts(m, o.names_csv);
+  stage.restart();
+  auto end_stage = [&](const std::string& name) {
+    rep.stages.push_back({name, stage.seconds(), util::peak_rss_mib()});
+    util::log().info("{}: {:.2f} s", name, stage.seconds());
+    stage.restart();
+  };
+
+  const percepts::ClusterOptions& co = o.cluster;
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
                          {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"clusters", co.clusters},
                          {"join", co.join}, {"join_factor", co.join_factor}, {"core_k", o.core_k},
@@ -248,12 +288,12 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   if (!o.preview_dir.empty()) {
     util::make_dirs(o.preview_dir);
     size_t row = 0;
-    for (size_t i = 0; i < kept_images.size(); ++i) {
-      const size_t n = static_cast<size_t>(grids[i].count());
+    for (size_t i = 0; i < corpus.images.size(); ++i) {
+      const size_t n = static_cast<size_t>(corpus.frames[i].grid.count());
       std::vector<int32_t> labels(m.labels.begin() + static_cast<long>(row), m.labels.begin() + static_cast<long>(row + n));
       row += n;
       const std::string name = fs::path(m.provenance.files[i]).stem().string() + "_segmentation.png";
-      cv::imwrite((fs::path(o.preview_dir) / name).string(), segmentation_image(m, kept_images[i], grids[i], labels));
+      cv::imwrite((fs::path(o.preview_dir) / name).string(), segmentation_image(m, corpus.images[i], corpus.frames[i].grid, labels));
     }
     end_stage("preview");
   }
@@ -311,6 +351,10 @@ void train_classifiers(model::Model& m, const ClassifierOptions& o, const Percei
     }
     progress.done();
   }
+  train_classifiers_on(m, images, o, seed);
+}
+
+wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const ClassifierOptions& o, uint64_t seed) {
   wm::VotingOptions vo;
   vo.wm.capacity = o.wm_size;
   vo.wm.epsilon = o.epsilon;
@@ -320,31 +364,41 @@ void train_classifiers(model::Model& m, const ClassifierOptions& o, const Percei
   vo.wm.separate_start_unit = o.separate_start_unit;
   vo.train_trials = o.train_trials;
   vo.seed = seed;
-  vo.percepts = m.percept_names();
+  vo.percepts = percepts;
+  return vo;
+}
+
+VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
+                                           const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
+                                           uint64_t seed) {
+  const wm::VotingOptions vo = voting_options(percepts, o, seed);
   const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
-  wm::Voter voter(vo.percepts, vo.wm);
-  baselines::Perceptron perceptron(vo.percepts);
+  VotingClassifiers c{wm::Voter(vo.percepts, vo.wm), baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts)};
   std::vector<std::vector<double>> xs;
   std::vector<bool> ys;
-  int correct = 0;
   for (size_t i : schedule.train) {
     const auto& img = images[i];
-    const wm::Vote v = voter.vote(img.percepts);
-    correct += v.target == img.target;
-    voter.feedback(img.target);
+    const wm::Vote v = c.voter.vote(img.percepts);
+    c.correct_while_training += v.target == img.target;
+    c.voter.feedback(img.target);
     const auto x = baselines::presence_vector(img.percepts, vo.percepts);
-    perceptron.train(x, img.target);
+    c.perceptron.train(x, img.target);
     xs.push_back(x);
     ys.push_back(img.target);
   }
-  voter.flush();
-  baselines::LinearSvm svm(vo.percepts);
-  svm.train(xs, ys);
+  c.voter.flush();
+  c.svm.train(xs, ys);
+  return c;
+}
+
+void train_classifiers_on(model::Model& m, const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
+                          uint64_t seed) {
+  VotingClassifiers c = train_voting_classifiers(m.percept_names(), images, o, seed);
   util::log().info("classifiers trained on {} trials over {} images (WM correct while training: {})",
-                   schedule.train.size(), images.size(), correct);
-  m.voter = std::move(voter);
-  m.perceptron = std::move(perceptron);
-  m.svm = std::move(svm);
+                   o.train_trials, images.size(), c.correct_while_training);
+  m.voter = std::move(c.voter);
+  m.perceptron = std::move(c.perceptron);
+  m.svm = std::move(c.svm);
   m.target_column = o.target_column;
 }
 

@@ -2,6 +2,7 @@
 // and search tree -> (optionally) the working memory and baselines trained on labelled images
 // -> one HDF5 model, written atomically.
 #pragma once
+#include <array>
 #include <string>
 #include <vector>
 
@@ -63,10 +64,54 @@ struct BuildReport {
 
 model::Model build_model(const BuildOptions& options, BuildReport* report = nullptr);
 
+// The features of a set of frames, extracted once and shared by several models (the folds of
+// a leave-one-out evaluation build their percepts from subsets of the same corpus).
+struct FeatureCorpus {
+  std::vector<std::string> files;                          // as given
+  std::vector<std::string> hashes;                         // content fingerprints
+  std::vector<features::FrameFeatures> frames;             // per file
+  std::vector<std::vector<std::array<float, 3>>> means;    // per file, per window: mean BGR
+  std::vector<cv::Mat> images;                             // per file when kept (previews), else empty
+  std::vector<double> extract_ms;                          // per file: feature extraction time
+  std::string device;                                      // the extractor's device
+};
+
+// Extracts the features of files (8-bit BGR, the grid of params). Unreadable images stop the
+// run (InputError naming the file) or, with OnBadImage::Skip, are left out with a warning.
+// keep_images keeps the decoded frames (for previews).
+FeatureCorpus extract_corpus(const std::vector<std::string>& files, const features::FeatureParams& params,
+                             const std::string& device, io::OnBadImage on_bad_image, bool keep_images = false);
+
+// Percepts of the corpus frames listed in use (indices into corpus.frames, in that order):
+// exact MST, the clustering cut and the search tree of options (images, out, classifiers and
+// previews are not used). No file is written. report gets the mst / percepts / tree stages.
+model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& options,
+                            BuildReport* report = nullptr);
+
 // Trains the working memory and both baselines on labelled images and stores them in m
 // (the paper's protocol, wm::voting_schedule's training trials).
 void train_classifiers(model::Model& m, const ClassifierOptions& options, const PerceiveOptions& perceive,
                        uint64_t seed, io::OnBadImage on_bad_image);
+// The same on images already reduced to their chunks (labels_csv and images of options are
+// not read). InputError when a class is missing.
+void train_classifiers_on(model::Model& m, const std::vector<wm::VotingImage>& images, const ClassifierOptions& options,
+                          uint64_t seed);
+
+// The working memory and both baselines trained with the paper's protocol (the training trials
+// of wm::voting_schedule) on images reduced to their chunks, over the vocabulary percepts.
+struct VotingClassifiers {
+  wm::Voter voter;
+  baselines::Perceptron perceptron;
+  baselines::LinearSvm svm;
+  int correct_while_training = 0;  // the WM's votes during the training trials
+};
+VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
+                                           const std::vector<wm::VotingImage>& images,
+                                           const ClassifierOptions& options, uint64_t seed);
+// The voting options of options (capacity, alpha, epsilon, init, fix flag, trials, seed) over
+// the vocabulary percepts: what train_voting_classifiers uses.
+wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const ClassifierOptions& options,
+                                 uint64_t seed);
 
 // Renames percepts from a CSV of "old,new" lines (a header "percept,name" is allowed);
 // InputError naming the file and line for unknown or duplicate names.

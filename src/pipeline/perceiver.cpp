@@ -21,11 +21,20 @@ Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
       tree_(model.search_tree()) {}
 
 Perception Perceiver::perceive(const cv::Mat& frame, const std::string& what) {
-  Perception p;
   util::Stopwatch clock;
   const features::FrameFeatures f = extractor_.extract(frame, what);
-  p.features_ms = clock.ms();
-  clock.restart();
+  const double features_ms = clock.ms();
+  Perception p = perceive_features(f, what);
+  p.features_ms = features_ms;
+  return p;
+}
+
+Perception Perceiver::perceive_features(const features::FrameFeatures& f, const std::string& what) const {
+  if (!(f.params == model_.params))
+    throw util::InputError(what + ": features computed with " + f.params.describe() + ", the model needs " +
+                           model_.params.describe());
+  Perception p;
+  util::Stopwatch clock;
   p.grid = f.grid;
   p.labels.cols = f.grid.cols;
   p.labels.rows = f.grid.rows;

@@ -35,6 +35,9 @@ class Perceiver {
   // The model must outlive the perceiver.
   Perceiver(const model::Model& model, const PerceiveOptions& options);
   Perception perceive(const cv::Mat& frame, const std::string& what);
+  // The same from features already extracted with the model's parameters (features_ms 0).
+  // InputError when their parameters differ from the model's.
+  Perception perceive_features(const features::FrameFeatures& f, const std::string& what) const;
   // The percept names of the chunks (one per blob), for the voting task.
   std::vector<std::string> chunk_percepts(const Perception& p) const;
   const features::Extractor& extractor() const { return extractor_; }

@@ -1,6 +1,6 @@
-// Small plotting helpers for the benchmark reports: line plots, bar charts and histograms
+// Small plotting helpers for the reports: line plots, bar charts and histograms
 // drawn with OpenCV into an image (axes, ticks, labels, title, legend), written as PNG.
-// Header-only until a `plot` module exists (it would depend on util and OpenCV only).
+// Header-only (util and OpenCV only); the benchmarks and the evaluate report use it.
 #pragma once
 #include <algorithm>
 #include <cmath>
@@ -44,7 +44,8 @@ struct PlotOptions {
 // A distinct colour per index (BGR), for several series.
 inline cv::Scalar palette(size_t i) {
   static const cv::Scalar c[] = {{180, 100, 30}, {40, 120, 230}, {60, 160, 60}, {50, 50, 200},
-                                 {160, 90, 150}, {60, 90, 140}, {190, 120, 220}, {120, 120, 120}};
+                                 {160, 90, 150}, {60, 90, 140}, {190, 120, 220}, {120, 120, 120},
+                                 {20, 190, 200}, {200, 190, 40}, {0, 0, 0}, {110, 200, 150}};
   return c[i % (sizeof c / sizeof c[0])];
 }
 

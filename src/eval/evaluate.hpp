@@ -1,0 +1,118 @@
+// Place recognition scored on frames the model has not seen (the `evaluate` command): the
+// project's classifiers (working memory for several capacities, perceptron, linear SVM), frozen
+// after the paper's training protocol and, on a second pass, also learning online from the test
+// labels; beside them, in the same run on the same split, the retrieval peers of eval/peers.hpp.
+//
+// Protocols:
+//  * two passes: percepts learned from the training pass's images, classifiers and peers trained
+//    on its labelled frames, every labelled frame of the test pass scored;
+//  * leave-one-out over one labelled set: each scored frame is held out in turn; its fold learns
+//    its own percepts (MST and cut) from the other frames, the features being extracted once for
+//    all folds (`percepts_all`: one unsupervised model from every frame, said in the report).
+// Label CSVs are build-model's (`file` + 0/1 columns) with an optional 0/1 `margin` column: a
+// frame with margin 1 (on a place's edge) is neither scored nor used to train a classifier or
+// a peer; it still takes part in the unsupervised percept learning.
+#pragma once
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "eval/peers.hpp"
+#include "eval/scoring.hpp"
+#include "pipeline/builder.hpp"
+
+namespace wmscene::eval {
+
+struct EvaluateOptions {
+  // Two passes.
+  std::string train;         // DIR|CSV: the images the percepts are learned from
+  std::string train_labels;  // label CSV of the training pass (classifiers and peers)
+  std::string test;          // DIR|CSV: the test pass
+  std::string test_labels;   // label CSV of the test pass (every row with margin 0 is scored)
+  // Leave-one-out.
+  bool leave_one_out = false;
+  std::string images;        // DIR|CSV: the images of the percepts (default: the label CSV's files)
+  std::string labels;        // label CSV
+  bool percepts_all = false; // one unsupervised model from every frame instead of one per fold
+
+  std::vector<std::string> targets;      // label columns, each evaluated on its own
+  std::string model;                     // an existing model: its percepts for every frame
+  pipeline::BuildOptions build;          // features, cut, tree, device, seed, threads (images / out unused)
+  pipeline::ClassifierOptions classifier;  // WM and training protocol (wm_size, labels ignored)
+  std::vector<int> wm_sizes{1, 2, 3};    // WM capacities evaluated
+  int wm_seeds = 3;                      // WM initial-weight seeds per capacity (metrics: their mean)
+  bool learn = false;                    // two passes: also learn online from the test labels
+  std::vector<std::string> peers{"orb", "orb_bow", "hsv", "percepts_tfidf"};
+  PeerOptions peer;
+  bool progress = true;                  // progress lines on a terminal
+
+  // InputError naming the option.
+  void Check() const;
+};
+
+// One classifier or peer on one target: the scores over the scored frames, and per frame its
+// decision and score (for a WM with several seeds: the first seed's).
+struct MethodResult {
+  std::string name;                  // wm2, perceptron, svm, orb, ...
+  Scores scores;                     // mean over WM seeds for the WM
+  double balanced_accuracy_min = 0, balanced_accuracy_max = 0;  // over WM seeds
+  int seeds = 1;
+  std::vector<bool> decisions;       // per scored frame
+  std::vector<double> values;        // per scored frame: the score behind the PR curve
+  PrCurve curve;                     // of values
+};
+
+struct TargetResult {
+  std::string column;
+  std::vector<bool> truth;               // per scored frame
+  size_t train_targets = 0, train_others = 0;  // labelled training frames (two passes; per fold in LOO: all but one)
+  std::vector<MethodResult> classifiers; // frozen
+  std::vector<MethodResult> learned;     // online learning from the test labels (two passes with learn)
+  std::vector<MethodResult> peers;
+};
+
+struct StageTime {
+  std::string name;
+  double seconds = 0;
+};
+
+struct EvaluationResult {
+  std::string protocol;                  // "two-pass", "leave-one-out", "leave-one-out (percepts from all frames)"
+  std::string settings;                  // feature parameters and cut, readable
+  std::vector<std::string> scored_files; // per scored frame, in the order of the label CSV
+  std::vector<std::string> margin_files; // frames not scored (margin 1)
+  size_t percept_frames = 0;             // frames the (first) model's percepts were learned from
+  size_t models = 0;                     // models built or loaded
+  size_t percepts = 0;                   // percepts of the (first) model
+  double percepts_mean = 0;              // mean over models
+  double unassigned = 0;                 // share of the scored frames' windows left unassigned
+  double chunks_median = 0, chunks_mean = 0;  // chunks a scored frame
+  // Per scored frame, median milliseconds: features, window labels, blobs, and the WM vote per
+  // capacity (wm_sizes order); ms_per_frame = features + labels + blobs + the largest WM's vote.
+  double features_ms = 0, labels_ms = 0, blobs_ms = 0, ms_per_frame = 0;
+  std::vector<double> vote_ms;
+  std::vector<StageTime> stages;         // where the run's time went
+  double seconds = 0;                    // the whole run
+  std::vector<std::string> notes;        // what a reader must know (e.g. learn in LOO)
+  std::vector<TargetResult> targets;
+
+  // {"protocol", ..., "targets": {COL: {"classifiers": {NAME: {...}}, "learn": {...},
+  //  "peers": {...}, "unassigned": .., "chunks_per_frame": ..}}}; undefined values as null.
+  nlohmann::json to_json() const;
+  // A readable table per target.
+  std::string table() const;
+};
+
+// Runs the evaluation. InputError (exit 2) for bad options and input, before any long work
+// where it can be known then: missing files, a target column missing from a label CSV, a test
+// pass without a scored frame, a training set without a target or without a non-target frame.
+EvaluationResult evaluate(const EvaluateOptions& options);
+
+// DIR/report.md (tables, settings, timings; command is quoted at the top when given),
+// DIR/pr-curves.png (per target: every classifier's and peer's precision-recall curve) and
+// DIR/decisions.png (per target: the decisions along the scored frames beside the truth).
+// Written atomically file by file; DIR is created.
+void write_report(const EvaluationResult& result, const std::string& dir, const std::string& command = "");
+
+}  // namespace wmscene::eval

@@ -1,0 +1,166 @@
+// write_report: the markdown report and the two figures of an evaluation.
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include <opencv2/imgproc.hpp>
+
+#include "eval/evaluate.hpp"
+#include "util/error.hpp"
+#include "util/fs.hpp"
+#include "util/plot.hpp"
+
+namespace wmscene::eval {
+
+namespace {
+
+std::string f2(double v) {
+  if (std::isnan(v)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", v);
+  return b;
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  util::AtomicFile f(path);
+  FILE* fp = std::fopen(f.temp_path().c_str(), "wb");
+  if (!fp) throw util::Error(path + ": cannot open for writing");
+  const size_t n = std::fwrite(text.data(), 1, text.size(), fp);
+  const bool flushed = std::fflush(fp) == 0;
+  if (std::fclose(fp) != 0 || !flushed || n != text.size()) throw util::Error(path + ": write failed (disk full?)");
+  f.commit();
+}
+
+void method_rows(std::ostringstream& md, const std::string& head, const std::vector<MethodResult>& ms) {
+  if (ms.empty()) return;
+  md << "| " << head << " | balanced accuracy | precision | recall | F1 | PR AUC | TP / FP / TN / FN |\n"
+     << "|---|---|---|---|---|---|---|\n";
+  for (const auto& m : ms) {
+    std::string ba = f2(m.scores.balanced_accuracy);
+    if (m.seeds > 1) ba += " (" + f2(m.balanced_accuracy_min) + "-" + f2(m.balanced_accuracy_max) + ")";
+    const Confusion& c = m.scores.confusion;
+    md << "| `" << m.name << "` | " << ba << " | " << f2(m.scores.precision) << " | " << f2(m.scores.recall) << " | "
+       << f2(m.scores.f1) << " | " << f2(m.scores.pr_auc) << " | " << c.tp << " / " << c.fp << " / " << c.tn << " / "
+       << c.fn << (m.seeds > 1 ? " (seed 1)" : "") << " |\n";
+  }
+  md << "\n";
+}
+
+// The PR curve as a step line: from (0, first precision) through every point.
+plot::Series pr_series(const MethodResult& m, size_t colour, int thickness) {
+  plot::Series s;
+  s.label = m.name;
+  s.colour = plot::palette(colour);
+  s.thickness = thickness;
+  double r0 = 0;
+  for (const auto& p : m.curve.points) {
+    s.x.push_back(r0), s.y.push_back(p.precision);
+    s.x.push_back(p.recall), s.y.push_back(p.precision);
+    r0 = p.recall;
+  }
+  return s;
+}
+
+cv::Mat pr_panel(const TargetResult& t) {
+  plot::PlotOptions po;
+  po.width = 560, po.height = 380;
+  po.title = t.column + ": precision-recall (frozen classifiers, peers)";
+  po.xlabel = "recall";
+  po.ylabel = "precision";
+  po.xmin = 0, po.xmax = 1, po.ymin = 0, po.ymax = 1.02;
+  po.legend_bottom = true;
+  std::vector<plot::Series> series;
+  size_t c = 0;
+  for (const auto& m : t.classifiers) series.push_back(pr_series(m, c++, 2));
+  for (const auto& m : t.peers) series.push_back(pr_series(m, c++, 1));
+  return plot::line_plot(po, series);
+}
+
+// Rows: the truth, then every method; a column per scored frame. Dark = target, light =
+// non-target; a red frame marks a decision that differs from the truth.
+cv::Mat decision_strip(const TargetResult& t) {
+  std::vector<std::pair<std::string, const std::vector<bool>*>> rows{{"truth", &t.truth}};
+  for (const auto& m : t.classifiers) rows.push_back({m.name, &m.decisions});
+  for (const auto& m : t.learned) rows.push_back({m.name + " learn", &m.decisions});
+  for (const auto& m : t.peers) rows.push_back({m.name, &m.decisions});
+  const int n = static_cast<int>(t.truth.size());
+  const int label_w = 130, cell_h = 16, top = 26;
+  const int cell_w = std::max(3, std::min(16, 900 / std::max(1, n)));
+  cv::Mat img(top + cell_h * int(rows.size()) + 8, label_w + cell_w * n + 10, CV_8UC3, cv::Scalar(255, 255, 255));
+  plot::detail::text(img, t.column + ": decisions along the scored frames (dark = target, red = wrong)", {6, 17}, 0.42);
+  for (size_t r = 0; r < rows.size(); ++r) {
+    const int y = top + cell_h * int(r);
+    plot::detail::text(img, rows[r].first, {6, y + cell_h - 4}, 0.38);
+    for (int i = 0; i < n; ++i) {
+      const bool d = (*rows[r].second)[size_t(i)], truth = t.truth[size_t(i)];
+      const cv::Rect cell(label_w + i * cell_w, y + 1, cell_w - 1, cell_h - 2);
+      cv::rectangle(img, cell, d ? cv::Scalar(90, 60, 20) : cv::Scalar(225, 215, 205), cv::FILLED);
+      if (r > 0 && d != truth) cv::rectangle(img, cell, cv::Scalar(30, 30, 220), std::max(1, std::min(2, cell_w / 4)));
+    }
+  }
+  return img;
+}
+
+}  // namespace
+
+void write_report(const EvaluationResult& r, const std::string& dir, const std::string& command) {
+  util::make_dirs(dir);
+  std::ostringstream md;
+  md << "# Place recognition: " << r.protocol << "\n\n";
+  if (!command.empty()) md << "Made by `" << command << "`.\n\n";
+  md << "Settings: " << r.settings << ".\n\n"
+     << "| | |\n|---|---|\n"
+     << "| scored frames | " << r.scored_files.size() << " |\n"
+     << "| margin frames (not scored) | " << r.margin_files.size() << " |\n"
+     << "| models | " << r.models << " (percepts learned from " << r.percept_frames << " frames"
+     << (r.models > 1 ? " each fold" : "") << ") |\n"
+     << "| percepts | " << r.percepts << (r.models > 1 ? " (first model; mean " + f2(r.percepts_mean) + ")" : "") << " |\n"
+     << "| windows of the scored frames left unassigned | " << f2(100 * r.unassigned) << "% |\n"
+     << "| chunks a frame | median " << f2(r.chunks_median) << ", mean " << f2(r.chunks_mean) << " |\n"
+     << "| ms a frame (median) | features " << f2(r.features_ms) << ", labels " << f2(r.labels_ms) << ", blobs "
+     << f2(r.blobs_ms) << ", WM vote";
+  for (double v : r.vote_ms) md << " " << f2(v);
+  md << "; total " << f2(r.ms_per_frame) << " |\n"
+     << "| run | " << f2(r.seconds) << " s |\n\n";
+  md << "Where the time went: ";
+  for (size_t i = 0; i < r.stages.size(); ++i) md << (i ? "; " : "") << r.stages[i].name << " " << f2(r.stages[i].seconds) << " s";
+  md << ".\n\n";
+  for (const auto& n : r.notes) md << "* " << n << "\n";
+  if (!r.notes.empty()) md << "\n";
+  md << "Scores: balanced accuracy = (recall + specificity) / 2; PR AUC = average precision of the score behind each "
+        "decision (WM: selected _L minus _NL chunks; perceptron: its output; SVM: its margin; peers: best target "
+        "similarity minus best non-target similarity). A WM row is the mean over its seeds (range of the balanced "
+        "accuracy in brackets). '-' = undefined (no positive decision, or no target frame).\n\n";
+  for (const auto& t : r.targets) {
+    md << "## `" << t.column << "`\n\n"
+       << std::count(t.truth.begin(), t.truth.end(), true) << " of " << t.truth.size()
+       << " scored frames are targets; trained on " << t.train_targets << " target and " << t.train_others
+       << " other frames" << (r.protocol.rfind("leave", 0) == 0 ? " (less the held-out one)" : "") << ".\n\n";
+    method_rows(md, "classifier (frozen)", t.classifiers);
+    method_rows(md, "classifier (learning online, --learn)", t.learned);
+    method_rows(md, "peer", t.peers);
+  }
+  md << "Figures: `pr-curves.png` (precision-recall per target), `decisions.png` (the decisions along the scored frames).\n\n"
+     << "Scored frames, in order: ";
+  for (size_t i = 0; i < r.scored_files.size(); ++i) md << (i ? ", " : "") << r.scored_files[i];
+  md << ".\n";
+  write_text(dir + "/report.md", md.str());
+
+  std::vector<cv::Mat> panels, strips;
+  for (const auto& t : r.targets) {
+    panels.push_back(pr_panel(t));
+    strips.push_back(decision_strip(t));
+  }
+  plot::write_png(dir + "/pr-curves.png", plot::tile(panels, 2));
+  int w = 0, h = 0;
+  for (const auto& s : strips) w = std::max(w, s.cols), h += s.rows;
+  cv::Mat all(h, w, CV_8UC3, cv::Scalar(255, 255, 255));
+  int y = 0;
+  for (const auto& s : strips) {
+    s.copyTo(all(cv::Rect(0, y, s.cols, s.rows)));
+    y += s.rows;
+  }
+  plot::write_png(dir + "/decisions.png", all);
+}
+
+}  // namespace wmscene::eval

@@ -1,0 +1,53 @@
+// Command-line options that shape a model (features, MST, cut, search tree, classifiers),
+// declared once for build-model, evaluate and the benchmarks. Header-only: the executables
+// link CLI11, the library does not.
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <string>
+
+#include "features/cli_options.hpp"
+#include "pipeline/builder.hpp"
+
+namespace wmscene::pipeline {
+
+inline void add_feature_options(CLI::App& app, features::FeatureParams& p) {
+  app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
+  app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
+  app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");
+  features::add_histogram_options(app, p);
+}
+
+// Features, device, seed, threads, MST and cut, search tree. cut receives --cut (the caller
+// sets o.cluster.rule from it: "longest-edges" when --clusters is given).
+inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut) {
+  app.add_option("--device", o.device, "auto|opencl|opencl:N|scalar");
+  app.add_option("--seed", o.seed, "seed of every random choice");
+  app.add_option("--threads", o.threads, "threads for the MST and the searches");
+  app.add_option("--cut", cut, "percepts from the MST: condensed (default) or longest-edges");
+  app.add_option("--clusters", o.cluster.clusters, "longest-edges: number of percepts K (implies --cut longest-edges)");
+  app.add_option("--min-cluster-size", o.cluster.min_cluster_size, "condensed: smallest percept, a fraction of the vectors");
+  app.add_option("--join", o.cluster.join, "condensed: nearest-core (default) or none");
+  app.add_option("--join-factor", o.cluster.join_factor, "nearest-core: multiple of a core's longest internal MST edge");
+  app.add_option("--core-k", o.core_k, "mutual-reachability MST with this k (0: plain distance)");
+  app.add_option("--branching", o.tree.branching, "search tree: centres per node");
+  app.add_option("--leaf-size", o.tree.leaf_size, "search tree: largest leaf");
+  app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "classifier chunks: smallest blob in windows");
+  add_feature_options(app, o.params);
+}
+
+// The cut rule of the parsed options.
+inline void apply_cut(BuildOptions& o, const std::string& cut) {
+  o.cluster.rule = o.cluster.clusters > 0 ? "longest-edges" : cut;
+}
+
+// The working memory and the training protocol (the capacity is the caller's: --wm-size or
+// --wm-sizes).
+inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
+  app.add_option("--epsilon", c.epsilon, "exploration probability while training");
+  app.add_option("--alpha", c.alpha, "TD learning rate of the WM");
+  app.add_option("--train-trials", c.train_trials, "training trials, alternating target / non-target");
+  app.add_flag("--separate-start-unit", c.separate_start_unit, "WM fix flag (docs/wm.md); off = faithful");
+}
+
+}  // namespace wmscene::pipeline
