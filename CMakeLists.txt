@@ -113,6 +113,10 @@ if(WMSCENE_TESTS)
   enable_testing()
   include(GoogleTest)
   file(GLOB WMSCENE_TESTS_SRC CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*_test.cpp)
+  # ctest reports a test as skipped when GoogleTest's summary ends with its list of skipped
+  # tests and nothing after it: a binary that also failed a test (or leaked, under ASan) prints
+  # more and stays failed, since a matching skip expression overrides the exit code.
+  set(WMSCENE_GTEST_SKIPPED "\\[  SKIPPED \\] [0-9]+ tests?, listed below:([^[A-Za-z0-9=#:]*\\[  SKIPPED \\] [A-Za-z0-9_/.]+)*[^[A-Za-z0-9=#:]*( *YOU HAVE [0-9]+ DISABLED TESTS?[^[A-Za-z0-9=#:]*)?$")
   foreach(src ${WMSCENE_TESTS_SRC})
     get_filename_component(base ${src} NAME_WE)
     # tests/<module>_*test.cpp links only its module (and what that module uses)
@@ -128,12 +132,13 @@ if(WMSCENE_TESTS)
       WMSCENE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" WMSCENE_BINARY_DIR="${CMAKE_BINARY_DIR}")
     # Suites that share an expensive fixture (rendered frames, a built model) run as one
     # ctest test; the others are discovered test by test.
-    if(base MATCHES "^(e2e|reliability)_test$")
+    if(base MATCHES "^(e2e|evaluate|reliability)_test$")
       add_test(NAME ${base} COMMAND ${base})
-      set_tests_properties(${base} PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin")
+      set_tests_properties(${base} PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin"
+        SKIP_REGULAR_EXPRESSION "${WMSCENE_GTEST_SKIPPED}")
     else()
       gtest_discover_tests(${base} DISCOVERY_TIMEOUT 60
-        PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin")
+        PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin" SKIP_REGULAR_EXPRESSION "${WMSCENE_GTEST_SKIPPED}")
     endif()
   endforeach()
 endif()

@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
     app.add_flag("--leave-one-out", o.leave_one_out, "hold out each scored frame of --labels in turn");
     app.add_option("--images", o.images, "leave-one-out: images of the percepts (default: --labels' files)");
     app.add_option("--labels", o.labels, "leave-one-out: label CSV (margin 1 = not scored)");
+    app.add_option("--folds", o.folds, "leave-one-out: K interleaved folds (frame i held out in fold i % K) instead of one a frame");
     app.add_option("--percepts", percepts, "leave-one-out: fold (percepts learned per fold, default) or all (one model)");
     app.add_option("--target", targets, "label column(s) to evaluate, comma-separated")->required();
     app.add_option("--model", o.model, "evaluate the percepts of this model instead of learning them");

@@ -26,6 +26,7 @@ using util::InputError;
 void EvaluateOptions::Check() const {
   if (leave_one_out) {
     util::require(!labels.empty(), "--labels", "is required with --leave-one-out");
+    util::require(folds == 0 || folds >= 2, "--folds", "must be 2 or more (0: one fold per frame)");
     util::require(train.empty() && train_labels.empty() && test.empty() && test_labels.empty(), "--leave-one-out",
                   "takes --images and --labels, not --train / --test");
   } else {
@@ -33,6 +34,7 @@ void EvaluateOptions::Check() const {
     util::require(!test_labels.empty(), "--test-labels", "is required (or --leave-one-out)");
     util::require(images.empty() && labels.empty(), "--images / --labels", "belong to --leave-one-out");
     util::require(!percepts_all, "--percepts", "'all' belongs to --leave-one-out");
+    util::require(folds == 0, "--folds", "belongs to --leave-one-out");
   }
   util::require(!targets.empty(), "--target", "is required: one or more label columns");
   std::set<std::string> seen;
@@ -237,7 +239,10 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     train_frames = test_frames;
     if (test_frames.size() < 3) throw InputError("--labels: " + o.labels + " holds " + std::to_string(test_frames.size()) +
                                                  " scored frames (margin 0); leave-one-out needs 3 or more");
-    res.protocol = o.percepts_all || loaded ? "leave-one-out (percepts from all frames)" : "leave-one-out";
+    res.protocol = o.folds > 0 && size_t(o.folds) < test_frames.size()
+                       ? std::to_string(o.folds) + "-fold cross-validation (interleaved)"
+                       : "leave-one-out";
+    if (o.percepts_all || loaded) res.protocol += " (percepts from all frames)";
   } else {
     const LabelSet tr = read_label_set(o.train_labels, "--train-labels", o.targets);
     const LabelSet te = read_label_set(o.test_labels, "--test-labels", o.targets);
@@ -257,15 +262,43 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
                        o.test_labels);
     res.protocol = "two-pass";
   }
-  for (size_t t = 0; t < T; ++t) {
-    size_t pos = 0;
-    for (const auto& l : train_frames) pos += l.label[t];
-    const size_t neg = train_frames.size() - pos, need = o.leave_one_out ? 2 : 1;
-    if (pos < need || neg < need)
-      throw InputError("--target " + o.targets[t] + ": the training frames hold " + std::to_string(pos) + " targets and " +
-                       std::to_string(neg) + " others (scored rows); " + std::to_string(need) + " of each are needed" +
-                       (o.leave_one_out ? " so that every fold keeps one" : ""));
+  // ---- splits ----
+  std::vector<Split> splits;
+  if (o.leave_one_out) {
+    // Fold f holds out the scored frames i with i % K == f (K = frames: leave-one-out).
+    const size_t K = o.folds > 0 ? std::min(size_t(o.folds), test_frames.size()) : test_frames.size();
+    for (size_t f = 0; f < K; ++f) {
+      Split s;
+      std::set<size_t> held;
+      for (size_t j = 0; j < test_frames.size(); ++j) {
+        if (j % K == f) s.test.push_back(j), held.insert(test_frames[j].corpus);
+        else s.train.push_back(j);
+      }
+      if (!(o.percepts_all || loaded))
+        for (size_t c : percept_frames)
+          if (!held.count(c)) s.percept_frames.push_back(c);
+      splits.push_back(std::move(s));
+    }
+    if (o.percepts_all || loaded) splits.front().percept_frames = percept_frames;
+  } else {
+    Split s;
+    s.percept_frames = percept_frames;
+    for (size_t j = 0; j < train_frames.size(); ++j) s.train.push_back(j);
+    for (size_t j = 0; j < test_frames.size(); ++j) s.test.push_back(j);
+    splits.push_back(std::move(s));
   }
+  // Every training set holds a target and another frame of every column.
+  for (size_t t = 0; t < T; ++t)
+    for (const auto& sp : splits) {
+      size_t pos = 0;
+      for (size_t j : sp.train) pos += train_frames[j].label[t];
+      const size_t neg = sp.train.size() - pos;
+      if (pos == 0 || neg == 0)
+        throw InputError("--target " + o.targets[t] + ": " +
+                         (o.leave_one_out ? "a fold's training frames hold " : "the training frames hold ") +
+                         std::to_string(pos) + " targets and " + std::to_string(neg) +
+                         " others (scored rows); one of each is needed");
+    }
 
   // ---- features and peer descriptors, once ----
   check_stop();
@@ -290,27 +323,6 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     end_stage("peer descriptors");
   }
 
-  // ---- splits ----
-  std::vector<Split> splits;
-  if (o.leave_one_out) {
-    for (size_t i = 0; i < test_frames.size(); ++i) {
-      Split s;
-      for (size_t j = 0; j < test_frames.size(); ++j)
-        if (j != i) s.train.push_back(j);
-      s.test = {i};
-      if (!(o.percepts_all || loaded))
-        for (size_t c : percept_frames)
-          if (c != test_frames[i].corpus) s.percept_frames.push_back(c);
-      splits.push_back(std::move(s));
-    }
-    if (o.percepts_all || loaded) splits.front().percept_frames = percept_frames;
-  } else {
-    Split s;
-    s.percept_frames = percept_frames;
-    for (size_t j = 0; j < train_frames.size(); ++j) s.train.push_back(j);
-    for (size_t j = 0; j < test_frames.size(); ++j) s.test.push_back(j);
-    splits.push_back(std::move(s));
-  }
   const bool shared_model = loaded || o.percepts_all || !o.leave_one_out;
   const bool learn = o.learn && !o.leave_one_out;
   if (o.learn && o.leave_one_out)

@@ -35,6 +35,7 @@ struct EvaluateOptions {
   std::string images;        // DIR|CSV: the images of the percepts (default: the label CSV's files)
   std::string labels;        // label CSV
   bool percepts_all = false; // one unsupervised model from every frame instead of one per fold
+  int folds = 0;             // 0: one fold per scored frame; K: K interleaved folds (frame i in fold i % K)
 
   std::vector<std::string> targets;      // label columns, each evaluated on its own
   std::string model;                     // an existing model: its percepts for every frame
@@ -45,7 +46,6 @@ struct EvaluateOptions {
   bool learn = false;                    // two passes: also learn online from the test labels
   std::vector<std::string> peers{"orb", "orb_bow", "hsv", "percepts_tfidf"};
   PeerOptions peer;
-  bool progress = true;                  // progress lines on a terminal
 
   // InputError naming the option.
   void Check() const;
