@@ -399,7 +399,9 @@ std::vector<wm::VotingImage> ground_truth_images(const std::string& dir, const s
 
 std::vector<std::string> ground_truth_vocab() {
   std::vector<std::string> v;
-  for (int c = 1; c < sim::kNumClasses; ++c) v.push_back(sim::class_name(sim::ClassId(c)));
+  // The classes of the paper's presets (the revisit preset's door and notice board never appear
+  // there, and a larger vocabulary would change the WM's code size).
+  for (int c = 1; c < static_cast<int>(sim::ClassId::Door); ++c) v.push_back(sim::class_name(sim::ClassId(c)));
   return v;
 }
 

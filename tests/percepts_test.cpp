@@ -143,6 +143,51 @@ TEST(Mst, MatchesBruteForcePrim) {
   }
 }
 
+TEST(Mst, ForcedForestOfASupersetGivesTheSubsetsMst) {
+  // A leave-out fold: drop a run of rows (a held-out frame) and every 7th row; the superset's
+  // MST restricted to the kept rows is a forest of their MST (cut property), and the tree grown
+  // around it must equal brute-force Prim on the kept rows.
+  for (uint64_t seed : {4, 5}) {
+    const FeatureSet all = random_set(300 + 23 * seed, seed);
+    const auto full = percepts::minimum_spanning_tree(all);
+    std::vector<size_t> rows;
+    std::vector<uint32_t> keep(all.rows(), percepts::kDropped);
+    for (size_t r = 0; r < all.rows(); ++r)
+      if (!(r >= 40 && r < 90) && r % 7 != 3) {
+        keep[r] = static_cast<uint32_t>(rows.size());
+        rows.push_back(r);
+      }
+    const FeatureSet sub = all.subset(rows);
+    const auto forest = percepts::restricted_forest(full.edges, keep);
+    EXPECT_LT(forest.size(), sub.rows() - 1);  // the drop cut the tree into pieces
+    const auto ref = brute_prim(sub);
+    std::set<double> distinct;
+    for (const auto& e : ref) distinct.insert(e.weight);
+    for (int threads : {1, 2}) {
+      percepts::MstOptions o;
+      o.threads = threads;
+      o.forced = &forest;
+      const auto mst = percepts::minimum_spanning_tree(sub, o);
+      ASSERT_EQ(mst.edges.size(), sub.rows() - 1);
+      EXPECT_NEAR(mst.total_weight, total(ref), 1e-9 * total(ref)) << "seed " << seed << " threads " << threads;
+      if (distinct.size() == ref.size()) EXPECT_EQ(edge_set(mst.edges), edge_set(ref));
+      // The forced pieces joined without a scan of their own: fewer pairs than a fresh Prim.
+      EXPECT_LT(mst.stats.pairs, percepts::minimum_spanning_tree(sub).stats.pairs);
+    }
+  }
+  // A cycle, an edge outside the set and mutual reachability are refused.
+  const FeatureSet s = random_set(50, 9);
+  std::vector<percepts::MstEdge> cyc{{0, 1, 1.0}, {1, 2, 1.0}, {2, 0, 1.0}};
+  percepts::MstOptions o;
+  o.forced = &cyc;
+  EXPECT_THROW(percepts::minimum_spanning_tree(s, o), wmscene::util::InputError);
+  std::vector<percepts::MstEdge> out_of_range{{0, 99, 1.0}};
+  o.forced = &out_of_range;
+  EXPECT_THROW(percepts::minimum_spanning_tree(s, o), wmscene::util::InputError);
+  o.core_k = 3;
+  EXPECT_THROW(percepts::minimum_spanning_tree(s, o), wmscene::util::InputError);
+}
+
 TEST(Mst, CoreDistancesMatchBruteForce) {
   const FeatureSet s = random_set(300, 11);
   for (int k : {1, 4, 10}) {

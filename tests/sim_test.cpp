@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -10,6 +12,7 @@
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
 #include "sim/classes.hpp"
@@ -85,6 +88,9 @@ sim::MaskStats check_frame(const std::string& dir, const Row& row) {
   EXPECT_EQ(img.size(), mask.size()) << row.v.at("file");
   const sim::MaskStats s = sim::mask_stats(mask);
   EXPECT_EQ(s.count(ClassId::Unknown), 0) << row.v.at("file");
+  // The door and the poster are the revisit preset's only: the other presets never show them.
+  EXPECT_EQ(s.count(ClassId::Door), 0) << row.v.at("file");
+  EXPECT_EQ(s.count(ClassId::Poster), 0) << row.v.at("file");
   const sim::FrameLabels l = sim::frame_labels(s);
   EXPECT_EQ(row.flag("stripe_foreground"), int(l.stripe_foreground)) << row.v.at("file");
   EXPECT_EQ(row.flag("window_visible"), int(l.window_visible)) << row.v.at("file");
@@ -106,10 +112,18 @@ TEST(SimClasses, IdsAndNamesAreFixed) {
   ASSERT_EQ(sim::class_names().size(), size_t(sim::kNumClasses));
   EXPECT_EQ(int(ClassId::BlackStripe), 1);
   EXPECT_EQ(int(ClassId::EndWall), 9);
+  EXPECT_EQ(int(ClassId::Door), 10);
+  EXPECT_EQ(int(ClassId::Poster), 11);
   EXPECT_EQ(sim::class_name(ClassId::LightWindow), "LightWindow");
   EXPECT_EQ(sim::class_name(ClassId::GreenBall), "GreenBall");
   EXPECT_EQ(sim::class_name(ClassId::CeilingLight), "CeilingLight");
-  EXPECT_THROW(sim::class_name(static_cast<ClassId>(10)), util::InputError);
+  EXPECT_EQ(sim::class_name(ClassId::Door), "Door");
+  EXPECT_EQ(sim::class_name(ClassId::Poster), "Poster");
+  EXPECT_THROW(sim::class_name(static_cast<ClassId>(12)), util::InputError);
+  // Every class has its own display colour.
+  for (int a = 0; a < sim::kNumClasses; ++a)
+    for (int b = a + 1; b < sim::kNumClasses; ++b)
+      EXPECT_NE(sim::class_color(ClassId(a)), sim::class_color(ClassId(b))) << a << " " << b;
 }
 
 TEST(SimRender, SameSeedSameBytesOtherSeedDiffers) {
@@ -381,4 +395,306 @@ TEST(SimPresets, ContactSheetHasOneTilePerChosenFrame) {
   EXPECT_EQ(sheet.rows, 2 * (2 * 40 + 4));
   EXPECT_THROW(sim::write_contact_sheet(tmp.path + "/nothing", tmp.path + "/x.png", o),
                util::InputError);
+}
+
+// ---- optional landmarks and the revisit preset ------------------------------------------
+
+namespace {
+
+// The revisit preset's hallway (door and poster present), from its plan.
+sim::Hallway revisit_hallway() { return sim::plan_preset("revisit", 1, {120, 80}).hallway; }
+
+// Poses looking at the landmarks of h from a few metres, both directions.
+std::vector<sim::CameraPose> landmark_views(const sim::Hallway& h) {
+  std::vector<sim::CameraPose> out;
+  for (double at : {h.options().door.x, h.options().poster.x})
+    for (int dir : {1, -1}) {
+      sim::CameraPose p;
+      p.x = at - 3.0 * dir, p.heading_deg = dir > 0 ? 0 : 180;
+      out.push_back(p);
+    }
+  return out;
+}
+
+}  // namespace
+
+TEST(SimLandmarks, OffByDefaultAndOnlyOverWoodWhenOn) {
+  const auto plain = hallway();
+  const auto rv = revisit_hallway();
+  EXPECT_FALSE(plain.options().door.present);
+  EXPECT_FALSE(plain.options().poster.present);
+  ASSERT_TRUE(rv.options().door.present && rv.options().poster.present);
+  int64_t door = 0, poster = 0;
+  for (const auto& pose : landmark_views(rv)) {
+    const cv::Mat a = sim::render_mask(plain, pose, small_options());
+    const cv::Mat b = sim::render_mask(rv, pose, small_options());
+    const auto sa = sim::mask_stats(a), sb = sim::mask_stats(b);
+    EXPECT_EQ(sa.count(ClassId::Door) + sa.count(ClassId::Poster), 0) << "x = " << pose.x;
+    EXPECT_GT(sb.count(ClassId::Door) + sb.count(ClassId::Poster), 0) << "x = " << pose.x;
+    door += sb.count(ClassId::Door), poster += sb.count(ClassId::Poster);
+    // The landmarks replace wood panel pixels only; every other pixel is unchanged.
+    for (int r = 0; r < a.rows; ++r)
+      for (int c = 0; c < a.cols; ++c) {
+        const int va = a.at<uint8_t>(r, c), vb = b.at<uint8_t>(r, c);
+        if (va == vb) continue;
+        ASSERT_EQ(va, int(ClassId::WoodPanel)) << r << "," << c;
+        ASSERT_TRUE(vb == int(ClassId::Door) || vb == int(ClassId::Poster)) << r << "," << c;
+      }
+  }
+  EXPECT_GT(door, 0);
+  EXPECT_GT(poster, 0);
+  // Landmark fields without present = true change nothing; with the landmarks out of view the
+  // rendered bytes are those of the plain hallway.
+  auto moved = sim::Hallway::Options{};
+  moved.door.x = 3.0, moved.poster.x = 5.0, moved.poster.side = -1;
+  sim::CameraPose pose;
+  pose.x = 3.5;
+  const auto ref = sim::render(plain, pose, small_options(), 9);
+  EXPECT_TRUE(same_mat(ref.image, sim::render(sim::Hallway(moved), pose, small_options(), 9).image));
+  pose.x = 25.0;  // door at 7 m and poster at 15 m behind the camera
+  EXPECT_TRUE(same_mat(sim::render(plain, pose, small_options(), 9).image,
+                       sim::render(rv, pose, small_options(), 9).image));
+  // A render of a landmark view differs from the plain hallway's.
+  const auto view = landmark_views(rv).front();
+  EXPECT_FALSE(same_mat(sim::render(plain, view, small_options(), 9).image,
+                        sim::render(rv, view, small_options(), 9).image));
+}
+
+TEST(SimLandmarks, BadLandmarkNamesTheField) {
+  auto o = sim::Hallway::Options{};
+  o.door.present = true;
+  o.door.x = 0.2;  // sticks out of the wall at the dark end
+  try {
+    sim::Hallway h(o);
+    FAIL() << "door outside its wall accepted";
+  } catch (const util::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("Hallway.door"), std::string::npos) << e.what();
+  }
+  o = sim::Hallway::Options{};
+  o.poster.present = true;
+  o.poster.side = 0;
+  EXPECT_THROW(sim::Hallway{o}, util::InputError);
+  o.poster.side = -1;
+  o.door.present = true;
+  o.door.side = -1;
+  o.door.x = o.poster.x;  // overlaps the poster
+  EXPECT_THROW(sim::Hallway{o}, util::InputError);
+  EXPECT_THROW(sim::landmark_position(hallway(), ClassId::Door), util::InputError);
+  EXPECT_THROW(sim::landmark_position(hallway(), ClassId::WoodPanel), util::InputError);
+}
+
+namespace {
+
+// One CSV file as a header and rows of cells.
+struct Csv {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+  size_t col(const std::string& name) const {
+    const auto it = std::find(header.begin(), header.end(), name);
+    EXPECT_NE(it, header.end()) << name;
+    return size_t(it - header.begin());
+  }
+};
+
+Csv read_csv(const std::string& path) {
+  Csv csv;
+  std::ifstream in(path);
+  EXPECT_TRUE(in.good()) << path;
+  std::string line;
+  bool first = true;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::istringstream r(line);
+    for (std::string c; std::getline(r, c, ',');) cells.push_back(c);
+    if (!line.empty() && line.back() == ',') cells.push_back("");
+    if (first) csv.header = cells, first = false;
+    else csv.rows.push_back(cells);
+  }
+  return csv;
+}
+
+// Writes the revisit preset once per (seed, size) for all the tests below.
+class SimRevisit : public ::testing::Test {
+ protected:
+  static std::map<std::string, std::string>* dirs_;
+  static std::string dir(uint64_t seed, cv::Size size, const std::string& copy = "") {
+    const std::string key = std::to_string(seed) + "_" + std::to_string(size.width) + "x" +
+                            std::to_string(size.height) + copy;
+    if (!dirs_) dirs_ = new std::map<std::string, std::string>;
+    auto it = dirs_->find(key);
+    if (it != dirs_->end()) return it->second;
+    const std::string path = (fs::temp_directory_path() /
+                              ("wmscene_sim_revisit_" + key + "_" + std::to_string(getpid())))
+                                 .string();
+    fs::remove_all(path);
+    sim::write_preset("revisit", path, seed, size);
+    (*dirs_)[key] = path;
+    return path;
+  }
+  static void TearDownTestSuite() {
+    if (!dirs_) return;
+    for (const auto& [k, path] : *dirs_) fs::remove_all(path);
+    delete dirs_;
+    dirs_ = nullptr;
+  }
+};
+std::map<std::string, std::string>* SimRevisit::dirs_ = nullptr;
+
+const char* const kPasses[] = {"pass1", "pass2"};
+
+}  // namespace
+
+TEST_F(SimRevisit, LayoutAndColumns) {
+  const std::string root = dir(1, kSmall);
+  std::vector<std::string> expected = {"file"};
+  for (const auto& r : sim::revisit_places()) expected.push_back(r.name);
+  expected.push_back("margin");
+  ASSERT_GE(sim::revisit_places().size(), 2u);
+  EXPECT_EQ(expected, (std::vector<std::string>{"file", "door", "poster", "window_end", "margin"}));
+  for (const char* pass : kPasses) {
+    const std::string d = root + "/" + pass;
+    const Csv labels = read_csv(d + "/labels.csv"), poses = read_csv(d + "/poses.csv");
+    EXPECT_EQ(labels.header, expected) << pass;
+    ASSERT_EQ(labels.rows.size(), 40u) << pass;
+    ASSERT_EQ(poses.rows.size(), 40u) << pass;
+    ASSERT_GE(poses.header.size(), 6u);
+    EXPECT_EQ(std::vector<std::string>(poses.header.begin(), poses.header.begin() + 3),
+              (std::vector<std::string>{"file", "x", "y"}));
+    poses.col("heading_deg"), poses.col("pitch_deg");
+    size_t files = 0;
+    for (const auto& e : fs::directory_iterator(d)) files += e.path().extension() == ".jpg";
+    EXPECT_EQ(files, 40u) << pass;
+    for (size_t i = 0; i < labels.rows.size(); ++i) {
+      char name[32];
+      std::snprintf(name, sizeof name, "%s_%04zu.jpg", pass, i);
+      ASSERT_EQ(labels.rows[i].size(), expected.size());
+      EXPECT_EQ(labels.rows[i][0], name);
+      EXPECT_EQ(poses.rows[i][0], name);
+      for (size_t c = 1; c < expected.size(); ++c)
+        EXPECT_TRUE(labels.rows[i][c] == "0" || labels.rows[i][c] == "1") << name;
+      EXPECT_TRUE(fs::exists(d + "/masks/" + stem(name) + ".png")) << name;
+    }
+  }
+}
+
+// Each place has at least 3 scored targets and 3 scored non-targets in each pass, and the
+// labels follow from the written masks and poses by the documented rule.
+TEST_F(SimRevisit, PlacesHaveTargetsAndAgreeWithTheMasks) {
+  const auto hw = revisit_hallway();
+  const auto& rules = sim::revisit_places();
+  for (uint64_t seed : {1, 2}) {
+    const std::string root = dir(seed, kSmall);
+    for (const char* pass : kPasses) {
+      const std::string d = root + "/" + pass;
+      const Csv labels = read_csv(d + "/labels.csv"), poses = read_csv(d + "/poses.csv");
+      ASSERT_EQ(labels.rows.size(), poses.rows.size());
+      std::vector<int> targets(rules.size(), 0), others(rules.size(), 0);
+      for (size_t i = 0; i < labels.rows.size(); ++i) {
+        const auto& lab = labels.rows[i];
+        const auto& pose = poses.rows[i];
+        const cv::Mat mask = cv::imread(d + "/masks/" + stem(lab[0]) + ".png", cv::IMREAD_UNCHANGED);
+        ASSERT_EQ(mask.size(), kSmall) << lab[0];
+        const auto s = sim::mask_stats(mask);
+        const double x = std::stod(pose[poses.col("x")]), y = std::stod(pose[poses.col("y")]);
+        bool margin = false;
+        std::vector<bool> target(rules.size());
+        for (size_t p = 0; p < rules.size(); ++p) {
+          const auto& r = rules[p];
+          double lx = hw.options().length, ly = 0;  // the window
+          if (r.landmark == ClassId::Door)
+            lx = hw.options().door.x, ly = hw.options().door.side * hw.options().width / 2;
+          if (r.landmark == ClassId::Poster)
+            lx = hw.options().poster.x, ly = hw.options().poster.side * hw.options().width / 2;
+          const double share = double(s.count(r.landmark)) / double(s.total);
+          const double dist = std::hypot(x - lx, y - ly);
+          target[p] = share >= r.target_share && dist <= r.max_distance;
+          const bool nearly = share >= r.margin_share && dist <= r.max_distance + r.margin_distance;
+          margin = margin || (!target[p] && (nearly || (share > 0 && dist <= r.max_distance)));
+          EXPECT_NEAR(std::stod(pose[poses.col(r.name + "_share")]), share, 1e-5) << lab[0];
+          EXPECT_EQ(lab[1 + p], target[p] ? "1" : "0") << lab[0] << " " << r.name;
+        }
+        EXPECT_EQ(lab.back(), margin ? "1" : "0") << lab[0];
+        if (margin) continue;
+        for (size_t p = 0; p < rules.size(); ++p) ++(target[p] ? targets[p] : others[p]);
+      }
+      for (size_t p = 0; p < rules.size(); ++p) {
+        EXPECT_GE(targets[p], 3) << "seed " << seed << " " << pass << " " << rules[p].name;
+        EXPECT_GE(others[p], 3) << "seed " << seed << " " << pass << " " << rules[p].name;
+        EXPECT_LE(targets[p], 16) << "seed " << seed << " " << pass << " " << rules[p].name;
+      }
+    }
+  }
+}
+
+// Pass 2 revisits the route with other poses, other light and the ball elsewhere.
+TEST_F(SimRevisit, SecondPassDiffersFromTheFirst) {
+  const std::string root = dir(1, kSmall);
+  const Csv p1 = read_csv(root + "/pass1/poses.csv"), p2 = read_csv(root + "/pass2/poses.csv");
+  ASSERT_EQ(p1.rows.size(), 40u);
+  ASSERT_EQ(p2.rows.size(), 40u);
+  const auto num = [](const Csv& c, size_t i, const std::string& k) { return std::stod(c.rows[i][c.col(k)]); };
+  double heading_dev2 = 0, heading_dev1 = 0;
+  for (size_t i = 0; i < 40; ++i) {
+    const bool out = i < 20;  // towards the window end
+    EXPECT_LE(std::fabs(num(p1, i, "y")), 0.1) << i;
+    // Pass 2 keeps 0.2-0.4 m to the robot's right: y < 0 going out, y > 0 coming back.
+    const double y2 = num(p2, i, "y") * (out ? -1 : 1);
+    EXPECT_GE(y2, 0.2) << i;
+    EXPECT_LE(y2, 0.45) << i;
+    // Half a step further along the drive than the same frame of pass 1.
+    EXPECT_GE(std::fabs(num(p2, i, "x") - num(p1, i, "x")), 0.3) << i;
+    const double nominal = out ? 0.0 : 180.0;
+    heading_dev1 += std::fabs(num(p1, i, "heading_deg") - nominal) / 40;
+    heading_dev2 += std::fabs(num(p2, i, "heading_deg") - nominal) / 40;
+    EXPECT_LE(std::fabs(num(p2, i, "heading_deg") - nominal), 8.0) << i;
+  }
+  EXPECT_GT(heading_dev2, heading_dev1);
+  EXPECT_GT(heading_dev2, 1.0);
+  // The ball lies elsewhere (other wall, several metres apart).
+  EXPECT_GT(std::fabs(num(p1, 0, "ball_x") - num(p2, 0, "ball_x")), 3.0);
+  EXPECT_LT(num(p1, 0, "ball_y") * num(p2, 0, "ball_y"), 0.0);
+  // Darker exposure, and darker images on average.
+  EXPECT_LT(num(p2, 0, "gain"), num(p1, 0, "gain"));
+  double mean[2] = {0, 0};
+  for (int k = 0; k < 2; ++k)
+    for (int i = 0; i < 40; i += 3) {
+      char name[64];
+      std::snprintf(name, sizeof name, "/%s/%s_%04d.jpg", kPasses[k], kPasses[k], i);
+      mean[k] += cv::mean(cv::imread(root + name))[1];
+    }
+  EXPECT_LT(mean[1], 0.9 * mean[0]);
+}
+
+TEST_F(SimRevisit, DeterministicPerSeed) {
+  const cv::Size size{120, 80};
+  const std::string a = dir(5, size), b = dir(5, size, "_copy"), c = dir(6, size);
+  for (const char* rel : {"/pass1/labels.csv", "/pass2/poses.csv", "/pass1/pass1_0007.jpg",
+                          "/pass2/pass2_0031.jpg", "/pass2/masks/pass2_0012.png"})
+    EXPECT_EQ(util::file_fingerprint(a + rel), util::file_fingerprint(b + rel)) << rel;
+  EXPECT_NE(util::file_fingerprint(a + "/pass1/poses.csv"), util::file_fingerprint(c + "/pass1/poses.csv"));
+  EXPECT_NE(util::file_fingerprint(a + "/pass2/pass2_0031.jpg"),
+            util::file_fingerprint(c + "/pass2/pass2_0031.jpg"));
+}
+
+TEST_F(SimRevisit, ContactSheetShowsBothPasses) {
+  const std::string root = dir(1, kSmall);
+  const std::string png = root + "/sheet.png";
+  sim::ContactSheetOptions o;
+  o.max_frames = 4, o.columns = 4, o.thumb = {60, 40}, o.masks = false;
+  sim::write_contact_sheet(root, png, o);
+  const cv::Mat sheet = cv::imread(png, cv::IMREAD_COLOR);
+  ASSERT_EQ(sheet.cols, 4 * (60 + 4));
+  ASSERT_EQ(sheet.rows, 40 + 4);
+  // The first tile is pass 1's first frame, the last tile pass 2's last frame (compared above
+  // the caption).
+  const auto tile_diff = [&](int k, const std::string& file) {
+    cv::Mat t;
+    cv::resize(cv::imread(root + file, cv::IMREAD_COLOR), t, o.thumb, 0, 0, cv::INTER_AREA);
+    const cv::Rect top(0, 0, 60, 24);
+    return cv::norm(sheet(cv::Rect(2 + k * 64, 2, 60, 40))(top), t(top), cv::NORM_L1) / (60 * 24 * 3);
+  };
+  EXPECT_LT(tile_diff(0, "/pass1/pass1_0000.jpg"), 1.0);
+  EXPECT_GT(tile_diff(0, "/pass2/pass2_0039.jpg"), 5.0);
+  EXPECT_LT(tile_diff(3, "/pass2/pass2_0039.jpg"), 1.0);
+  EXPECT_GT(tile_diff(3, "/pass1/pass1_0000.jpg"), 5.0);
 }

@@ -358,6 +358,19 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   // ---- the splits ----
   std::optional<model::Model> shared;
   if (loaded) shared = std::move(loaded);
+  // Folds: one exact MST over every percept frame, computed once; each fold's exact MST is
+  // grown around its edges between the fold's rows (pipeline::learn_percepts with a base).
+  std::optional<pipeline::CorpusMst> base;
+  pipeline::BuildOptions bo = o.build;
+  bo.params = params;
+  if (!shared_model && o.build.core_k == 0) {
+    util::Stopwatch clock;
+    base = pipeline::corpus_mst(corpus, percept_frames, bo);
+    percept_s += clock.seconds();
+    res.notes.push_back("Each fold's exact MST was grown around the edges of the MST of all frames between the fold's "
+                        "rows (they belong to the fold's MST by the cut property), which joins those pieces without a "
+                        "scan.");
+  }
   util::Progress progress(o.leave_one_out ? "folds" : "evaluate", splits.size());
   for (size_t si = 0; si < splits.size(); ++si) {
     check_stop();
@@ -365,9 +378,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     util::Stopwatch clock;
     std::optional<model::Model> fold_model;
     if (!shared || !shared_model) {
-      pipeline::BuildOptions bo = o.build;
-      bo.params = params;
-      model::Model m = pipeline::learn_percepts(corpus, sp.percept_frames, bo);
+      model::Model m = pipeline::learn_percepts(corpus, sp.percept_frames, bo, nullptr, base ? &*base : nullptr);
       if (shared_model) shared = std::move(m);
       else fold_model = std::move(m);
     }

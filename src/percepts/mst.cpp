@@ -18,6 +18,16 @@ void MstOptions::Check() const {
   util::require(core_k >= 0, "MstOptions.core_k", "must not be negative");
   util::require(hist_groups >= 1 && hist_groups <= 1024, "MstOptions.hist_groups", "must be in 1..1024");
   util::require(texture_groups >= 1 && texture_groups <= 1024, "MstOptions.texture_groups", "must be in 1..1024");
+  util::require(!forced || core_k == 0, "MstOptions.forced", "needs the plain distance (core_k 0)");
+}
+
+std::vector<MstEdge> restricted_forest(const std::vector<MstEdge>& tree, const std::vector<uint32_t>& keep) {
+  std::vector<MstEdge> out;
+  for (const auto& e : tree) {
+    util::require(e.u < keep.size() && e.v < keep.size(), "restricted_forest", "an edge names a row outside keep");
+    if (keep[e.u] != kDropped && keep[e.v] != kDropped) out.push_back({keep[e.u], keep[e.v], e.weight});
+  }
+  return out;
 }
 
 namespace {
@@ -192,7 +202,49 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
   const float inv_pixels = 1.0f / static_cast<float>(set.window_pixels);
   const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(n / 64)));
 
-  // Contiguous row ranges per thread; row 0 starts the tree.
+  // Forced edges (options.forced): adjacency lists, and the tree starts in the largest piece.
+  std::vector<size_t> fadj_ptr, start_of;
+  std::vector<uint32_t> fadj;
+  std::vector<double> fadj_w;
+  uint32_t start = 0;
+  if (options.forced) {
+    const auto& f = *options.forced;
+    util::require(f.size() < n, "MstOptions.forced", "a forest over n rows has fewer than n edges");
+    std::vector<uint32_t> root(n);
+    for (size_t i = 0; i < n; ++i) root[i] = static_cast<uint32_t>(i);
+    auto find = [&](uint32_t x) {
+      while (root[x] != x) x = root[x] = root[root[x]];
+      return x;
+    };
+    fadj_ptr.assign(n + 1, 0);
+    for (const auto& e : f) {
+      util::require(e.u < n && e.v < n && e.u != e.v, "MstOptions.forced", "an edge names a row outside the set");
+      const uint32_t a = find(e.u), b = find(e.v);
+      util::require(a != b, "MstOptions.forced", "the edges hold a cycle (not a forest)");
+      root[a] = b;
+      ++fadj_ptr[e.u + 1], ++fadj_ptr[e.v + 1];
+    }
+    for (size_t i = 0; i < n; ++i) fadj_ptr[i + 1] += fadj_ptr[i];
+    fadj.resize(2 * f.size());
+    fadj_w.resize(2 * f.size());
+    std::vector<size_t> fill(fadj_ptr.begin(), fadj_ptr.end() - 1);
+    for (const auto& e : f) {
+      fadj[fill[e.u]] = e.v, fadj_w[fill[e.u]++] = e.weight;
+      fadj[fill[e.v]] = e.u, fadj_w[fill[e.v]++] = e.weight;
+    }
+    std::vector<uint32_t> size(n, 0);
+    for (size_t i = 0; i < n; ++i) ++size[find(static_cast<uint32_t>(i))];
+    uint32_t best_root = 0;
+    for (size_t i = 0; i < n; ++i)
+      if (size[i] > size[best_root]) best_root = static_cast<uint32_t>(i);
+    for (size_t i = 0; i < n; ++i)
+      if (find(static_cast<uint32_t>(i)) == best_root) {
+        start = static_cast<uint32_t>(i);
+        break;
+      }
+  }
+
+  // Contiguous row ranges per thread; the start row (row 0 without forced edges) starts the tree.
   std::vector<Partition> parts(T);
   std::vector<uint32_t> pos(n), parent(n, kNone);
   for (int t = 0; t < T; ++t) {
@@ -229,9 +281,30 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
     ExactDistance ex(set, s.sq_norm);
     Counters cnt;  // local: the threads' counters would share a cache line
     float lb[kLanes], tlb[kLanes];
-    size_t u = 0;
+    // Forced pieces: every thread keeps the same queue (the same deterministic steps), so the
+    // forced steps need no barrier; a piece's rows are queued when its first row joins.
+    std::vector<uint8_t> joined(options.forced ? n : 0, 0);
+    std::vector<MstEdge> queue;
+    size_t queue_head = 0;
+    // A queued row leaves the scan at once: it joins through its forced edge whatever the
+    // distances, so no later step needs its best distance.
+    auto join = [&](size_t r) {
+      if (!options.forced) return;
+      joined[r] = 1;
+      for (size_t k = fadj_ptr[r]; k < fadj_ptr[r + 1]; ++k)
+        if (!joined[fadj[k]]) {
+          const uint32_t w = fadj[k];
+          joined[w] = 1;
+          queue.push_back({static_cast<uint32_t>(r), w, fadj_w[k]});
+          if (owner_of(w) == t) p.remove_lane(pos[w], pos);
+        }
+    };
+    size_t u = start, sync = 0;
+    bool u_queued = false;  // u joined through a forced edge (its lane is gone already)
+    join(u);
     for (size_t iter = 1; iter < n; ++iter) {
-      if (owner_of(u) == t) p.remove_lane(pos[u], pos);
+      if (!u_queued && owner_of(u) == t) p.remove_lane(pos[u], pos);
+      const bool forced_next = queue_head < queue.size();
       ex.load(u);
       const float* uh = &s.hist_norm[u * G];
       const float* ut = &s.texture_sum[u * Gt];
@@ -273,20 +346,32 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
         const Lanes8d mn8 = lo < hi ? lo : hi;
         double mn = mn8[0];
         for (int l = 1; l < 8; ++l) mn = std::min(mn, mn8[l]);
-        if (mn <= mine.value)
+        if (!forced_next && mn <= mine.value)
           for (int l = 0; l < kLanes; ++l) {
             const Candidate c{p.bestd[base + l], p.id[base + l]};
             if (c.better_than(mine)) mine = c;
           }
       }
-      Candidate* slot = &slots[(iter & 1) * T];
+      if (forced_next) {
+        const MstEdge e = queue[queue_head++];
+        u = e.v;
+        u_queued = true;
+        if (t == 0) out.edges.push_back(e);
+        join(u);
+        continue;
+      }
+      // Alternate the slot halves per synchronised step (forced steps do not synchronise), so a
+      // thread writing the next step's slot never overwrites one another thread still reads.
+      Candidate* slot = &slots[(sync++ & 1) * T];
       slot[t] = mine;
       barrier.arrive_and_wait();
       Candidate next;
       for (int k = 0; k < T; ++k)
         if (slot[k].better_than(next)) next = slot[k];
       u = next.row;
+      u_queued = false;
       if (t == 0) out.edges.push_back({parent[u], static_cast<uint32_t>(u), next.value});
+      join(u);
     }
     counters[t] = cnt;
   };

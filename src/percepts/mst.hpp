@@ -10,12 +10,19 @@
 
 namespace wmscene::percepts {
 
+struct MstEdge;
+
 struct MstOptions {
   int threads = 2;                  // worker threads (std::thread); 1 runs in the caller
   bool lower_bound_filter = true;   // skip pairs whose cheap lower bound is not below the current best (same tree)
   int core_k = 0;                   // > 0: mutual-reachability tree, core = distance to the k-th nearest other row
   int hist_groups = 32;             // histogram bins hashed into this many groups for the bound
   int texture_groups = 16;          // texture values summed in this many groups for the bound (<= T)
+  // Edges known to belong to an MST of these rows (a forest; plain distance only): each piece
+  // they connect joins the tree whole, so Prim's scan runs over far fewer outside rows when the
+  // pieces are large. The MST of a superset restricted to a subset of its rows is such a forest
+  // (cut property), which makes one leave-one-out fold's tree cheap (restricted_forest below).
+  const std::vector<MstEdge>* forced = nullptr;
   // Throws InputError naming the field.
   void Check() const;
 };
@@ -45,6 +52,12 @@ struct Mst {
 // The exact MST. Deterministic: ties in the next vertex go to the smaller row index, a vertex
 // keeps its first best parent. Throws InputError when the set is inconsistent or options bad.
 Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& options = {});
+
+// The edges of tree (over rows of a superset) whose both ends are in keep (superset row ->
+// subset row, or kDropped), renumbered to the subset's rows: a forest of the subset's MST when
+// tree is the superset's MST (plain distance).
+constexpr uint32_t kDropped = 0xffffffffu;
+std::vector<MstEdge> restricted_forest(const std::vector<MstEdge>& tree, const std::vector<uint32_t>& keep);
 
 // Distance of each row to its k-th nearest other row (brute force with the lower-bound filter).
 // stats (optional) receives core_pairs / core_exact.

@@ -2,6 +2,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -149,8 +151,42 @@ FeatureCorpus extract_corpus(const std::vector<std::string>& files, const featur
   return c;
 }
 
+namespace {
+
+std::shared_ptr<features::FeatureSet> stack_features(const FeatureCorpus& corpus, const std::vector<size_t>& use,
+                                                     const BuildOptions& o) {
+  auto db = std::make_shared<features::FeatureSet>();
+  db->hist_bins = o.params.hist_bins();
+  db->texture_dims = o.params.texture_dims();
+  db->window_pixels = o.params.window * o.params.window;
+  for (size_t i : use) {
+    if (i >= corpus.frames.size()) throw util::Error("learn_percepts: frame index out of range");
+    if (!(corpus.frames[i].params == o.params))
+      throw InputError(corpus.files[i] + ": features of other parameters than the build's");
+    db->append(corpus.frames[i].set);
+  }
+  if (db->rows() < 2) throw InputError("--images: fewer than two windows of readable training images");
+  return db;
+}
+
+percepts::MstOptions mst_options(const BuildOptions& o, const features::FeatureSet& db) {
+  percepts::MstOptions mo;
+  mo.threads = o.threads;
+  mo.core_k = o.core_k;
+  if (db.texture_dims > 0) mo.texture_groups = std::min(mo.texture_groups, db.texture_dims);
+  return mo;
+}
+
+}  // namespace
+
+CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& o) {
+  util::require(o.core_k == 0, "--core-k", "a shared MST for folds needs the plain distance (core k 0)");
+  const auto db = stack_features(corpus, use, o);
+  return {use, percepts::minimum_spanning_tree(*db, mst_options(o, *db))};
+}
+
 model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& o,
-                            BuildReport* report) {
+                            BuildReport* report, const CorpusMst* base) {
   BuildReport rep;
   util::Stopwatch stage;
   auto end_stage = [&](const std::string& name) {
@@ -162,32 +198,42 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   m.params = o.params;
   m.provenance.seed = o.seed;
   m.provenance.created = model::utc_now_iso8601();
-  auto db = std::make_shared<features::FeatureSet>();
-  db->hist_bins = o.params.hist_bins();
-  db->texture_dims = o.params.texture_dims();
-  db->window_pixels = o.params.window * o.params.window;
+  const auto db = stack_features(corpus, use, o);
   std::vector<std::array<float, 3>> means;
   for (size_t i : use) {
-    if (i >= corpus.frames.size()) throw util::Error("learn_percepts: frame index out of range");
-    const auto& f = corpus.frames[i];
-    if (!(f.params == o.params)) throw InputError(corpus.files[i] + ": features of other parameters than the build's");
     const int frame = static_cast<int>(m.provenance.files.size());
-    db->append(f.set);
-    m.frame_of.insert(m.frame_of.end(), f.set.rows(), frame);
+    m.frame_of.insert(m.frame_of.end(), corpus.frames[i].set.rows(), frame);
     means.insert(means.end(), corpus.means[i].begin(), corpus.means[i].end());
     m.provenance.files.push_back(corpus.files[i]);
     m.provenance.hashes.push_back(corpus.hashes[i]);
   }
-  if (db->rows() < 2) throw InputError("--images: fewer than two windows of readable training images");
   rep.images = m.provenance.files.size();
   rep.vectors = db->rows();
 
-  // MST.
+  // MST (around base's edges between kept rows when given).
   check_stop();
-  percepts::MstOptions mo;
-  mo.threads = o.threads;
-  mo.core_k = o.core_k;
-  if (db->texture_dims > 0) mo.texture_groups = std::min(mo.texture_groups, db->texture_dims);
+  percepts::MstOptions mo = mst_options(o, *db);
+  std::vector<percepts::MstEdge> forest;
+  if (base) {
+    util::require(o.core_k == 0, "--core-k", "a shared MST for folds needs the plain distance (core k 0)");
+    std::map<size_t, size_t> fold_row;  // corpus frame -> its first row here
+    size_t row = 0;
+    for (size_t i : use) fold_row[i] = row, row += corpus.frames[i].set.rows();
+    std::vector<uint32_t> keep;
+    for (size_t i : base->frames) {
+      const size_t rows = corpus.frames[i].set.rows();
+      const auto it = fold_row.find(i);
+      for (size_t r = 0; r < rows; ++r)
+        keep.push_back(it == fold_row.end() ? percepts::kDropped : static_cast<uint32_t>(it->second + r));
+    }
+    util::require(keep.size() == base->mst.edges.size() + 1, "learn_percepts", "base MST of other frames");
+    util::require(fold_row.size() == use.size(), "learn_percepts", "a frame is listed twice");
+    // The cut property needs the fold's rows to be a subset of base's.
+    const std::set<size_t> in_base(base->frames.begin(), base->frames.end());
+    for (size_t i : use) util::require(in_base.count(i) == 1, "learn_percepts", "a frame outside the base MST");
+    forest = percepts::restricted_forest(base->mst.edges, keep);
+    mo.forced = &forest;
+  }
   const percepts::Mst mst = percepts::minimum_spanning_tree(*db, mo);
   end_stage("mst");
 

@@ -11,6 +11,7 @@
 #include "io/frames.hpp"
 #include "model/model.hpp"
 #include "percepts/cluster.hpp"
+#include "percepts/mst.hpp"
 #include "pipeline/perceiver.hpp"
 #include "wm/voting.hpp"
 
@@ -85,8 +86,16 @@ FeatureCorpus extract_corpus(const std::vector<std::string>& files, const featur
 // Percepts of the corpus frames listed in use (indices into corpus.frames, in that order):
 // exact MST, the clustering cut and the search tree of options (images, out, classifiers and
 // previews are not used). No file is written. report gets the mst / percepts / tree stages.
+// base (optional): the MST of a superset of use's frames (corpus_mst); the fold's exact MST is
+// then grown around base's edges between kept rows (percepts::MstOptions::forced), which costs
+// a fraction of a fresh Prim when few frames are left out. Plain distance only (core_k 0).
+struct CorpusMst {
+  std::vector<size_t> frames;  // corpus frames, in the order of the MST's rows
+  percepts::Mst mst;
+};
+CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& options);
 model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& options,
-                            BuildReport* report = nullptr);
+                            BuildReport* report = nullptr, const CorpusMst* base = nullptr);
 
 // Trains the working memory and both baselines on labelled images and stores them in m
 // (the paper's protocol, wm::voting_schedule's training trials).

@@ -7,7 +7,8 @@ namespace wmscene::sim {
 const std::vector<std::string>& class_names() {
   static const std::vector<std::string> names = {
       "Unknown",   "BlackStripe", "LightWindow", "WoodPanel",    "WhiteFloor",
-      "YellowFloor", "GreenBall", "Ceiling",     "CeilingLight", "EndWall"};
+      "YellowFloor", "GreenBall", "Ceiling",     "CeilingLight", "EndWall",
+      "Door",      "Poster"};
   return names;
 }
 
@@ -31,6 +32,8 @@ cv::Vec3b class_color(ClassId id) {
       {150, 130, 120},  // Ceiling: slate
       {0, 140, 255},    // CeilingLight: orange
       {110, 110, 110},  // EndWall: dark grey
+      {30, 30, 200},    // Door: red
+      {200, 110, 20},   // Poster: blue
   };
   const auto i = static_cast<size_t>(id);
   return i < static_cast<size_t>(kNumClasses) ? colors[i] : colors[0];

@@ -1,6 +1,7 @@
 // Ground-truth classes of the hallway simulator: the values of the per-pixel mask (8-bit PNG).
 // Other modules depend on these numbers; never renumber them. Classes 1-6 are the percepts
-// of the paper's Table 1; 7-9 are the other surfaces of the corridor.
+// of the paper's Table 1; 7-9 are the other surfaces of the corridor; 10-11 are optional wall
+// landmarks (Hallway::Options::door / poster, off by default).
 #pragma once
 #include <cstdint>
 #include <string>
@@ -21,11 +22,13 @@ enum class ClassId : uint8_t {
   Ceiling = 7,       // light-grey ceiling tiles
   CeilingLight = 8,  // the rectangular lights in the ceiling
   EndWall = 9,       // both end walls, except the window
+  Door = 10,         // the door in a side wall (leaf, frame, handle), when present
+  Poster = 11,       // the notice board on a side wall (frame, board, sheets), when present
 };
 
-constexpr int kNumClasses = 10;
+constexpr int kNumClasses = 12;
 
-// Names indexed by class id: "Unknown", "BlackStripe", ..., "EndWall".
+// Names indexed by class id: "Unknown", "BlackStripe", ..., "EndWall", "Door", "Poster".
 const std::vector<std::string>& class_names();
 const std::string& class_name(ClassId id);
 

@@ -86,6 +86,11 @@ struct Scene {
   bool ball;
   V3 ball_c;
   float ball_r;
+  // Optional wall landmarks: the face they are on, centre along the corridor, extents.
+  bool door, poster;
+  Face door_face, poster_face;
+  float door_x, door_half, door_top, door_outer_half, door_outer_top;
+  float poster_x, poster_half, poster_bottom, poster_top;
   uint32_t seed;
   std::vector<Light> lights;
   V3 window_centre;
@@ -105,6 +110,15 @@ struct Scene {
     ball = o.ball.present;
     ball_r = float(o.ball.radius);
     ball_c = {float(o.ball.x), float(o.ball.y), ball_r};
+    door = o.door.present;
+    door_face = o.door.side > 0 ? kLeftWall : kRightWall;
+    door_x = float(o.door.x), door_half = float(o.door.width / 2), door_top = float(o.door.height);
+    door_outer_half = float(o.door.width / 2 + o.door.frame);
+    door_outer_top = float(o.door.height + o.door.frame);
+    poster = o.poster.present;
+    poster_face = o.poster.side > 0 ? kLeftWall : kRightWall;
+    poster_x = float(o.poster.x), poster_half = float(o.poster.width / 2);
+    poster_bottom = float(o.poster.bottom), poster_top = float(o.poster.top);
     seed = static_cast<uint32_t>(o.texture_seed ^ (o.texture_seed >> 32));
     for (int k = 0;; ++k) {
       const float x = light_spacing * (float(k) + 0.5f);
@@ -175,6 +189,16 @@ struct Scene {
     return std::fabs(p.y) < window_half && p.z > window_bottom && p.z < window_top;
   }
 
+  bool in_door(const Hit& h) const {
+    return door && h.face == door_face && std::fabs(h.p.x - door_x) < door_outer_half &&
+           h.p.z < door_outer_top;
+  }
+
+  bool in_poster(const Hit& h) const {
+    return poster && h.face == poster_face && std::fabs(h.p.x - poster_x) < poster_half &&
+           h.p.z > poster_bottom && h.p.z < poster_top;
+  }
+
   ClassId classify(const Hit& h) const {
     switch (h.face) {
       case kFloor: {
@@ -187,6 +211,8 @@ struct Scene {
         return in_light(h.p) ? ClassId::CeilingLight : ClassId::Ceiling;
       case kLeftWall:
       case kRightWall:
+        if (in_door(h)) return ClassId::Door;
+        if (in_poster(h)) return ClassId::Poster;
         return ClassId::WoodPanel;
       case kDarkEnd:
         return ClassId::EndWall;
@@ -196,6 +222,106 @@ struct Scene {
         return ClassId::GreenBall;
     }
     return ClassId::Unknown;
+  }
+
+  // The door's paint, frame and fittings at wall point p (footprint f).
+  V3 door_albedo(V3 p, float f) const {
+    const float u = p.x - door_x, v = p.z, au = std::fabs(u);
+    const float fine = 1.f - detail(f, 40.f);  // thin lines fade to a mid tone with distance
+    if (au >= door_half || v >= door_top) {   // the frame: off-white paint
+      const float edge = std::min(door_outer_half - au, door_outer_top - v);
+      const float inner = std::max(au - door_half, v - door_top);
+      float a = 0.93f + 0.05f * vnoise(p.x * 30.f, v * 3.f, seed + 20);
+      if (edge < 0.012f || inner < 0.010f) a *= 0.55f + 0.45f * fine;  // shadow lines
+      return a * V3{0.78f, 0.81f, 0.83f};
+    }
+    if (door_half - au < 0.006f || door_top - v < 0.006f)  // gap between leaf and frame
+      return (0.25f + 0.6f * fine) * V3{0.10f, 0.11f, 0.50f};
+    // Lever handle and rosette on the +x side, a keyhole under them.
+    const float hu = door_half - 0.09f;
+    const float du = u - hu, dv = v - 1.02f;
+    if (du * du + dv * dv < 0.035f * 0.035f || (u > hu - 0.14f && u < hu && std::fabs(dv) < 0.016f))
+      return (0.9f + 0.2f * vnoise(u * 80.f, v * 80.f, seed + 21)) * V3{0.70f, 0.71f, 0.73f};
+    if (std::fabs(u - hu) < 0.008f && v > 0.90f && v < 0.94f) return V3{0.05f, 0.05f, 0.05f};
+    if (v < 0.18f) {  // brushed steel kick plate
+      const float a = 0.9f + detail(f, 100.f) * 0.15f * (vnoise(u * 100.f, v * 4.f, seed + 22) - 0.5f);
+      return a * V3{0.52f, 0.53f, 0.55f};
+    }
+    float a = 0.95f + 0.06f * vnoise(u * 8.f, v * 1.5f, seed + 23) +
+              detail(f, 60.f) * 0.05f * (vnoise(u * 60.f, v * 5.f, seed + 24) - 0.5f);
+    // Two raised panels: a dark groove round each, lit from above (light top, dark bottom).
+    const float pu = door_half - 0.13f;
+    for (const auto& pv : {std::pair<float, float>{0.28f, 0.95f}, {1.12f, door_top - 0.17f}}) {
+      const float d = std::min({pu - au, v - pv.first, pv.second - v});
+      if (d > -0.02f && d < 0.0f) a *= 0.70f + 0.30f * fine;
+      else if (d >= 0.f && d < 0.025f) a *= (pv.second - v < 0.025f ? 1.12f : 0.88f);
+    }
+    return a * V3{0.11f, 0.12f, 0.60f};
+  }
+
+  // The notice board at wall point p (footprint f): aluminium frame, blue board, sheets.
+  V3 poster_albedo(V3 p, float f) const {
+    const float u = p.x - poster_x, v = p.z;
+    const float fine = 1.f - detail(f, 55.f);
+    if (poster_half - std::fabs(u) < 0.035f || v - poster_bottom < 0.035f ||
+        poster_top - v < 0.035f)
+      return (0.9f + 0.1f * vnoise(u * 40.f, v * 40.f, seed + 30)) * V3{0.64f, 0.65f, 0.67f};
+    // Board coordinates 0..1 inside the frame.
+    const float bu = (u + poster_half - 0.035f) / (2.f * poster_half - 0.07f);
+    const float bv = (v - poster_bottom - 0.035f) / (poster_top - poster_bottom - 0.07f);
+    struct Sheet {
+      float u0, v0, u1, v1;
+      V3 paper;
+      int kind;  // 0 text, 1 headline + text, 2 large disc
+    };
+    static const Sheet sheets[] = {
+        {0.04f, 0.52f, 0.30f, 0.95f, {0.92f, 0.93f, 0.93f}, 1},
+        {0.34f, 0.58f, 0.56f, 0.93f, {0.30f, 0.85f, 0.95f}, 0},
+        {0.60f, 0.48f, 0.96f, 0.95f, {0.93f, 0.93f, 0.92f}, 2},
+        {0.05f, 0.06f, 0.26f, 0.44f, {0.80f, 0.62f, 0.96f}, 0},
+        {0.30f, 0.08f, 0.52f, 0.50f, {0.62f, 0.90f, 0.62f}, 1},
+        {0.57f, 0.07f, 0.75f, 0.40f, {0.30f, 0.85f, 0.95f}, 0},
+        {0.79f, 0.10f, 0.96f, 0.42f, {0.92f, 0.93f, 0.93f}, 0},
+    };
+    const float bw = 2.f * poster_half - 0.07f, bh = poster_top - poster_bottom - 0.07f;
+    for (int i = 0; i < int(sizeof sheets / sizeof sheets[0]); ++i) {
+      const Sheet& s = sheets[i];
+      if (bu < s.u0 || bu > s.u1 || bv < s.v0 || bv > s.v1) continue;
+      const float su = (bu - s.u0) * bw, sv = (s.v1 - bv) * bh;  // m from the top-left corner
+      const float sw = (s.u1 - s.u0) * bw, sh = (s.v1 - s.v0) * bh;
+      const V3 ink{0.16f, 0.16f, 0.18f};
+      const float du = su - sw / 2, dv = sv - 0.012f;
+      if (du * du + dv * dv < 0.008f * 0.008f) return V3{0.10f, 0.10f, 0.75f};  // pin
+      float top = 0.035f;
+      if (s.kind == 1 && sv > 0.03f && sv < 0.075f && su > 0.025f && su < sw - 0.025f) {
+        // Headline: large dark-red letters (blocks), faded to their mean tone with distance.
+        const bool inked = fract(su / 0.05f) < 0.78f && hash01(int(su / 0.05f), 7 + i, seed + 33) < 0.85f;
+        const float d = detail(f, 20.f);
+        const float k = d * (inked ? 1.f : 0.f) + (1.f - d) * 0.66f;
+        return (1.f - k) * s.paper + k * V3{0.12f, 0.10f, 0.62f};
+      }
+      if (s.kind == 1) top = 0.095f;
+      if (s.kind == 2) {
+        const float cu = su - sw / 2, cv = sv - sh * 0.42f, r = 0.3f * std::min(sw, sh);
+        if (cu * cu + cv * cv < r * r) return V3{0.10f, 0.45f, 0.95f};  // orange disc
+        top = sh * 0.42f + r + 0.02f;
+      }
+      // Lines of text: 18 mm pitch, words of hashed length, faded to grey with distance.
+      const float line = (sv - top) / 0.018f;
+      if (line > 0.f && sv < sh - 0.02f && su > 0.02f && su < sw - 0.02f) {
+        const int li = int(line);
+        const float in_line = line - float(li);
+        const int word = int(su / 0.03f);
+        const bool inked = in_line > 0.3f && in_line < 0.7f &&
+                           hash01(word, li + 100 * i, seed + 31) < 0.8f &&
+                           fract(su / 0.03f) < 0.82f;
+        const float k = 0.35f * fine + (inked ? 1.f - fine : 0.f);
+        return (1.f - k) * s.paper + k * ink;
+      }
+      return s.paper;
+    }
+    const float felt = 0.92f + detail(f, 80.f) * 0.12f * (vnoise(u * 80.f, v * 80.f, seed + 32) - 0.5f);
+    return felt * V3{0.50f, 0.27f, 0.10f};
   }
 
   // Irradiance at p with normal n: ambient (brighter towards the window end), the ceiling
@@ -276,6 +402,8 @@ struct Scene {
       }
       case kLeftWall:
       case kRightWall: {
+        if (cls == ClassId::Door) return irradiance(p, h.n) * door_albedo(p, f);
+        if (cls == ClassId::Poster) return irradiance(p, h.n) * poster_albedo(p, f);
         const int side = h.face == kLeftWall ? 1 : 2;
         const float u = p.x, v = p.z;
         const int k = static_cast<int>(std::floor(u / panel_width));
@@ -391,6 +519,29 @@ void Hallway::Options::Check() const {
                 "must be positive and narrower than the corridor");
   util::require(window_bottom >= 0 && window_bottom < window_top && window_top <= height,
                 "Hallway.window_bottom/window_top", "need 0 <= bottom < top <= height");
+  if (door.present) {
+    util::require(door.side == 1 || door.side == -1, "Hallway.door.side", "must be -1 or +1");
+    check_positive(door.width, "Hallway.door.width");
+    check_positive(door.height, "Hallway.door.height");
+    util::require(std::isfinite(door.frame) && door.frame >= 0, "Hallway.door.frame",
+                  "must not be negative");
+    util::require(door.x - door.width / 2 - door.frame >= 0 &&
+                      door.x + door.width / 2 + door.frame <= length &&
+                      door.height + door.frame <= height,
+                  "Hallway.door", "the door must lie inside its wall");
+  }
+  if (poster.present) {
+    util::require(poster.side == 1 || poster.side == -1, "Hallway.poster.side",
+                  "must be -1 or +1");
+    util::require(poster.width > 0.2, "Hallway.poster.width", "must be more than 0.2 m");
+    util::require(poster.bottom >= 0 && poster.top - poster.bottom > 0.2 && poster.top <= height,
+                  "Hallway.poster.bottom/top", "need 0 <= bottom, top - bottom > 0.2, top <= height");
+    util::require(poster.x - poster.width / 2 >= 0 && poster.x + poster.width / 2 <= length,
+                  "Hallway.poster", "the poster must lie inside its wall");
+  }
+  if (door.present && poster.present && door.side == poster.side)
+    util::require(std::fabs(door.x - poster.x) >= door.width / 2 + door.frame + poster.width / 2,
+                  "Hallway.poster", "must not overlap the door");
   if (ball.present) {
     check_positive(ball.radius, "Hallway.ball.radius");
     util::require(ball.x - ball.radius >= 0 && ball.x + ball.radius <= length &&
@@ -434,6 +585,9 @@ void RenderOptions::Check() const {
   util::require(supersample >= 1 && supersample <= 4, "RenderOptions.supersample",
                 "must be 1 .. 4");
   check_positive(gain, "RenderOptions.gain");
+  for (int i = 0; i < 3; ++i)
+    util::require(std::isfinite(tint[i]) && tint[i] >= 0.2 && tint[i] <= 5.0,
+                  "RenderOptions.tint", "each factor must be 0.2 .. 5");
   util::require(gain_jitter >= 0 && gain_jitter < 1, "RenderOptions.gain_jitter", "must be 0 .. 1");
   util::require(tint_jitter >= 0 && tint_jitter < 0.5, "RenderOptions.tint_jitter",
                 "must be 0 .. 0.5");
@@ -478,7 +632,8 @@ Frame render(const Hallway& hallway, const CameraPose& pose, const RenderOptions
   util::Rng frame_rng(seed);
   const float gain = float(options.gain * std::exp(options.gain_jitter * frame_rng.normal()));
   float tint[3];
-  for (float& t : tint) t = float(1.0 + options.tint_jitter * frame_rng.normal());
+  for (int i = 0; i < 3; ++i)
+    tint[i] = float(options.tint[i] * (1.0 + options.tint_jitter * frame_rng.normal()));
   const uint64_t noise_seed = frame_rng.next();
 
   Frame out;

@@ -23,6 +23,28 @@ struct Ball {
   double radius = 0.16;  // m; it rests on the floor (centre at z = radius)
 };
 
+// A door in a side wall (optional landmark, class Door): a painted leaf with two raised panels,
+// a kick plate and a lever handle, in a light frame. The revisit preset turns it on.
+struct Door {
+  bool present = false;  // false: plain wood panels there
+  double x = 5.0;        // centre of the leaf along the corridor (m)
+  int side = -1;         // -1: right wall (y = -width / 2), +1: left wall (y = +width / 2)
+  double width = 0.9;    // m, the leaf
+  double height = 2.0;   // m, the leaf
+  double frame = 0.07;   // m, the frame round the leaf's sides and top (class Door too)
+};
+
+// A notice board on a side wall (optional landmark, class Poster): a blue board in an aluminium
+// frame with coloured sheets of paper pinned on it (headlines, lines of text, a large disc).
+struct Poster {
+  bool present = false;  // false: plain wood panels there
+  double x = 15.0;       // centre along the corridor (m)
+  int side = +1;         // -1: right wall, +1: left wall
+  double width = 1.6;    // m, frame included
+  double bottom = 0.75;  // m above the floor
+  double top = 1.65;     // m above the floor
+};
+
 // The fixed description of one corridor.
 class Hallway {
  public:
@@ -42,6 +64,8 @@ class Hallway {
     double window_bottom = 0.85;  // m above the floor
     double window_top = 2.25;     // m above the floor
     Ball ball;                    // the optional ball
+    Door door;                    // optional landmark (off by default)
+    Poster poster;                // optional landmark (off by default)
     uint64_t texture_seed = 1;    // seeds the procedural textures (wood grain, tile tones)
 
     // Throws InputError naming the field when the corridor cannot be built.
@@ -78,6 +102,7 @@ struct RenderOptions {
   double hfov_deg = 62.0;      // horizontal field of view
   int supersample = 2;         // s x s colour samples per pixel (the mask uses the centre ray)
   double gain = 1.0;           // exposure gain before the per-frame jitter
+  cv::Vec3d tint{1.0, 1.0, 1.0};  // colour balance (B, G, R factors) before the per-frame jitter
   double gain_jitter = 0.12;   // log-normal sd of the per-frame gain change
   double tint_jitter = 0.03;   // sd of the per-frame colour balance change per channel
   double falloff = 0.015;      // light lost per metre from the camera: 1 / (1 + falloff * t)

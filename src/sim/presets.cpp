@@ -46,6 +46,19 @@ Hallway base_hallway() {
   return Hallway(o);
 }
 
+// The revisit preset's building: the base hallway with a red door in the right wall (before
+// the first stripe) and a notice board in the left wall (between the stripes).
+Hallway revisit_hallway() {
+  Hallway::Options o;
+  o.door.present = true;
+  o.door.x = 7.0;
+  o.door.side = -1;
+  o.poster.present = true;
+  o.poster.x = 15.0;
+  o.poster.side = +1;
+  return Hallway(o);
+}
+
 bool camera_clear_of_ball(const CameraPose& p, const Ball& b) {
   if (!b.present) return true;
   return std::hypot(p.x - b.x, p.y - b.y) > b.radius + 0.35;
@@ -278,6 +291,93 @@ void plan_drive(PresetPlan& plan, util::Rng& rng) {
   plan.sets.push_back(set);
 }
 
+// revisit: two passes of 40 frames (20 towards the window end, 20 back) along the corridor.
+// Pass 1 drives within 0.05 m of the centre line in the default lighting, the ball by the left
+// wall. Pass 2 takes poses half a step further on (between pass 1's), keeps 0.25-0.35 m to the
+// robot's right, with more heading and pitch jitter, darker and warmer light, more falloff,
+// vignetting and noise, and the ball elsewhere by the right wall. A pass is drawn again (up to
+// kRevisitTries times) until every place has at least kRevisitMinFrames targets and scored
+// non-targets.
+constexpr int kRevisitTries = 50;
+constexpr int kRevisitPerLeg = 20;
+constexpr size_t kRevisitMinFrames = 3;
+
+void plan_revisit(PresetPlan& plan, util::Rng& rng) {
+  const Hallway& hw = plan.hallway;
+  const double x0 = 1.5, x1 = hw.options().length - 2.0;
+  plan.places = revisit_places();
+  for (int pass = 1; pass <= 2; ++pass) {
+    PresetSet set;
+    set.folder = "pass" + std::to_string(pass);
+    for (int attempt = 0;; ++attempt) {
+      if (attempt == kRevisitTries)
+        throw util::Error("preset revisit: found no " + set.folder + " with at least " +
+                          std::to_string(kRevisitMinFrames) + " targets and non-targets per place in " +
+                          std::to_string(kRevisitTries) + " tries (is --size too small?)");
+      set.frames.clear();
+      RenderOptions ro = plan.render;
+      double gain = 1.0, offset = 0.0;
+      Ball ball;
+      ball.present = true;
+      if (pass == 1) {
+        ro.gain_jitter = 0.06;
+        ball.x = rng.uniform(10.5, 12.5), ball.y = 0.95;
+      } else {
+        gain = rng.uniform(0.70, 0.82);
+        ro.tint = {rng.uniform(0.86, 0.93), 1.0, rng.uniform(1.05, 1.12)};
+        ro.falloff = rng.uniform(0.035, 0.05);
+        ro.vignette = 0.35;
+        ro.noise_sigma = rng.uniform(4.5, 5.5);
+        ro.gain_jitter = 0.08;
+        ball.x = rng.uniform(17.0, 19.5), ball.y = -0.95;
+        offset = rng.uniform(0.25, 0.35);
+      }
+      const double ph0 = rng.uniform(0, 2 * kPi), ph1 = rng.uniform(0, 2 * kPi);
+      const double ph2 = rng.uniform(0, 2 * kPi);
+      for (int leg = 0; leg < 2; ++leg)
+        for (int k = 0; k < kRevisitPerLeg; ++k) {
+          const int i = leg * kRevisitPerLeg + k;
+          // Pass 2 lies half a step further along the drive than pass 1 (between its poses).
+          const double step = (x1 - x0) / (kRevisitPerLeg - 1);
+          const double along = step * (k + (pass == 1 ? 0.0 : 0.5)) + rng.uniform(-0.15, 0.15);
+          const double x = leg == 0 ? x0 + along : x1 - along;
+          const double right = leg == 0 ? -1.0 : 1.0;  // the robot's right, as y
+          const double y = right * offset + 0.05 * std::sin(2 * kPi * i / 11.0 + ph0);
+          const double jitter = pass == 1 ? 1.5 * std::sin(2 * kPi * i / 7.0 + ph1) + 0.3 * rng.normal()
+                                          : 2.0 * std::sin(2 * kPi * i / 7.0 + ph1) +
+                                                rng.uniform(-3.0, 3.0);
+          const double pitch = (pass == 1 ? -7.0 : -6.0) + 0.8 * std::sin(2 * kPi * i / 9.0 + ph2) +
+                               (pass == 1 ? 0.0 : rng.uniform(-1.0, 1.0));
+          PresetFrame f;
+          f.pose = pose_at(x, y, (leg == 0 ? 0.0 : 180.0) + jitter, pitch);
+          f.ball = ball;
+          f.gain = gain;
+          f.render = ro;
+          f.stem = stem_of(set.folder, size_t(i));
+          set.frames.push_back(f);
+        }
+      // Labels from the masks at the requested size.
+      std::vector<size_t> targets(plan.places.size(), 0), others(plan.places.size(), 0);
+      bool clear = true;
+      for (auto& f : set.frames) {
+        clear = clear && camera_clear_of_ball(f.pose, f.ball);
+        const MaskStats s = mask_stats(render_mask(hw.with_ball(f.ball), f.pose, plan.render));
+        const PlaceLabels l = place_labels(hw, f.pose, s, plan.places);
+        f.places = l.target;
+        f.margin = l.margin;
+        if (f.margin) continue;
+        for (size_t p = 0; p < plan.places.size(); ++p) ++(l.target[p] ? targets[p] : others[p]);
+      }
+      bool enough = clear;
+      for (size_t p = 0; p < plan.places.size(); ++p)
+        enough = enough && targets[p] >= kRevisitMinFrames && others[p] >= kRevisitMinFrames;
+      if (enough) break;
+      util::log().debug("make-hallway: revisit {} try {} rejected", set.folder, attempt + 1);
+    }
+    plan.sets.push_back(set);
+  }
+}
+
 // labels.csv and other small text files, written whole.
 void write_text(const std::string& path, const std::string& text) {
   util::AtomicFile file(path);
@@ -310,8 +410,53 @@ std::string fmt(double v, int digits) {
 }  // namespace
 
 const std::vector<std::string>& preset_names() {
-  static const std::vector<std::string> names = {"percepts", "exp2", "exp3", "exp4", "drive"};
+  static const std::vector<std::string> names = {"percepts", "exp2", "exp3", "exp4", "drive",
+                                                 "revisit"};
   return names;
+}
+
+const std::vector<PlaceRule>& revisit_places() {
+  static const std::vector<PlaceRule> rules = {
+      {"door", ClassId::Door, 0.012, 0.004, 7.0, 2.0},
+      {"poster", ClassId::Poster, 0.012, 0.004, 7.0, 2.0},
+      {"window_end", ClassId::LightWindow, 0.025, 0.018, 10.0, 2.0},
+  };
+  return rules;
+}
+
+cv::Point2d landmark_position(const Hallway& hallway, ClassId landmark) {
+  const auto& o = hallway.options();
+  switch (landmark) {
+    case ClassId::Door:
+      util::require(o.door.present, "landmark", "the hallway has no door");
+      return {o.door.x, o.door.side * o.width / 2};
+    case ClassId::Poster:
+      util::require(o.poster.present, "landmark", "the hallway has no poster");
+      return {o.poster.x, o.poster.side * o.width / 2};
+    case ClassId::LightWindow:
+      return {o.length, 0.0};
+    default:
+      throw util::InputError("landmark: " + class_name(landmark) + " is not a landmark class");
+  }
+}
+
+PlaceLabels place_labels(const Hallway& hallway, const CameraPose& pose, const MaskStats& stats,
+                         const std::vector<PlaceRule>& rules) {
+  PlaceLabels l;
+  for (const auto& r : rules) {
+    const cv::Point2d at = landmark_position(hallway, r.landmark);
+    const double share = frac(stats, r.landmark);
+    const double dist = std::hypot(pose.x - at.x, pose.y - at.y);
+    const bool target = share >= r.target_share && dist <= r.max_distance;
+    l.target.push_back(target);
+    // On the edge: nearly big enough and nearly close enough, or near but only partly in view.
+    const bool nearly = share >= r.margin_share && dist <= r.max_distance + r.margin_distance;
+    const bool partly = share > 0 && dist <= r.max_distance;
+    l.margin = l.margin || (!target && (nearly || partly));
+    l.share.push_back(share);
+    l.distance.push_back(dist);
+  }
+  return l;
 }
 
 PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size) {
@@ -320,7 +465,8 @@ PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size) {
     for (const auto& n : preset_names()) list += (list.empty() ? "" : ", ") + n;
     throw util::InputError("--preset: unknown preset '" + name + "' (valid: " + list + ")");
   }
-  PresetPlan plan{name, base_hallway(), RenderOptions{}, {}, name == "drive"};
+  PresetPlan plan{name, name == "revisit" ? revisit_hallway() : base_hallway(), RenderOptions{},
+                  {}, name == "drive", {}};
   plan.render.size = size;
   plan.render.Check();
   // Separate streams per preset name, so that presets with the same seed differ.
@@ -331,7 +477,8 @@ PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size) {
   else if (name == "exp2") plan_exp23(plan, rng, false);
   else if (name == "exp3") plan_exp23(plan, rng, true);
   else if (name == "exp4") plan_exp4(plan, rng);
-  else plan_drive(plan, rng);
+  else if (name == "drive") plan_drive(plan, rng);
+  else plan_revisit(plan, rng);
   for (auto& set : plan.sets)
     for (size_t i = 0; i < set.frames.size(); ++i) {
       auto& f = set.frames[i];
@@ -342,7 +489,9 @@ PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size) {
 }
 
 Frame render_planned(const PresetPlan& plan, const PresetFrame& frame) {
-  RenderOptions ro = plan.render;
+  RenderOptions ro = frame.render ? *frame.render : plan.render;
+  ro.size = plan.render.size;
+  ro.hfov_deg = plan.render.hfov_deg;
   ro.gain = frame.gain;
   if (plan.video) ro.gain_jitter = 0.02;  // the drive's exposure drifts slowly instead
   return render(plan.hallway.with_ball(frame.ball), frame.pose, ro, frame.seed);
@@ -368,12 +517,25 @@ void write_preset(const std::string& name, const std::string& out_dir, uint64_t 
       video.open(video_path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, size, true);
       if (!video.isOpened()) throw util::Error(video_path + ": OpenCV cannot open an MJPG writer");
     }
-    std::ostringstream csv;
-    csv << "file,target,stripe_foreground,window_visible,ball_visible,stripe_visible,x,y,"
-           "heading_deg,pitch_deg\n";
+    const bool places = !plan.places.empty();
+    std::ostringstream csv, poses;
+    if (places) {
+      csv << "file";
+      poses << "file,x,y,height,heading_deg,pitch_deg,gain,ball_x,ball_y";
+      for (const auto& r : plan.places) {
+        csv << ',' << r.name;
+        poses << ',' << r.name << "_share," << r.name << "_dist";
+      }
+      csv << ",margin\n";
+      poses << '\n';
+    } else {
+      csv << "file,target,stripe_foreground,window_visible,ball_visible,stripe_visible,x,y,"
+             "heading_deg,pitch_deg\n";
+    }
     for (const auto& f : set.frames) {
       const Frame frame = render_planned(plan, f);
-      const FrameLabels l = frame_labels(mask_stats(frame.mask));
+      const MaskStats stats = mask_stats(frame.mask);
+      const FrameLabels l = frame_labels(stats);
       const bool target = name == "percepts" || name == "drive" ? l.stripe_foreground : f.target;
       std::vector<uchar> bytes;
       if (!cv::imencode(".jpg", frame.image, bytes, jpeg))
@@ -383,6 +545,25 @@ void write_preset(const std::string& name, const std::string& out_dir, uint64_t 
         throw util::Error(dir + "/masks/" + f.stem + ".png: PNG encoding failed");
       write_bytes(dir + "/masks/" + f.stem + ".png", bytes);
       if (plan.video) video.write(frame.image);
+      if (places) {
+        const PlaceLabels pl = place_labels(plan.hallway, f.pose, stats, plan.places);
+        if (pl.target != f.places || pl.margin != f.margin)
+          throw util::Error(dir + "/" + f.stem + ": the rendered mask disagrees with the planned "
+                            "mask (internal error)");
+        csv << f.stem << ".jpg";
+        for (bool t : pl.target) csv << ',' << t;
+        csv << ',' << pl.margin << '\n';
+        poses << f.stem << ".jpg," << fmt(f.pose.x, 3) << ',' << fmt(f.pose.y, 3) << ','
+              << fmt(f.pose.height, 3) << ',' << fmt(f.pose.heading_deg, 2) << ','
+              << fmt(f.pose.pitch_deg, 2) << ',' << fmt(f.gain, 3) << ','
+              << (f.ball.present ? fmt(f.ball.x, 3) : "") << ','
+              << (f.ball.present ? fmt(f.ball.y, 3) : "");
+        for (size_t p = 0; p < pl.share.size(); ++p)
+          poses << ',' << fmt(pl.share[p], 5) << ',' << fmt(pl.distance[p], 3);
+        poses << '\n';
+        progress.step();
+        continue;
+      }
       csv << f.stem << ".jpg," << target << ',' << l.stripe_foreground << ',' << l.window_visible
           << ',' << l.ball_visible << ',' << l.stripe_visible << ',' << fmt(f.pose.x, 3) << ','
           << fmt(f.pose.y, 3) << ',' << fmt(f.pose.heading_deg, 2) << ','
@@ -390,6 +571,7 @@ void write_preset(const std::string& name, const std::string& out_dir, uint64_t 
       progress.step();
     }
     write_text(dir + "/labels.csv", csv.str());
+    if (places) write_text(dir + "/poses.csv", poses.str());
     if (plan.video) {
       video.release();
       cv::VideoCapture check(video_path);
@@ -424,26 +606,44 @@ void write_contact_sheet(const std::string& preset_dir, const std::string& png_p
     std::string dir, file, caption;
   };
   std::vector<Item> items;
-  for (const std::string sub : {"", "train", "test"}) {
+  for (const std::string sub : {"", "train", "test", "pass1", "pass2"}) {
     const std::string dir = sub.empty() ? preset_dir : preset_dir + "/" + sub;
     std::ifstream in(dir + "/labels.csv");
     if (!in) continue;
     std::string line;
     std::getline(in, line);
+    std::vector<std::string> header;
+    {
+      std::istringstream h(line);
+      for (std::string c; std::getline(h, c, ',');) header.push_back(c);
+    }
+    // Old layout: file,target,...; revisit: file,<place>...,margin.
+    const bool has_target = header.size() > 1 && header[1] == "target";
     while (std::getline(in, line)) {
       std::istringstream row(line);
-      std::string file, target;
-      std::getline(row, file, ',');
-      std::getline(row, target, ',');
+      std::vector<std::string> cells;
+      for (std::string c; std::getline(row, c, ',');) cells.push_back(c);
+      if (cells.empty()) continue;
+      const std::string& file = cells[0];
       std::string stem = file.substr(0, file.rfind('.'));
       std::string caption = (sub.empty() ? "" : sub + "/") + stem.substr(stem.rfind('_') + 1);
-      if (target == "1") caption += " T";
+      if (has_target) {
+        if (cells.size() > 1 && cells[1] == "1") caption += " T";
+      } else {
+        bool margin = false;
+        for (size_t c = 1; c < cells.size() && c < header.size(); ++c) {
+          if (cells[c] != "1") continue;
+          if (header[c] == "margin") margin = true;
+          else caption += " " + header[c];
+        }
+        if (margin) caption += " ~";
+      }
       items.push_back({dir, file, caption});
     }
   }
   if (items.empty())
-    throw util::InputError(preset_dir + ": no labels.csv (here or in train/, test/): not a "
-                           "folder written by make-hallway");
+    throw util::InputError(preset_dir + ": no labels.csv (here or in train/, test/, pass1/, "
+                           "pass2/): not a folder written by make-hallway");
   const size_t k = std::min(items.size(), size_t(o.max_frames));
   const int cols = std::min(o.columns, int(k));
   const int rows = int((k + size_t(cols) - 1) / size_t(cols));
@@ -458,9 +658,16 @@ void write_contact_sheet(const std::string& preset_dir, const std::string& png_p
     const int y = int(i / size_t(cols)) * (tile_h + 4) + 2;
     cv::Mat t;
     cv::resize(img, t, o.thumb, 0, 0, cv::INTER_AREA);
-    cv::putText(t, it.caption, {4, o.thumb.height - 6}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+    // Captions that do not fit (long place names) are set smaller.
+    double scale = 0.4;
+    int baseline = 0;
+    while (scale > 0.26 &&
+           cv::getTextSize(it.caption, cv::FONT_HERSHEY_SIMPLEX, scale, 3, &baseline).width >
+               o.thumb.width - 6)
+      scale -= 0.04;
+    cv::putText(t, it.caption, {4, o.thumb.height - 6}, cv::FONT_HERSHEY_SIMPLEX, scale,
                 cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
-    cv::putText(t, it.caption, {4, o.thumb.height - 6}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+    cv::putText(t, it.caption, {4, o.thumb.height - 6}, cv::FONT_HERSHEY_SIMPLEX, scale,
                 cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
     t.copyTo(sheet(cv::Rect(x, y, o.thumb.width, o.thumb.height)));
     if (o.masks) {

@@ -1,0 +1,243 @@
+// The evaluate command end to end on a small revisit set of the simulator (pass 1 -> pass 2):
+// it runs, scores every scored frame, prints JSON with every key, writes the report; and bad
+// input (a test pass without a scored frame, a target column missing from one pass, a label CSV
+// naming a missing file) exits 2 naming the fault and writes nothing.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "eval/evaluate.hpp"
+#include "io/labels.hpp"
+#include "sim/presets.hpp"
+
+using namespace wmscene;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CmdResult {
+  int code = -1;
+  std::string out, err;
+};
+
+// Runs build/bin/evaluate with args; stdout and stderr captured separately.
+CmdResult evaluate_cmd(const std::string& args, const fs::path& dir) {
+  const char* bin = std::getenv("WMSCENE_BIN");
+  const std::string exe = std::string(bin ? bin : WMSCENE_BINARY_DIR "/bin") + "/evaluate";
+  if (!fs::exists(exe)) ADD_FAILURE() << exe << " does not exist (build the evaluate target)";
+  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+  const std::string cmd = exe + " " + args + " > " + out.string() + " 2> " + err.string();
+  const int status = std::system(cmd.c_str());
+  CmdResult r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  auto slurp = [](const fs::path& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  };
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void write_text(const fs::path& p, const std::string& text) {
+  std::ofstream out(p);
+  out << text;
+  ASSERT_TRUE(out.good()) << p;
+}
+
+class Evaluate : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::path(WMSCENE_BINARY_DIR) / "test-data" / "evaluate";
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    sim::write_preset("revisit", (dir_ / "revisit").string(), 1, {240, 160});
+    const io::LabelTable t = io::read_labels((dir_ / "revisit" / "pass2" / "labels.csv").string());
+    for (const auto& c : t.columns)
+      if (c != "margin") places_.push_back(c);
+  }
+  static std::string pass(int k) { return (dir_ / "revisit" / ("pass" + std::to_string(k))).string(); }
+  static std::string targets() {
+    std::string s;
+    for (const auto& p : places_) s += (s.empty() ? "" : ",") + p;
+    return s;
+  }
+  static std::string two_pass_args() {
+    return "--train " + pass(1) + " --train-labels " + pass(1) + "/labels.csv --test " + pass(2) + " --test-labels " +
+           pass(2) + "/labels.csv --target " + targets();
+  }
+  static fs::path dir_;
+  static std::vector<std::string> places_;
+};
+fs::path Evaluate::dir_;
+std::vector<std::string> Evaluate::places_;
+
+}  // namespace
+
+TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
+  ASSERT_GE(places_.size(), 2u) << "the revisit preset has two or more place columns";
+  const fs::path report = dir_ / "report";
+  const CmdResult r = evaluate_cmd(two_pass_args() + " --wm-sizes 1,2 --wm-seeds 2 --learn --json --report " + report.string(), dir_);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const io::LabelTable t = io::read_labels(pass(2) + "/labels.csv");
+  const auto margin = t.binary_column("margin");
+  size_t scored = 0;
+  for (int m : margin) scored += m == 0;
+  EXPECT_EQ(j.at("scored_frames").get<size_t>(), scored);
+  EXPECT_EQ(j.at("margin_frames").get<size_t>(), t.paths.size() - scored);
+  EXPECT_EQ(j.at("protocol"), "two-pass");
+  const double unassigned = j.at("unassigned").get<double>();
+  EXPECT_GE(unassigned, 0.0);
+  EXPECT_LE(unassigned, 1.0);
+  EXPECT_GT(j.at("chunks_per_frame").at("median").get<double>(), 0.0);
+  EXPECT_GT(j.at("ms_per_frame").at("total").get<double>(), 0.0);
+  const std::vector<std::string> metrics{"balanced_accuracy", "precision", "recall", "f1", "pr_auc"};
+  for (const auto& place : places_) {
+    SCOPED_TRACE(place);
+    const auto& tj = j.at("targets").at(place);
+    EXPECT_EQ(tj.at("frames").get<size_t>(), scored);
+    for (const char* group : {"classifiers", "learn"})
+      for (const char* name : {"wm1", "wm2", "perceptron", "svm"}) {
+        ASSERT_TRUE(tj.at(group).contains(name)) << group << " " << name;
+        for (const auto& m : metrics) EXPECT_TRUE(tj.at(group).at(name).contains(m)) << group << " " << name << " " << m;
+        const auto& c = tj.at(group).at(name).at("confusion");
+        EXPECT_EQ(c.at("tp").get<size_t>() + c.at("fp").get<size_t>() + c.at("tn").get<size_t>() + c.at("fn").get<size_t>(),
+                  scored);
+      }
+    for (const char* name : {"orb", "orb_bow", "hsv", "percepts_tfidf"}) {
+      ASSERT_TRUE(tj.at("peers").contains(name)) << name;
+      for (const auto& m : metrics) EXPECT_TRUE(tj.at("peers").at(name).contains(m)) << name << " " << m;
+    }
+    EXPECT_TRUE(tj.contains("unassigned"));
+    // Both classes are present in the scored frames, so balanced accuracy is defined.
+    EXPECT_TRUE(tj.at("classifiers").at("svm").at("balanced_accuracy").is_number());
+  }
+  for (const char* f : {"report.md", "pr-curves.png", "decisions.png"}) EXPECT_TRUE(fs::exists(report / f)) << f;
+  const std::string md = read_text(report / "report.md");
+  EXPECT_NE(md.find("two-pass"), std::string::npos);
+  for (const auto& place : places_) EXPECT_NE(md.find("`" + place + "`"), std::string::npos) << place;
+}
+
+TEST_F(Evaluate, CrossValidationHoldsOutEveryScoredFrameOnce) {
+  eval::EvaluateOptions o;
+  o.leave_one_out = true;
+  o.folds = 5;  // interleaved folds: leave-one-out with fewer models, same code path
+  o.labels = pass(1) + "/labels.csv";
+  o.targets = {places_.front()};
+  o.wm_sizes = {1};
+  o.wm_seeds = 1;
+  o.peers = {"orb", "percepts_tfidf"};
+  o.build.device = "scalar";
+  const eval::EvaluationResult r = eval::evaluate(o);
+  const io::LabelTable t = io::read_labels(o.labels);
+  const auto margin = t.binary_column("margin");
+  size_t scored = 0, fold0 = 0;
+  for (int m : margin) {
+    if (m == 0 && scored % 5 == 0) ++fold0;
+    scored += m == 0;
+  }
+  EXPECT_EQ(r.scored_files.size(), scored);
+  EXPECT_EQ(r.models, 5u);  // one model per fold
+  EXPECT_EQ(r.protocol, "5-fold cross-validation (interleaved)");
+  ASSERT_EQ(r.targets.size(), 1u);
+  EXPECT_EQ(r.targets[0].truth.size(), scored);
+  EXPECT_EQ(r.targets[0].classifiers.size(), 3u);  // wm1, perceptron, svm
+  EXPECT_EQ(r.targets[0].peers.size(), 2u);
+  // The first fold's percepts are learned from every frame but its held-out ones.
+  EXPECT_EQ(r.percept_frames, t.paths.size() - fold0);
+  // ORB retrieves neighbouring frames of the same pass: far above chance.
+  EXPECT_GT(r.targets[0].peers[0].scores.balanced_accuracy, 0.7);
+}
+
+TEST_F(Evaluate, TestPassWithoutScoredFrameIsRefused) {
+  const fs::path csv = dir_ / "empty-labels.csv";
+  {
+    // Every row a margin row: nothing to score.
+    const io::LabelTable t = io::read_labels(pass(2) + "/labels.csv");
+    std::string text = "file";
+    for (const auto& c : t.columns) text += "," + c;
+    text += "\n";
+    for (size_t r = 0; r < 3; ++r) {
+      text += fs::relative(t.paths[r], dir_).string();
+      for (const auto& c : t.columns) text += c == "margin" ? ",1" : ",0";
+      text += "\n";
+    }
+    write_text(csv, text);
+  }
+  const fs::path report = dir_ / "report-empty";
+  const CmdResult r = evaluate_cmd("--train-labels " + pass(1) + "/labels.csv --test-labels " + csv.string() + " --target " +
+                                 targets() + " --report " + report.string(),
+                             dir_);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find(csv.string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("no scored frame"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(report));
+  EXPECT_TRUE(r.out.empty());
+}
+
+TEST_F(Evaluate, TargetColumnMissingFromOnePassIsRefused) {
+  const fs::path csv = dir_ / "pass2-one-column.csv";
+  {
+    const io::LabelTable t = io::read_labels(pass(2) + "/labels.csv");
+    const int keep = t.column_index(places_.front());
+    std::string text = "file," + places_.front() + "\n";
+    for (size_t r = 0; r < t.paths.size(); ++r)
+      text += fs::relative(t.paths[r], dir_).string() + "," + t.cells[r][size_t(keep)] + "\n";
+    write_text(csv, text);
+  }
+  const fs::path report = dir_ / "report-column";
+  const CmdResult r = evaluate_cmd("--train-labels " + pass(1) + "/labels.csv --test-labels " + csv.string() + " --target " +
+                                 targets() + " --report " + report.string(),
+                             dir_);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find(csv.string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("'" + places_[1] + "'"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(report));
+}
+
+TEST_F(Evaluate, LabelCsvNamingAMissingFileIsRefused) {
+  const fs::path csv = dir_ / "missing-file.csv";
+  {
+    std::string text = "file";
+    for (const auto& p : places_) text += "," + p;
+    text += "\nrevisit/pass2/no_such_frame.jpg";
+    for (size_t i = 0; i < places_.size(); ++i) text += ",0";
+    text += "\n";
+    write_text(csv, text);
+  }
+  const fs::path report = dir_ / "report-missing";
+  const CmdResult r = evaluate_cmd("--train-labels " + pass(1) + "/labels.csv --test-labels " + csv.string() + " --target " +
+                                 targets() + " --report " + report.string(),
+                             dir_);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("no_such_frame.jpg"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(report));
+}
+
+TEST_F(Evaluate, BadOptionsAreRefusedNamingTheOption) {
+  CmdResult r = evaluate_cmd(two_pass_args() + " --wm-sizes 1,x", dir_);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--wm-sizes"), std::string::npos) << r.err;
+  r = evaluate_cmd(two_pass_args() + " --peers orb,nope", dir_);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--peers"), std::string::npos) << r.err;
+  r = evaluate_cmd("--leave-one-out --target " + places_.front(), dir_);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--labels"), std::string::npos) << r.err;
+}
