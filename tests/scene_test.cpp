@@ -87,3 +87,37 @@ TEST(Blobs, BadOptions) {
   EXPECT_THROW(o.Check(), util::InputError);
   EXPECT_TRUE(find_chunks(grid(0, 0, {}), BlobOptions{}).empty());
 }
+
+TEST(Blobs, MergePerceptsGivesOneChunkPerPerceptPresent) {
+  // Percept 1 in two blobs (areas 2 and 3), percept 2 in one blob of 1, percept 3 in a blob of 1
+  // that min_blob_size 2 drops before merging.
+  const LabelGrid g = grid(5, 3, {1, 1, 0, 2, 0,
+                                  0, 0, 0, 0, 3,
+                                  0, 0, 1, 1, 1});
+  BlobOptions o;
+  o.merge_percepts = true;
+  std::vector<int32_t> ids;
+  const auto chunks = find_chunks(g, o, &ids);
+  ASSERT_EQ(chunks.size(), 3u);
+  EXPECT_EQ(chunks[0].percept, 1);
+  EXPECT_EQ(chunks[0].area, 5);
+  EXPECT_EQ(chunks[0].col0, 0);
+  EXPECT_EQ(chunks[0].col1, 4);
+  EXPECT_EQ(chunks[0].row0, 0);
+  EXPECT_EQ(chunks[0].row1, 2);
+  // Centroid weighted by area: columns (0 + 1 + 2 + 3 + 4) / 5, rows (0 + 0 + 2 + 2 + 2) / 5.
+  EXPECT_DOUBLE_EQ(chunks[0].centroid_col, 2.0);
+  EXPECT_DOUBLE_EQ(chunks[0].centroid_row, 1.2);
+  EXPECT_EQ(chunks[1].percept, 2);
+  EXPECT_EQ(chunks[2].percept, 3);
+  for (int i : {0, 1, 12, 13, 14}) EXPECT_EQ(ids[static_cast<size_t>(i)], 0) << i;
+  EXPECT_EQ(ids[3], 1);
+  EXPECT_EQ(ids[9], 2);
+  o.min_blob_size = 2;
+  const auto kept = find_chunks(g, o, &ids);
+  ASSERT_EQ(kept.size(), 1u);  // percepts 2 and 3 have only one-window blobs
+  EXPECT_EQ(kept[0].area, 5);
+  EXPECT_EQ(ids[3], -1);
+  // Without merging the same grid has four blobs.
+  EXPECT_EQ(find_chunks(g, BlobOptions{}).size(), 4u);
+}

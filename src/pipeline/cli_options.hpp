@@ -8,6 +8,8 @@
 
 #include "features/cli_options.hpp"
 #include "pipeline/builder.hpp"
+#include "scene/blobs.hpp"
+#include "util/error.hpp"
 
 namespace wmscene::pipeline {
 
@@ -16,6 +18,17 @@ inline void add_feature_options(CLI::App& app, features::FeatureParams& p) {
   app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
   app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");
   features::add_histogram_options(app, p);
+}
+
+// How blobs become chunks (--chunks blobs|percepts).
+inline void add_chunk_options(CLI::App& app, scene::BlobOptions& b) {
+  app.add_option_function<std::string>(
+         "--chunks",
+         [&b](const std::string& v) {
+           util::require(v == "blobs" || v == "percepts", "--chunks", "must be blobs or percepts, not '" + v + "'");
+           b.merge_percepts = v == "percepts";
+         },
+         "blobs: one chunk per blob (the paper, default); percepts: one chunk per percept present");
 }
 
 // Features, device, seed, threads, MST and cut, search tree. cut receives --cut (the caller
@@ -33,6 +46,7 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--branching", o.tree.branching, "search tree: centres per node");
   app.add_option("--leaf-size", o.tree.leaf_size, "search tree: largest leaf");
   app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "classifier chunks: smallest blob in windows");
+  add_chunk_options(app, o.perceive.blobs);
   add_feature_options(app, o.params);
 }
 

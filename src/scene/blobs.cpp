@@ -66,8 +66,20 @@ std::vector<Chunk> find_chunks(const LabelGrid& g, const BlobOptions& opts, std:
   std::vector<int32_t> remap(chunks.size(), -1);
   std::vector<Chunk> out;
   for (int i : order) {
+    const Chunk& c = chunks[i];
+    if (opts.merge_percepts && !out.empty() && out.back().percept == c.percept) {
+      Chunk& m = out.back();
+      const double a = m.area, b = c.area;
+      m.centroid_col = (m.centroid_col * a + c.centroid_col * b) / (a + b);
+      m.centroid_row = (m.centroid_row * a + c.centroid_row * b) / (a + b);
+      m.area += c.area;
+      m.col0 = std::min(m.col0, c.col0), m.col1 = std::max(m.col1, c.col1);
+      m.row0 = std::min(m.row0, c.row0), m.row1 = std::max(m.row1, c.row1);
+      remap[i] = m.blob;
+      continue;
+    }
     remap[i] = static_cast<int32_t>(out.size());
-    out.push_back(chunks[i]);
+    out.push_back(c);
     out.back().blob = remap[i];
   }
   if (blob_ids) {

@@ -16,6 +16,10 @@ struct LabelGrid {
 struct BlobOptions {
   int connectivity = 4;   // 4 or 8 neighbours on the window grid
   int min_blob_size = 1;  // blobs with fewer windows give no chunk
+  // true: one chunk per percept present (its kept blobs merged: areas summed, boxes joined,
+  // centroid area-weighted), the chunk-set size of bag-of-percepts; false: one chunk per blob
+  // (DESIGN.md, the paper).
+  bool merge_percepts = false;
   void Check() const;     // InputError naming --connectivity / --min-blob-size
 };
 
@@ -30,6 +34,7 @@ struct Chunk {
 
 // Connected components in row-major scan order; chunks sorted by (percept, first window).
 // blob_ids (optional): per window, the index of its chunk, -1 for unassigned or dropped.
+// With merge_percepts the kept blobs of a percept form one chunk (chunks sorted by percept).
 std::vector<Chunk> find_chunks(const LabelGrid& grid, const BlobOptions& opts,
                                std::vector<int32_t>* blob_ids = nullptr);
 
