@@ -3,8 +3,9 @@
 #include <CLI/CLI.hpp>
 
 #include "util/cli.hpp"
+#include "pipeline/cli_options.hpp"
+#include <csignal>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
@@ -29,6 +30,10 @@ namespace fs = std::filesystem;
 int main(int argc, char** argv) {
   return util::run_main("runtime", [&]() -> int {
     util::install_stop_handlers();
+    // Past a file-size limit (ulimit -f) a write fails with EFBIG instead of killing the
+    // process, so every writer, OpenCV's video writer included, reports it and no temporary
+    // file is left behind.
+    std::signal(SIGXFSZ, SIG_IGN);
     CLI::App app{"Recognises a target place on a frame stream with a wmscene model"};
     std::string model_path, input, output, overlay, labels_csv, target, save_model, on_bad = "fail", log_level = "info";
     bool list_devices = false;
@@ -50,6 +55,7 @@ int main(int argc, char** argv) {
     app.add_option("--threads", o.perceive.threads, "threads for the window searches");
     app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "smallest blob, in windows");
     app.add_option("--connectivity", o.perceive.blobs.connectivity, "4 or 8");
+    pipeline::add_chunk_options(app, o.perceive.blobs);
     app.add_option("--on-bad-image", on_bad, "skip or fail (default) on an unreadable image");
     app.add_option("--camera-timeout", camera_timeout, "seconds to wait for a camera frame before ending");
     app.add_option("--max-frames", max_frames, "stop after this many frames");
@@ -83,16 +89,21 @@ int main(int argc, char** argv) {
     const double load_ms = load_clock.ms();
     pipeline::Runtime rt(std::move(loaded), o);
     auto source = io::open_source(input, so);
-    std::unique_ptr<util::AtomicFile> out_file;
-    std::ofstream out;
-    if (!output.empty()) {
-      out_file = std::make_unique<util::AtomicFile>(output);
-      out.open(out_file->temp_path());
-      if (!out) throw util::InputError("--output: cannot write " + output);
-    }
+    // Every output goes through util::AtomicFile: written beside its target, every write and
+    // the close checked, fsynced, renamed into place at the end. A full disk or a read-only
+    // folder ends the run with exit 1 naming the file, and the earlier file stays as it was.
+    std::unique_ptr<util::AtomicFile> out;
+    if (!output.empty()) out = std::make_unique<util::AtomicFile>(output);
     const bool overlay_video = !overlay.empty() && (fs::path(overlay).extension() == ".avi" || fs::path(overlay).extension() == ".mp4");
     cv::VideoWriter video;
+    std::unique_ptr<util::AtomicFile> video_file;  // the video is written under its temporary name
+    size_t video_frames = 0;
+    if (overlay_video) video_file = std::make_unique<util::AtomicFile>(overlay, fs::path(overlay).extension().string());
     if (!overlay.empty() && !overlay_video) util::make_dirs(overlay);
+    // A folder that cannot take an output fails now, before the first frame, not at the end
+    // of a long run (each probe creates its temporary file and removes it).
+    if (!overlay.empty() && !overlay_video) util::AtomicFile probe((fs::path(overlay) / "overlay_00000.png").string());
+    if (!save_model.empty()) util::AtomicFile probe(save_model);
     util::log().info("model {} ({} percepts, {} database rows) loaded in {:.0f} ms; device {}", model_path,
                      rt.model().percepts.size(), rt.model().database->rows(), load_ms, rt.device_name());
 
@@ -121,19 +132,23 @@ int main(int argc, char** argv) {
         continue;
       }
       summary.add(r);
-      if (out.is_open()) out << rt.to_json(r).dump() << "\n";
+      if (out) out->write(rt.to_json(r).dump() + "\n");
       if (!overlay.empty()) {
         const cv::Mat img = rt.overlay(frame.image, r);
         if (overlay_video) {
           if (!video.isOpened()) {
-            video.open(overlay, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, img.size());
-            if (!video.isOpened()) throw util::InputError("--overlay: cannot write video " + overlay);
+            video.open(video_file->temp_path(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, img.size());
+            if (!video.isOpened()) throw util::Error(overlay + ": cannot write the overlay video");
           }
           video.write(img);
+          ++video_frames;
         } else {
           char name[64];
           std::snprintf(name, sizeof name, "overlay_%05zu.png", r.index);
-          cv::imwrite((fs::path(overlay) / name).string(), img);
+          const std::string png_path = (fs::path(overlay) / name).string();
+          std::vector<uchar> png;
+          if (!cv::imencode(".png", img, png)) throw util::Error(png_path + ": cannot encode the overlay image");
+          util::write_file_atomically(png_path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
         }
       }
       progress.step();
@@ -146,10 +161,22 @@ int main(int argc, char** argv) {
     summary.skipped = source->skipped() + skipped_frames;
     if (summary.frames == 0 && summary.skipped > 0 && !summary.interrupted)
       throw util::InputError("--input: no readable image in '" + input + "' (" + std::to_string(summary.skipped) + " skipped)");
-    if (out.is_open()) {
-      out << summary.to_json().dump() << "\n";
-      out.close();
-      out_file->commit();
+    if (video.isOpened()) {
+      // cv::VideoWriter reports no write errors: the finished file must open and hold every
+      // frame, or it does not replace the earlier video.
+      video.release();
+      // Read back with a named backend (CAP_ANY would try GStreamer first and print its
+      // errors for a file it cannot parse).
+      cv::VideoCapture check(video_file->temp_path(), fs::path(overlay).extension() == ".avi" ? cv::CAP_OPENCV_MJPEG : cv::CAP_FFMPEG);
+      const double stored = check.isOpened() ? check.get(cv::CAP_PROP_FRAME_COUNT) : 0.0;
+      if (stored != static_cast<double>(video_frames))
+        throw util::Error(overlay + ": the overlay video was not written completely (" + std::to_string(static_cast<long long>(stored)) +
+                          " of " + std::to_string(video_frames) + " frames readable; disk full?); nothing was replaced");
+      video_file->commit();
+    }
+    if (out) {
+      out->write(summary.to_json().dump() + "\n");
+      out->commit();
     }
     if (!save_model.empty()) model::save_model(rt.model(), save_model);
     std::cout << summary.text() << "\n";

@@ -1,16 +1,25 @@
 // Reliability: the executables (build-model, runtime) on bad input of every kind, hostile
-// files, interruptions, OpenCL trouble, and determinism. Each failing command must exit 2 with
-// one line naming the file, field or option, and leave an existing output file as it was.
+// files, a full disk and a read-only output folder, interruptions, OpenCL trouble, and
+// determinism. Each failing command must exit 2 (1 when the disk fails it) with one line
+// naming the file, field or option, and leave an existing output file as it was.
 // docs/reliability.md lists every case with its expected outcome.
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <poll.h>
+#include <sched.h>
 #include <signal.h>
+#include <sys/mount.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -49,12 +58,23 @@ struct Result {
 
 #define EXPECT_HAS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << "missing '" << (part) << "' in: " << (text)
 
+// Each writer of the executables: its command line given the folder the output goes to, and
+// the output's name there.
+struct Writer {
+  std::string name, file;
+  std::vector<std::string> argv;
+  std::string why;  // what its error says on a full disk, when not the system's reason
+};
+
 class Reliability : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = (fs::temp_directory_path() / ("wmscene-rel-" + std::to_string(getpid()))).string();
     fs::remove_all(dir_);
     fs::create_directories(dir_);
+    fs::permissions(dir_, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec | fs::perms::others_read |
+                              fs::perms::others_exec);  // a child as another user reads the model (AReadOnlyFolder...)
+    mounts_ = private_mounts_and_probe();
     if (!fs::exists(bin_dir() + "/runtime") || !fs::exists(bin_dir() + "/build-model") ||
         !fs::exists(bin_dir() + "/make-hallway")) {
       setup_error_ = "executables not found in " + bin_dir();
@@ -75,8 +95,24 @@ class Reliability : public ::testing::Test {
     first_frame_ = train[0];
   }
   static void TearDownTestSuite() { fs::remove_all(dir_); }
+  // A fixture that cannot be made is a failure of every test, never a skip: a broken
+  // build-model or a missing executable must not pass as "skipped".
   void SetUp() override {
-    if (!setup_error_.empty()) GTEST_SKIP() << setup_error_;
+    if (!setup_error_.empty()) FAIL() << "setup failed: " << setup_error_;
+  }
+
+  // The test process gets a mount namespace of its own (when it may: root with CAP_SYS_ADMIN),
+  // so the small and read-only tmpfs of the output tests are seen only by it and its children
+  // and vanish with it whatever happens. True when a tmpfs could be mounted.
+  static bool private_mounts_and_probe() {
+    if (unshare(CLONE_NEWNS) != 0) return false;
+    if (mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0) return false;
+    const std::string probe = dir_ + "/probe";
+    fs::create_directories(probe);
+    if (mount("tmpfs", probe.c_str(), "tmpfs", 0, "size=64k") != 0) return false;
+    umount2(probe.c_str(), MNT_DETACH);
+    fs::remove(probe);
+    return true;
   }
 
   // Runs a shell command; stdout and stderr captured separately.
@@ -101,16 +137,45 @@ class Reliability : public ::testing::Test {
     const Result r = run(cmd);
     EXPECT_EQ(r.rc, 2) << cmd << "\n" << r.err;
     // One error line, "<program>: error: <message>" (warnings and libpng's own notes aside).
-    std::istringstream in(r.err);
-    std::string line, err;
-    int errors = 0;
-    while (std::getline(in, line))
-      if (line.find(": error: ") != std::string::npos && line.find("[wmscene]") == std::string::npos) ++errors, err = line;
-    EXPECT_EQ(errors, 1) << "expected one error line on stderr:\n" << r.err;
+    const auto errors = error_lines(r.err);
+    EXPECT_EQ(errors.size(), 1u) << "expected one error line on stderr:\n" << r.err;
+    const std::string err = errors.empty() ? std::string() : errors.back();
     for (const auto& p : parts) EXPECT_HAS(err, p);
     EXPECT_EQ(read_all(output), before) << output << " was changed by " << cmd;
     for (const auto& e : fs::directory_iterator(fs::path(output).parent_path()))
       EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << "left " << e.path();
+  }
+  // The "<program>: error: <message>" lines of stderr (warnings and libpng's notes aside).
+  static std::vector<std::string> error_lines(const std::string& err) {
+    std::vector<std::string> v;
+    std::istringstream in(err);
+    for (std::string line; std::getline(in, line);)
+      if (line.find(": error: ") != std::string::npos && line.find("[wmscene]") == std::string::npos) v.push_back(line);
+    return v;
+  }
+  // Runs args (no shell) in a child that first calls prep (limits, another user); stdout and
+  // stderr captured. prep returning false ends the child with 125.
+  static Result run_argv(const std::vector<std::string>& args, const std::function<bool()>& prep = {}) {
+    static int n = 0;
+    const std::string o = dir_ + "/argv" + std::to_string(++n) + ".out", e = dir_ + "/argv" + std::to_string(n) + ".err";
+    const pid_t pid = fork();
+    if (pid == 0) {
+      const int fo = open(o.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644), fe = open(e.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (fo < 0 || fe < 0 || dup2(fo, 1) < 0 || dup2(fe, 2) < 0) _exit(126);
+      if (prep && !prep()) _exit(125);
+      std::vector<char*> argv;
+      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    int s = 0;
+    waitpid(pid, &s, 0);
+    Result r;
+    r.rc = WIFEXITED(s) ? WEXITSTATUS(s) : 128 + WTERMSIG(s);
+    r.out = read_all(o);
+    r.err = read_all(e);
+    return r;
   }
   static std::string path(const std::string& name) { return dir_ + "/" + name; }
   static std::string mkdir(const std::string& name) {
@@ -131,9 +196,76 @@ class Reliability : public ::testing::Test {
     return v;
   }
 
+  static std::vector<Writer> writers(const std::string& folder) {
+    const std::string rt = bin_dir() + "/runtime", bm = bin_dir() + "/build-model";
+    const std::vector<std::string> run_frames = {rt, "--model", path("model.h5"), "--device", "scalar", "--log-level", "quiet",
+                                                 "--input", dir_ + "/h/train", "--max-frames", "6"};
+    auto with = [](std::vector<std::string> v, std::initializer_list<std::string> more) {
+      v.insert(v.end(), more);
+      return v;
+    };
+    return {
+        {"runtime --output", "results.jsonl", with(run_frames, {"--output", folder + "/results.jsonl"}), ""},
+        {"runtime --overlay (PNG)", "overlay_00000.png", with(run_frames, {"--overlay", folder}), ""},
+        // cv::VideoWriter reports no write error: the runtime reads the video back and counts
+        // its frames, so the reason is not the system's.
+        {"runtime --overlay (video)", "overlay.avi", with(run_frames, {"--overlay", folder + "/overlay.avi"}),
+         "was not written completely"},
+        {"runtime --save-model", "saved.h5", with(run_frames, {"--save-model", folder + "/saved.h5"}), ""},
+        {"build-model", "model.h5",
+         {bm, "--images", path("train.csv"), "--out", folder + "/model.h5", "--device", "scalar", "--log-level", "quiet"}, ""},
+        {"build-model features", "features.h5",
+         {bm, "features", "--image", first_frame_, "--out", folder + "/features.h5", "--device", "scalar"}, ""},
+    };
+  }
+
+  // The failed run of w into folder: exit 1, one error line naming the output and the reason,
+  // the earlier file byte for byte as it was, no temporary file left.
+  static void expect_write_failed(const Writer& w, const std::string& folder, const std::string& before, const Result& r,
+                                  const std::string& why) {
+    SCOPED_TRACE(w.name);
+    const std::string file = folder + "/" + w.file;
+    EXPECT_EQ(r.rc, 1) << r.err;
+    const auto errors = error_lines(r.err);
+    EXPECT_EQ(errors.size(), 1u) << "expected one error line on stderr:\n" << r.err;
+    if (!errors.empty()) {
+      EXPECT_HAS(errors[0], file);
+      EXPECT_HAS(errors[0], why);
+      std::cout << "[   NOTE   ] " << w.name << ": exit " << r.rc << ", " << errors[0] << "\n";
+    }
+    EXPECT_EQ(read_all(file), before) << file << " was changed";
+    for (const auto& e : fs::directory_iterator(folder))
+      EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << "left " << e.path();
+  }
+  static std::string earlier_bytes(const Writer& w) { return "earlier " + w.name + " output, " + std::string(100, 'e') + "\n"; }
+
+  // A tmpfs mounted at dir for the scope (in the test's own mount namespace).
+  struct Tmpfs {
+    std::string dir;
+    bool ok;
+    Tmpfs(const std::string& d, const std::string& options) : dir(d), ok(mount("tmpfs", d.c_str(), "tmpfs", 0, options.c_str()) == 0) {}
+    ~Tmpfs() {
+      if (ok) umount2(dir.c_str(), MNT_DETACH);
+    }
+    bool read_only() const { return mount(nullptr, dir.c_str(), nullptr, MS_REMOUNT | MS_RDONLY, nullptr) == 0; }
+  };
+  // Fills the file system of dir until `leave` bytes are free.
+  static void fill(const std::string& dir, off_t leave) {
+    const int fd = open((dir + "/filler").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ASSERT_GE(fd, 0);
+    const std::string block(1 << 16, '\0');
+    off_t total = 0;
+    for (ssize_t w; (w = write(fd, block.data(), block.size())) > 0;) total += w;
+    EXPECT_EQ(errno, ENOSPC);
+    EXPECT_EQ(ftruncate(fd, std::max<off_t>(0, total - leave)), 0);
+    close(fd);
+  }
+
   static std::string dir_, setup_error_, first_frame_;
+  static bool mounts_;
 };
 std::string Reliability::dir_, Reliability::setup_error_, Reliability::first_frame_;
+bool Reliability::mounts_ = false;
 
 // ---- images -------------------------------------------------------------------------------
 
@@ -290,6 +422,61 @@ TEST_F(Reliability, HostileModels) {
                  out, {"model-attr-overflow.h5"});
 }
 
+// A model whose classifiers do not match its percept table (or whose table has two percepts
+// of one name, or frames outside its training files) is refused when it loads (exit 2 naming
+// the field), instead of throwing at the first frame.
+TEST_F(Reliability, ClassifierVocabulariesMustMatchThePerceptTable) {
+  const Result b = run(bin_dir() + "/build-model --log-level quiet --device scalar --seed 3 --images " + path("train.csv") +
+                       " --labels " + path("train.csv") + " --target target --train-trials 10 --out " + path("cls.h5"));
+  ASSERT_EQ(b.rc, 0) << b.err;
+  const Result ok = run(bin_dir() + "/runtime --log-level quiet --device scalar --model " + path("cls.h5") + " --input " +
+                       first_frame_ + " --output " + path("cls.jsonl"));  // the model as built loads and runs
+  ASSERT_EQ(ok.rc, 0) << ok.err;
+  auto edited = [&](const std::string& name, const std::string& group, const std::string& dataset,
+                    const std::function<void(std::vector<std::string>&)>& edit) {
+    fs::copy_file(path("cls.h5"), path(name), fs::copy_options::overwrite_existing);
+    h5::Handle f(H5Fopen(path(name).c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+    h5::Handle g(H5Gopen2(f.id(), group.c_str(), H5P_DEFAULT));
+    auto v = h5::read_strings(g.id(), dataset, name);
+    edit(v);
+    H5Ldelete(g.id(), dataset.c_str(), H5P_DEFAULT);
+    h5::write_strings(g.id(), dataset, v);
+    return path(name);
+  };
+  auto refused = [&](const std::string& model, const std::vector<std::string>& parts) {
+    const std::string out = path("cls-bad.jsonl");
+    expect_refused(bin_dir() + "/runtime --log-level quiet --device scalar --model " + model + " --input " + first_frame_ +
+                       " --output " + out,
+                   out, parts);
+  };
+  const auto rename_first = [](std::vector<std::string>& v) { v.at(0) = "percept_renamed"; };
+  refused(edited("cls-perceptron.h5", "classifiers/perceptron", "percepts", rename_first),
+          {"cls-perceptron.h5", ":/classifiers/perceptron:percepts", "percept_renamed"});
+  {  // the SVM one percept short (its names and weights agree with each other, not with the table)
+    const std::string svm = edited("cls-svm.h5", "classifiers/svm", "percepts", [](std::vector<std::string>& v) { v.pop_back(); });
+    h5::Handle f(H5Fopen(svm.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+    h5::Handle g(H5Gopen2(f.id(), "classifiers/svm", H5P_DEFAULT));
+    auto w = h5::read<double>(g.id(), "weights", "svm", {h5::kAny});
+    w.pop_back();
+    H5Ldelete(g.id(), "weights", H5P_DEFAULT);
+    h5::write(g.id(), "weights", w);
+  }
+  refused(path("cls-svm.h5"), {"cls-svm.h5", ":/classifiers/svm:percepts", "the table has"});
+  refused(edited("cls-wm.h5", "classifiers/wm", "percepts", rename_first), {"cls-wm.h5", ":/classifiers/wm", "percept_renamed"});
+  refused(edited("cls-names.h5", "percepts", "name", [](std::vector<std::string>& v) { v.at(1) = v.at(0); }),
+          {"cls-names.h5", ":/percepts:name", "names two percepts"});
+  {
+    fs::copy_file(path("cls.h5"), path("cls-frames.h5"), fs::copy_options::overwrite_existing);
+    h5::Handle f(H5Fopen(path("cls-frames.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+    h5::Handle g(H5Gopen2(f.id(), "percepts", H5P_DEFAULT));
+    auto frames = h5::read<int32_t>(g.id(), "frames", "percepts", {h5::kAny});
+    frames.at(0) = 999999;
+    H5Ldelete(g.id(), "frames", H5P_DEFAULT);
+    h5::write(g.id(), "frames", frames);
+  }
+  refused(path("cls-frames.h5"), {"cls-frames.h5", ":/percepts:frames", "999999", "outside provenance/files"});
+}
+
 TEST_F(Reliability, ModelWindowLargerThanTheFrames) {
   const Result b = run(bin_dir() + "/build-model --log-level quiet --device scalar --window 24 --shift 16 --images " +
                        path("train.csv") + " --out " + path("w24.h5"));
@@ -321,6 +508,104 @@ TEST_F(Reliability, OptionsOutOfRange) {
   expect_refused(rt + " --threads 0", out, {"--threads"});
   expect_refused(rt + " --connectivity 5", out, {"connectivity"});
   expect_refused(rt + " --on-bad-image maybe", out, {"--on-bad-image"});
+}
+
+// ---- outputs on a full disk and in a read-only folder ----------------------------------------
+
+// Full disk, two ways: a small tmpfs filled up to 4 KiB (where the test may mount one: root
+// with CAP_SYS_ADMIN), and always a child under a 4 KiB RLIMIT_FSIZE. The limit is the soft
+// one only: the model loader's child raises its own limit for the memfd it streams the model
+// through (util::run_isolated), so the limit binds the outputs, not the model load.
+TEST_F(Reliability, AFullDiskFailsTheRunAndKeepsTheEarlierFile) {
+  std::vector<std::string> routes;
+  if (mounts_) routes.push_back("tmpfs");
+  routes.push_back("rlimit");
+  for (const auto& route : routes) {
+    for (size_t i = 0; i < 6; ++i) {
+      const std::string folder = mkdir("full-" + route + "-" + std::to_string(i));
+      const Writer w = writers(folder)[i];
+      SCOPED_TRACE(route);
+      const std::string before = earlier_bytes(w);
+      std::unique_ptr<Tmpfs> disk;
+      if (route == "tmpfs") {
+        disk = std::make_unique<Tmpfs>(folder, "size=1m");
+        ASSERT_TRUE(disk->ok) << std::strerror(errno);
+      }
+      write_file(folder + "/" + w.file, before);
+      std::function<bool()> prep;
+      if (route == "tmpfs") {
+        fill(folder, 4096);
+      } else {
+        prep = [] {
+          const rlimit lim{4096, RLIM_INFINITY};
+          return setrlimit(RLIMIT_FSIZE, &lim) == 0;
+        };
+      }
+      const Result r = run_argv(w.argv, prep);
+      expect_write_failed(w, folder, before, r, !w.why.empty() ? w.why : route == "tmpfs" ? "No space left on device" : "File too large");
+    }
+  }
+  std::cout << "[   NOTE   ] full disk routes: " << (mounts_ ? "a 1 MiB tmpfs filled to 4 KiB free, " : "no tmpfs (cannot mount), ")
+            << "RLIMIT_FSIZE 4 KiB\n";
+}
+
+// Read-only folder: a tmpfs remounted read-only (root may write anywhere else), and a folder
+// of mode 0555, which binds root only when the command runs as another user (uid 65534 here).
+TEST_F(Reliability, AReadOnlyFolderFailsTheRunAndKeepsTheEarlierFile) {
+  std::vector<std::string> routes;
+  if (mounts_) routes.push_back("ro-tmpfs");
+  routes.push_back("mode-0555");
+  const bool root = geteuid() == 0;
+  for (const auto& route : routes) {
+    for (size_t i = 0; i < 6; ++i) {
+      const std::string folder = mkdir("ro-" + route + "-" + std::to_string(i));
+      const Writer w = writers(folder)[i];
+      SCOPED_TRACE(route);
+      const std::string before = earlier_bytes(w);
+      std::unique_ptr<Tmpfs> disk;
+      if (route == "ro-tmpfs") {
+        disk = std::make_unique<Tmpfs>(folder, "size=1m,mode=0755");
+        ASSERT_TRUE(disk->ok) << std::strerror(errno);
+      }
+      write_file(folder + "/" + w.file, before);
+      std::function<bool()> prep;
+      if (route == "ro-tmpfs") {
+        ASSERT_TRUE(disk->read_only()) << std::strerror(errno);
+      } else {
+        fs::permissions(folder, fs::perms::owner_read | fs::perms::owner_exec | fs::perms::group_read | fs::perms::group_exec |
+                                    fs::perms::others_read | fs::perms::others_exec);
+        if (root) prep = [] { return setgid(65534) == 0 && setuid(65534) == 0; };
+      }
+      const Result r = run_argv(w.argv, prep);
+      expect_write_failed(w, folder, before, r, route == "ro-tmpfs" ? "Read-only file system" : "Permission denied");
+      if (route == "mode-0555") fs::permissions(folder, fs::perms::owner_all, fs::perm_options::add);
+    }
+  }
+  std::cout << "[   NOTE   ] read-only routes: " << (mounts_ ? "a tmpfs remounted read-only, " : "no tmpfs (cannot mount), ")
+            << "a folder of mode 0555" << (root ? " with the command run as uid 65534" : "") << "\n";
+}
+
+// The same writers with room to write: every output is made, whole, and no temporary file is
+// left (so the failures above come from the disk, not from the command lines).
+TEST_F(Reliability, WithRoomEveryWriterSucceeds) {
+  for (size_t i = 0; i < 6; ++i) {
+    const std::string folder = mkdir("room-" + std::to_string(i));
+    const Writer w = writers(folder)[i];
+    SCOPED_TRACE(w.name);
+    write_file(folder + "/" + w.file, earlier_bytes(w));
+    const Result r = run_argv(w.argv);
+    EXPECT_EQ(r.rc, 0) << r.err;
+    const std::string bytes = read_all(folder + "/" + w.file);
+    EXPECT_GT(bytes.size(), 4096u);  // larger than the room the failure tests leave
+    EXPECT_NE(bytes, earlier_bytes(w));
+    for (const auto& e : fs::directory_iterator(folder))
+      EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << "left " << e.path();
+  }
+  EXPECT_EQ(json_lines(path("room-0/results.jsonl")).back().value("frames", 0),
+            static_cast<int>(json_lines(path("room-0/results.jsonl")).size() - 1));
+  EXPECT_NO_THROW(model::load_model(path("room-3/saved.h5")));
+  EXPECT_NO_THROW(model::load_model(path("room-4/model.h5")));
+  EXPECT_TRUE(cv::VideoCapture(path("room-2/overlay.avi")).isOpened());
 }
 
 // ---- OpenCL -------------------------------------------------------------------------------
@@ -376,26 +661,80 @@ std::string looped_folder(const std::string& dir, const std::string& src, size_t
   return dir;
 }
 
-// Starts argv in the background (stdout/stderr to files); returns the pid.
-pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    freopen(log.c_str(), "w", stderr);
-    freopen("/dev/null", "w", stdout);
-    std::vector<char*> argv;
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(argv[0], argv.data());
-    _exit(127);
+// A command started in the background whose stderr the test reads through a pipe, so that it
+// can act when the command says where it is (instead of guessing with a sleep).
+class Spawned {
+ public:
+  explicit Spawned(const std::vector<std::string>& args) {
+    int p[2];
+    if (pipe2(p, O_CLOEXEC) != 0) return;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(p[1], STDERR_FILENO);
+      const int null = open("/dev/null", O_WRONLY);
+      dup2(null, STDOUT_FILENO);
+      std::vector<char*> argv;
+      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    close(p[1]);
+    fd_ = p[0];
   }
-  return pid;
-}
+  ~Spawned() {
+    if (pid_ > 0 && !reaped_) {
+      kill(pid_, SIGKILL);
+      finish();
+    }
+    if (fd_ >= 0) close(fd_);
+  }
+  // Reads stderr until a whole line holding `part` has arrived (true), or end of file or the
+  // timeout (false).
+  bool wait_for_line(const std::string& part, std::chrono::seconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    for (;;) {
+      const size_t at = err_.find(part);
+      if (at != std::string::npos && err_.find('\n', at) != std::string::npos) return true;
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now()).count();
+      if (left <= 0 || !read_some(static_cast<int>(left))) return false;
+    }
+  }
+  // Reads stderr to its end and reaps the command: its exit code (128 + signal when killed).
+  int finish() {
+    while (read_some(-1)) {
+    }
+    int s = 0;
+    waitpid(pid_, &s, 0);
+    reaped_ = true;
+    return WIFEXITED(s) ? WEXITSTATUS(s) : 128 + WTERMSIG(s);
+  }
+  pid_t pid() const { return pid_; }
+  const std::string& err() const { return err_; }
 
-int wait_rc(pid_t pid) {
-  int s = 0;
-  waitpid(pid, &s, 0);
-  return WIFEXITED(s) ? WEXITSTATUS(s) : 128 + WTERMSIG(s);
-}
+ private:
+  bool read_some(int timeout_ms) {
+    if (fd_ < 0) return false;
+    pollfd pfd{fd_, POLLIN, 0};
+    const int r = poll(&pfd, 1, timeout_ms);
+    if (r < 0 && errno == EINTR) return true;
+    if (r <= 0) return false;
+    char buf[4096];
+    const ssize_t n = read(fd_, buf, sizeof buf);
+    if (n < 0 && errno == EINTR) return true;
+    if (n <= 0) {
+      close(fd_);
+      fd_ = -1;
+      return false;
+    }
+    err_.append(buf, static_cast<size_t>(n));
+    return true;
+  }
+  pid_t pid_ = -1;
+  int fd_ = -1;
+  bool reaped_ = false;
+  std::string err_;
+};
 
 TEST_F(Reliability, RuntimeStopsCleanlyOnSigintAndSigterm) {
   const std::string frames = looped_folder(path("loop"), dir_ + "/h/train", 400);
@@ -403,21 +742,22 @@ TEST_F(Reliability, RuntimeStopsCleanlyOnSigintAndSigterm) {
     const std::string out = path("sig.jsonl"), saved = path("saved.h5");
     fs::remove(out);
     write_file(saved, "old model bytes");
-    const pid_t pid = spawn({bin_dir() + "/runtime", "--model", path("model.h5"), "--device", "scalar", "--input", frames, "--output", out,
-                             "--save-model", saved, "--log-level", "info"},
-                            path("sig.err"));
-    // Wait until frames are flowing (the temporary output file grows), then signal.
+    Spawned rt({bin_dir() + "/runtime", "--model", path("model.h5"), "--device", "scalar", "--input", frames, "--output", out,
+                "--save-model", saved, "--log-level", "info"});
+    // The runtime says when the model is loaded and the frames start; then wait until the
+    // first result line is written (the temporary output file grows), and signal.
+    ASSERT_TRUE(rt.wait_for_line("loaded in", std::chrono::seconds(60))) << rt.err();
     const auto t0 = std::chrono::steady_clock::now();
     bool flowing = false;
     while (!flowing && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30)) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
       for (const auto& e : fs::directory_iterator(dir_))
         if (e.path().filename().string().rfind("sig.jsonl.tmp.", 0) == 0 && fs::file_size(e.path()) > 0) flowing = true;
+      if (!flowing) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
-    ASSERT_TRUE(flowing) << read_all(path("sig.err"));
-    kill(pid, sig);
-    const int rc = wait_rc(pid);
-    EXPECT_EQ(rc, 128 + sig) << read_all(path("sig.err"));
+    ASSERT_TRUE(flowing) << rt.err();
+    kill(rt.pid(), sig);
+    const int rc = rt.finish();
+    EXPECT_EQ(rc, 128 + sig) << rt.err();
     const auto lines = json_lines(out);  // every line parses: no half line
     ASSERT_GE(lines.size(), 2u);
     EXPECT_LT(lines.size(), 401u);
@@ -431,12 +771,13 @@ TEST_F(Reliability, BuildModelInterruptedWritesNoModel) {
   const std::string frames = looped_folder(path("loopb"), dir_ + "/h/train", 120);
   const std::string out = path("interrupted.h5");
   write_file(out, "previous model bytes");
-  const pid_t pid = spawn({bin_dir() + "/build-model", "--images", frames, "--out", out, "--device", "scalar"}, path("bm.err"));
-  std::this_thread::sleep_for(std::chrono::milliseconds(700));
-  kill(pid, SIGINT);
-  const int rc = wait_rc(pid);
-  EXPECT_EQ(rc, 130) << read_all(path("bm.err"));
-  EXPECT_HAS(read_all(path("bm.err")), "interrupted");
+  Spawned bm({bin_dir() + "/build-model", "--images", frames, "--out", out, "--device", "scalar", "--log-level", "info"});
+  // Signalled once it says that it is extracting the features of the 120 images.
+  ASSERT_TRUE(bm.wait_for_line("features of 120 images", std::chrono::seconds(60))) << bm.err();
+  kill(bm.pid(), SIGINT);
+  const int rc = bm.finish();
+  EXPECT_EQ(rc, 130) << bm.err();
+  EXPECT_HAS(bm.err(), "interrupted");
   EXPECT_EQ(read_all(out), "previous model bytes");
   for (const auto& e : fs::directory_iterator(dir_)) EXPECT_EQ(e.path().filename().string().find("interrupted.h5.tmp"), std::string::npos);
 }
@@ -503,15 +844,20 @@ TEST_F(Reliability, SameInputsGiveTheSameModel) {
   EXPECT_EQ(a.size(), b.size());
 
   // Scalar vs OpenCL: colour-only features are integer counts, equal on both paths, so every
-  // other field must be equal too.
+  // other field must be equal too. Skipped only where the runtime finds no OpenCL device; a
+  // failing OpenCL build or a difference fails.
   ASSERT_EQ(run(cmd + " --gabor-set 0 --device scalar --out " + path("det3.h5")).rc, 0);
+  const Result devices = run(bin_dir() + "/runtime --list-devices");
+  ASSERT_EQ(devices.rc, 0) << devices.err;
+  if (devices.out.find("opencl:") == std::string::npos) GTEST_SKIP() << "runtime --list-devices: " << devices.out;
   const Result o = run(cmd + " --gabor-set 0 --device opencl --out " + path("det4.h5"));
-  if (o.rc != 0) GTEST_SKIP() << "no OpenCL device: " << o.err;
+  ASSERT_EQ(o.rc, 0) << "build-model --device opencl failed where runtime --list-devices shows a device:\n"
+                     << devices.out << o.err;
   const auto c = datasets(path("det3.h5")), d = datasets(path("det4.h5"));
-  for (const char* f : {"database/hist_indptr", "database/hist_indices", "database/hist_counts"})
-    if (c.at(f) != d.at(f)) {
-      GTEST_SKIP() << f << " differs between scalar and OpenCL features; the rest is not comparable";
-    }
+  for (const char* f : {"database/hist_indptr", "database/hist_indices", "database/hist_counts"}) {
+    ASSERT_TRUE(c.count(f) && d.count(f)) << f << " is missing";
+    EXPECT_TRUE(c.at(f) == d.at(f)) << f << " differs between the scalar and the OpenCL features";
+  }
   for (const auto& [name, bytes] : c)
     if (name.rfind("provenance/", 0) != 0) {
       EXPECT_TRUE(d.count(name) && d.at(name) == bytes) << name << ": scalar vs OpenCL";

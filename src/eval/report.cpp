@@ -21,16 +21,6 @@ std::string f2(double v) {
   return b;
 }
 
-void write_text(const std::string& path, const std::string& text) {
-  util::AtomicFile f(path);
-  FILE* fp = std::fopen(f.temp_path().c_str(), "wb");
-  if (!fp) throw util::Error(path + ": cannot open for writing");
-  const size_t n = std::fwrite(text.data(), 1, text.size(), fp);
-  const bool flushed = std::fflush(fp) == 0;
-  if (std::fclose(fp) != 0 || !flushed || n != text.size()) throw util::Error(path + ": write failed (disk full?)");
-  f.commit();
-}
-
 void method_rows(std::ostringstream& md, const std::string& head, const std::vector<MethodResult>& ms) {
   if (ms.empty()) return;
   md << "| " << head << " | balanced accuracy | precision | recall | F1 | PR AUC | TP / FP / TN / FN |\n"
@@ -144,7 +134,7 @@ void write_report(const EvaluationResult& r, const std::string& dir, const std::
      << "Scored frames, in order: ";
   for (size_t i = 0; i < r.scored_files.size(); ++i) md << (i ? ", " : "") << r.scored_files[i];
   md << ".\n";
-  write_text(dir + "/report.md", md.str());
+  util::write_file_atomically(dir + "/report.md", md.str());
 
   std::vector<cv::Mat> panels, strips;
   for (const auto& t : r.targets) {

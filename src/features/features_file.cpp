@@ -59,9 +59,10 @@ void validate_params(const FeatureParams& p, const std::string& where) {
 }
 
 void write_features_file(const std::string& path, const FrameFeatures& f, const std::string& source) {
-  util::AtomicFile out(path);
+  util::AtomicFile out(path);  // see save_model: built in memory, written and synced checked
+  std::vector<char> image;
   {
-    h5::Handle file = h5::create_file(out.temp_path());
+    h5::Handle file = h5::create_memory_file(path);
     const hid_t root = file.id();
     h5::write_attr(root, "format", std::string("wmscene-features"));
     h5::write_attr(root, "format_version", int64_t(kFeaturesFormatVersion));
@@ -77,7 +78,9 @@ void write_features_file(const std::string& path, const FrameFeatures& f, const 
     h5::write(root, "hist_indices", s.hist_indices);
     h5::write(root, "hist_values", values);
     h5::write(root, "texture", s.texture, {s.rows(), static_cast<hsize_t>(s.texture_dims)});
+    image = h5::file_image(root, path);
   }
+  out.write(image.data(), image.size());
   out.commit();
 }
 

@@ -1,5 +1,6 @@
 #include "model/model.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <ctime>
 
@@ -127,12 +128,17 @@ void write_model_body(hid_t root, const Model& m) {
 
 void save_model(const Model& m, const std::string& path) {
   if (!m.database) throw util::Error("save_model: the model has no database");
+  // The temporary file first, so that a folder that cannot take it fails before the work. The
+  // HDF5 file is built in memory and written by AtomicFile, which checks every write, fsyncs
+  // and renames: a full disk ends in an Error naming the path and leaves the earlier file.
   util::AtomicFile out(path);
+  std::vector<char> image;
   {
-    h5::Handle file = h5::create_file(out.temp_path());
+    h5::Handle file = h5::create_memory_file(path);
     write_model_body(file.id(), m);
-    if (H5Fflush(file.id(), H5F_SCOPE_GLOBAL) < 0) throw util::Error(path + ": cannot flush the model file");
+    image = h5::file_image(file.id(), path);
   }
+  out.write(image.data(), image.size());
   out.commit();
 }
 
@@ -418,13 +424,52 @@ void validate_model(const Model& m, const std::string& where) {
   for (size_t i = 0; i < m.frame_of.size(); ++i)
     if (m.frame_of[i] < 0 || m.frame_of[i] >= static_cast<int32_t>(std::max<size_t>(m.provenance.files.size(), 1)))
       throw InputError(where + ":/database:frame: row " + std::to_string(i) + " names a frame outside provenance/files");
-  if (m.voter) {
-    for (const auto& name : m.voter->percepts()) {
-      bool known = false;
-      for (const auto& p : m.percepts) known = known || p.name == name;
-      if (!known) throw InputError(where + ":/classifiers/wm: percept '" + name + "' is not in the percept table");
+  // Names and frames of the percepts, then the classifiers' vocabularies against them, so that
+  // a model that loads never throws at its first frame.
+  const std::vector<std::string> names = m.percept_names();
+  {
+    const std::string w = where + ":/percepts";
+    std::vector<std::string> sorted = names;
+    std::sort(sorted.begin(), sorted.end());
+    const auto twice = std::adjacent_find(sorted.begin(), sorted.end());
+    if (twice != sorted.end()) throw InputError(w + ":name: '" + *twice + "' names two percepts");
+    if (std::binary_search(sorted.begin(), sorted.end(), std::string("unassigned")))
+      throw InputError(w + ":name: 'unassigned' is the name of label 0, not of a percept");
+    const int32_t files = static_cast<int32_t>(std::max<size_t>(m.provenance.files.size(), 1));
+    for (size_t i = 0; i < m.percepts.size(); ++i) {
+      const auto& f = m.percepts[i].frames;
+      for (size_t k = 0; k < f.size(); ++k)
+        if (f[k] < 0 || f[k] >= files || (k > 0 && f[k] <= f[k - 1]))
+          throw InputError(w + ":frames: percept " + std::to_string(i + 1) + " lists frame " + std::to_string(f[k]) +
+                           (f[k] < 0 || f[k] >= files ? " outside provenance/files" : " out of ascending order or twice"));
     }
   }
+  if (m.voter) {
+    // The voter's vocabulary is the percept table, both ways: a name it lacks would be refused
+    // when a chunk of that percept is voted on.
+    for (const auto& name : m.voter->percepts())
+      if (std::find(names.begin(), names.end(), name) == names.end())
+        throw InputError(where + ":/classifiers/wm: percept '" + name + "' is not in the percept table");
+    for (const auto& name : names) {
+      const auto& v = m.voter->percepts();
+      if (std::find(v.begin(), v.end(), name) == v.end())
+        throw InputError(where + ":/classifiers/wm: percept '" + name + "' of the percept table is not in its vocabulary");
+    }
+  }
+  // The baselines read a presence vector in the order of the percept table.
+  auto same_vocabulary = [&](const std::vector<std::string>& v, const std::string& field) {
+    if (v == names) return;
+    size_t i = 0;
+    while (i < v.size() && i < names.size() && v[i] == names[i]) ++i;
+    throw InputError(where + field + ":percepts: " +
+                     (v.size() != names.size() ? std::to_string(v.size()) + " percepts, the table has " + std::to_string(names.size())
+                                               : "entry " + std::to_string(i) + " is '" + v[i] + "', the table's is '" + names[i] + "'"));
+  };
+  if (m.perceptron) same_vocabulary(m.perceptron->percepts(), ":/classifiers/perceptron");
+  // (LinearSvm does not expose its names; its weights are one per percept of its vocabulary.)
+  if (m.svm && m.svm->weights().size() != names.size())
+    throw InputError(where + ":/classifiers/svm:percepts: " + std::to_string(m.svm->weights().size()) +
+                     " percepts, the table has " + std::to_string(names.size()));
 }
 
 Model load_model_in_process(const std::string& path) {

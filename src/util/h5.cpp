@@ -104,6 +104,26 @@ Handle create_file(const std::string& path) {
   return f;
 }
 
+Handle create_memory_file(const std::string& name) {
+  quiet();
+  Handle fapl(check_write(H5Pcreate(H5P_FILE_ACCESS), "create a file access list"));
+  if (H5Pset_fapl_core(fapl.id(), size_t(4) << 20, /*backing_store=*/0) < 0)
+    throw Error(name + ": cannot select libhdf5's in-memory file driver");
+  Handle f(H5Fcreate(name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.id()));
+  if (!f.valid()) throw Error(name + ": cannot create an HDF5 file in memory");
+  return f;
+}
+
+std::vector<char> file_image(hid_t file, const std::string& what) {
+  if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw Error(what + ": cannot flush the HDF5 file");
+  const ssize_t n = H5Fget_file_image(file, nullptr, 0);
+  if (n <= 0) throw Error(what + ": cannot get the bytes of the HDF5 file");
+  std::vector<char> bytes(static_cast<size_t>(n));
+  if (H5Fget_file_image(file, bytes.data(), bytes.size()) != n)
+    throw Error(what + ": cannot copy the bytes of the HDF5 file");
+  return bytes;
+}
+
 Handle open_file(const std::string& path) {
   quiet();
   FILE* probe = std::fopen(path.c_str(), "rb");

@@ -27,8 +27,15 @@ class Handle {
   hid_t id_ = -1;
 };
 
-// Creates (truncating) path for writing.
+// Creates (truncating) path for writing, through libhdf5's own file I/O (tests and tools;
+// the model and features writers use create_memory_file + file_image + util::AtomicFile).
 Handle create_file(const std::string& path);
+// Creates an HDF5 file held in memory only (the core driver without a backing store); name is
+// for messages. Nothing touches the disk until file_image() hands over the bytes, so the
+// caller writes them itself and checks every write (util::AtomicFile).
+Handle create_memory_file(const std::string& name);
+// The complete bytes of an open file (flushed first); Error naming `what` on failure.
+std::vector<char> file_image(hid_t file, const std::string& what);
 // Opens path read-only; InputError naming the file when it is missing or not HDF5.
 Handle open_file(const std::string& path);
 

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <limits>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -238,12 +239,7 @@ inline void write_png(const std::string& path, const cv::Mat& img) {
   std::vector<uint8_t> buf;
   if (!cv::imencode(".png", img, buf, {cv::IMWRITE_PNG_COMPRESSION, 9}))
     throw util::Error(path + ": PNG encoding failed");
-  util::AtomicFile f(path);
-  FILE* fp = std::fopen(f.temp_path().c_str(), "wb");
-  if (!fp) throw util::Error(path + ": cannot open for writing");
-  const size_t n = std::fwrite(buf.data(), 1, buf.size(), fp);
-  if (std::fclose(fp) != 0 || n != buf.size()) throw util::Error(path + ": write failed");
-  f.commit();
+  util::write_file_atomically(path, std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()));
 }
 
 }  // namespace wmscene::plot
