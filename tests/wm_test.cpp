@@ -10,6 +10,7 @@
 #include "util/error.hpp"
 #include "util/h5.hpp"
 #include "util/rng.hpp"
+#include "util/wire.hpp"
 #include "wm/voting.hpp"
 #include "wm/working_memory.hpp"
 
@@ -521,5 +522,408 @@ TEST(WmFastPath, PrunedSearchMatchesOnLargePools) {
       plain_total += np;
     }
     EXPECT_LT(fast_total * 5, plain_total) << W;
+  }
+}
+
+// ---- the learning changes of the reliable mode (docs/wm.md "Learning changes") ----
+namespace {
+// The two-tick episode of WmTd.TwoTickEpisodeGivesTheHandComputedWeightChange with one change.
+Options two_tick_options() {
+  Options o;
+  o.capacity = 1; o.chunk_size = 2; o.state_size = 1;
+  o.alpha = 0.5; o.gamma = 0.9; o.lambda = 0.0; o.init_mean = 0.25; o.init_spread = 0.0;
+  return o;
+}
+struct TwoTick {
+  uint64_t s, f0, empty, b;
+};
+TwoTick run_two_ticks(WorkingMemory& m, bool end = true) {
+  TwoTick u{0, m.conj_offset() + 0, m.conj_offset() + 2, m.bias_index()};
+  m.set_weight(u.f0, 0.8);
+  m.start_episode({1.0}, 0.0);
+  EXPECT_EQ(m.tick({Chunk::one_hot("f0", 2, 0)}).chosen, std::vector<int>{0});
+  m.set_reward(1.0);
+  if (end) m.end_episode();
+  return u;
+}
+}  // namespace
+
+TEST(WmLearning, ModesNameTheirSetsAndFaithfulIsTheDefault) {
+  Options o;
+  EXPECT_EQ(o.mode(), "faithful");
+  o.set_mode(wm::Mode::kReliable);
+  EXPECT_EQ(o.mode(), "reliable");
+  EXPECT_TRUE(o.separate_start_unit && o.freeze_shared && o.visit_decay);
+  EXPECT_FALSE(o.signed_reward);
+  EXPECT_EQ(o.init_mean, 1.0 - o.init_spread);
+  EXPECT_EQ(o.lambda, 0.0);
+  o.lambda = 0.5;
+  EXPECT_EQ(o.mode(), "custom");
+  o.set_mode(wm::Mode::kFaithful);
+  EXPECT_EQ(o.mode(), "faithful");
+  o.epsilon = 0.05;  // the paper's exploring rows are faithful too
+  EXPECT_EQ(o.mode(), "faithful");
+  wm::VotingOptions v;
+  EXPECT_EQ(v.train_passes, 1);
+  v.set_mode(wm::Mode::kReliable);
+  EXPECT_EQ(v.train_passes, wm::kReliableTrainPasses);
+  EXPECT_EQ(v.wm.mode(), "reliable");
+  EXPECT_EQ(wm::mode_from_string("reliable", "m"), wm::Mode::kReliable);
+  EXPECT_THROW(wm::mode_from_string("best", "m"), util::InputError);
+  o.epsilon_halflife = -1;
+  EXPECT_THROW(o.Check(), util::InputError);
+  v.train_passes = 0;
+  EXPECT_THROW(v.Check(), util::InputError);
+}
+
+// Traces: at the final update e = gamma lambda x0 + x1, so the start's weights share the
+// final TD error. Tick: delta 0.42 on s, empty, b (as with lambda 0): 0.46 each. Final:
+// delta = 1 - (0.46 + 0.8 + 0.46) = -0.72, step -0.36; e(s) = e(b) = 0.45 + 1, e(f0) = 1,
+// e(empty) = 0.45.
+TEST(WmLearning, TracesSpreadTheFinalErrorOverTheEpisode) {
+  Options o = two_tick_options();
+  o.lambda = 0.5;
+  WorkingMemory m(o);
+  const TwoTick u = run_two_ticks(m);
+  EXPECT_NEAR(m.weight(u.s), 0.46 - 0.36 * 1.45, 1e-12);
+  EXPECT_NEAR(m.weight(u.b), 0.46 - 0.36 * 1.45, 1e-12);
+  EXPECT_NEAR(m.weight(u.f0), 0.8 - 0.36, 1e-12);
+  EXPECT_NEAR(m.weight(u.empty), 0.46 - 0.36 * 0.45, 1e-12);
+}
+
+// Visit decay: step alpha / (1 + (n - 1) alpha). Tick: every weight's first visit (step 0.5,
+// as without it): s = empty = b = 0.46. Final: delta -0.72; s and b on their second visit
+// (step 0.5 / 1.5 = 1/3: -0.24), f0 on its first (0.5: -0.36).
+TEST(WmLearning, VisitDecayShrinksTheStepPerWeight) {
+  Options o = two_tick_options();
+  o.visit_decay = true;
+  WorkingMemory m(o);
+  const TwoTick u = run_two_ticks(m, false);
+  EXPECT_NEAR(m.weight(u.s), 0.46, 1e-12);
+  EXPECT_EQ(m.visits(u.s), 1u);
+  EXPECT_EQ(m.visits(u.f0), 0u);
+  m.end_episode();
+  EXPECT_NEAR(m.weight(u.s), 0.46 - 0.24, 1e-12);
+  EXPECT_NEAR(m.weight(u.b), 0.46 - 0.24, 1e-12);
+  EXPECT_NEAR(m.weight(u.f0), 0.8 - 0.36, 1e-12);
+  EXPECT_NEAR(m.weight(u.empty), 0.46, 1e-12);
+  EXPECT_EQ(m.visits(u.s), 2u);
+  EXPECT_EQ(m.visits(u.b), 2u);
+  EXPECT_EQ(m.visits(u.f0), 1u);
+  EXPECT_EQ(m.visits(u.empty), 1u);
+  EXPECT_NEAR(m.step_size(u.s), 0.5 / (1 + 2 * 0.5), 1e-15);
+  // Frozen (alpha 0): the final update changes nothing and counts no visit.
+  m.set_alpha(0.0);
+  m.start_episode({1.0});
+  m.tick({Chunk::one_hot("f0", 2, 0)});
+  m.end_episode();
+  EXPECT_EQ(m.visits(u.s), 2u);
+  EXPECT_EQ(m.visits(u.f0), 1u);
+}
+
+// Frozen shared weights: s and b are 0 and stay 0. V(x0) = w_empty = 0.25, V(x1) = w_f0 = 0.8;
+// tick delta = 0.9 * 0.8 - 0.25 = 0.47 (empty += 0.235); final delta = 1 - 0.8 (f0 += 0.1).
+TEST(WmLearning, FrozenSharedWeightsLeaveATableOfContentValues) {
+  Options o = two_tick_options();
+  o.freeze_shared = true;
+  WorkingMemory m(o);
+  const TwoTick u = run_two_ticks(m);
+  EXPECT_EQ(m.weight(u.s), 0.0);
+  EXPECT_EQ(m.weight(u.b), 0.0);
+  EXPECT_NEAR(m.weight(u.empty), 0.25 + 0.235, 1e-12);
+  EXPECT_NEAR(m.weight(u.f0), 0.9, 1e-12);
+}
+
+// Signed reward: a wrong vote is -1. One chunk type, spread 0: every content ties, so the
+// all-empty content is chosen (vote non-target) for a target image. Tick: delta
+// 0.9 * 0.75 - 0.75 = -0.075 on s, empty, b (each 0.2125); final delta = r - 0.6375.
+TEST(WmLearning, SignedRewardPunishesAWrongVote) {
+  for (bool sign : {false, true}) {
+    Options o = two_tick_options();
+    o.signed_reward = sign;
+    wm::Voter v({"A"}, o);
+    const auto vote = v.vote({"A"});
+    EXPECT_FALSE(vote.target);
+    v.feedback(true);
+    v.flush();
+    const double r = sign ? -1.0 : 0.0;
+    const auto& m = v.wm();
+    EXPECT_NEAR(m.weight(m.conj_offset() + 2), 0.2125 + 0.5 * (r - 0.6375), 1e-12) << sign;
+    EXPECT_NEAR(m.weight(m.bias_index()), 0.2125 + 0.5 * (r - 0.6375), 1e-12) << sign;
+  }
+}
+
+// Decaying exploration: epsilon * h / (h + t) in episode t (0-based).
+TEST(WmLearning, EpsilonDecaysWithTheEpisodes) {
+  Options o;
+  o.chunk_size = 3; o.epsilon = 0.4; o.epsilon_halflife = 2;
+  WorkingMemory m(o);
+  EXPECT_DOUBLE_EQ(m.current_epsilon(), 0.4);
+  m.start_episode();
+  EXPECT_DOUBLE_EQ(m.current_epsilon(), 0.4);
+  m.start_episode();
+  EXPECT_DOUBLE_EQ(m.current_epsilon(), 0.4 * 2 / 3);
+  m.start_episode();
+  EXPECT_DOUBLE_EQ(m.current_epsilon(), 0.2);
+  EXPECT_EQ(m.episodes(), 3u);
+  // epsilon 1, halflife 10 over 1000 episodes: about sum_t 10 / (10 + t) = 46.6 explored ticks.
+  o.epsilon = 1.0; o.epsilon_halflife = 10;
+  WorkingMemory e(o);
+  int explored = 0;
+  for (int t = 0; t < 1000; ++t) {
+    e.start_episode();
+    explored += e.tick({Chunk::one_hot("a", 3, 0), Chunk::one_hot("b", 3, 1)}).explored;
+  }
+  EXPECT_GE(explored, 25);
+  EXPECT_LE(explored, 70);
+}
+
+// Optimistic initial values at most the largest reward: a content rewarded 1 every time stays
+// above every untried content, so the greedy search ends once it has found one.
+TEST(WmLearning, OptimisticInitKeepsAContentThatIsAlwaysRight) {
+  Options o;
+  o.set_mode(wm::Mode::kReliable);
+  o.capacity = 2; o.chunk_size = 6; o.alpha = 0.1;
+  WorkingMemory m(o);
+  for (uint64_t u = 0; u < o.conj_units(); ++u) {
+    const double w = m.initial_weight(m.conj_offset() + u);
+    ASSERT_LE(w, 1.0);
+    ASSERT_GE(w, 1.0 - 2 * o.init_spread);
+  }
+  std::vector<Chunk> c;
+  for (int i = 0; i < 6; ++i) c.push_back(Chunk::one_hot("c" + std::to_string(i), 6, i));
+  m.start_episode();
+  const auto first = m.tick(c).chosen;
+  m.set_reward(1.0);
+  for (int t = 0; t < 20; ++t) {
+    m.start_episode();
+    EXPECT_EQ(m.tick(c).chosen, first) << t;
+    m.set_reward(1.0);
+  }
+  // Wrong once: it drops below the untried contents and the search moves on.
+  m.start_episode();
+  m.tick(c);
+  m.set_reward(-1.0);
+  m.start_episode();
+  EXPECT_NE(m.tick(c).chosen, first);
+}
+
+// Replay: the training trials presented train_passes times, as a Voter run over them twice.
+TEST(WmLearning, ReplayPresentsTheTrainingTrialsAgain) {
+  const std::vector<wm::VotingImage> im = {{{"A", "B"}, true}, {{"C", "D"}, true}, {{"A", "C"}, false},
+                                           {{"B", "D"}, false}};
+  wm::VotingOptions o;
+  o.set_mode(wm::Mode::kReliable);
+  o.wm.capacity = 2; o.wm.alpha = 0.1; o.train_passes = 2; o.train_trials = 12; o.test_trials = 50;
+  const auto r = wm::run_voting_experiment(im, o);
+  ASSERT_EQ(r.train_correct.size(), 24u);
+  const auto sched = wm::voting_schedule(im, o);
+  wm::Voter v(wm::percept_vocabulary(im), o.wm);
+  std::vector<uint8_t> got;
+  for (int pass = 0; pass < 2; ++pass)
+    for (size_t i : sched.train) {
+      got.push_back(v.vote(im[i].percepts).target == im[i].target);
+      v.feedback(im[i].target);
+    }
+  int test = 0;
+  for (size_t i : sched.test) {
+    test += v.vote(im[i].percepts).target == im[i].target;
+    v.feedback(im[i].target);
+  }
+  EXPECT_EQ(got, r.train_correct);
+  EXPECT_EQ(test, r.test_total);
+}
+
+// The pruned search stays exact on the states the reliable mode leaves (optimistic initial
+// weights near the top, learned ones below and at 1).
+TEST(WmLearning, PrunedSearchMatchesThePlainEnumerationInTheReliableMode) {
+  for (uint64_t dense_limit : {uint64_t(1) << 21, uint64_t(10)}) {
+    Options o;
+    o.set_mode(wm::Mode::kReliable);
+    o.capacity = 3; o.chunk_size = 8; o.state_size = 1; o.alpha = 0.3; o.dense_limit = dense_limit;
+    WorkingMemory m(o);
+    util::Rng rng(5);
+    for (int e = 0; e < 300; ++e) {
+      std::vector<Chunk> c;
+      const int k = 1 + int(rng.below(7));
+      for (int i = 0; i < k; ++i) c.push_back(Chunk::one_hot("c", 8, int(rng.below(8))));
+      m.start_episode({1.0});
+      ASSERT_EQ(m.greedy_choice(c, false), m.greedy_choice(c, true)) << e;
+      m.tick(c);
+      m.set_reward(rng.bernoulli(0.6) ? 1.0 : -1.0);
+    }
+  }
+}
+
+// Persistence: a reliable memory stores its changes and learning state (format version 2)
+// and goes on exactly as the original; a faithful one is still stored as version 1.
+TEST(WmLearning, SaveKeepsTheChangesAndTheirState) {
+  wm::VotingOptions vo;
+  vo.set_mode(wm::Mode::kReliable);
+  vo.wm.capacity = 2; vo.wm.alpha = 0.1; vo.wm.signed_reward = true; vo.wm.epsilon = 0.1;
+  vo.wm.epsilon_halflife = 30;
+  wm::Voter v({"A", "B", "C"}, vo.wm);
+  util::Rng rng(4);
+  const std::vector<std::vector<std::string>> ims = {{"A", "B"}, {"A", "C"}, {"B", "C"}, {"C"}};
+  for (int i = 0; i < 60; ++i) {
+    const auto& p = ims[rng.below(4)];
+    v.vote(p);
+    v.feedback(p.size() == 2 && p[0] == "A");
+  }
+  v.flush();
+  const std::string path = tmp_path("reliable");
+  {
+    auto f = util::h5::create_file(path);
+    auto g = util::h5::create_group(f.id(), "voter");
+    v.save(g.id());
+    EXPECT_EQ(util::h5::read_attr_int(g.id(), "format_version", "voter"), 2);
+  }
+  auto check = [&](wm::Voter l) {
+    const auto& a = v.wm();
+    const auto& b = l.wm();
+    EXPECT_EQ(b.options().mode(), a.options().mode());
+    EXPECT_TRUE(b.options().signed_reward && b.options().visit_decay && b.options().freeze_shared);
+    EXPECT_EQ(b.options().epsilon_halflife, 30);
+    EXPECT_EQ(b.episodes(), a.episodes());
+    EXPECT_DOUBLE_EQ(b.current_epsilon(), a.current_epsilon());
+    for (uint64_t g = 0; g <= a.num_weights(); ++g) {
+      ASSERT_EQ(b.weight(g), a.weight(g)) << g;
+      ASSERT_EQ(b.visits(g), a.visits(g)) << g;
+    }
+    wm::Voter x = v;  // go on learning from both (exploration off: the generator is not saved)
+    x.wm().set_epsilon(0.0);
+    l.wm().set_epsilon(0.0);
+    for (int i = 0; i < 20; ++i) {
+      const auto& p = ims[size_t(i) % 4];
+      ASSERT_EQ(x.vote(p).selected, l.vote(p).selected) << i;
+      x.feedback(i % 3 == 0);
+      l.feedback(i % 3 == 0);
+    }
+    x.flush();
+    l.flush();
+    for (uint64_t g = 0; g <= a.num_weights(); ++g) ASSERT_EQ(l.wm().weight(g), x.wm().weight(g)) << g;
+  };
+  {
+    auto f = util::h5::open_file(path);
+    auto g = util::h5::open_group(f.id(), "voter", "voter");
+    check(wm::Voter::load(g.id(), "voter"));
+  }
+  util::wire::Writer w("voter");
+  v.write(w);
+  const std::string bytes = w.take();
+  util::wire::Reader r(bytes, "voter", "voter.bin");
+  check(wm::Voter::read(r, "voter.bin"));
+  r.finish();
+  // Corrupted counts are refused by name.
+  {
+    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
+    H5Ldelete(g, "visit_counts", H5P_DEFAULT);
+    util::h5::write(g, "visit_counts", std::vector<double>{-1.0});
+    H5Gclose(g);
+    H5Fclose(f);
+    auto ff = util::h5::open_file(path);
+    auto gg = util::h5::open_group(ff.id(), "voter", "voter");
+    try {
+      wm::Voter::load(gg.id(), "voter");
+      ADD_FAILURE() << "loaded corrupted visit counts";
+    } catch (const util::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("visit_counts"), std::string::npos) << e.what();
+    }
+  }
+  std::remove(path.c_str());
+  // Faithful: version 1, as before the changes.
+  wm::Voter fv({"A"}, Options{});
+  fv.vote({"A"});
+  fv.feedback(true);
+  fv.flush();
+  {
+    auto f = util::h5::create_file(path);
+    auto g = util::h5::create_group(f.id(), "voter");
+    fv.save(g.id());
+    EXPECT_EQ(util::h5::read_attr_int(g.id(), "format_version", "voter"), 1);
+    EXPECT_FALSE(util::h5::has_attr(g.id(), "visit_decay"));
+  }
+  std::remove(path.c_str());
+}
+
+// ---- the tasks of issue 13 with the reliable mode (bench-wm-tasks measures them in full) ----
+namespace {
+wm::VotingOptions reliable_task(int W, uint64_t seed, int train) {
+  wm::VotingOptions o = task(W, seed, train, false, 0.0);
+  o.set_mode(wm::Mode::kReliable);
+  return o;
+}
+// Synthetic chunk sets shaped like the ground-truth classes of Experiments 3 and 4 (one chunk
+// per class present): the surfaces in most frames; Exp 3: the stripe in every target only, the
+// ball in 80% of the targets and 20% of the non-targets; Exp 4: target = stripe and window
+// together, the non-targets in turn stripe only, window only, neither.
+std::vector<wm::VotingImage> ground_truth_like(int exp, uint64_t seed) {
+  util::Rng rng(seed);
+  std::vector<wm::VotingImage> im;
+  for (int i = 0; i < 80; ++i) {
+    wm::VotingImage v;
+    v.target = i % 2 == 0;
+    bool stripe = v.target, window = rng.bernoulli(0.4);
+    if (exp == 4) {
+      const int kind = (i / 2) % 3;
+      stripe = v.target || kind == 0;
+      window = v.target || kind == 1;
+    }
+    if (stripe) v.percepts.push_back("BlackStripe");
+    if (window) v.percepts.push_back("LightWindow");
+    v.percepts.push_back("WoodPanel");
+    if (rng.bernoulli(0.95)) v.percepts.push_back("WhiteFloor");
+    if (rng.bernoulli(0.9)) v.percepts.push_back("YellowFloor");
+    // Exp 3: the ceiling mostly in the targets (the camera faces a stripe); Exp 4: anywhere.
+    const bool up = exp == 3 && v.target;
+    if (rng.bernoulli(up ? 0.9 : 0.5)) v.percepts.push_back("Ceiling");
+    if (rng.bernoulli(up ? 0.8 : 0.4)) v.percepts.push_back("CeilingLight");
+    if (rng.bernoulli(0.8)) v.percepts.push_back("EndWall");
+    if (exp == 3 && rng.bernoulli(v.target ? 0.8 : 0.2)) v.percepts.push_back("GreenBall");
+    im.push_back(v);
+  }
+  return im;
+}
+}  // namespace
+
+// Biconditional and conjunction within the paper's 80 training trials (replayed 5 times):
+// W = 2 and 3 solve every seed; W = 1 cannot.
+TEST(WmLearning, ReliableSolvesTheConfiguralTasksOnEverySeed) {
+  for (uint64_t seed = 1; seed <= 10; ++seed)
+    for (int W : {2, 3}) {
+      EXPECT_GE(wm::run_voting_experiment(biconditional(), reliable_task(W, seed, 80)).test_total, 980)
+          << "W " << W << " seed " << seed;
+      EXPECT_GE(wm::run_voting_experiment(conjunction(), reliable_task(W, seed, 80)).test_total, 980)
+          << "W " << W << " seed " << seed;
+    }
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    EXPECT_LE(wm::run_voting_experiment(biconditional(), reliable_task(1, seed, 80)).test_total, 800);
+    EXPECT_LE(wm::run_voting_experiment(conjunction(), reliable_task(1, seed, 80)).test_total, 800);
+  }
+}
+
+// The paper's protocol (80 training trials, 5000 test trials with learning on) on
+// ground-truth-like chunk sets: W = 2 and 3 reach the issue's goal (>= 4950 of 5000 on
+// average, >= 4850 on every seed); W = 1 fails the Exp 4 conjunction.
+TEST(WmLearning, ReliableReachesTheGoalOnGroundTruthLikeSets) {
+  for (int exp : {3, 4})
+    for (int W : {2, 3}) {
+      int sum = 0;
+      for (uint64_t seed = 1; seed <= 3; ++seed) {
+        wm::VotingOptions o;
+        o.set_mode(wm::Mode::kReliable);
+        o.wm.capacity = W; o.wm.alpha = 0.1; o.wm.seed = seed; o.seed = seed;
+        const int t = wm::run_voting_experiment(ground_truth_like(exp, seed), o).test_total;
+        EXPECT_GE(t, 4850) << "exp " << exp << " W " << W << " seed " << seed;
+        sum += t;
+      }
+      EXPECT_GE(sum, 3 * 4950) << "exp " << exp << " W " << W;
+    }
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    wm::VotingOptions o;
+    o.set_mode(wm::Mode::kReliable);
+    o.wm.capacity = 1; o.wm.alpha = 0.1; o.wm.seed = seed; o.seed = seed;
+    EXPECT_LE(wm::run_voting_experiment(ground_truth_like(4, seed), o).test_total, 4200) << seed;
   }
 }

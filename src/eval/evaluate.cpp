@@ -564,7 +564,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
       else s << " K " << o.build.cluster.clusters;
       if (o.build.core_k > 0) s << ", core k " << o.build.core_k;
     }
-    s << "; WM alpha " << o.classifier.alpha << " epsilon " << o.classifier.epsilon << " init " << o.classifier.init_mean
+    s << "; WM " << o.classifier.wm_mode << " alpha " << o.classifier.alpha << " epsilon " << o.classifier.epsilon << " init " << o.classifier.init_mean
       << " trials " << o.classifier.train_trials << (o.classifier.separate_start_unit ? " separate start unit" : "")
       << ", seeds " << o.wm_seeds;
     res.settings = s.str();

@@ -33,6 +33,7 @@ void ClassifierOptions::Check() const {
   util::require(epsilon >= 0 && epsilon <= 1, "--epsilon", "must be a probability in [0, 1]");
   util::require(alpha > 0 && alpha <= 10, "--alpha", "must be in (0, 10]");
   util::require(train_trials >= 2 && train_trials <= 1000000, "--train-trials", "must be in 2..1000000");
+  wm::mode_from_string(wm_mode, "--wm-mode");
 }
 
 void BuildOptions::Check() const {
@@ -322,7 +323,8 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
     train_classifiers(m, o.classifiers, o.perceive, o.seed, o.on_bad_image);
     opts["classifiers"] = {{"labels", o.classifiers.labels_csv}, {"target", o.classifiers.target_column},
                            {"wm_size", o.classifiers.wm_size}, {"epsilon", o.classifiers.epsilon},
-                           {"alpha", o.classifiers.alpha}, {"train_trials", o.classifiers.train_trials}};
+                           {"alpha", o.classifiers.alpha}, {"train_trials", o.classifiers.train_trials},
+                           {"wm_mode", o.classifiers.wm_mode}};
     end_stage("classifiers");
   }
   m.provenance.options = opts.dump();
@@ -402,12 +404,14 @@ void train_classifiers(model::Model& m, const ClassifierOptions& o, const Percei
 
 wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const ClassifierOptions& o, uint64_t seed) {
   wm::VotingOptions vo;
+  const wm::Mode mode = wm::mode_from_string(o.wm_mode, "--wm-mode");
+  vo.set_mode(mode);  // the mode's learning changes and replay; the options below on top
   vo.wm.capacity = o.wm_size;
   vo.wm.epsilon = o.epsilon;
   vo.wm.alpha = o.alpha;
-  vo.wm.init_mean = o.init_mean;
+  if (mode == wm::Mode::kFaithful) vo.wm.init_mean = o.init_mean;
   vo.wm.seed = seed;
-  vo.wm.separate_start_unit = o.separate_start_unit;
+  if (o.separate_start_unit) vo.wm.separate_start_unit = true;
   vo.train_trials = o.train_trials;
   vo.seed = seed;
   vo.percepts = percepts;
@@ -432,6 +436,12 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
     xs.push_back(x);
     ys.push_back(img.target);
   }
+  // Replay (the reliable mode): the WM sees the training trials again; the baselines once.
+  for (int pass = 1; pass < vo.train_passes; ++pass)
+    for (size_t i : schedule.train) {
+      c.voter.vote(images[i].percepts);
+      c.voter.feedback(images[i].target);
+    }
   c.voter.flush();
   c.svm.train(xs, ys);
   return c;

@@ -27,6 +27,7 @@ struct ClassifierOptions {
   double init_mean = 0.25;     // initial weight mean m (paper: 0.25)
   int train_trials = 80;       // the paper's protocol: alternating target / non-target
   bool separate_start_unit = false;  // the fix flag of docs/wm.md (default off: faithful)
+  std::string wm_mode = "faithful";  // faithful (the paper, WMtk) | reliable (docs/wm.md: its flags and replay)
   bool enabled() const { return !labels_csv.empty(); }
   void Check() const;
 };

@@ -18,6 +18,12 @@ void VotingOptions::Check() const {
   util::require(window >= 1, "voting.window", "must be at least 1");
   util::require(test_epsilon <= 1, "voting.test_epsilon", "must be <= 1 (< 0 = wm.epsilon)");
   util::require(std::isfinite(state_value), "voting.state_value", "must be finite");
+  util::require(train_passes >= 1, "voting.train_passes", "must be at least 1");
+}
+
+void VotingOptions::set_mode(Mode m) {
+  wm.set_mode(m);
+  train_passes = m == Mode::kReliable ? kReliableTrainPasses : 1;
 }
 
 std::vector<std::string> percept_vocabulary(const std::vector<VotingImage>& images) {
@@ -119,7 +125,7 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts) {
 
 void Voter::feedback(bool label) {
   util::require(last_vote_.has_value(), "voter feedback", "no vote to reward yet");
-  wm_.set_reward(*last_vote_ == label ? 1.0 : 0.0);
+  wm_.set_reward(*last_vote_ == label ? 1.0 : wm_.options().signed_reward ? -1.0 : 0.0);
 }
 
 void Voter::flush() { wm_.end_episode(); }
@@ -185,7 +191,8 @@ VotingResult run_voting_experiment(const std::vector<VotingImage>& images,
     ms.push_back(sw.ms());
     return uint8_t(v.target == images[i].target ? 1 : 0);
   };
-  for (size_t i : sched.train) res.train_correct.push_back(trial(i));
+  for (int pass = 0; pass < options.train_passes; ++pass)
+    for (size_t i : sched.train) res.train_correct.push_back(trial(i));
   if (!options.learn_during_test) voter.set_learning(false);
   if (options.test_epsilon >= 0) voter.wm().set_epsilon(options.test_epsilon);
   for (size_t i : sched.test) res.test_correct.push_back(trial(i));

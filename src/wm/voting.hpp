@@ -17,9 +17,13 @@ struct VotingImage {
   bool target = false;
 };
 
+// The reliable mode's replay: passes over the training trials (VotingOptions::set_mode; 20
+// leaves no ground-truth error after training, docs/results/wm-learning.md).
+constexpr int kReliableTrainPasses = 20;
+
 struct VotingOptions {
-  // Capacity, alpha, epsilon, init, seed, OR code, fix flag. chunk_size is set to 2K and
-  // state_size to 1 by the task; the values given there are ignored.
+  // Capacity, alpha, epsilon, init, seed, OR code, the learning changes. chunk_size is set to
+  // 2K and state_size to 1 by the task; the values given there are ignored.
   Options wm;
   int train_trials = 80;          // alternating target / non-target
   int test_trials = 5000;         // images drawn at random
@@ -30,7 +34,12 @@ struct VotingOptions {
   uint64_t seed = 1;              // the random test draws
   double state_value = 1.0;       // the one state value (the task has one state)
   std::vector<std::string> percepts;  // the vocabulary; empty = the images' names, sorted
+  // Replay (a learning change, docs/wm.md): the training trials are presented this many times
+  // in the same order before testing (1 = once, the paper's protocol).
+  int train_passes = 1;
 
+  // wm.set_mode(m) and the mode's train_passes (faithful 1, reliable kReliableTrainPasses).
+  void set_mode(Mode m);
   void Check() const;
 };
 
@@ -63,8 +72,8 @@ class Voter {
   // Starts an episode (absorbing the pending reward), offers p_L and p_NL per blob, votes.
   // InputError for a percept outside the vocabulary.
   Vote vote(const std::vector<std::string>& blob_percepts);
-  // Reward 1 / 0 for the last vote against the image's label; applied at the next vote (or
-  // flush()), as the toolkit does.
+  // Reward 1 / 0 (or 1 / -1 with Options::signed_reward) for the last vote against the image's
+  // label; applied at the next vote (or flush()), as the toolkit does.
   void feedback(bool label);
   void set_reward(double r) { wm_.set_reward(r); }
   // Applies the pending final-reward update now.
@@ -98,7 +107,7 @@ class Voter {
 };
 
 struct VotingResult {
-  std::vector<uint8_t> train_correct;  // per training trial
+  std::vector<uint8_t> train_correct;  // per training trial (every pass, in order)
   std::vector<uint8_t> test_correct;   // per testing trial
   std::vector<double> train_curve;     // sliding mean over training trials
   int train_total = 0, test_total = 0; // correct trials

@@ -60,6 +60,14 @@ OrCode or_code_from_string(const std::string& s, const std::string& what) {
   throw InputError(what + ": '" + s + "' is not none, max or noisy-or");
 }
 
+std::string to_string(Mode m) { return m == Mode::kReliable ? "reliable" : "faithful"; }
+
+Mode mode_from_string(const std::string& s, const std::string& what) {
+  if (s == "faithful") return Mode::kFaithful;
+  if (s == "reliable") return Mode::kReliable;
+  throw InputError(what + ": '" + s + "' is not faithful or reliable");
+}
+
 namespace {
 bool finite(double v) { return std::isfinite(v); }
 
@@ -83,6 +91,52 @@ uint64_t mix(uint64_t z) {
 
 uint64_t Options::conj_units() const { return units_or_zero(chunk_size, capacity); }
 
+namespace {
+// The values of the learning changes in each mode (docs/wm.md "Modes and learning changes";
+// the reliable set is the one docs/results/wm-learning.md measures best).
+struct LearningSet {
+  bool separate_start_unit, signed_reward, visit_decay, freeze_shared;
+  double lambda, epsilon, epsilon_halflife;
+};
+constexpr LearningSet kFaithfulSet{false, false, false, false, 0.0, 0.0, 0.0};
+constexpr LearningSet kReliableSet{true, false, true, true, 0.0, 0.0, 0.0};
+constexpr double kFaithfulInitMean = 0.25;  // the paper's starting weights
+// Reliable: optimistic initial values at most the largest reward (1), init_mean = 1 - spread,
+// so that a content rewarded 1 every time it was chosen ends above every untried one.
+double reliable_init_mean(const Options& o) { return 1.0 - o.init_spread; }
+
+double init_of(const Options& o, Mode m) {
+  return m == Mode::kReliable ? reliable_init_mean(o) : kFaithfulInitMean;
+}
+
+bool holds(const Options& o, Mode m) {
+  const LearningSet& l = m == Mode::kReliable ? kReliableSet : kFaithfulSet;
+  // epsilon is part of a mode only with a schedule (the faithful mode is run at 0 and 0.05).
+  return o.separate_start_unit == l.separate_start_unit && o.signed_reward == l.signed_reward &&
+         o.visit_decay == l.visit_decay && o.freeze_shared == l.freeze_shared &&
+         o.init_mean == init_of(o, m) && o.lambda == l.lambda &&
+         o.epsilon_halflife == l.epsilon_halflife && (l.epsilon_halflife == 0 || o.epsilon == l.epsilon);
+}
+}  // namespace
+
+void Options::set_mode(Mode m) {
+  const LearningSet& l = m == Mode::kReliable ? kReliableSet : kFaithfulSet;
+  separate_start_unit = l.separate_start_unit;
+  signed_reward = l.signed_reward;
+  visit_decay = l.visit_decay;
+  freeze_shared = l.freeze_shared;
+  init_mean = init_of(*this, m);
+  lambda = l.lambda;
+  epsilon = l.epsilon;
+  epsilon_halflife = l.epsilon_halflife;
+}
+
+std::string Options::mode() const {
+  if (holds(*this, Mode::kFaithful)) return "faithful";
+  if (holds(*this, Mode::kReliable)) return "reliable";
+  return "custom";
+}
+
 void Options::Check() const {
   util::require(capacity >= 1 && capacity <= 10, "wm.capacity",
                 std::to_string(capacity) + " is not in 1..10");
@@ -98,6 +152,8 @@ void Options::Check() const {
   util::require(finite(init_mean), "wm.init_mean", "must be finite");
   util::require(finite(init_spread) && init_spread >= 0, "wm.init_spread",
                 "must be finite and >= 0");
+  util::require(finite(epsilon_halflife) && epsilon_halflife >= 0, "wm.epsilon_halflife",
+                "must be finite and >= 0 (0 = constant epsilon)");
 }
 
 Chunk Chunk::one_hot(const std::string& type, int chunk_size, int hot, int64_t tag) {
@@ -160,6 +216,10 @@ WorkingMemory::WorkingMemory(const Options& options) : opt_(options), rng_(optio
   small_w_.resize(S_ + C_ + 2);
   for (uint64_t i = 0; i < S_; ++i) small_w_[i] = initial_weight(i);
   for (uint64_t i = 0; i < C_ + 2; ++i) small_w_[S_ + i] = initial_weight(S_ + U_ + i);
+  if (opt_.freeze_shared) {  // the state weights and the bias: 0, fixed
+    for (uint64_t i = 0; i < S_; ++i) small_w_[i] = 0.0;
+    small_w_[S_ + C_ + 1] = 0.0;
+  }
   start_unit_w_ = initial_weight(num_weights());
   dense_ = U_ <= opt_.dense_limit;
   // One ulp above m + spread: no initial weight exceeds it, with or without a fused multiply-add.
@@ -184,6 +244,40 @@ WorkingMemory::WorkingMemory(const Options& options) : opt_(options), rng_(optio
     build_init_tree();
   }
   state_.assign(S_, 0.0);
+  if (opt_.visit_decay) small_visits_.assign(small_w_.size() + 1, 0.0);
+}
+
+double WorkingMemory::current_epsilon() const {
+  if (opt_.epsilon_halflife <= 0) return opt_.epsilon;
+  const double t = episodes_ > 0 ? double(episodes_ - 1) : 0.0;
+  return opt_.epsilon * opt_.epsilon_halflife / (opt_.epsilon_halflife + t);
+}
+
+uint64_t WorkingMemory::visits(uint64_t g) const {
+  util::require(g <= num_weights(), "wm visits",
+                "weight index " + std::to_string(g) + " out of range");
+  if (!opt_.visit_decay) return 0;
+  if (g >= S_ && g < S_ + U_) {
+    const double* v = conj_visits_.find(g - S_);
+    return v ? uint64_t(*v) : 0;
+  }
+  return uint64_t(small_visits_[g < S_ ? g : g - U_]);
+}
+
+double WorkingMemory::step_size(uint64_t g) const {
+  if (!opt_.visit_decay) return opt_.alpha;
+  // The next update counts as a visit: n = visits + 1.
+  return opt_.alpha / (1.0 + double(visits(g)) * opt_.alpha);
+}
+
+void WorkingMemory::count_visits(const Input& x) {
+  for (auto& e : x.entries) {
+    const uint64_t g = e.first;
+    if (g >= S_ && g < S_ + U_)
+      conj_visits_.at_or_insert(g - S_, 0.0) += 1.0;
+    else
+      small_visits_[g < S_ ? g : g - U_] += 1.0;
+  }
 }
 
 double WorkingMemory::initial_weight(uint64_t global) const {
@@ -404,6 +498,7 @@ void WorkingMemory::absorb(const Input& x_prev, double delta) {
   else
     for (auto& t : trace_) t.second *= decay;
   for (auto& e : x_prev.entries) trace_[e.first] += e.second;
+  if (opt_.visit_decay && opt_.alpha > 0) count_visits(x_prev);
   td_update(delta);
 }
 
@@ -412,7 +507,11 @@ void WorkingMemory::td_update(double delta) {
   if (step == 0) return;
   for (auto& t : trace_) {
     const uint64_t g = t.first;
-    const double d = step * t.second;
+    if (opt_.freeze_shared && (g < S_ || g == bias_index())) continue;
+    // visit_decay: alpha / (1 + (n - 1) alpha) with n = this weight's visits (this one included).
+    const double n = double(std::max<uint64_t>(visits(g), 1));
+    const double d = opt_.visit_decay ? opt_.alpha / (1.0 + (n - 1.0) * opt_.alpha) * delta * t.second
+                                      : step * t.second;
     if (g < S_)
       small_w_[g] += d;
     else if (g < S_ + U_)
@@ -434,6 +533,7 @@ void WorkingMemory::start_episode(const std::vector<double>& state, double rewar
   if (has_prev_) absorb(prev_, kept_reward_ - value_of(prev_));
   trace_.clear();
   time_ = 0;
+  ++episodes_;
   state_ = state.empty() ? std::vector<double>(S_, 0.0) : state;
   kept_reward_ = reward;
   if (clear_contents) {
@@ -481,7 +581,8 @@ TickResult WorkingMemory::tick(const std::vector<Chunk>& candidates,
 
   TickResult res;
   std::vector<int> chosen;
-  if (opt_.epsilon > 0 && rng_.uniform() < opt_.epsilon) {
+  const double epsilon = current_epsilon();
+  if (epsilon > 0 && rng_.uniform() < epsilon) {
     chosen = content_at(n, static_cast<int>(W_), rng_.below(content_count(n, int(W_))));
     res.explored = true;
     res.contents_considered = 1;
@@ -902,7 +1003,10 @@ std::string WorkingMemory::format_weights(size_t max_conj_rows) const {
 void WorkingMemory::save(hid_t group) const {
   namespace h5 = util::h5;
   h5::write_attr(group, "format", std::string("wmscene-wm"));
-  h5::write_attr(group, "format_version", int64_t(1));
+  // Version 1 (the toolkit's fields only) unless a learning change is on, so a faithful memory
+  // is stored exactly as before the changes existed.
+  const bool v2 = has_learning_changes();
+  h5::write_attr(group, "format_version", int64_t(v2 ? 2 : 1));
   h5::write_attr(group, "capacity", int64_t(opt_.capacity));
   h5::write_attr(group, "chunk_size", int64_t(opt_.chunk_size));
   h5::write_attr(group, "state_size", int64_t(opt_.state_size));
@@ -928,6 +1032,39 @@ void WorkingMemory::save(hid_t group) const {
   h5::write(group, "conj_units", units);
   h5::write(group, "conj_weights", vals);
   if (!feature_names_.empty()) h5::write_strings(group, "feature_names", feature_names_);
+  if (v2) {
+    const StoredLearning l = stored_learning();
+    h5::write_attr(group, "signed_reward", int64_t(opt_.signed_reward ? 1 : 0));
+    h5::write_attr(group, "epsilon_halflife", opt_.epsilon_halflife);
+    h5::write_attr(group, "visit_decay", int64_t(opt_.visit_decay ? 1 : 0));
+    h5::write_attr(group, "freeze_shared", int64_t(opt_.freeze_shared ? 1 : 0));
+    h5::write_attr(group, "episodes", std::to_string(l.episodes));
+    if (opt_.visit_decay) {
+      h5::write(group, "small_visits", l.small_visits);
+      h5::write(group, "visit_units", l.visit_units);
+      h5::write(group, "visit_counts", l.visit_counts);
+    }
+  }
+}
+
+bool WorkingMemory::has_learning_changes() const {
+  return opt_.signed_reward || opt_.epsilon_halflife > 0 || opt_.visit_decay || opt_.freeze_shared;
+}
+
+WorkingMemory::StoredLearning WorkingMemory::stored_learning() const {
+  StoredLearning l;
+  l.episodes = episodes_;
+  if (opt_.visit_decay) {
+    l.small_visits = small_visits_;
+    std::vector<std::pair<uint64_t, double>> v;
+    conj_visits_.for_each([&](uint64_t u, double n) { v.emplace_back(u, n); });
+    std::sort(v.begin(), v.end());
+    for (auto& e : v) {
+      l.visit_units.push_back(e.first);
+      l.visit_counts.push_back(e.second);
+    }
+  }
+  return l;
 }
 
 namespace {
@@ -950,7 +1087,8 @@ WorkingMemory WorkingMemory::load(hid_t group, const std::string& where) {
   const std::string fmt = h5::read_attr_string(group, "format", where);
   util::require(fmt == "wmscene-wm", where + " format", "'" + fmt + "' is not wmscene-wm");
   const int64_t ver = h5::read_attr_int(group, "format_version", where);
-  util::require(ver == 1, where + " format_version", std::to_string(ver) + " is not 1");
+  util::require(ver == 1 || ver == 2, where + " format_version",
+                std::to_string(ver) + " is not 1 or 2");
   Options o;
   auto int_attr = [&](const char* name, int64_t lo, int64_t hi) {
     const int64_t v = h5::read_attr_int(group, name, where);
@@ -980,7 +1118,21 @@ WorkingMemory WorkingMemory::load(hid_t group, const std::string& where) {
   std::vector<std::string> names;
   const bool has_names = h5::has(group, "feature_names");
   if (has_names) names = h5::read_strings(group, "feature_names", where);
-  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, where);
+  StoredLearning l;
+  if (ver == 2) {
+    o.signed_reward = int_attr("signed_reward", 0, 1) == 1;
+    o.epsilon_halflife = h5::read_attr_double(group, "epsilon_halflife", where);
+    o.visit_decay = int_attr("visit_decay", 0, 1) == 1;
+    o.freeze_shared = int_attr("freeze_shared", 0, 1) == 1;
+    l.episodes = parse_u64(h5::read_attr_string(group, "episodes", where), where + " episodes");
+    if (o.visit_decay) {
+      l.small_visits = h5::read<double>(group, "small_visits", where, {h5::kAny});
+      std::vector<hsize_t> vd;
+      l.visit_units = h5::read<uint64_t>(group, "visit_units", where, {h5::kAny}, &vd);
+      l.visit_counts = h5::read<double>(group, "visit_counts", where, {vd[0]});
+    }
+  }
+  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, l, where);
 }
 
 namespace {
@@ -992,7 +1144,8 @@ constexpr uint64_t kMaxStoredDense = uint64_t(1) << 24;
 WorkingMemory WorkingMemory::from_stored(const Options& o, const std::vector<double>& st,
                                          const std::vector<double>& orw, const std::vector<double>& bias,
                                          const std::vector<uint64_t>& units, const std::vector<double>& vals,
-                                         const std::vector<std::string>* names, const std::string& where) {
+                                         const std::vector<std::string>* names, const StoredLearning& l,
+                                         const std::string& where) {
   try {
     o.Check();
   } catch (const InputError& e) {
@@ -1033,6 +1186,35 @@ WorkingMemory WorkingMemory::from_stored(const Options& o, const std::vector<dou
                       std::to_string(wm.C_));
     wm.feature_names_ = *names;
   }
+  wm.episodes_ = l.episodes;
+  auto count_ok = [](double n) {
+    return finite(n) && n >= 0 && n <= 0x1.0p53 && n == std::floor(n);
+  };
+  if (o.visit_decay) {
+    util::require(l.small_visits.size() == wm.small_visits_.size(), where + " small_visits",
+                  "has " + std::to_string(l.small_visits.size()) + " values, expected " +
+                      std::to_string(wm.small_visits_.size()));
+    for (size_t i = 0; i < l.small_visits.size(); ++i)
+      util::require(count_ok(l.small_visits[i]), where + " small_visits",
+                    "value " + std::to_string(i) + " is not a count");
+    util::require(l.visit_counts.size() == l.visit_units.size(), where + " visit_counts",
+                  "has " + std::to_string(l.visit_counts.size()) + " values, visit_units " +
+                      std::to_string(l.visit_units.size()));
+    for (size_t i = 0; i < l.visit_units.size(); ++i) {
+      util::require(l.visit_units[i] < wm.U_, where + " visit_units",
+                    "unit " + std::to_string(l.visit_units[i]) + " >= (chunk_size+1)^capacity");
+      util::require(i == 0 || l.visit_units[i] > l.visit_units[i - 1], where + " visit_units",
+                    "not strictly ascending at " + std::to_string(i));
+      util::require(count_ok(l.visit_counts[i]), where + " visit_counts",
+                    "value " + std::to_string(i) + " is not a count");
+    }
+    wm.small_visits_ = l.small_visits;
+    for (size_t i = 0; i < l.visit_units.size(); ++i)
+      wm.conj_visits_.at_or_insert(l.visit_units[i], 0.0) = l.visit_counts[i];
+  } else {
+    util::require(l.small_visits.empty() && l.visit_units.empty() && l.visit_counts.empty(),
+                  where + " visit counts", "stored without visit_decay");
+  }
   return wm;
 }
 
@@ -1051,6 +1233,10 @@ void WorkingMemory::write(util::wire::Writer& w) const {
   w(o.seed);
   w(o.separate_start_unit);
   w(o.dense_limit);
+  w(o.signed_reward);
+  w(o.epsilon_halflife);
+  w(o.visit_decay);
+  w(o.freeze_shared);
   w(std::vector<double>(small_w_.begin(), small_w_.begin() + long(S_)));
   w(std::vector<double>(small_w_.begin() + long(S_), small_w_.begin() + long(S_ + C_ + 1)));
   w(std::vector<double>{small_w_[S_ + C_ + 1], start_unit_w_});
@@ -1061,6 +1247,11 @@ void WorkingMemory::write(util::wire::Writer& w) const {
   w(vals);
   w(!feature_names_.empty());
   w(feature_names_);
+  const StoredLearning l = stored_learning();
+  w(l.episodes);
+  w(l.small_visits);
+  w(l.visit_units);
+  w(l.visit_counts);
 }
 
 WorkingMemory WorkingMemory::read(util::wire::Reader& r, const std::string& where) {
@@ -1082,6 +1273,10 @@ WorkingMemory WorkingMemory::read(util::wire::Reader& r, const std::string& wher
   r(o.seed);
   r(o.separate_start_unit);
   r(o.dense_limit);
+  r(o.signed_reward);
+  r(o.epsilon_halflife);
+  r(o.visit_decay);
+  r(o.freeze_shared);
   std::vector<double> st, orw, bias, vals;
   std::vector<uint64_t> units;
   r(st);
@@ -1093,7 +1288,12 @@ WorkingMemory WorkingMemory::read(util::wire::Reader& r, const std::string& wher
   r(has_names);
   std::vector<std::string> names;
   r(names);
-  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, where);
+  StoredLearning l;
+  r(l.episodes);
+  r(l.small_visits);
+  r(l.visit_units);
+  r(l.visit_counts);
+  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, l, where);
 }
 
 }  // namespace wmscene::wm

@@ -58,6 +58,14 @@ enum class OrCode { kNone, kMax, kNoisyOr };
 std::string to_string(OrCode c);
 OrCode or_code_from_string(const std::string& s, const std::string& what);  // InputError if bad
 
+// Which learning semantics a memory follows. kFaithful: WMtk 1.0.5 as ../shared/WM-SPEC.md
+// states it (every learning change below off). kReliable: the set of changes measured in
+// docs/results/wm-learning.md. Options::set_mode() applies one; Options::mode() names the set
+// the fields hold now ("custom" when they match neither).
+enum class Mode { kFaithful, kReliable };
+std::string to_string(Mode m);
+Mode mode_from_string(const std::string& s, const std::string& what);  // InputError if bad
+
 struct Options {
   int capacity = 1;             // W: the most chunks held at once (1..10)
   int chunk_size = 1;           // C: features per chunk, each in [0, 1]
@@ -70,14 +78,56 @@ struct Options {
   double init_mean = 0.25;      // m: initial weights uniform in [m - spread, m + spread]
   double init_spread = 0.001;   // WMtk's +-0.001; 0 makes every weight m (ties everywhere)
   uint64_t seed = 1;            // initial weights (hash of seed and index) and exploration
-  // Fix flag (default off = the toolkit's behaviour): the input formed before the first
-  // selection of an episode uses its own conjunctive unit instead of the all-empty content's,
-  // so the per-tick update no longer drags "store nothing" toward gamma * V(chosen). See
-  // docs/wm.md "Where the faithful semantics fall short".
+  // ---- learning changes (docs/wm.md "Modes and learning changes"; measured in
+  // docs/results/wm-learning.md). Each has a value that keeps the toolkit's behaviour (the
+  // default) and one the reliable mode uses; set_mode() sets them all. Three more are settings
+  // above or elsewhere: the initial values (init_mean: 0.25 faithful, optimistic 1 - init_spread
+  // reliable, 0 = zero-centred), eligibility traces (lambda > 0) and replay
+  // (VotingOptions::train_passes).
+  //
+  // The input formed before the first selection of an episode uses its own unit instead of the
+  // all-empty content's, so the per-tick update no longer drags "store nothing" toward
+  // gamma * V(chosen). Reliable: on.
   bool separate_start_unit = false;
+  // The voting task's reward for a wrong vote is -1 instead of 0 (a correct one stays 1), so
+  // that a content that is right as often as wrong is worth 0, the value of an untried content
+  // under zero-centred initial weights. Read by Voter::feedback; the memory itself takes
+  // whatever reward it is given. Reliable: off (no effect with optimistic initial values).
+  bool signed_reward = false;
+  // > 0: exploration decays with the episodes started before this one, t:
+  // epsilon_t = epsilon * h / (h + t) (h = epsilon_halflife: halved after h episodes, and
+  // sum_t epsilon_t diverges, so it stays greedy in the limit with infinite exploration).
+  // 0 = epsilon every tick (the toolkit). Reliable: 0, with epsilon 0.
+  double epsilon_halflife = 0.0;
+  // Per-weight step size that decays with that weight's visit count n (the inputs it was part
+  // of when updated, this one included): alpha / (1 + (n - 1) alpha), which is alpha at the
+  // first visit and tends to 1 / n, i.e. the sample average of the TD targets with
+  // 1 / alpha - 1 pseudo-visits at the initial value. false = alpha for every update.
+  // Reliable: on.
+  bool visit_decay = false;
+  // The state weights and the bias are 0 and stay 0 (the conjunctive, OR and start weights
+  // learn as before), so the value of a content is its own conjunctive weight (plus its OR
+  // part): a table of action values, as in tabular Sarsa, that starts at init_mean. Learned,
+  // these weights are part of every input and move the value of every content by the same
+  // amount: an untried content is then worth the running mean of the rewards instead of its
+  // initial value, and greedy selection compares what it has tried against that moving mean.
+  // false = they start at init_mean and learn (the toolkit). Reliable: on.
+  bool freeze_shared = false;
+
   // Conjunctive weights are kept in a dense array when (C+1)^W is at most this, otherwise in
   // a hash map of the changed weights (the others are recomputed from the seed).
   uint64_t dense_limit = uint64_t(1) << 21;
+
+  // Sets every learning change to the mode's value. Faithful: every flag off, init_mean 0.25,
+  // lambda 0, epsilon 0, epsilon_halflife 0 (set epsilon after it for the paper's 0.05 rows).
+  // Reliable: separate_start_unit, visit_decay and freeze_shared on, signed_reward off,
+  // init_mean 1 - init_spread, lambda 0, epsilon 0, epsilon_halflife 0. Capacity, sizes, alpha,
+  // gamma, OR code, seed, init_spread and dense_limit are left as they are (the reliable mode
+  // was measured at alpha 0.1 to 1).
+  void set_mode(Mode m);
+  // "faithful" or "reliable" when the learning changes hold exactly that mode's values, else
+  // "custom".
+  std::string mode() const;
 
   // Throws util::InputError naming the field when a value cannot be honoured.
   void Check() const;
@@ -150,6 +200,16 @@ class WorkingMemory {
 
   const std::vector<Chunk>& contents() const { return contents_; }
   int episode_time() const { return time_; }
+  // Episodes started so far (start_episode calls; saved with the memory).
+  uint64_t episodes() const { return episodes_; }
+  // The exploration probability of a tick now: epsilon, or its decayed value when
+  // epsilon_halflife > 0.
+  double current_epsilon() const;
+  // visit_decay: how often the weight (global index, as weight()) was part of an updated
+  // input while alpha > 0; 0 when visit_decay is off.
+  uint64_t visits(uint64_t global) const;
+  // The step size the next update of that weight would use (alpha, or its decayed value).
+  double step_size(uint64_t global) const;
 
   // ---- the critic ----
   // Global weight index: [0, S) state, [S, S+U) conjunctive (U = (C+1)^W), then C+1 OR
@@ -213,11 +273,24 @@ class WorkingMemory {
 
   // What save() stores, checked (options, every shape against them, finite weights, units in
   // range and ascending, one name per feature), then the memory; load() and read() end here.
+  // The learning state of the changes (format version 2): episodes started and, with
+  // visit_decay, the visit counts (small weights: S + C + 3 values; the visited units ascending
+  // with their counts).
+  struct StoredLearning {
+    uint64_t episodes = 0;
+    std::vector<double> small_visits;
+    std::vector<uint64_t> visit_units;
+    std::vector<double> visit_counts;
+  };
   static WorkingMemory from_stored(const Options& o, const std::vector<double>& state_weights,
                                    const std::vector<double>& or_weights, const std::vector<double>& bias,
                                    const std::vector<uint64_t>& conj_units,
                                    const std::vector<double>& conj_weights,
-                                   const std::vector<std::string>* feature_names, const std::string& where);
+                                   const std::vector<std::string>* feature_names,
+                                   const StoredLearning& learning, const std::string& where);
+  StoredLearning stored_learning() const;
+  // Whether a learning change with state to store is on (then save() writes format version 2).
+  bool has_learning_changes() const;
   double conj_weight(uint64_t unit) const;
   void add_conj_weight(uint64_t unit, double delta);
   double value_of(const Input& x) const;
@@ -266,6 +339,12 @@ class WorkingMemory {
   Input prev_;  // x_{t-1}
   bool has_prev_ = false;
   double kept_reward_ = 0.0;
+  uint64_t episodes_ = 0;
+  // visit_decay: visit counts of the small weights (state, OR, bias, then the start unit) and
+  // of the conjunctive units visited (unit -> count).
+  std::vector<double> small_visits_;
+  UnitMap conj_visits_;
+  void count_visits(const Input& x);
   std::unordered_map<uint64_t, double> trace_;
   int time_ = 0;
   util::Rng rng_;
