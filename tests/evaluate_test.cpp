@@ -81,6 +81,12 @@ class Evaluate : public ::testing::Test {
     return "--train " + pass(1) + " --train-labels " + pass(1) + "/labels.csv --test " + pass(2) + " --test-labels " +
            pass(2) + "/labels.csv --target " + targets();
   }
+  // evaluate trained on pass 1 and tested on the label CSV csv, writing its report to report.
+  static CmdResult refused_run(const fs::path& csv, const fs::path& report) {
+    return evaluate_cmd("--train-labels " + pass(1) + "/labels.csv --test-labels " + csv.string() + " --target " +
+                            targets() + " --report " + report.string(),
+                        dir_);
+  }
   static fs::path dir_;
   static std::vector<std::string> places_;
 };
@@ -181,9 +187,7 @@ TEST_F(Evaluate, TestPassWithoutScoredFrameIsRefused) {
     write_text(csv, text);
   }
   const fs::path report = dir_ / "report-empty";
-  const CmdResult r = evaluate_cmd("--train-labels " + pass(1) + "/labels.csv --test-labels " + csv.string() + " --target " +
-                                 targets() + " --report " + report.string(),
-                             dir_);
+  const CmdResult r = refused_run(csv, report);
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_NE(r.err.find(csv.string()), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("no scored frame"), std::string::npos) << r.err;
@@ -202,9 +206,7 @@ TEST_F(Evaluate, TargetColumnMissingFromOnePassIsRefused) {
     write_text(csv, text);
   }
   const fs::path report = dir_ / "report-column";
-  const CmdResult r = evaluate_cmd("--train-labels " + pass(1) + "/labels.csv --test-labels " + csv.string() + " --target " +
-                                 targets() + " --report " + report.string(),
-                             dir_);
+  const CmdResult r = refused_run(csv, report);
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_NE(r.err.find(csv.string()), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("'" + places_[1] + "'"), std::string::npos) << r.err;
@@ -222,9 +224,7 @@ TEST_F(Evaluate, LabelCsvNamingAMissingFileIsRefused) {
     write_text(csv, text);
   }
   const fs::path report = dir_ / "report-missing";
-  const CmdResult r = evaluate_cmd("--train-labels " + pass(1) + "/labels.csv --test-labels " + csv.string() + " --target " +
-                                 targets() + " --report " + report.string(),
-                             dir_);
+  const CmdResult r = refused_run(csv, report);
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_NE(r.err.find("no_such_frame.jpg"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(report));
