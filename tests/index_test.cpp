@@ -100,6 +100,36 @@ TEST(SearchTree, AllLeavesGiveExactNearestNeighbour) {
   }
 }
 
+// The gate: a pure leaf answers with its centre only within the gate, else it is searched. A
+// database row then finds itself (distance 0; its descent follows its own assignment), the label
+// is the ungated one (greedy descent: one leaf), and the distance lies between the exact one and the ungated one.
+TEST(SearchTree, GatedSearchIsExactOverTheReachedLeaf) {
+  std::vector<int> labels;
+  std::shared_ptr<FeatureSet> db, q;
+  db_and_queries(3000, 300, 6, 7, &db, &labels, &q);
+  index::SearchTreeOptions o;
+  o.leaf_size = 20;
+  for (const double spill : {0.0, 0.2}) {
+    o.spill = spill;
+    index::SearchTree tree(db, labels, o);
+    index::BruteForce exact(db, labels);
+    size_t pure_answers = 0;
+    for (size_t r = 0; r < db->rows(); r += 5) {
+      const auto g = tree.search(*db, r, 1, 0.0);
+      EXPECT_EQ(g.distance, 0.0) << "row " << r;
+      EXPECT_EQ(g.label, labels[r]) << "row " << r;
+      pure_answers += tree.search(*db, r).distance > 0.0;
+    }
+    EXPECT_GT(pure_answers, 0u) << "no pure-leaf shortcut was taken: the test proves nothing";
+    for (size_t r = 0; r < q->rows(); ++r) {
+      const auto plain = tree.search(*q, r), g = tree.search(*q, r, 1, 0.0);
+      if (spill == 0.0) EXPECT_EQ(g.label, plain.label) << "query " << r;  // one leaf, pure or searched
+      EXPECT_LE(g.distance, plain.distance) << "query " << r;
+      EXPECT_GE(g.distance, exact.search(*q, r).distance) << "query " << r;
+    }
+  }
+}
+
 TEST(SearchTree, StructureAndLabelAgreement) {
   std::vector<int> labels;
   std::shared_ptr<FeatureSet> db, q;

@@ -66,6 +66,8 @@ model::Model small_model() {
   wo.capacity = 2;
   m.voter.emplace(m.percept_names(), wo);
   m.target_column = "target";
+  m.assignment.gate_distance = 0.75;
+  m.assignment.max_df = 0.5;
   return m;
 }
 
@@ -234,6 +236,8 @@ TEST_F(ModelTest, RoundTripKeepsEveryField) {
   ASSERT_TRUE(b.voter);
   EXPECT_EQ(b.voter->percepts(), a.voter->percepts());
   EXPECT_EQ(b.target_column, "target");
+  EXPECT_EQ(b.assignment.gate_distance, 0.75);
+  EXPECT_EQ(b.assignment.max_df, 0.5);
   // The loaded tree answers as the original: every database row finds its own label.
   const index::SearchTree t = b.search_tree();
   for (size_t r = 0; r < b.database->rows(); r += 7) EXPECT_EQ(t.search(*b.database, r).label, b.labels[r]);
@@ -270,8 +274,10 @@ TEST_F(ModelTest, MissingEmptyTruncatedNotHdf5) {
 TEST_F(ModelTest, WrongFormatOrVersion) {
   EXPECT_HAS(load_error(mutated("fmt.h5", [](hid_t r) { h5::write_attr(r, "format", std::string("wmscene-features")); })),
              "'format'");
-  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(2)); })),
-             "format_version 2");
+  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(3)); })),
+             "format_version 3");
+  EXPECT_HAS(load_error(mutated("ver0.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(0)); })),
+             "format_version 0");
   EXPECT_HAS(load_error(mutated("vertype.h5", [](hid_t r) { h5::write_attr(r, "format_version", std::string("1")); })),
              "format_version");
   EXPECT_HAS(load_error(mutated("nofmt.h5", [](hid_t r) { H5Adelete(r, "format"); })), "'format' is missing");
@@ -281,6 +287,36 @@ TEST_F(ModelTest, WrongFormatOrVersion) {
              })),
              "window");
   EXPECT_HAS(load_error(mutated("nogroup.h5", [](hid_t r) { H5Ldelete(r, "tree", H5P_DEFAULT); })), "'tree'");
+}
+
+// Version 1 had no assignment attributes: such a file loads with no gate and every percept
+// offered; a version 2 file without them, or with values out of range, is refused by name.
+TEST_F(ModelTest, AssignmentAttributesAndTheVersionBeforeThem) {
+  auto strip = [](hid_t r) {
+    h5::Handle g(H5Gopen2(r, "percepts", H5P_DEFAULT));
+    H5Adelete(g.id(), "gate_distance");
+    H5Adelete(g.id(), "max_df");
+  };
+  const model::Model v1 = model::load_model(mutated("v1.h5", [&](hid_t r) {
+    strip(r);
+    h5::write_attr(r, "format_version", int64_t(1));
+  }));
+  EXPECT_TRUE(std::isinf(v1.assignment.gate_distance));
+  EXPECT_EQ(v1.assignment.max_df, 1.0);
+  EXPECT_EQ(v1.labels, model_->labels);
+  EXPECT_HAS(load_error(mutated("v2bare.h5", strip)), "gate_distance");
+  auto set = [](const char* name, double v) {
+    return [=](hid_t r) {
+      h5::Handle g(H5Gopen2(r, "percepts", H5P_DEFAULT));
+      h5::write_attr(g.id(), name, v);
+    };
+  };
+  EXPECT_HAS(load_error(mutated("gate.h5", set("gate_distance", -1.0))), "gate_distance");
+  EXPECT_HAS(load_error(mutated("gatenan.h5", set("gate_distance", std::nan("")))), "gate_distance");
+  EXPECT_HAS(load_error(mutated("df0.h5", set("max_df", 0.0))), "max_df");
+  EXPECT_HAS(load_error(mutated("df2.h5", set("max_df", 1.5))), "max_df");
+  const model::Model inf = model::load_model(mutated("gateinf.h5", set("gate_distance", INFINITY)));
+  EXPECT_TRUE(std::isinf(inf.assignment.gate_distance));
 }
 
 TEST_F(ModelTest, WrongShapesOrTypes) {

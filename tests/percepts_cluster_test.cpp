@@ -2,11 +2,15 @@
 // and the histogram coarsening (merge / soft bins) against a dense brute force.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <set>
 #include <vector>
 
 #include "features/coarsen.hpp"
 #include "percepts/cluster.hpp"
+#include "percepts/mst.hpp"
+#include "percepts/synthetic.hpp"
 #include "util/error.hpp"
 #include "util/rng.hpp"
 
@@ -71,6 +75,80 @@ TEST(ClusterEom, ChildrenKeptWhenTheSplitIsDeep) {
   o.select = "eom";
   o.max_cluster_size = 0.0;
   EXPECT_THROW(o.Check(), util::InputError);
+}
+
+TEST(ClusterEpsilon, MergesLeavesBornBelowEpsilonIntoTheirAncestor) {
+  percepts::ClusterOptions o;
+  o.min_cluster_size = 0.25;  // m = 5 rows: leaves A1, A2 (born at 0.15), B (born at 1.0)
+  o.join = "none";
+  const auto e = two_level_tree(0.15);
+  const std::set<std::set<uint32_t>> leaves{range(0, 5), range(5, 10), range(10, 20)};
+  const std::set<std::set<uint32_t>> merged{range(0, 10), range(10, 20)};
+  o.epsilon = 0.1;  // below every birth: the leaves
+  EXPECT_EQ(groups_of(percepts::cut_tree(20, e, o)), leaves);
+  o.epsilon = 0.2;  // A1, A2 born at 0.15 < 0.2: their ancestor A (born at 1.0) instead
+  EXPECT_EQ(groups_of(percepts::cut_tree(20, e, o)), merged);
+  o.epsilon = 5.0;  // every birth below: never the root, so the root's children A and B
+  EXPECT_EQ(groups_of(percepts::cut_tree(20, e, o)), merged);
+  o.select = "eom";
+  EXPECT_THROW(o.Check(), util::InputError);
+  o.select = "leaf";
+  o.epsilon = -1.0;
+  EXPECT_THROW(o.Check(), util::InputError);
+}
+
+// The gate against brute force: every row outside the cores takes the label of its nearest core
+// row (features::distance over all core rows), except the `unassigned` share of all rows that
+// are farthest; the gate is the largest assigned distance.
+TEST(ClusterGate, AssignsNearestCoreExceptTheFarthestShare) {
+  percepts::SyntheticOptions so;
+  so.rows = 600;
+  so.clusters = 4;
+  so.noise_share = 0.3;
+  so.seed = 5;
+  const features::FeatureSet s = percepts::synthetic_windows(so);
+  const percepts::Mst mst = percepts::minimum_spanning_tree(s);
+  percepts::ClusterOptions o;
+  o.min_cluster_size = 0.02;  // 8 cores, 216 rows outside them
+  o.join = "none";
+  const percepts::Clustering cores = percepts::cut_tree(s.rows(), mst.edges, o);
+  ASSERT_GE(cores.clusters, 2);
+  std::vector<double> nearest(s.rows(), 0.0);
+  std::vector<int> expect = cores.labels;
+  std::vector<size_t> outside;
+  for (size_t r = 0; r < s.rows(); ++r) {
+    if (cores.labels[r] > 0) continue;
+    outside.push_back(r);
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t q = 0; q < s.rows(); ++q) {
+      if (cores.labels[q] == 0) continue;
+      const double d = features::distance(s, r, s, q);
+      if (d < best) best = d, expect[r] = cores.labels[q];
+    }
+    nearest[r] = best;
+  }
+  ASSERT_GT(outside.size(), 60u);
+  for (double share : {0.0, 0.1}) {
+    o.join = "gate";
+    o.unassigned = share;
+    percepts::Clustering cl = cores;
+    percepts::join_cores(s, cl, o);
+    const size_t refuse = static_cast<size_t>(std::floor(share * double(s.rows())));
+    size_t left = 0;
+    for (size_t r : outside) {
+      if (cl.labels[r] == 0) {
+        ++left;
+        EXPECT_GT(nearest[r], cl.gate) << "row " << r;
+      } else {
+        EXPECT_EQ(cl.labels[r], expect[r]) << "row " << r;
+        EXPECT_LE(nearest[r], cl.gate) << "row " << r;
+      }
+    }
+    EXPECT_GE(left, refuse);
+    EXPECT_LE(left, refuse + 2);  // distance ties only
+    EXPECT_EQ(cl.joined, outside.size() - left);
+    if (share == 0.0) EXPECT_TRUE(std::isinf(cl.gate));
+  }
 }
 
 // Dense brute force: scatter, merge, then (1, 2, 1) along each soft axis in turn.

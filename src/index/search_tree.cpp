@@ -236,7 +236,7 @@ Neighbour SearchTree::search(const features::FeatureSet& q, size_t row) const {
   return search(q, row, options_.checks);
 }
 
-Neighbour SearchTree::search(const features::FeatureSet& q, size_t row, int checks) const {
+Neighbour SearchTree::search(const features::FeatureSet& q, size_t row, int checks, double gate) const {
   dist_.check_layout(q);
   dist_.load(q, row);
   Neighbour best;
@@ -272,7 +272,7 @@ Neighbour SearchTree::search(const features::FeatureSet& q, size_t row, int chec
       node_d = ds[next - t_.child_begin[node]];
       node = next;
     }
-    if (t_.label[node] >= 0 && node != 0) {
+    if (t_.label[node] >= 0 && node != 0 && node_d <= gate) {
       best.index = t_.centre[node];
       best.distance = node_d;
       best.label = t_.label[node];
@@ -295,7 +295,7 @@ Neighbour SearchTree::search(const features::FeatureSet& q, size_t row, int chec
       stack.pop_back();
       if (t_.child_count[f.node] == 0) {
         --leaves_left;
-        if (t_.label[f.node] >= 0 && f.node != 0) {
+        if (t_.label[f.node] >= 0 && f.node != 0 && f.d <= gate) {
           const int64_t r = t_.centre[f.node];
           if (f.d < best.distance || (f.d == best.distance && r < best.index)) {
             best.distance = f.d;

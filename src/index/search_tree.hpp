@@ -9,6 +9,7 @@
 // so its distance loops run over contiguous memory.
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -64,8 +65,12 @@ class SearchTree : public NearestNeighbour {
                            TreeArrays arrays, const SearchTreeOptions& options = {});
 
   Neighbour search(const features::FeatureSet& query, size_t row) const override;
-  // The same with another leaf budget (checks >= 1).
-  Neighbour search(const features::FeatureSet& query, size_t row, int checks) const;
+  // The same with another leaf budget (checks >= 1). gate: a pure leaf answers with its centre
+  // only when the centre is within gate; otherwise the leaf is searched, so that a returned
+  // distance above gate is the exact distance to the nearest row of the leaves reached (what a
+  // gated assignment compares; infinity: the paper's shortcut always).
+  Neighbour search(const features::FeatureSet& query, size_t row, int checks,
+                   double gate = std::numeric_limits<double>::infinity()) const;
 
   const TreeArrays& arrays() const { return t_; }
   size_t nodes() const { return t_.centre.size(); }

@@ -38,6 +38,14 @@ std::vector<std::string> Model::percept_names() const {
   return n;
 }
 
+double Model::document_frequency(int label) const {
+  percept_name(label);  // range check
+  if (label == 0 || provenance.files.empty()) return 0.0;
+  return double(percepts[static_cast<size_t>(label) - 1].frames.size()) / double(provenance.files.size());
+}
+
+bool Model::offered(int label) const { return label > 0 && document_frequency(label) <= assignment.max_df; }
+
 index::SearchTree Model::search_tree() const {
   std::vector<int> l(labels.begin(), labels.end());
   return index::SearchTree::from_arrays(database, std::move(l), tree, tree_options);
@@ -87,6 +95,8 @@ void write_model_body(hid_t root, const Model& m) {
   h5::write(pg.id(), "exemplar", exemplars);
   h5::write(pg.id(), "frames_indptr", frames_indptr);
   h5::write(pg.id(), "frames", frames);
+  h5::write_attr(pg.id(), "gate_distance", m.assignment.gate_distance);
+  h5::write_attr(pg.id(), "max_df", m.assignment.max_df);
 
   h5::Handle tg = h5::create_group(root, "tree");
   h5::write_attr(tg.id(), "branching", int64_t(m.tree.branching));
@@ -150,11 +160,13 @@ namespace {
 static_assert(sizeof(Model) ==
                   sizeof(features::FeatureParams) + sizeof(std::shared_ptr<features::FeatureSet>) +
                       3 * sizeof(std::vector<int32_t>) + sizeof(index::TreeArrays) +
-                      sizeof(index::SearchTreeOptions) + sizeof(std::optional<wm::Voter>) +
+                      sizeof(index::SearchTreeOptions) + sizeof(Assignment) + sizeof(std::optional<wm::Voter>) +
                       sizeof(std::optional<baselines::Perceptron>) +
                       sizeof(std::optional<baselines::LinearSvm>) + sizeof(std::string) + sizeof(Provenance),
               "Model changed: carry the new field in model_fields (model.cpp), check it in "
               "validate_model, then update this check");
+static_assert(sizeof(Assignment) == 2 * sizeof(double),
+              "Assignment changed: carry the new field in model_fields and the HDF5 /percepts attributes");
 static_assert(sizeof(Percept) == 8 + sizeof(std::string) + 8 + 8 + sizeof(std::vector<int32_t>) + 8,
               "Percept changed: carry the new field in percept_fields (model.cpp), then update this check");
 static_assert(sizeof(Provenance) == 2 * sizeof(std::vector<std::string>) + 8 + 3 * sizeof(std::string),
@@ -229,6 +241,8 @@ void model_fields(IO& io, M& m, const std::string& where) {
   io(m.tree_options.leaf_size);
   io(m.tree_options.seed);
   io(m.tree_options.checks);
+  io(m.assignment.gate_distance);
+  io(m.assignment.max_df);
   const std::string c = where + ":/classifiers";
   classifier_field(io, m.voter, c + "/wm");
   classifier_field(io, m.perceptron, c + "/perceptron");
@@ -257,9 +271,9 @@ Model read_model_hdf5(const std::string& path) {
   if (format != "wmscene-model")
     throw InputError(where + ": attribute 'format' is '" + format + "', expected 'wmscene-model'");
   const int64_t version = h5::read_attr_int(root, "format_version", where);
-  if (version != kModelFormatVersion)
+  if (version < kOldestModelFormatVersion || version > kModelFormatVersion)
     throw InputError(where + ": format_version " + std::to_string(version) + " is not supported (this tool reads " +
-                     std::to_string(kModelFormatVersion) + ")");
+                     std::to_string(kOldestModelFormatVersion) + ".." + std::to_string(kModelFormatVersion) + ")");
   Model m;
   m.provenance.tool_version = h5::read_attr_string(root, "tool_version", where);
   m.provenance.created = h5::read_attr_string(root, "created", where);
@@ -315,6 +329,10 @@ Model read_model_hdf5(const std::string& path) {
         throw InputError(w + ":frames_indptr: decreases or runs past frames at entry " + std::to_string(i + 1));
       q.frames.assign(frames.begin() + findptr[i], frames.begin() + findptr[i + 1]);
       m.percepts.push_back(std::move(q));
+    }
+    if (version >= 2) {  // version 1: Assignment's defaults (no gate, every percept offered)
+      m.assignment.gate_distance = h5::read_attr_double(pg.id(), "gate_distance", w);
+      m.assignment.max_df = h5::read_attr_double(pg.id(), "max_df", w);
     }
   }
   {
@@ -399,6 +417,9 @@ void validate_model(const Model& m, const std::string& where) {
       if (q.exemplar < -1 || q.exemplar >= rows) throw InputError(w + ":exemplar: entry " + std::to_string(i) + " is out of range");
       frames += q.frames.size();
     }
+    const double gate = m.assignment.gate_distance, max_df = m.assignment.max_df;
+    if (std::isnan(gate) || gate < 0.0) throw InputError(w + ": attribute 'gate_distance' must be a distance >= 0 or inf");
+    if (!(max_df > 0.0 && max_df <= 1.0)) throw InputError(w + ": attribute 'max_df' must be in (0, 1]");
     // Each (percept, frame) pair has at least one database row of that percept in that frame.
     if (frames > db.rows()) throw InputError(w + ":frames: more entries than database rows");
     for (size_t i = 0; i < m.labels.size(); ++i)

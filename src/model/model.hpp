@@ -6,6 +6,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -21,7 +22,10 @@
 
 namespace wmscene::model {
 
-constexpr int kModelFormatVersion = 1;
+// 2: /percepts carries the assignment's gate_distance and max_df (version 1 files load with
+// neither: no gate, every percept offered as chunks).
+constexpr int kModelFormatVersion = 2;
+constexpr int kOldestModelFormatVersion = 1;
 
 struct Percept {
   int id = 0;                       // 1..P (the label in the database)
@@ -41,6 +45,17 @@ struct Provenance {
   std::string options;              // the build options as JSON
 };
 
+// How a frame's windows become percepts and chunks beyond the nearest-row label
+// (docs/percepts.md "the gate", "document frequency").
+struct Assignment {
+  // A window whose nearest database row is farther than this stays unassigned (infinity: never;
+  // the build's join = "gate" sets it).
+  double gate_distance = std::numeric_limits<double>::infinity();
+  // Percepts present in more than this share of the training frames (walls, floor) label their
+  // windows but give no chunk (1: every percept gives chunks).
+  double max_df = 1.0;
+};
+
 struct Model {
   features::FeatureParams params;
   std::shared_ptr<features::FeatureSet> database;  // every training window
@@ -49,6 +64,7 @@ struct Model {
   std::vector<Percept> percepts;    // index p - 1 holds percept p
   index::TreeArrays tree;
   index::SearchTreeOptions tree_options;
+  Assignment assignment;
   std::optional<wm::Voter> voter;   // trained working memory (voting task)
   std::optional<baselines::Perceptron> perceptron;
   std::optional<baselines::LinearSvm> svm;
@@ -58,6 +74,10 @@ struct Model {
   // "unassigned" for 0, else the percept's name; InputError for an unknown label.
   const std::string& percept_name(int label) const;
   std::vector<std::string> percept_names() const;
+  // The share of the training frames percept label (1..P) appears in.
+  double document_frequency(int label) const;
+  // Whether percept label gives chunks (its document frequency is at most assignment.max_df).
+  bool offered(int label) const;
   // The search tree over the database (built from the stored arrays, validated).
   index::SearchTree search_tree() const;
 };

@@ -25,8 +25,12 @@ void ClusterOptions::Check() const {
   util::require(max_cluster_size > 0.0 && max_cluster_size <= 1.0, "ClusterOptions.max_cluster_size",
                 "must be a fraction in (0, 1]");
   if (rule == "longest-edges") util::require(clusters >= 1, "ClusterOptions.clusters", "must be at least 1 for longest-edges");
-  util::require(join == "nearest-core" || join == "none", "ClusterOptions.join",
-                "must be 'nearest-core' or 'none', not '" + join + "'");
+  util::require(join == "nearest-core" || join == "gate" || join == "none", "ClusterOptions.join",
+                "must be 'nearest-core', 'gate' or 'none', not '" + join + "'");
+  util::require(unassigned >= 0.0 && unassigned < 1.0, "ClusterOptions.unassigned", "must be a fraction in [0, 1)");
+  util::require(std::isfinite(epsilon) && epsilon >= 0.0, "ClusterOptions.epsilon", "must be a distance >= 0");
+  if (epsilon > 0.0)
+    util::require(rule == "condensed" && select == "leaf", "ClusterOptions.epsilon", "applies to the condensed cut with leaf selection");
   util::require(std::isfinite(join_factor) && join_factor > 0.0, "ClusterOptions.join_factor", "must be positive");
   util::require(threads >= 1 && threads <= 256, "ClusterOptions.threads", "must be in 1..256");
 }
@@ -185,6 +189,28 @@ Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOp
   std::vector<char> chosen(clusters.size(), 0);
   if (options.select == "leaf") {
     for (size_t c = 0; c < clusters.size(); ++c) chosen[c] = !clusters[c].split;
+    if (options.epsilon > 0.0) {
+      // A leaf born below epsilon is replaced by its nearest ancestor born at or above it (or
+      // by the root's child it descends from: never the root). Clusters are stored parents
+      // first, so one top-down pass marks every chosen cluster's descendants as covered.
+      std::vector<char> lift(clusters.size(), 0);
+      for (size_t c = 1; c < clusters.size(); ++c) {
+        if (!chosen[c] || clusters[c].birth >= options.epsilon) continue;
+        size_t a = c;
+        while (clusters[a].parent != 0 && clusters[a].birth < options.epsilon) a = clusters[a].parent;
+        if (a != c) {
+          chosen[c] = 0;
+          lift[a] = 1;
+        }
+      }
+      std::vector<char> covered(clusters.size(), 0);
+      for (size_t c = 1; c < clusters.size(); ++c) {
+        const size_t p = clusters[c].parent;
+        covered[c] = p != kNone && p != 0 && (covered[p] || lift[p]);
+        if (lift[c]) chosen[c] = !covered[c];
+        if (covered[c]) chosen[c] = 0;
+      }
+    }
   } else {
     const size_t cap = static_cast<size_t>(std::floor(options.max_cluster_size * n));
     std::vector<double> best(clusters.size(), 0.0), below(clusters.size(), 0.0);
@@ -246,13 +272,15 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
   cols.fill(s, core_rows, nullptr);
   const int G = s.hist_groups, Gt = s.texture_groups;
   const float inv_pixels = 1.0f / static_cast<float>(set.window_pixels);
+  const bool gate = options.join == "gate";
   std::vector<double> limit(cl.clusters);
   double max_limit = 0.0;
   for (int k = 0; k < cl.clusters; ++k) {
-    limit[k] = options.join_factor * cl.core_scale[k];
+    limit[k] = gate ? std::numeric_limits<double>::infinity() : options.join_factor * cl.core_scale[k];
     max_limit = std::max(max_limit, limit[k]);
   }
   std::vector<int> joined(outside.size(), 0);
+  std::vector<double> nearest(outside.size(), std::numeric_limits<double>::infinity());
   std::atomic<size_t> next{0};
   auto work = [&]() {
     ExactDistance ex(set, s.sq_norm);
@@ -281,6 +309,7 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
       }
       if (best_lane != kNone) {
         const int label = cl.labels[core_rows[best_lane]];
+        nearest[i] = best;
         if (best <= limit[label - 1]) joined[i] = label;
       }
     }
@@ -290,6 +319,23 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
   for (int t = 1; t < T; ++t) pool.emplace_back(work);
   work();
   for (auto& th : pool) th.join();
+  if (gate) {
+    // Leave the `unassigned` share of all rows farthest from the cores (whole ties: a row is
+    // refused only with every row at its distance, so the gate is a distance, not a count).
+    const size_t refuse = std::min(outside.size(), static_cast<size_t>(std::floor(options.unassigned * double(n))));
+    cl.gate = std::numeric_limits<double>::infinity();
+    if (refuse > 0) {
+      std::vector<double> d = nearest;
+      std::nth_element(d.begin(), d.end() - static_cast<std::ptrdiff_t>(refuse), d.end());
+      const double first_refused = *(d.end() - static_cast<std::ptrdiff_t>(refuse));
+      double bound = -1.0;  // the largest distance below first_refused
+      for (double x : nearest)
+        if (x < first_refused) bound = std::max(bound, x);
+      cl.gate = std::max(bound, 0.0);
+      for (size_t i = 0; i < outside.size(); ++i)
+        if (!(nearest[i] <= cl.gate)) joined[i] = 0;
+    }
+  }
   for (size_t i = 0; i < outside.size(); ++i)
     if (joined[i] > 0) {
       cl.labels[outside[i]] = joined[i];
@@ -299,7 +345,7 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
 
 Clustering cluster_percepts(const features::FeatureSet& set, const Mst& tree, const ClusterOptions& options) {
   Clustering cl = cut_tree(set.rows(), tree.edges, options);
-  if (options.rule == "condensed" && options.join == "nearest-core") join_cores(set, cl, options);
+  if (options.rule == "condensed" && options.join != "none") join_cores(set, cl, options);
   return cl;
 }
 

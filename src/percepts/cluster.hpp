@@ -10,6 +10,13 @@
 //    core of its nearest core row q when d(row, q) <= join_factor * scale(core(q)), where
 //    scale = the longest MST edge inside that core. By the MST property every outside row is
 //    at least that far from the core, so join_factor <= 1 joins nothing. Others get label 0.
+//    join = "gate" assigns every row outside the cores to its nearest core row's percept, except
+//    the `unassigned` share of all rows farthest from any core (ties kept together); the
+//    distance that separates them is the gate (Clustering::gate), which the runtime applies to
+//    a window's nearest database row (docs/percepts.md "the gate"). unassigned 0: every row.
+//    epsilon > 0 merges the leaf clusters born below that distance into their ancestor born at
+//    or above it (HDBSCAN's cluster_selection_epsilon; never into the root): one surface split
+//    into several cores by lighting becomes one percept, small isolated clusters stay.
 //    select = "eom" replaces the leaves by HDBSCAN's excess-of-mass choice among condensed-tree
 //    clusters (never the root, never one above max_cluster_size of the rows).
 //  * "longest-edges" (the paper): remove the K - 1 longest edges; the K components are the
@@ -18,6 +25,7 @@
 // ties are broken by (weight, smaller row, larger row).
 #pragma once
 #include <cstddef>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -32,8 +40,10 @@ struct ClusterOptions {
   std::string select = "leaf";        // condensed: "leaf" (leaf clusters) | "eom" (excess of mass, capped)
   double max_cluster_size = 0.25;     // eom: no selected cluster holds more than this fraction of the rows
   int clusters = 0;                   // longest-edges: K >= 1 components
-  std::string join = "nearest-core";  // condensed: "nearest-core" | "none" (how outside rows join cores)
+  std::string join = "nearest-core";  // condensed: "nearest-core" | "gate" | "none" (how outside rows join cores)
   double join_factor = 1.25;          // nearest-core: multiple of the core's longest internal MST edge
+  double unassigned = 0.05;           // gate: share of all rows left unassigned, in [0, 1)
+  double epsilon = 0.0;               // condensed, leaf: merge clusters born below this distance (0: off)
   int threads = 2;                    // threads for the join's nearest-core search
   // Throws InputError naming the field.
   void Check() const;
@@ -47,6 +57,9 @@ struct Clustering {
   std::vector<double> birth;        // per percept: the split distance where the core was born
   size_t joined = 0;                // rows that joined a core
   size_t min_size = 0;              // min_cluster_size in rows (condensed)
+  // join = "gate": the largest nearest-core distance of an assigned row (infinity when every
+  // row is assigned); otherwise infinity.
+  double gate = std::numeric_limits<double>::infinity();
 };
 
 // Cores (condensed) or components (longest-edges) from the tree edges alone; no join.

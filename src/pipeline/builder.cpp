@@ -47,6 +47,7 @@ void BuildOptions::Check() const {
   tree.Check();
   classifiers.Check();
   perceive.Check();
+  util::require(max_df > 0.0 && max_df <= 1.0, "--max-df", "must be a share in (0, 1]");
 }
 
 std::vector<std::string> resolve_images(const std::string& spec) {
@@ -257,6 +258,8 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
     m.percepts.push_back(p);
   }
   m.labels.assign(cl.labels.begin(), cl.labels.end());
+  m.assignment.gate_distance = cl.gate;
+  m.assignment.max_df = o.max_df;
   for (int l : cl.labels) rep.unassigned += l == 0;
   end_stage("percepts");
 
@@ -314,7 +317,8 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   const percepts::ClusterOptions& co = o.cluster;
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
                          {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"clusters", co.clusters},
-                         {"join", co.join}, {"join_factor", co.join_factor}, {"core_k", o.core_k},
+                         {"join", co.join}, {"join_factor", co.join_factor}, {"unassigned", co.unassigned},
+                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"core_k", o.core_k},
                          {"branching", o.tree.branching}, {"leaf_size", o.tree.leaf_size}};
 
   // 5. Classifiers.

@@ -42,6 +42,7 @@ struct BuildOptions {
   percepts::ClusterOptions cluster;
   int core_k = 0;              // > 0: mutual-reachability MST
   index::SearchTreeOptions tree;
+  double max_df = 1.0;         // --max-df: percepts in more of the training frames give no chunk
   std::string preview_dir;     // --preview DIR: each image beside its segmentation
   std::string names_csv;       // --names CSV: lines "percept_NN,new_name" renaming percepts
   io::OnBadImage on_bad_image = io::OnBadImage::Fail;

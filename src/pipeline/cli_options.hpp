@@ -40,7 +40,11 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--cut", cut, "percepts from the MST: condensed (default) or longest-edges");
   app.add_option("--clusters", o.cluster.clusters, "longest-edges: number of percepts K (implies --cut longest-edges)");
   app.add_option("--min-cluster-size", o.cluster.min_cluster_size, "condensed: smallest percept, a fraction of the vectors");
-  app.add_option("--join", o.cluster.join, "condensed: nearest-core (default) or none");
+  app.add_option("--join", o.cluster.join, "condensed: nearest-core (default), gate or none");
+  app.add_option("--unassigned", o.cluster.unassigned,
+                 "gate: share of the training vectors left unassigned (the gate's distance leaves it)");
+  app.add_option("--epsilon-merge", o.cluster.epsilon, "condensed: merge percepts born below this distance (0: off)");
+  app.add_option("--max-df", o.max_df, "percepts in more than this share of the training frames give no chunk");
   app.add_option("--join-factor", o.cluster.join_factor, "nearest-core: multiple of a core's longest internal MST edge");
   app.add_option("--core-k", o.core_k, "mutual-reachability MST with this k (0: plain distance)");
   app.add_option("--branching", o.tree.branching, "search tree: centres per node");

@@ -18,7 +18,10 @@ Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
     : model_(model),
       options_(options),
       extractor_((options.Check(), model.params), features::DeviceSpec::parse(options.device)),
-      tree_(model.search_tree()) {}
+      tree_(model.search_tree()) {
+  offered_.assign(model.percepts.size() + 1, 0);
+  for (size_t l = 1; l < offered_.size(); ++l) offered_[l] = model.offered(static_cast<int>(l));
+}
 
 Perception Perceiver::perceive(const cv::Mat& frame, const std::string& what) {
   util::Stopwatch clock;
@@ -42,10 +45,11 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   p.labels.labels.assign(n, 0);
   const int threads = static_cast<int>(std::min<size_t>(static_cast<size_t>(options_.threads), std::max<size_t>(1, n / 256)));
   std::vector<uint64_t> dist(static_cast<size_t>(threads), 0);
+  const double gate = model_.assignment.gate_distance;
   auto work = [&](int t) {
     for (size_t r = static_cast<size_t>(t); r < n; r += static_cast<size_t>(threads)) {
-      const index::Neighbour nb = tree_.search(f.set, r);
-      p.labels.labels[r] = nb.label;
+      const index::Neighbour nb = tree_.search(f.set, r, model_.tree_options.checks, gate);
+      p.labels.labels[r] = nb.distance <= gate ? nb.label : 0;
       dist[static_cast<size_t>(t)] += nb.distance_computations;
     }
   };
@@ -56,7 +60,13 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   for (auto d : dist) p.distance_computations += d;
   p.labels_ms = clock.ms();
   clock.restart();
-  p.chunks = scene::find_chunks(p.labels, options_.blobs, &p.blob_ids);
+  if (std::find(offered_.begin() + 1, offered_.end(), 0) == offered_.end()) {
+    p.chunks = scene::find_chunks(p.labels, options_.blobs, &p.blob_ids);
+  } else {  // percepts above max_df label windows but give no chunk
+    scene::LabelGrid chunked = p.labels;
+    for (auto& l : chunked.labels) l = offered_[static_cast<size_t>(l)] ? l : 0;
+    p.chunks = scene::find_chunks(chunked, options_.blobs, &p.blob_ids);
+  }
   p.blobs_ms = clock.ms();
   return p;
 }

@@ -23,7 +23,8 @@ struct PerceiveOptions {
 
 struct Perception {
   features::WindowGrid grid;
-  scene::LabelGrid labels;            // per window: 0 unassigned, 1..P
+  // Per window: 0 unassigned (nearest row unassigned, or farther than the model's gate), 1..P.
+  scene::LabelGrid labels;
   std::vector<int32_t> blob_ids;      // per window: chunk index or -1
   std::vector<scene::Chunk> chunks;
   uint64_t distance_computations = 0;
@@ -47,6 +48,7 @@ class Perceiver {
   PerceiveOptions options_;
   features::Extractor extractor_;
   index::SearchTree tree_;
+  std::vector<char> offered_;  // per label 0..P: gives chunks (0 never)
 };
 
 }  // namespace wmscene::pipeline
