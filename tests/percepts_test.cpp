@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <set>
 
@@ -236,6 +237,24 @@ TEST(Mst, HalfRoundingWithinItsStatedError) {
   }
   EXPECT_EQ(percepts::detail::half_to_float(percepts::detail::float_to_half(1.0f)), 1.0f);
   EXPECT_EQ(percepts::detail::half_to_float(percepts::detail::float_to_half(225.0f)), 225.0f);
+}
+
+// The vector conversion of this build (AVX-512, F16C or the scalar loop) against the scalar one
+// on every finite half.
+TEST(Mst, VectorHalfLoadEqualsScalarOnEveryHalf) {
+  uint16_t h[percepts::detail::kLanes];
+  size_t checked = 0;
+  for (uint32_t base = 0; base < 65536; base += percepts::detail::kLanes) {
+    for (int l = 0; l < percepts::detail::kLanes; ++l) h[l] = static_cast<uint16_t>(base + l);
+    const percepts::detail::Lanes16 v = percepts::detail::load16h(h);
+    for (int l = 0; l < percepts::detail::kLanes; ++l) {
+      if (((h[l] >> 10) & 0x1f) == 0x1f) continue;  // inf / NaN: not in a bound's range
+      const float want = percepts::detail::half_to_float(h[l]);
+      ASSERT_EQ(std::memcmp(&v[l], &want, sizeof want), 0) << "half " << h[l];
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 65536u - 2 * 1024);
 }
 
 TEST(Mst, HalfColumnBoundIsALowerBound) {

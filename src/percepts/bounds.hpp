@@ -13,7 +13,7 @@
 #include <cmath>
 #include <limits>
 #include <vector>
-#ifdef __AVX512F__
+#if defined(__AVX512F__) || defined(__F16C__) || defined(__AVX2__)
 #include <immintrin.h>
 #endif
 
@@ -90,11 +90,50 @@ inline Lanes16 load16(const float* p) {
 inline void store16(float* p, Lanes16 v) { __builtin_memcpy(p, &v, sizeof v); }
 inline Lanes16 abs16(Lanes16 v) { return v < 0 ? -v : v; }
 
+#if defined(__AVX2__) && defined(__F16C__) && defined(__FMA__) && !defined(__AVX512F__)
+#define WMSCENE_LANES_AVX2 1
+// AVX2 CPUs: the 16 lanes as two 8-lane halves in registers. GCC lowers the 16-lane vector type
+// through the stack there, which made the MST 27x slower (docs/performance.md). The arithmetic of
+// the generic forms below, up to the order of rounding, which the bound's slack covers
+// (HalfColumnBoundIsALowerBound, the MST tests against brute force).
+inline __m256 load8(const float* p) { return _mm256_loadu_ps(p); }
+inline __m256 load8(const uint16_t* p) { return _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))); }
+// slack: per-lane slacks to subtract (nullptr: none).
+template <class T>
+inline void lane_bounds_avx2(const T* __restrict block, const float* __restrict slack, const float* __restrict uh,
+                             const float* __restrict ut, int G, int Gt, float inv_pixels, float* __restrict lb,
+                             float* __restrict tlb) {
+  const __m256 sign = _mm256_set1_ps(-0.0f);
+  const __m256 keep = _mm256_set1_ps(1.0f - kBoundRelSlack), abs_slack = _mm256_set1_ps(kBoundAbsSlack);
+  const __m256 inv = _mm256_set1_ps(inv_pixels);
+  const T* X = block + G * kLanes;
+  for (int half = 0; half < kLanes; half += 8) {
+    __m256 h2 = _mm256_setzero_ps(), t = _mm256_setzero_ps();
+    for (int g = 0; g < G; ++g) {
+      const __m256 d = _mm256_sub_ps(load8(block + g * kLanes + half), _mm256_set1_ps(uh[g]));
+      h2 = _mm256_fmadd_ps(d, d, h2);
+    }
+    for (int g = 0; g < Gt; ++g)
+      t = _mm256_add_ps(t, _mm256_andnot_ps(sign, _mm256_sub_ps(load8(X + g * kLanes + half), _mm256_set1_ps(ut[g]))));
+    const __m256 sl = slack ? _mm256_loadu_ps(slack + half) : _mm256_setzero_ps();
+    const __m256 h = _mm256_sqrt_ps(h2);
+    _mm256_storeu_ps(tlb + half, _mm256_sub_ps(_mm256_sub_ps(_mm256_mul_ps(t, keep), abs_slack), sl));
+    _mm256_storeu_ps(lb + half,
+                     _mm256_sub_ps(_mm256_sub_ps(_mm256_mul_ps(_mm256_fmadd_ps(h, inv, t), keep), abs_slack), sl));
+  }
+}
+#else
+#define WMSCENE_LANES_AVX2 0
+#endif
+
 // Lower bounds of the 16 lanes of one block (block layout: G hist vectors of 16 lanes, then
 // Gt texture vectors, contiguous). Writes the bound of the full distance to lb[] and the
 // texture part (already with slack) to tlb[].
 inline void lane_bounds(const float* __restrict block, const float* __restrict uh, const float* __restrict ut,
                         int G, int Gt, float inv_pixels, float* __restrict lb, float* __restrict tlb) {
+#if WMSCENE_LANES_AVX2
+  lane_bounds_avx2(block, nullptr, uh, ut, G, Gt, inv_pixels, lb, tlb);
+#else
   Lanes16 h2 = {}, t = {};
   for (int g = 0; g < G; ++g) {
     const Lanes16 d = load16(block + g * kLanes) - uh[g];
@@ -119,12 +158,18 @@ inline void lane_bounds(const float* __restrict block, const float* __restrict u
   const float keep = 1.0f - kBoundRelSlack;
   store16(tlb, t * keep - kBoundAbsSlack);
   store16(lb, (h * inv_pixels + t) * keep - kBoundAbsSlack);
+#endif
 }
 
 // Bit l set when a[l] < b[l] (the lanes that need an exact distance).
 inline uint32_t less_mask(const float* a, const float* b) {
 #ifdef __AVX512F__
   return _mm512_cmp_ps_mask(_mm512_loadu_ps(a), _mm512_loadu_ps(b), _CMP_LT_OQ);
+#elif defined(__AVX2__)
+  const uint32_t lo = static_cast<uint32_t>(_mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(a), _mm256_loadu_ps(b), _CMP_LT_OQ)));
+  const uint32_t hi =
+      static_cast<uint32_t>(_mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(a + 8), _mm256_loadu_ps(b + 8), _CMP_LT_OQ)));
+  return lo | (hi << 8);
 #else
   uint32_t m = 0;
   for (int l = 0; l < kLanes; ++l) m |= static_cast<uint32_t>(a[l] < b[l]) << l;
@@ -193,6 +238,16 @@ inline Lanes16 load16h(const uint16_t* p) {
   __builtin_memcpy(&r, &v, sizeof r);
   return r;
 }
+#elif defined(__F16C__)
+// AVX2-class CPUs without AVX-512 (F16C): two 8-lane conversions; exact, like the scalar one.
+inline Lanes16 load16h(const uint16_t* p) {
+  const __m256 lo = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+  const __m256 hi = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 8)));
+  Lanes16 r;
+  __builtin_memcpy(&r, &lo, sizeof lo);
+  __builtin_memcpy(reinterpret_cast<char*>(&r) + sizeof lo, &hi, sizeof hi);
+  return r;
+}
 #else
 inline Lanes16 load16h(const uint16_t* p) {
   Lanes16 r;
@@ -205,6 +260,9 @@ inline Lanes16 load16h(const uint16_t* p) {
 inline void lane_bounds_half(const uint16_t* __restrict block, const float* __restrict slack, const float* __restrict uh,
                              const float* __restrict ut, int G, int Gt, float inv_pixels, float* __restrict lb,
                              float* __restrict tlb) {
+#if WMSCENE_LANES_AVX2
+  lane_bounds_avx2(block, slack, uh, ut, G, Gt, inv_pixels, lb, tlb);
+#else
   Lanes16 h2 = {}, t = {};
   for (int g = 0; g < G; ++g) {
     const Lanes16 d = load16h(block + g * kLanes) - uh[g];
@@ -227,8 +285,8 @@ inline void lane_bounds_half(const uint16_t* __restrict block, const float* __re
   const Lanes16 sl = load16(slack);
   store16(tlb, t * keep - kBoundAbsSlack - sl);
   store16(lb, (h * inv_pixels + t) * keep - kBoundAbsSlack - sl);
+#endif
 }
-
 
 }  // namespace detail
 

@@ -1,5 +1,6 @@
 #include "pipeline/builder.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -237,6 +238,15 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
     mo.forced = &forest;
   }
   const percepts::Mst mst = percepts::minimum_spanning_tree(*db, mo);
+  if (!mst.edges.empty()) {  // the distances --epsilon-merge is chosen from
+    std::vector<double> w;
+    w.reserve(mst.edges.size());
+    for (const auto& e : mst.edges) w.push_back(e.weight);
+    std::sort(w.begin(), w.end());
+    auto q = [&](double f) { return w[static_cast<size_t>(f * double(w.size() - 1))]; };
+    util::log().info("mst: edge weights: median {:.4g}, 90% {:.4g}, 99% {:.4g}, max {:.4g}", q(0.5), q(0.9), q(0.99),
+                     w.back());
+  }
   end_stage("mst");
 
   // Percepts.
@@ -261,6 +271,8 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   m.assignment.gate_distance = cl.gate;
   m.assignment.max_df = o.max_df;
   for (int l : cl.labels) rep.unassigned += l == 0;
+  util::log().info("percepts: {} percepts, {} of {} vectors unassigned, {} joined a core, gate {:.4g}", cl.clusters,
+                   rep.unassigned, cl.labels.size(), cl.joined, cl.gate);
   end_stage("percepts");
 
   // Search tree.
