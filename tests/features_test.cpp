@@ -318,6 +318,7 @@ TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
 }
 
 TEST(OpenCL, MatchesScalarOnRealHallwayFrames) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
   const auto dir = hallway_dir();
   if (!std::filesystem::exists(dir)) GTEST_SKIP() << "../shared/data/rtabmap-hallway absent";
   std::vector<std::filesystem::path> files;

@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "scene/blobs.hpp"
+#include "util/plot.hpp"
 #include "util/error.hpp"
 #include "util/rng.hpp"
 
@@ -120,4 +124,23 @@ TEST(Blobs, MergePerceptsGivesOneChunkPerPerceptPresent) {
   EXPECT_EQ(ids[3], -1);
   // Without merging the same grid has four blobs.
   EXPECT_EQ(find_chunks(g, BlobOptions{}).size(), 4u);
+}
+
+// Percept display colours: every percept saturated (so never the unassigned grey), and the
+// first 21 labels pairwise apart (max channel difference > 20).
+TEST(LabelColour, PerceptsDistinctAndNeverTheUnassignedGrey) {
+  const cv::Scalar grey = plot::label_colour(0);
+  EXPECT_EQ(grey, cv::Scalar(128, 128, 128));
+  auto apart = [](const cv::Scalar& a, const cv::Scalar& b) {
+    double d = 0;
+    for (int c = 0; c < 3; ++c) d = std::max(d, std::fabs(a[c] - b[c]));
+    return d;
+  };
+  for (int l = 1; l <= 200; ++l) {
+    const cv::Scalar c = plot::label_colour(l);
+    const double mx = std::max({c[0], c[1], c[2]}), mn = std::min({c[0], c[1], c[2]});
+    EXPECT_GT(mx - mn, 40.0) << "label " << l << " is nearly grey";
+  }
+  for (int a = 1; a <= 21; ++a)
+    for (int b = a + 1; b <= 21; ++b) EXPECT_GT(apart(plot::label_colour(a), plot::label_colour(b)), 20.0) << a << " vs " << b;
 }

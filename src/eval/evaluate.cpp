@@ -403,7 +403,10 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
       const pipeline::Perception p = perceiver.perceive_features(corpus.frames[c], files[c]);
       Perceived q;
       q.chunks = perceiver.chunk_percepts(p);
-      for (const auto& ch : p.chunks) q.tokens.push_back(ch.percept);
+      // One word per assigned window, as bag-of-words retrieval has one per descriptor: the
+      // bag is the frame's percept histogram (its area per percept), IDF weighting the walls down.
+      for (int l : p.labels.labels)
+        if (l > 0) q.tokens.push_back(l);
       q.windows = p.labels.labels.size();
       for (int l : p.labels.labels) q.unassigned += l == 0;
       q.labels_ms = p.labels_ms;

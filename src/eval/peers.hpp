@@ -6,7 +6,7 @@
 //   orb_bow         bag of ORB words through a vocabulary tree (hierarchical k-majority),
 //                   TF-IDF, L1-normalised vectors, L1 score (the scoring DBoW2 uses)
 //   hsv             whole-frame HSV histogram; similarity = 1 - 0.5 * L1 distance
-//   percepts_tfidf  bags of percept ids (FrameDescriptors::tokens), TF-IDF, cosine
+//   percepts_tfidf  bags of window percept ids (FrameDescriptors::tokens), TF-IDF, cosine
 // Descriptors are computed once per frame (describe_frame) and shared by every fold; a peer
 // is trained on any subset of them (a leave-one-out fold trains on all frames but one).
 #pragma once
@@ -40,7 +40,7 @@ struct FrameDescriptors {
   cv::Mat orb;                // N x 32 CV_8U ORB descriptors (N may be 0: an empty Mat)
   std::vector<float> hsv;     // hsv_h * hsv_s * hsv_v bins, index (h * hsv_s + s) * hsv_v + v,
                               // summing to 1
-  std::vector<int> tokens;    // percepts_tfidf: percept ids present (with repeats), >= 0;
+  std::vector<int> tokens;    // percepts_tfidf: the percept id of every assigned window, >= 0;
                               // filled by the caller, describe_frame leaves it empty
 };
 

@@ -18,6 +18,7 @@
 #include "util/error.hpp"
 #include "util/fs.hpp"
 #include "util/log.hpp"
+#include "util/plot.hpp"
 #include "util/progress.hpp"
 #include "util/signals.hpp"
 #include "util/timer.hpp"
@@ -105,7 +106,7 @@ void check_stop() {
 
 cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const features::WindowGrid& grid,
                            const std::vector<int32_t>& labels) {
-  cv::Mat seg(bgr.size(), CV_8UC3, cv::Scalar(128, 128, 128));
+  cv::Mat seg(bgr.size(), CV_8UC3, plot::label_colour(0));
   // Paint windows in grid order at their shift-sized cells (the window's top-left M x M area
   // plus the remainder at the right/bottom edge), so the segmentation tiles the frame.
   for (int w = 0; w < grid.count(); ++w) {
@@ -114,8 +115,8 @@ cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const feat
     const int x1 = col == grid.cols - 1 ? bgr.cols : x0 + grid.shift;
     const int y1 = row == grid.rows - 1 ? bgr.rows : y0 + grid.shift;
     const int l = labels[static_cast<size_t>(w)];
-    const cv::Scalar colour = l == 0 ? cv::Scalar(128, 128, 128)
-                                     : cv::Scalar(m.percepts[l - 1].bgr[0], m.percepts[l - 1].bgr[1], m.percepts[l - 1].bgr[2]);
+    m.percept_name(l);  // range check
+    const cv::Scalar colour = plot::label_colour(l);
     cv::rectangle(seg, cv::Rect(x0, y0, std::min(x1, bgr.cols) - x0, std::min(y1, bgr.rows) - y0), colour, cv::FILLED);
   }
   cv::Mat out;
@@ -357,7 +358,9 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
       std::vector<int32_t> labels(m.labels.begin() + static_cast<long>(row), m.labels.begin() + static_cast<long>(row + n));
       row += n;
       const std::string name = fs::path(m.provenance.files[i]).stem().string() + "_segmentation.png";
-      cv::imwrite((fs::path(o.preview_dir) / name).string(), segmentation_image(m, corpus.images[i], corpus.frames[i].grid, labels));
+      // Checked and atomic: a full disk or a read-only folder ends in an Error naming the file.
+      plot::write_png((fs::path(o.preview_dir) / name).string(),
+                      segmentation_image(m, corpus.images[i], corpus.frames[i].grid, labels));
     }
     end_stage("preview");
   }

@@ -4,6 +4,7 @@
 
 #include "baselines/baselines.hpp"
 #include "util/error.hpp"
+#include "util/plot.hpp"
 #include "util/log.hpp"
 #include "util/timer.hpp"
 
@@ -106,9 +107,9 @@ cv::Mat Runtime::overlay(const cv::Mat& frame, const FrameResult& r) const {
   for (int w = 0; w < g.count(); ++w) {
     const int l = r.perception.labels.labels[static_cast<size_t>(w)];
     if (l == 0) continue;
-    const auto& c = model_.percepts[static_cast<size_t>(l) - 1].bgr;
+    model_.percept_name(l);  // range check
     const int x0 = g.x(w) + (g.window - g.shift) / 2, y0 = g.y(w) + (g.window - g.shift) / 2;
-    cv::rectangle(paint, cv::Rect(x0, y0, g.shift, g.shift), cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
+    cv::rectangle(paint, cv::Rect(x0, y0, g.shift, g.shift), plot::label_colour(l), cv::FILLED);
   }
   cv::Mat out;
   cv::addWeighted(bgr, 0.45, paint, 0.55, 0, out);

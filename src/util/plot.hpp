@@ -50,6 +50,20 @@ inline cv::Scalar palette(size_t i) {
   return c[i % (sizeof c / sizeof c[0])];
 }
 
+// A display colour per percept label (BGR) that a person can tell from its neighbours: hues
+// spaced by the golden angle, in three saturation / brightness levels, every one saturated; 0
+// (unassigned) is the mid grey that no percept has.
+inline cv::Scalar label_colour(int label) {
+  if (label <= 0) return {128, 128, 128};
+  const double hue = std::fmod(double(label - 1) * 0.6180339887498949, 1.0) * 180.0;  // OpenCV hue 0..180
+  static const int sat[] = {230, 160, 255}, val[] = {235, 170, 120};
+  const int level = ((label - 1) / 7) % 3;
+  cv::Mat hsv(1, 1, CV_8UC3, cv::Scalar(hue, sat[level], val[level])), bgr;
+  cv::cvtColor(hsv, bgr, cv::COLOR_HSV2BGR);
+  const cv::Vec3b c = bgr.at<cv::Vec3b>(0, 0);
+  return {double(c[0]), double(c[1]), double(c[2])};
+}
+
 namespace detail {
 inline std::string tick_text(double v, double step) {
   char b[32];
