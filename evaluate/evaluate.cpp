@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
     util::install_stop_handlers();
     CLI::App app{"Scores place recognition on a second pass (or leave-one-out) beside retrieval peers"};
     eval::EvaluateOptions o;
-    std::string targets, wm_sizes = "1,2,3", peers = "orb,orb_bow,hsv,percepts_tfidf", percepts = "fold", cut = "condensed",
+    std::string targets, wm_sizes = "1,2,3", peers = "orb,orb_bow,hsv,percepts_tfidf,window_nn", percepts = "fold", cut = "condensed",
                 report, log_level = "quiet";
     bool json = false;
     app.add_option("--train", o.train, "two passes: images of the training pass (DIR or CSV; default: --train-labels' files)");
@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
     app.add_option("--wm-sizes", wm_sizes, "WM capacities, comma-separated (default 1,2,3)");
     app.add_option("--wm-seeds", o.wm_seeds, "WM seeds per capacity; the scores are their mean (default 3)");
     app.add_flag("--learn", o.learn, "two passes: also learn online from the test labels (the paper's protocol)");
-    app.add_option("--peers", peers, "peers, comma-separated, or none (default orb,orb_bow,hsv,percepts_tfidf)");
+    app.add_option("--peers", peers, "peers, comma-separated, or none (default orb,orb_bow,hsv,percepts_tfidf,window_nn)");
     app.add_option("--orb-features", o.peer.orb_features, "ORB features a frame for the orb peers (default 1000)");
     app.add_flag("--json", json, "print one JSON object instead of the table");
     app.add_option("--report", report, "write report.md, pr-curves.png and decisions.png into this folder");

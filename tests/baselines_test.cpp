@@ -102,3 +102,19 @@ TEST(Baselines, SaveLoadRoundTripAndCorruption) {
   }
   std::remove(path.c_str());
 }
+
+// The area code sums each percept's chunk areas; presence sets 1 however many chunks; both
+// refuse a percept outside the vocabulary, and area refuses a chunk without its area.
+TEST(Baselines, AreaAndPresenceCodesByHand) {
+  const std::vector<std::string> vocab{"a", "b", "c"};
+  const wm::VotingImage img{{"c", "a", "c"}, true, {0.25, 0.125, 0.5}};
+  EXPECT_EQ(baselines::input_vector(img, vocab, "presence"), (std::vector<double>{1, 0, 1}));
+  EXPECT_EQ(baselines::input_vector(img, vocab, "area"), (std::vector<double>{0.125, 0, 0.75}));
+  EXPECT_THROW(baselines::input_vector(img, vocab, "counts"), util::InputError);
+  const wm::VotingImage no_areas{{"a"}, false, {}};
+  EXPECT_EQ(baselines::input_vector(no_areas, vocab, "presence"), (std::vector<double>{1, 0, 0}));
+  EXPECT_THROW(baselines::input_vector(no_areas, vocab, "area"), util::InputError);
+  const wm::VotingImage unknown{{"z"}, false, {0.5}};
+  EXPECT_THROW(baselines::input_vector(unknown, vocab, "area"), util::InputError);
+  EXPECT_THROW(baselines::input_vector(unknown, vocab, "presence"), util::InputError);
+}

@@ -1,4 +1,4 @@
-// The retrieval peers of `evaluate` (orb, orb_bow, hsv, percepts_tfidf), TF-IDF against hand
+// The retrieval peers of `evaluate` (orb, orb_bow, hsv, percepts_tfidf, window_nn), TF-IDF against hand
 // computation, the vocabulary tree's invariants and bad input. Synthetic frames throughout;
 // the shared hallway frames, when present beside the repository, add one real-frame check.
 #include <gtest/gtest.h>
@@ -293,6 +293,25 @@ TEST(PerceptsTfidfPeer, RetrievesTheFrameWithTheSameRarePercepts) {
   EXPECT_THROW(peer->similarities(query), util::InputError);
 }
 
+// ---- window_nn ----------------------------------------------------------------------------
+
+TEST(WindowNnPeer, SimilarityIsTheShareOfWindowVotes) {
+  std::vector<FrameDescriptors> frames(3);
+  auto peer = eval::make_peer("window_nn", PeerOptions());
+  EXPECT_THROW(peer->similarities(frames[0]), util::Error);
+  peer->train(pointers(frames));
+  FrameDescriptors query;
+  query.votes = {2, 2, 0, -1, 2, 7};  // -1 (no row) and 7 (beyond the training list) vote for no frame
+  const std::vector<double> s = peer->similarities(query);
+  ASSERT_EQ(s.size(), 3u);
+  EXPECT_DOUBLE_EQ(s[0], 1.0 / 6);
+  EXPECT_DOUBLE_EQ(s[1], 0.0);
+  EXPECT_DOUBLE_EQ(s[2], 3.0 / 6);
+  EXPECT_EQ(argmax(s), 2u);
+  query.votes.clear();
+  EXPECT_EQ(peer->similarities(query), std::vector<double>(3, 0.0));
+}
+
 // ---- TF-IDF against hand computation ------------------------------------------------------
 
 // Three documents over four words (plus a fifth word in no document):
@@ -487,7 +506,7 @@ TEST(MakePeer, UnknownNameListsTheValidNames) {
     EXPECT_NE(what.find("nope"), std::string::npos) << what;
     for (const std::string& name : eval::peer_names()) EXPECT_NE(what.find(name), std::string::npos) << what;
   }
-  EXPECT_EQ(eval::peer_names(), (std::vector<std::string>{"orb", "orb_bow", "hsv", "percepts_tfidf"}));
+  EXPECT_EQ(eval::peer_names(), (std::vector<std::string>{"orb", "orb_bow", "hsv", "percepts_tfidf", "window_nn"}));
   for (const std::string& name : eval::peer_names()) EXPECT_EQ(eval::make_peer(name, PeerOptions())->name(), name);
 }
 

@@ -126,7 +126,7 @@ TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
         EXPECT_EQ(c.at("tp").get<size_t>() + c.at("fp").get<size_t>() + c.at("tn").get<size_t>() + c.at("fn").get<size_t>(),
                   scored);
       }
-    for (const char* name : {"orb", "orb_bow", "hsv", "percepts_tfidf"}) {
+    for (const char* name : {"orb", "orb_bow", "hsv", "percepts_tfidf", "window_nn"}) {
       ASSERT_TRUE(tj.at("peers").contains(name)) << name;
       for (const auto& m : metrics) EXPECT_TRUE(tj.at("peers").at(name).contains(m)) << name << " " << m;
     }

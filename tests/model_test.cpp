@@ -68,6 +68,7 @@ model::Model small_model() {
   m.target_column = "target";
   m.assignment.gate_distance = 0.75;
   m.assignment.max_df = 0.5;
+  m.baseline_input = "area";
   return m;
 }
 
@@ -238,6 +239,7 @@ TEST_F(ModelTest, RoundTripKeepsEveryField) {
   EXPECT_EQ(b.target_column, "target");
   EXPECT_EQ(b.assignment.gate_distance, 0.75);
   EXPECT_EQ(b.assignment.max_df, 0.5);
+  EXPECT_EQ(b.baseline_input, "area");
   // The loaded tree answers as the original: every database row finds its own label.
   const index::SearchTree t = b.search_tree();
   for (size_t r = 0; r < b.database->rows(); r += 7) EXPECT_EQ(t.search(*b.database, r).label, b.labels[r]);
@@ -296,6 +298,8 @@ TEST_F(ModelTest, AssignmentAttributesAndTheVersionBeforeThem) {
     h5::Handle g(H5Gopen2(r, "percepts", H5P_DEFAULT));
     H5Adelete(g.id(), "gate_distance");
     H5Adelete(g.id(), "max_df");
+    h5::Handle c(H5Gopen2(r, "classifiers", H5P_DEFAULT));
+    H5Adelete(c.id(), "baseline_input");
   };
   const model::Model v1 = model::load_model(mutated("v1.h5", [&](hid_t r) {
     strip(r);
@@ -303,6 +307,7 @@ TEST_F(ModelTest, AssignmentAttributesAndTheVersionBeforeThem) {
   }));
   EXPECT_TRUE(std::isinf(v1.assignment.gate_distance));
   EXPECT_EQ(v1.assignment.max_df, 1.0);
+  EXPECT_EQ(v1.baseline_input, "presence");
   EXPECT_EQ(v1.labels, model_->labels);
   EXPECT_HAS(load_error(mutated("v2bare.h5", strip)), "gate_distance");
   auto set = [](const char* name, double v) {
@@ -315,6 +320,11 @@ TEST_F(ModelTest, AssignmentAttributesAndTheVersionBeforeThem) {
   EXPECT_HAS(load_error(mutated("gatenan.h5", set("gate_distance", std::nan("")))), "gate_distance");
   EXPECT_HAS(load_error(mutated("df0.h5", set("max_df", 0.0))), "max_df");
   EXPECT_HAS(load_error(mutated("df2.h5", set("max_df", 1.5))), "max_df");
+  EXPECT_HAS(load_error(mutated("input.h5", [](hid_t r) {
+               h5::Handle g(H5Gopen2(r, "classifiers", H5P_DEFAULT));
+               h5::write_attr(g.id(), "baseline_input", std::string("counts"));
+             })),
+             "baseline_input");
   const model::Model inf = model::load_model(mutated("gateinf.h5", set("gate_distance", INFINITY)));
   EXPECT_TRUE(std::isinf(inf.assignment.gate_distance));
 }

@@ -1,5 +1,7 @@
 #include "baselines/baselines.hpp"
 
+#include <algorithm>
+
 #include <cmath>
 #include <opencv2/ml.hpp>
 
@@ -35,6 +37,31 @@ std::vector<double> presence_vector(const std::vector<std::string>& blob_percept
     x[i] = 1.0;
   }
   return x;
+}
+
+std::vector<double> area_vector(const std::vector<std::string>& blob_percepts, const std::vector<double>& blob_areas,
+                                const std::vector<std::string>& percepts) {
+  util::require(blob_areas.size() == blob_percepts.size(), "area_vector",
+                std::to_string(blob_areas.size()) + " areas for " + std::to_string(blob_percepts.size()) + " chunks");
+  std::vector<double> x(percepts.size(), 0.0);
+  for (size_t k = 0; k < blob_percepts.size(); ++k) {
+    const auto it = std::find(percepts.begin(), percepts.end(), blob_percepts[k]);
+    util::require(it != percepts.end(), "percept '" + blob_percepts[k] + "'", "not in the vocabulary");
+    util::require(std::isfinite(blob_areas[k]) && blob_areas[k] >= 0.0, "area_vector", "an area is negative or not finite");
+    x[static_cast<size_t>(it - percepts.begin())] += blob_areas[k];
+  }
+  return x;
+}
+
+void check_input(const std::string& input, const std::string& where) {
+  util::require(input == "presence" || input == "area", where, "must be presence or area, not '" + input + "'");
+}
+
+std::vector<double> input_vector(const wm::VotingImage& image, const std::vector<std::string>& percepts,
+                                 const std::string& input) {
+  check_input(input, "baseline input");
+  if (input == "presence") return presence_vector(image.percepts, percepts);
+  return area_vector(image.percepts, image.areas, percepts);
 }
 
 void PerceptronOptions::Check() const {

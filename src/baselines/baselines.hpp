@@ -14,6 +14,17 @@ namespace wmscene::baselines {
 // x_i = 1 when the image has one or more blobs of percepts[i].
 std::vector<double> presence_vector(const std::vector<std::string>& blob_percepts,
                                     const std::vector<std::string>& percepts);
+// x_i = the summed areas of the image's chunks of percepts[i] (areas: per chunk, its share of
+// the frame's windows): the frame's percept histogram, the code bag-of-words retrieval scores
+// (docs/results/percepts.md measured that it carries the place where presence does not).
+std::vector<double> area_vector(const std::vector<std::string>& blob_percepts, const std::vector<double>& blob_areas,
+                                const std::vector<std::string>& percepts);
+// The baselines' input code: "presence" (the paper's Experiment 5) or "area".
+void check_input(const std::string& input, const std::string& where);
+// presence_vector or area_vector of an image (InputError when area is asked and the image
+// carries no areas).
+std::vector<double> input_vector(const wm::VotingImage& image, const std::vector<std::string>& percepts,
+                                 const std::string& input);
 
 struct PerceptronOptions {
   double alpha = 0.1;        // learning rate of eqs. 8-9, > 0

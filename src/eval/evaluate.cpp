@@ -24,6 +24,7 @@ namespace fs = std::filesystem;
 using util::InputError;
 
 void EvaluateOptions::Check() const {
+  baselines::check_input(classifier.baseline_input, "--baseline-input");
   if (leave_one_out) {
     util::require(!labels.empty(), "--labels", "is required with --leave-one-out");
     util::require(folds == 0 || folds >= 2, "--folds", "must be 2 or more (0: one fold per frame)");
@@ -104,10 +105,14 @@ struct Split {
   std::vector<size_t> train, test;
 };
 
+constexpr size_t kNoFrame = static_cast<size_t>(-1);
+
 // A frame as one model perceives it.
 struct Perceived {
   std::vector<std::string> chunks;  // percept name per chunk
-  std::vector<int> tokens;          // percept id per chunk
+  std::vector<double> areas;        // per chunk: its share of the frame's windows
+  std::vector<int> tokens;          // percept id per assigned window
+  std::vector<size_t> nearest_frames;  // per window: corpus index of its nearest row's frame (kNoFrame: none)
   size_t windows = 0, unassigned = 0;
   double labels_ms = 0, blobs_ms = 0;
 };
@@ -307,7 +312,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   end_stage("features (" + std::to_string(files.size()) + " frames on " + corpus.device + ")");
   std::vector<std::string> pixel_peers;
   for (const auto& p : o.peers)
-    if (p != "percepts_tfidf") pixel_peers.push_back(p);
+    if (p != "percepts_tfidf" && p != "window_nn") pixel_peers.push_back(p);
   std::map<size_t, FrameDescriptors> desc;  // corpus index -> descriptors (labelled frames)
   if (!pixel_peers.empty()) {
     std::set<size_t> need;
@@ -396,6 +401,11 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     po.device = "scalar";  // the features are extracted already; no device is started per split
     po.threads = o.build.threads;
     pipeline::Perceiver perceiver(m, po);
+    std::vector<size_t> corpus_of_frame;  // the model's training frames in the corpus (window_nn)
+    for (const auto& f : m.provenance.files) {
+      const auto it = corpus_of.find(path_key(f));
+      corpus_of_frame.push_back(it == corpus_of.end() ? kNoFrame : it->second);
+    }
     std::map<size_t, Perceived> seen;
     auto perceive = [&](size_t c) -> const Perceived& {
       auto it = seen.find(c);
@@ -403,10 +413,13 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
       const pipeline::Perception p = perceiver.perceive_features(corpus.frames[c], files[c]);
       Perceived q;
       q.chunks = perceiver.chunk_percepts(p);
+      q.areas = pipeline::Perceiver::chunk_areas(p);
       // One word per assigned window, as bag-of-words retrieval has one per descriptor: the
       // bag is the frame's percept histogram (its area per percept), IDF weighting the walls down.
       for (int l : p.labels.labels)
         if (l > 0) q.tokens.push_back(l);
+      for (int64_t row : p.nearest)
+        q.nearest_frames.push_back(row < 0 ? kNoFrame : corpus_of_frame[static_cast<size_t>(m.frame_of[static_cast<size_t>(row)])]);
       q.windows = p.labels.labels.size();
       for (int l : p.labels.labels) q.unassigned += l == 0;
       q.labels_ms = p.labels_ms;
@@ -430,7 +443,10 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     const std::vector<std::string> vocab = m.percept_names();
     for (size_t t = 0; t < T; ++t) {
       std::vector<wm::VotingImage> imgs;
-      for (size_t j : sp.train) imgs.push_back({seen.at(train_frames[j].corpus).chunks, train_frames[j].label[t]});
+      for (size_t j : sp.train) {
+        const Perceived& q = seen.at(train_frames[j].corpus);
+        imgs.push_back({q.chunks, train_frames[j].label[t], q.areas});
+      }
       pipeline::ClassifierOptions co = o.classifier;
       co.target_column = o.targets[t];
       for (size_t wi = 0; wi < o.wm_sizes.size(); ++wi) {
@@ -447,13 +463,14 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
             if (learn) {
               const auto sched = wm::voting_schedule(imgs, pipeline::voting_options(vocab, co, seed));
               for (size_t i : sched.train) {
-                xs.push_back(baselines::presence_vector(imgs[i].percepts, vocab));
+                xs.push_back(baselines::input_vector(imgs[i], vocab, co.baseline_input));
                 ys.push_back(imgs[i].target);
               }
             }
             baselines::LinearSvm svm_l = c.svm;
             for (size_t k : sp.test) {
-              const auto x = baselines::presence_vector(seen.at(test_frames[k].corpus).chunks, vocab);
+              const Perceived& q = seen.at(test_frames[k].corpus);
+              const auto x = baselines::input_vector({q.chunks, false, q.areas}, vocab, co.baseline_input);
               const bool truth = test_frames[k].label[t];
               auto& fp = frozen[t]["perceptron"];
               fp.values[0][k] = c.perceptron.output(x);
@@ -506,7 +523,10 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
       auto peer = make_peer(pname, o.peer);
       std::vector<FrameDescriptors> token_desc;  // percepts_tfidf: this model's percepts
       std::vector<const FrameDescriptors*> tr;
-      if (pname == "percepts_tfidf") {
+      if (pname == "window_nn") {
+        token_desc.resize(sp.train.size());  // nothing to describe: the votes are the query's
+        for (const auto& d : token_desc) tr.push_back(&d);
+      } else if (pname == "percepts_tfidf") {
         token_desc.reserve(sp.train.size());
         for (size_t j : sp.train) {
           FrameDescriptors d;
@@ -523,6 +543,15 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
         if (pname == "percepts_tfidf") {
           FrameDescriptors q;
           q.tokens = seen.at(test_frames[k].corpus).tokens;
+          sim = peer->similarities(q);
+        } else if (pname == "window_nn") {
+          std::map<size_t, int> position;  // corpus index -> position in the split's training list
+          for (size_t j = 0; j < sp.train.size(); ++j) position[train_frames[sp.train[j]].corpus] = static_cast<int>(j);
+          FrameDescriptors q;
+          for (size_t f : seen.at(test_frames[k].corpus).nearest_frames) {
+            const auto it = position.find(f);
+            q.votes.push_back(it == position.end() ? -1 : it->second);
+          }
           sim = peer->similarities(q);
         } else {
           sim = peer->similarities(desc.at(test_frames[k].corpus));
@@ -563,13 +592,20 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     if (!o.model.empty()) s << ", percepts of " << o.model;
     else {
       s << ", cut " << o.build.cluster.rule;
-      if (o.build.cluster.rule == "condensed") s << " min cluster size " << o.build.cluster.min_cluster_size << " join " << o.build.cluster.join;
+      if (o.build.cluster.rule == "condensed") {
+        s << " min cluster size " << o.build.cluster.min_cluster_size << " join " << o.build.cluster.join;
+        if (o.build.cluster.join == "gate") s << " unassigned " << o.build.cluster.unassigned;
+        if (o.build.cluster.epsilon > 0) s << " epsilon " << o.build.cluster.epsilon;
+      }
+      if (o.build.max_df < 1.0) s << ", max df " << o.build.max_df;
       else s << " K " << o.build.cluster.clusters;
       if (o.build.core_k > 0) s << ", core k " << o.build.core_k;
     }
     s << "; WM " << o.classifier.wm_mode << " alpha " << o.classifier.alpha << " epsilon " << o.classifier.epsilon << " init " << o.classifier.init_mean
       << " trials " << o.classifier.train_trials << (o.classifier.separate_start_unit ? " separate start unit" : "")
-      << ", seeds " << o.wm_seeds;
+      << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
+    if (o.build.perceive.blobs.merge_percepts) s << ", chunks percepts";
+    if (o.build.perceive.blobs.min_blob_size > 1) s << ", min blob " << o.build.perceive.blobs.min_blob_size;
     res.settings = s.str();
   }
   for (size_t t = 0; t < T; ++t) {

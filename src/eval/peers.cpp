@@ -638,10 +638,33 @@ class PerceptsTfidfPeer : public RetrievalPeer {
   TfidfIndex index_{1, TfidfScore::Cosine};
 };
 
+// Votes of the query's windows per training frame, as a share of its windows (votes of -1 or
+// beyond the training list count for no frame).
+class WindowNnPeer : public RetrievalPeer {
+ public:
+  std::string name() const override { return "window_nn"; }
+  void train(const std::vector<const FrameDescriptors*>& frames) override {
+    check_frames(frames, name());
+    frames_ = frames.size();
+  }
+  std::vector<double> similarities(const FrameDescriptors& query) const override {
+    require_trained(frames_ > 0, name());
+    std::vector<double> sim(frames_, 0.0);
+    for (int v : query.votes)
+      if (v >= 0 && static_cast<size_t>(v) < frames_) sim[static_cast<size_t>(v)] += 1.0;
+    if (!query.votes.empty())
+      for (double& x : sim) x /= double(query.votes.size());
+    return sim;
+  }
+
+ private:
+  size_t frames_ = 0;
+};
+
 }  // namespace
 
 const std::vector<std::string>& peer_names() {
-  static const std::vector<std::string> names{"orb", "orb_bow", "hsv", "percepts_tfidf"};
+  static const std::vector<std::string> names{"orb", "orb_bow", "hsv", "percepts_tfidf", "window_nn"};
   return names;
 }
 
@@ -651,6 +674,7 @@ std::unique_ptr<RetrievalPeer> make_peer(const std::string& name, const PeerOpti
   if (name == "orb_bow") return std::make_unique<OrbBowPeer>(options);
   if (name == "hsv") return std::make_unique<HsvPeer>();
   if (name == "percepts_tfidf") return std::make_unique<PerceptsTfidfPeer>();
+  if (name == "window_nn") return std::make_unique<WindowNnPeer>();
   throw util::InputError("peer '" + name + "': unknown; valid names: " + join(peer_names()));
 }
 

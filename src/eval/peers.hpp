@@ -6,6 +6,9 @@
 //   orb_bow         bag of ORB words through a vocabulary tree (hierarchical k-majority),
 //                   TF-IDF, L1-normalised vectors, L1 score (the scoring DBoW2 uses)
 //   hsv             whole-frame HSV histogram; similarity = 1 - 0.5 * L1 distance
+//   window_nn       each window votes for the training frame of its nearest database row (the
+//                   model's search): whether the window features carry the place before the
+//                   percepts quantise them
 //   percepts_tfidf  bags of window percept ids (FrameDescriptors::tokens), TF-IDF, cosine
 // Descriptors are computed once per frame (describe_frame) and shared by every fold; a peer
 // is trained on any subset of them (a leave-one-out fold trains on all frames but one).
@@ -42,6 +45,9 @@ struct FrameDescriptors {
                               // summing to 1
   std::vector<int> tokens;    // percepts_tfidf: the percept id of every assigned window, >= 0;
                               // filled by the caller, describe_frame leaves it empty
+  std::vector<int> votes;     // window_nn (a query): per window, the position in the training
+                              // list of the frame holding its nearest database row, -1 none;
+                              // filled by the caller
 };
 
 // ORB descriptors and the HSV histogram of an 8-bit BGR frame (CV_8UC3). Throws

@@ -119,6 +119,7 @@ void write_model_body(hid_t root, const Model& m) {
   if (m.voter || m.perceptron || m.svm) {
     h5::Handle cg = h5::create_group(root, "classifiers");
     h5::write_attr(cg.id(), "target_column", m.target_column);
+    h5::write_attr(cg.id(), "baseline_input", m.baseline_input);
     if (m.voter) {
       h5::Handle g = h5::create_group(cg.id(), "wm");
       m.voter->save(g.id());
@@ -162,7 +163,7 @@ static_assert(sizeof(Model) ==
                       3 * sizeof(std::vector<int32_t>) + sizeof(index::TreeArrays) +
                       sizeof(index::SearchTreeOptions) + sizeof(Assignment) + sizeof(std::optional<wm::Voter>) +
                       sizeof(std::optional<baselines::Perceptron>) +
-                      sizeof(std::optional<baselines::LinearSvm>) + sizeof(std::string) + sizeof(Provenance),
+                      sizeof(std::optional<baselines::LinearSvm>) + 2 * sizeof(std::string) + sizeof(Provenance),
               "Model changed: carry the new field in model_fields (model.cpp), check it in "
               "validate_model, then update this check");
 static_assert(sizeof(Assignment) == 2 * sizeof(double),
@@ -248,6 +249,7 @@ void model_fields(IO& io, M& m, const std::string& where) {
   classifier_field(io, m.perceptron, c + "/perceptron");
   classifier_field(io, m.svm, c + "/svm");
   io(m.target_column);
+  io(m.baseline_input);
   provenance_fields(io, m.provenance);
 }
 
@@ -371,6 +373,7 @@ Model read_model_hdf5(const std::string& path) {
     const std::string w = where + ":/classifiers";
     h5::Handle cg = h5::open_group(root, "classifiers", where);
     m.target_column = h5::read_attr_string(cg.id(), "target_column", w);
+    if (version >= 2) m.baseline_input = h5::read_attr_string(cg.id(), "baseline_input", w);  // 1: presence
     if (h5::has(cg.id(), "wm")) {
       h5::Handle g = h5::open_group(cg.id(), "wm", w);
       m.voter = wm::Voter::load(g.id(), w + "/wm");
@@ -491,6 +494,7 @@ void validate_model(const Model& m, const std::string& where) {
   if (m.svm && m.svm->weights().size() != names.size())
     throw InputError(where + ":/classifiers/svm:percepts: " + std::to_string(m.svm->weights().size()) +
                      " percepts, the table has " + std::to_string(names.size()));
+  baselines::check_input(m.baseline_input, where + ":/classifiers: attribute 'baseline_input'");
 }
 
 Model load_model_in_process(const std::string& path) {

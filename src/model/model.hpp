@@ -69,6 +69,7 @@ struct Model {
   std::optional<baselines::Perceptron> perceptron;
   std::optional<baselines::LinearSvm> svm;
   std::string target_column;        // label column the classifiers were trained on
+  std::string baseline_input = "presence";  // the perceptron's and SVM's input code (baselines::input_vector)
   Provenance provenance;
 
   // "unassigned" for 0, else the percept's name; InputError for an unknown label.

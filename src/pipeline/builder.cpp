@@ -36,6 +36,7 @@ void ClassifierOptions::Check() const {
   util::require(alpha > 0 && alpha <= 10, "--alpha", "must be in (0, 10]");
   util::require(train_trials >= 2 && train_trials <= 1000000, "--train-trials", "must be in 2..1000000");
   wm::mode_from_string(wm_mode, "--wm-mode");
+  baselines::check_input(baseline_input, "--baseline-input");
 }
 
 void BuildOptions::Check() const {
@@ -341,7 +342,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
     opts["classifiers"] = {{"labels", o.classifiers.labels_csv}, {"target", o.classifiers.target_column},
                            {"wm_size", o.classifiers.wm_size}, {"epsilon", o.classifiers.epsilon},
                            {"alpha", o.classifiers.alpha}, {"train_trials", o.classifiers.train_trials},
-                           {"wm_mode", o.classifiers.wm_mode}};
+                           {"wm_mode", o.classifiers.wm_mode}, {"baseline_input", o.classifiers.baseline_input}};
     end_stage("classifiers");
   }
   m.provenance.options = opts.dump();
@@ -413,7 +414,7 @@ void train_classifiers(model::Model& m, const ClassifierOptions& o, const Percei
         continue;
       }
       const Perception p = perceiver.perceive(img, table.paths[i]);
-      images.push_back({perceiver.chunk_percepts(p), labels[i] == 1});
+      images.push_back({perceiver.chunk_percepts(p), labels[i] == 1, Perceiver::chunk_areas(p)});
       progress.step();
     }
     progress.done();
@@ -450,7 +451,7 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
     const wm::Vote v = c.voter.vote(img.percepts);
     c.correct_while_training += v.target == img.target;
     c.voter.feedback(img.target);
-    const auto x = baselines::presence_vector(img.percepts, vo.percepts);
+    const auto x = baselines::input_vector(img, vo.percepts, o.baseline_input);
     c.perceptron.train(x, img.target);
     xs.push_back(x);
     ys.push_back(img.target);
@@ -475,6 +476,7 @@ void train_classifiers_on(model::Model& m, const std::vector<wm::VotingImage>& i
   m.perceptron = std::move(c.perceptron);
   m.svm = std::move(c.svm);
   m.target_column = o.target_column;
+  m.baseline_input = o.baseline_input;
 }
 
 }  // namespace wmscene::pipeline

@@ -28,6 +28,7 @@ struct ClassifierOptions {
   int train_trials = 80;       // the paper's protocol: alternating target / non-target
   bool separate_start_unit = false;  // the fix flag of docs/wm.md (default off: faithful)
   std::string wm_mode = "faithful";  // faithful (the paper, WMtk) | reliable (docs/wm.md: its flags and replay)
+  std::string baseline_input = "presence";  // perceptron / SVM input: presence (the paper) | area (percept histogram)
   bool enabled() const { return !labels_csv.empty(); }
   void Check() const;
 };

@@ -43,6 +43,7 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   p.labels.rows = f.grid.rows;
   const size_t n = f.set.rows();
   p.labels.labels.assign(n, 0);
+  p.nearest.assign(n, -1);
   const int threads = static_cast<int>(std::min<size_t>(static_cast<size_t>(options_.threads), std::max<size_t>(1, n / 256)));
   std::vector<uint64_t> dist(static_cast<size_t>(threads), 0);
   const double gate = model_.assignment.gate_distance;
@@ -50,6 +51,7 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
     for (size_t r = static_cast<size_t>(t); r < n; r += static_cast<size_t>(threads)) {
       const index::Neighbour nb = tree_.search(f.set, r, model_.tree_options.checks, gate);
       p.labels.labels[r] = nb.distance <= gate ? nb.label : 0;
+      p.nearest[r] = nb.index;
       dist[static_cast<size_t>(t)] += nb.distance_computations;
     }
   };
@@ -75,6 +77,14 @@ std::vector<std::string> Perceiver::chunk_percepts(const Perception& p) const {
   std::vector<std::string> out;
   out.reserve(p.chunks.size());
   for (const auto& c : p.chunks) out.push_back(model_.percept_name(c.percept));
+  return out;
+}
+
+std::vector<double> Perceiver::chunk_areas(const Perception& p) {
+  std::vector<double> out;
+  out.reserve(p.chunks.size());
+  const double n = double(std::max<size_t>(1, p.labels.labels.size()));
+  for (const auto& c : p.chunks) out.push_back(double(c.area) / n);
   return out;
 }
 

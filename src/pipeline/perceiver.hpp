@@ -26,6 +26,7 @@ struct Perception {
   // Per window: 0 unassigned (nearest row unassigned, or farther than the model's gate), 1..P.
   scene::LabelGrid labels;
   std::vector<int32_t> blob_ids;      // per window: chunk index or -1
+  std::vector<int64_t> nearest;       // per window: the database row the search found (-1: none)
   std::vector<scene::Chunk> chunks;
   uint64_t distance_computations = 0;
   double features_ms = 0, labels_ms = 0, blobs_ms = 0;
@@ -41,6 +42,8 @@ class Perceiver {
   Perception perceive_features(const features::FrameFeatures& f, const std::string& what) const;
   // The percept names of the chunks (one per blob), for the voting task.
   std::vector<std::string> chunk_percepts(const Perception& p) const;
+  // Per chunk: its windows' share of the frame's windows (wm::VotingImage::areas).
+  static std::vector<double> chunk_areas(const Perception& p);
   const features::Extractor& extractor() const { return extractor_; }
 
  private:

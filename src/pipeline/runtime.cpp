@@ -52,7 +52,8 @@ FrameResult Runtime::process(const cv::Mat& frame, const std::string& source, st
   r.decision = r.vote.target;
   if (options_.learn && label) voter_->feedback(*label);
   if (model_.perceptron || model_.svm) {
-    const auto x = baselines::presence_vector(r.chunk_percepts, model_.percept_names());
+    const wm::VotingImage image{r.chunk_percepts, false, Perceiver::chunk_areas(r.perception)};
+    const auto x = baselines::input_vector(image, model_.percept_names(), model_.baseline_input);
     if (model_.perceptron) r.perceptron = model_.perceptron->predict(x);
     if (model_.svm) r.svm = model_.svm->predict(x);
   }

@@ -15,6 +15,9 @@ namespace wmscene::wm {
 struct VotingImage {
   std::vector<std::string> percepts;
   bool target = false;
+  // Per chunk (parallel to percepts): its windows' share of the frame's windows, for the
+  // baselines' area code (baselines::input_vector); empty where only presence is known.
+  std::vector<double> areas;
 };
 
 // The reliable mode's replay: passes over the training trials (VotingOptions::set_mode; 20
