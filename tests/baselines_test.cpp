@@ -111,6 +111,14 @@ TEST(Baselines, AreaAndPresenceCodesByHand) {
   EXPECT_EQ(baselines::input_vector(img, vocab, "presence"), (std::vector<double>{1, 0, 1}));
   EXPECT_EQ(baselines::input_vector(img, vocab, "area"), (std::vector<double>{0.125, 0, 0.75}));
   EXPECT_THROW(baselines::input_vector(img, vocab, "counts"), util::InputError);
+  // tfidf: area x idf = (0.125 * 2, 0, 0.75 * 1), L2-normalised.
+  const std::vector<double> t = baselines::input_vector(img, vocab, "tfidf", {2.0, 5.0, 1.0});
+  const double norm = std::sqrt(0.25 * 0.25 + 0.75 * 0.75);
+  ASSERT_EQ(t.size(), 3u);
+  EXPECT_NEAR(t[0], 0.25 / norm, 1e-15);
+  EXPECT_EQ(t[1], 0.0);
+  EXPECT_NEAR(t[2], 0.75 / norm, 1e-15);
+  EXPECT_THROW(baselines::input_vector(img, vocab, "tfidf"), util::InputError);  // no idf
   const wm::VotingImage no_areas{{"a"}, false, {}};
   EXPECT_EQ(baselines::input_vector(no_areas, vocab, "presence"), (std::vector<double>{1, 0, 0}));
   EXPECT_THROW(baselines::input_vector(no_areas, vocab, "area"), util::InputError);

@@ -98,6 +98,11 @@ TEST(PerceiverDocumentFrequency, UbiquitousPerceptsLabelButGiveNoChunk) {
   EXPECT_DOUBLE_EQ(m.document_frequency(1), 0.5);
   EXPECT_DOUBLE_EQ(m.document_frequency(2), 1.0);
   EXPECT_DOUBLE_EQ(m.document_frequency(0), 0.0);
+  const std::vector<double> idf = m.idf_weights();  // log(2 frames / frames with the percept)
+  ASSERT_EQ(idf.size(), 3u);
+  EXPECT_DOUBLE_EQ(idf[0], std::log(2.0));
+  EXPECT_DOUBLE_EQ(idf[1], 0.0);
+  EXPECT_DOUBLE_EQ(idf[2], 0.0);
   std::set<int> all, offered;
   for (const auto& c : pipeline::Perceiver(m, scalar()).perceive_features(train, "train").chunks) all.insert(c.percept);
   EXPECT_EQ(all, (std::set<int>{1, 2, 3}));

@@ -54,14 +54,27 @@ std::vector<double> area_vector(const std::vector<std::string>& blob_percepts, c
 }
 
 void check_input(const std::string& input, const std::string& where) {
-  util::require(input == "presence" || input == "area", where, "must be presence or area, not '" + input + "'");
+  util::require(input == "presence" || input == "area" || input == "tfidf", where,
+                "must be presence, area or tfidf, not '" + input + "'");
 }
 
 std::vector<double> input_vector(const wm::VotingImage& image, const std::vector<std::string>& percepts,
-                                 const std::string& input) {
+                                 const std::string& input, const std::vector<double>& idf) {
   check_input(input, "baseline input");
   if (input == "presence") return presence_vector(image.percepts, percepts);
-  return area_vector(image.percepts, image.areas, percepts);
+  std::vector<double> x = area_vector(image.percepts, image.areas, percepts);
+  if (input == "area") return x;
+  util::require(idf.size() == percepts.size(), "tfidf input",
+                std::to_string(idf.size()) + " idf weights for " + std::to_string(percepts.size()) + " percepts");
+  double norm = 0.0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    util::require(std::isfinite(idf[i]) && idf[i] >= 0.0, "tfidf input", "an idf weight is negative or not finite");
+    x[i] *= idf[i];
+    norm += x[i] * x[i];
+  }
+  if (norm > 0.0)
+    for (double& v : x) v /= std::sqrt(norm);
+  return x;
 }
 
 void PerceptronOptions::Check() const {

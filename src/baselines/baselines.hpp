@@ -19,12 +19,14 @@ std::vector<double> presence_vector(const std::vector<std::string>& blob_percept
 // (docs/results/percepts.md measured that it carries the place where presence does not).
 std::vector<double> area_vector(const std::vector<std::string>& blob_percepts, const std::vector<double>& blob_areas,
                                 const std::vector<std::string>& percepts);
-// The baselines' input code: "presence" (the paper's Experiment 5) or "area".
+// The baselines' input code: "presence" (the paper's Experiment 5), "area" (area_vector) or
+// "tfidf" (area_vector weighted by idf per percept, then L2-normalised: bag-of-words'
+// TF-IDF vector of the frame's percepts).
 void check_input(const std::string& input, const std::string& where);
-// presence_vector or area_vector of an image (InputError when area is asked and the image
-// carries no areas).
+// The code of an image (InputError when area or tfidf is asked and the image carries no areas,
+// or tfidf without one idf weight per percept).
 std::vector<double> input_vector(const wm::VotingImage& image, const std::vector<std::string>& percepts,
-                                 const std::string& input);
+                                 const std::string& input, const std::vector<double>& idf = {});
 
 struct PerceptronOptions {
   double alpha = 0.1;        // learning rate of eqs. 8-9, > 0

@@ -441,6 +441,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
 
     // Classifiers, per target.
     const std::vector<std::string> vocab = m.percept_names();
+    const std::vector<double> idf = m.idf_weights();
     for (size_t t = 0; t < T; ++t) {
       std::vector<wm::VotingImage> imgs;
       for (size_t j : sp.train) {
@@ -454,7 +455,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
         const std::string name = classifier_names[wi];
         for (int s = 0; s < o.wm_seeds; ++s) {
           const uint64_t seed = o.build.seed + uint64_t(s);
-          pipeline::VotingClassifiers c = pipeline::train_voting_classifiers(vocab, imgs, co, seed);
+          pipeline::VotingClassifiers c = pipeline::train_voting_classifiers(vocab, imgs, co, seed, idf);
           if (wi == 0 && s == 0) {
             // The baselines: deterministic, trained once on the first schedule.
             baselines::Perceptron pl = c.perceptron;
@@ -463,14 +464,14 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
             if (learn) {
               const auto sched = wm::voting_schedule(imgs, pipeline::voting_options(vocab, co, seed));
               for (size_t i : sched.train) {
-                xs.push_back(baselines::input_vector(imgs[i], vocab, co.baseline_input));
+                xs.push_back(baselines::input_vector(imgs[i], vocab, co.baseline_input, idf));
                 ys.push_back(imgs[i].target);
               }
             }
             baselines::LinearSvm svm_l = c.svm;
             for (size_t k : sp.test) {
               const Perceived& q = seen.at(test_frames[k].corpus);
-              const auto x = baselines::input_vector({q.chunks, false, q.areas}, vocab, co.baseline_input);
+              const auto x = baselines::input_vector({q.chunks, false, q.areas}, vocab, co.baseline_input, idf);
               const bool truth = test_frames[k].label[t];
               auto& fp = frozen[t]["perceptron"];
               fp.values[0][k] = c.perceptron.output(x);

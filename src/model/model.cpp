@@ -44,6 +44,13 @@ double Model::document_frequency(int label) const {
   return double(percepts[static_cast<size_t>(label) - 1].frames.size()) / double(provenance.files.size());
 }
 
+std::vector<double> Model::idf_weights() const {
+  std::vector<double> w;
+  const double n = double(std::max<size_t>(1, provenance.files.size()));
+  for (const auto& p : percepts) w.push_back(std::log(n / double(std::max<size_t>(1, p.frames.size()))));
+  return w;
+}
+
 bool Model::offered(int label) const { return label > 0 && document_frequency(label) <= assignment.max_df; }
 
 index::SearchTree Model::search_tree() const {

@@ -77,6 +77,9 @@ struct Model {
   std::vector<std::string> percept_names() const;
   // The share of the training frames percept label (1..P) appears in.
   double document_frequency(int label) const;
+  // Per percept (index label - 1): log(training frames / frames it appears in), the inverse
+  // document frequency of the baselines' tfidf code.
+  std::vector<double> idf_weights() const;
   // Whether percept label gives chunks (its document frequency is at most assignment.max_df).
   bool offered(int label) const;
   // The search tree over the database (built from the stored arrays, validated).

@@ -440,7 +440,7 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
 
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
                                            const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
-                                           uint64_t seed) {
+                                           uint64_t seed, const std::vector<double>& idf) {
   const wm::VotingOptions vo = voting_options(percepts, o, seed);
   const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
   VotingClassifiers c{wm::Voter(vo.percepts, vo.wm), baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts)};
@@ -451,7 +451,7 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
     const wm::Vote v = c.voter.vote(img.percepts);
     c.correct_while_training += v.target == img.target;
     c.voter.feedback(img.target);
-    const auto x = baselines::input_vector(img, vo.percepts, o.baseline_input);
+    const auto x = baselines::input_vector(img, vo.percepts, o.baseline_input, idf);
     c.perceptron.train(x, img.target);
     xs.push_back(x);
     ys.push_back(img.target);
@@ -469,7 +469,7 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
 
 void train_classifiers_on(model::Model& m, const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
                           uint64_t seed) {
-  VotingClassifiers c = train_voting_classifiers(m.percept_names(), images, o, seed);
+  VotingClassifiers c = train_voting_classifiers(m.percept_names(), images, o, seed, m.idf_weights());
   util::log().info("classifiers trained on {} trials over {} images (WM correct while training: {})",
                    o.train_trials, images.size(), c.correct_while_training);
   m.voter = std::move(c.voter);

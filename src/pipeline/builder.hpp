@@ -28,7 +28,7 @@ struct ClassifierOptions {
   int train_trials = 80;       // the paper's protocol: alternating target / non-target
   bool separate_start_unit = false;  // the fix flag of docs/wm.md (default off: faithful)
   std::string wm_mode = "faithful";  // faithful (the paper, WMtk) | reliable (docs/wm.md: its flags and replay)
-  std::string baseline_input = "presence";  // perceptron / SVM input: presence (the paper) | area (percept histogram)
+  std::string baseline_input = "presence";  // perceptron / SVM input: presence (the paper) | area | tfidf
   bool enabled() const { return !labels_csv.empty(); }
   void Check() const;
 };
@@ -117,9 +117,11 @@ struct VotingClassifiers {
   baselines::LinearSvm svm;
   int correct_while_training = 0;  // the WM's votes during the training trials
 };
+// idf: per vocabulary percept, for the baselines' tfidf code (Model::idf_weights).
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
                                            const std::vector<wm::VotingImage>& images,
-                                           const ClassifierOptions& options, uint64_t seed);
+                                           const ClassifierOptions& options, uint64_t seed,
+                                           const std::vector<double>& idf = {});
 // The voting options of options (capacity, alpha, epsilon, init, fix flag, trials, seed) over
 // the vocabulary percepts: what train_voting_classifiers uses.
 wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const ClassifierOptions& options,
