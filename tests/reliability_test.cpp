@@ -462,6 +462,9 @@ TEST_F(Reliability, ClassifierVocabulariesMustMatchThePerceptTable) {
     h5::write(g.id(), "weights", w);
   }
   refused(path("cls-svm.h5"), {"cls-svm.h5", ":/classifiers/svm:percepts", "the table has"});
+  // The SVM's names are checked, not only their count.
+  refused(edited("cls-svm-name.h5", "classifiers/svm", "percepts", rename_first),
+          {"cls-svm-name.h5", ":/classifiers/svm:percepts", "percept_renamed"});
   refused(edited("cls-wm.h5", "classifiers/wm", "percepts", rename_first), {"cls-wm.h5", ":/classifiers/wm", "percept_renamed"});
   refused(edited("cls-names.h5", "percepts", "name", [](std::vector<std::string>& v) { v.at(1) = v.at(0); }),
           {"cls-names.h5", ":/percepts:name", "names two percepts"});

@@ -76,6 +76,7 @@ class LinearSvm {
   bool predict(const std::vector<double>& x) const { return decision(x) > 0; }
   const std::vector<double>& weights() const { return w_; }
   double bias() const { return b_; }
+  const std::vector<std::string>& percepts() const { return percepts_; }
   void save(hid_t group) const;
   static LinearSvm load(hid_t group, const std::string& where);
   void write(util::wire::Writer& w) const;  // as Perceptron::write / read

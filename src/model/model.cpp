@@ -497,10 +497,7 @@ void validate_model(const Model& m, const std::string& where) {
                                                : "entry " + std::to_string(i) + " is '" + v[i] + "', the table's is '" + names[i] + "'"));
   };
   if (m.perceptron) same_vocabulary(m.perceptron->percepts(), ":/classifiers/perceptron");
-  // (LinearSvm does not expose its names; its weights are one per percept of its vocabulary.)
-  if (m.svm && m.svm->weights().size() != names.size())
-    throw InputError(where + ":/classifiers/svm:percepts: " + std::to_string(m.svm->weights().size()) +
-                     " percepts, the table has " + std::to_string(names.size()));
+  if (m.svm) same_vocabulary(m.svm->percepts(), ":/classifiers/svm");
   baselines::check_input(m.baseline_input, where + ":/classifiers: attribute 'baseline_input'");
 }
 

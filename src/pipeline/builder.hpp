@@ -28,7 +28,9 @@ struct ClassifierOptions {
   int train_trials = 80;       // the paper's protocol: alternating target / non-target
   bool separate_start_unit = false;  // the fix flag of docs/wm.md (default off: faithful)
   std::string wm_mode = "faithful";  // faithful (the paper, WMtk) | reliable (docs/wm.md: its flags and replay)
-  std::string baseline_input = "presence";  // perceptron / SVM input: presence (the paper) | area | tfidf
+  // Perceptron / SVM input (baselines::input_vector): tfidf (default: measured better on held-out
+  // real frames, docs/results/percepts.md) | area | presence (the paper's Experiment 5).
+  std::string baseline_input = "tfidf";
   bool enabled() const { return !labels_csv.empty(); }
   void Check() const;
 };

@@ -68,7 +68,7 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
   app.add_flag("--separate-start-unit", c.separate_start_unit, "WM fix flag (docs/wm.md); off = faithful");
   app.add_option("--wm-mode", c.wm_mode, "WM learning: faithful (the paper, default) or reliable (docs/wm.md)");
   app.add_option("--baseline-input", c.baseline_input,
-                 "perceptron / SVM input: presence (the paper, default), area (the frame's percept histogram) or tfidf");
+                 "perceptron / SVM input: tfidf (default: idf-weighted percept areas), area or presence (the paper)");
 }
 
 }  // namespace wmscene::pipeline
