@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
     app.add_option("--device", o.perceive.device, "auto|opencl|opencl:N|scalar");
     app.add_option("--threads", o.perceive.threads, "threads for the window searches");
     app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "smallest blob, in windows");
+    app.add_option("--max-chunks", o.perceive.max_chunks, "offer only the K chunks of largest area x idf (0: every chunk)");
     app.add_option("--connectivity", o.perceive.blobs.connectivity, "4 or 8");
     pipeline::add_chunk_options(app, o.perceive.blobs);
     app.add_option("--on-bad-image", on_bad, "skip or fail (default) on an unreadable image");

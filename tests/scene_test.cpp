@@ -144,3 +144,26 @@ TEST(LabelColour, PerceptsDistinctAndNeverTheUnassignedGrey) {
   for (int a = 1; a <= 21; ++a)
     for (int b = a + 1; b <= 21; ++b) EXPECT_GT(apart(plot::label_colour(a), plot::label_colour(b)), 20.0) << a << " vs " << b;
 }
+
+// keep_top_chunks keeps the k best-scored chunks in their order (ties to the earlier one) and
+// renumbers the blob ids of the windows; the dropped chunks' windows get -1.
+TEST(KeepTopChunks, KeepsTheBestInOrderAndRenumbersBlobIds) {
+  scene::LabelGrid g;
+  g.cols = 4;
+  g.rows = 1;
+  g.labels = {1, 2, 3, 4};
+  std::vector<int32_t> ids;
+  std::vector<scene::Chunk> chunks = scene::find_chunks(g, {}, &ids);
+  ASSERT_EQ(chunks.size(), 4u);
+  scene::keep_top_chunks(chunks, {0.5, 2.0, 0.5, 1.0}, 3, &ids);
+  ASSERT_EQ(chunks.size(), 3u);
+  EXPECT_EQ(chunks[0].percept, 1);  // 0.5, tied with percept 3: the earlier one stays
+  EXPECT_EQ(chunks[1].percept, 2);
+  EXPECT_EQ(chunks[2].percept, 4);
+  EXPECT_EQ(ids, (std::vector<int32_t>{0, 1, -1, 2}));
+  for (size_t i = 0; i < chunks.size(); ++i) EXPECT_EQ(chunks[i].blob, static_cast<int>(i));
+  std::vector<scene::Chunk> same = chunks;
+  scene::keep_top_chunks(same, {1, 1, 1}, 0, nullptr);  // k 0: every chunk
+  EXPECT_EQ(same.size(), 3u);
+  EXPECT_THROW(scene::keep_top_chunks(same, {1.0}, 1, nullptr), util::Error);
+}

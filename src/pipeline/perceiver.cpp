@@ -12,6 +12,7 @@ void PerceiveOptions::Check() const {
   features::DeviceSpec::parse(device);
   blobs.Check();
   util::require(threads >= 1 && threads <= 256, "--threads", "must be in 1..256");
+  util::require(max_chunks >= 0 && max_chunks <= 100000, "--max-chunks", "must be in 0..100000 (0: every chunk)");
 }
 
 Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
@@ -19,6 +20,7 @@ Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
       options_(options),
       extractor_((options.Check(), model.params), features::DeviceSpec::parse(options.device)),
       tree_(model.search_tree()) {
+  idf_ = model.idf_weights();
   offered_.assign(model.percepts.size() + 1, 0);
   for (size_t l = 1; l < offered_.size(); ++l) offered_[l] = model.offered(static_cast<int>(l));
 }
@@ -68,6 +70,11 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
     scene::LabelGrid chunked = p.labels;
     for (auto& l : chunked.labels) l = offered_[static_cast<size_t>(l)] ? l : 0;
     p.chunks = scene::find_chunks(chunked, options_.blobs, &p.blob_ids);
+  }
+  if (options_.max_chunks > 0) {
+    std::vector<double> score;
+    for (const auto& c : p.chunks) score.push_back(double(c.area) * idf_[static_cast<size_t>(c.percept) - 1]);
+    scene::keep_top_chunks(p.chunks, score, options_.max_chunks, &p.blob_ids);
   }
   p.blobs_ms = clock.ms();
   return p;

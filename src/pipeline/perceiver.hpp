@@ -17,6 +17,9 @@ namespace wmscene::pipeline {
 struct PerceiveOptions {
   std::string device = "auto";  // --device auto|opencl|opencl:N|scalar
   scene::BlobOptions blobs;     // connectivity, minimum blob size
+  // > 0: only the max_chunks chunks of largest area x idf (the model's idf of their percept)
+  // are offered: the frame's most distinctive percepts, a chunk set of the paper's size.
+  int max_chunks = 0;
   int threads = 2;              // threads for the window searches
   void Check() const;
 };
@@ -52,6 +55,7 @@ class Perceiver {
   features::Extractor extractor_;
   index::SearchTree tree_;
   std::vector<char> offered_;  // per label 0..P: gives chunks (0 never)
+  std::vector<double> idf_;    // per percept: the model's idf (max_chunks ranking)
 };
 
 }  // namespace wmscene::pipeline

@@ -1,6 +1,7 @@
 #include "scene/blobs.hpp"
 
 #include <algorithm>
+#include <numeric>
 
 #include "util/error.hpp"
 
@@ -88,6 +89,29 @@ std::vector<Chunk> find_chunks(const LabelGrid& g, const BlobOptions& opts, std:
       if (comp[i] >= 0) (*blob_ids)[i] = remap[comp[i]];
   }
   return out;
+}
+
+void keep_top_chunks(std::vector<Chunk>& chunks, const std::vector<double>& score, int k,
+                     std::vector<int32_t>* blob_ids) {
+  if (score.size() != chunks.size()) throw util::Error("keep_top_chunks: one score per chunk is needed");
+  if (k <= 0 || static_cast<size_t>(k) >= chunks.size()) return;
+  std::vector<size_t> order(chunks.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return score[a] > score[b]; });
+  std::vector<char> keep(chunks.size(), 0);
+  for (int i = 0; i < k; ++i) keep[order[static_cast<size_t>(i)]] = 1;
+  std::vector<int32_t> new_id(chunks.size(), -1);
+  std::vector<Chunk> kept;
+  for (size_t i = 0; i < chunks.size(); ++i)
+    if (keep[i]) {
+      new_id[i] = static_cast<int32_t>(kept.size());
+      kept.push_back(chunks[i]);
+      kept.back().blob = new_id[i];
+    }
+  if (blob_ids)
+    for (auto& b : *blob_ids)
+      if (b >= 0) b = static_cast<size_t>(b) < new_id.size() ? new_id[static_cast<size_t>(b)] : -1;
+  chunks = std::move(kept);
 }
 
 }  // namespace wmscene::scene

@@ -38,4 +38,10 @@ struct Chunk {
 std::vector<Chunk> find_chunks(const LabelGrid& grid, const BlobOptions& opts,
                                std::vector<int32_t>* blob_ids = nullptr);
 
+// Keeps the k chunks of highest score (score[i] of chunks[i]; ties to the earlier chunk), in
+// their order, and renumbers blob_ids (when given) to match: a dropped chunk's windows get -1.
+// k <= 0 or k >= chunks keeps every chunk.
+void keep_top_chunks(std::vector<Chunk>& chunks, const std::vector<double>& score, int k,
+                     std::vector<int32_t>* blob_ids = nullptr);
+
 }  // namespace wmscene::scene
