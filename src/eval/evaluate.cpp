@@ -539,6 +539,8 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
         for (size_t j : sp.train) tr.push_back(&desc.at(train_frames[j].corpus));
       }
       peer->train(tr);
+      std::map<size_t, int> position;  // window_nn: corpus index -> position in the split's training list
+      for (size_t j = 0; j < sp.train.size(); ++j) position[train_frames[sp.train[j]].corpus] = static_cast<int>(j);
       for (size_t k : sp.test) {
         std::vector<double> sim;
         if (pname == "percepts_tfidf") {
@@ -546,8 +548,6 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
           q.tokens = seen.at(test_frames[k].corpus).tokens;
           sim = peer->similarities(q);
         } else if (pname == "window_nn") {
-          std::map<size_t, int> position;  // corpus index -> position in the split's training list
-          for (size_t j = 0; j < sp.train.size(); ++j) position[train_frames[sp.train[j]].corpus] = static_cast<int>(j);
           FrameDescriptors q;
           for (size_t f : seen.at(test_frames[k].corpus).nearest_frames) {
             const auto it = position.find(f);
