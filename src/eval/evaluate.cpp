@@ -441,7 +441,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
 
     // Classifiers, per target.
     const std::vector<std::string> vocab = m.percept_names();
-    const std::vector<double> idf = m.idf_weights();
+    const std::vector<double>& idf = perceiver.idf();
     for (size_t t = 0; t < T; ++t) {
       std::vector<wm::VotingImage> imgs;
       for (size_t j : sp.train) {

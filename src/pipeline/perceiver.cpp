@@ -23,6 +23,7 @@ Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
   idf_ = model.idf_weights();
   offered_.assign(model.percepts.size() + 1, 0);
   for (size_t l = 1; l < offered_.size(); ++l) offered_[l] = model.offered(static_cast<int>(l));
+  all_offered_ = std::find(offered_.begin() + 1, offered_.end(), 0) == offered_.end();
 }
 
 Perception Perceiver::perceive(const cv::Mat& frame, const std::string& what) {
@@ -64,7 +65,7 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   for (auto d : dist) p.distance_computations += d;
   p.labels_ms = clock.ms();
   clock.restart();
-  if (std::find(offered_.begin() + 1, offered_.end(), 0) == offered_.end()) {
+  if (all_offered_) {
     p.chunks = scene::find_chunks(p.labels, options_.blobs, &p.blob_ids);
   } else {  // percepts above max_df label windows but give no chunk
     scene::LabelGrid chunked = p.labels;

@@ -48,6 +48,8 @@ class Perceiver {
   // Per chunk: its windows' share of the frame's windows (wm::VotingImage::areas).
   static std::vector<double> chunk_areas(const Perception& p);
   const features::Extractor& extractor() const { return extractor_; }
+  // The model's idf per percept (Model::idf_weights, computed once here).
+  const std::vector<double>& idf() const { return idf_; }
 
  private:
   const model::Model& model_;
@@ -55,6 +57,7 @@ class Perceiver {
   features::Extractor extractor_;
   index::SearchTree tree_;
   std::vector<char> offered_;  // per label 0..P: gives chunks (0 never)
+  bool all_offered_ = true;    // every percept gives chunks (no max_df filter to apply)
   std::vector<double> idf_;    // per percept: the model's idf (max_chunks ranking)
 };
 

@@ -20,7 +20,6 @@ void RuntimeOptions::Check() const {
 Runtime::Runtime(model::Model model, const RuntimeOptions& options) : model_(std::move(model)), options_(options) {
   options_.Check();
   perceiver_ = std::make_unique<Perceiver>(model_, options_.perceive);
-  idf_ = model_.idf_weights();
   device_ = perceiver_->extractor().device_name();
   const bool fresh = !model_.voter || (options_.wm_size > 0 && model_.voter->wm().options().capacity != options_.wm_size);
   if (fresh) {
@@ -54,7 +53,7 @@ FrameResult Runtime::process(const cv::Mat& frame, const std::string& source, st
   if (options_.learn && label) voter_->feedback(*label);
   if (model_.perceptron || model_.svm) {
     const wm::VotingImage image{r.chunk_percepts, false, Perceiver::chunk_areas(r.perception)};
-    const auto x = baselines::input_vector(image, model_.percept_names(), model_.baseline_input, idf_);
+    const auto x = baselines::input_vector(image, model_.percept_names(), model_.baseline_input, perceiver_->idf());
     if (model_.perceptron) r.perceptron = model_.perceptron->predict(x);
     if (model_.svm) r.svm = model_.svm->predict(x);
   }

@@ -58,7 +58,6 @@ class Runtime {
   RuntimeOptions options_;
   std::unique_ptr<Perceiver> perceiver_;
   wm::Voter* voter_ = nullptr;
-  std::vector<double> idf_;  // the model's idf weights (the baselines' tfidf code)
   std::string device_;
   size_t frames_ = 0;
 };
