@@ -19,12 +19,24 @@ class InputError : public Error {
   using Error::Error;
 };
 
+// The work was stopped by SIGINT / SIGTERM (util/signals.hpp) before it finished, e.g. a
+// model load whose reader child was killed on Ctrl-C. main() exits with 128 + signal().
+class Interrupted : public Error {
+ public:
+  Interrupted(const std::string& message, int signal) : Error(message), signal_(signal) {}
+  int signal() const { return signal_; }
+
+ private:
+  int signal_;
+};
+
 // Throws InputError("<what>: <why>") unless cond holds.
 inline void require(bool cond, const std::string& what, const std::string& why) {
   if (!cond) throw InputError(what + ": " + why);
 }
 
-// Maps an exception to the process exit code of DESIGN.md (0 done, 1 failure, 2 bad input).
+// Maps an exception to the process exit code of DESIGN.md (0 done, 1 failure, 2 bad input,
+// 128 + signal for Interrupted).
 int exit_code_for(const std::exception& e);
 
 // Runs body, prints "<program>: error: <message>" on failure and returns the exit code.

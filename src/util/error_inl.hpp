@@ -5,6 +5,7 @@
 namespace wmscene::util {
 
 inline int exit_code_for(const std::exception& e) {
+  if (const auto* i = dynamic_cast<const Interrupted*>(&e)) return 128 + i->signal();
   return dynamic_cast<const InputError*>(&e) != nullptr ? 2 : 1;
 }
 

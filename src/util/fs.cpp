@@ -157,7 +157,19 @@ void make_dirs(const std::string& dir) {
   if (ec) throw Error(dir + ": cannot create folder: " + ec.message());
 }
 
+std::string special_file_kind(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 || S_ISREG(st.st_mode)) return {};
+  if (S_ISFIFO(st.st_mode)) return "a named pipe (FIFO)";
+  if (S_ISDIR(st.st_mode)) return "a folder";
+  if (S_ISSOCK(st.st_mode)) return "a socket";
+  if (S_ISCHR(st.st_mode)) return "a character device";
+  if (S_ISBLK(st.st_mode)) return "a block device";
+  return "not a regular file";
+}
+
 std::string file_fingerprint(const std::string& path) {
+  if (!special_file_kind(path).empty()) return "";  // a FIFO would block, a device never end
   std::ifstream in(path, std::ios::binary);
   if (!in) return "";
   uint64_t h = 1469598103934665603ULL;

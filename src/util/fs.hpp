@@ -60,8 +60,16 @@ void sync_folder(const std::string& dir);
 // Creates a directory and its parents; Error naming the path on failure.
 void make_dirs(const std::string& dir);
 
+// What a path is when it is not a regular file: "a named pipe (FIFO)", "a folder", "a socket",
+// "a character device", "a block device"; "" for a regular file and for a path that does not
+// exist or cannot be examined (the caller's open reports those). Uses stat() (follows
+// symlinks) and never opens the path, so a FIFO cannot block the caller. Readers of files
+// (images, CSVs, models) check this before opening: a FIFO would block open() until a writer
+// appears, a device could be read forever.
+std::string special_file_kind(const std::string& path);
+
 // SHA-256-free content fingerprint (FNV-1a 64 of the bytes) as 16 hex digits; empty string
-// when the file cannot be read.
+// when the file cannot be read or is not a regular file.
 std::string file_fingerprint(const std::string& path);
 
 }  // namespace wmscene::util

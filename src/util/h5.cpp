@@ -3,6 +3,7 @@
 #include <type_traits>
 
 #include "util/error.hpp"
+#include "util/fs.hpp"
 
 namespace wmscene::util::h5 {
 
@@ -126,6 +127,10 @@ std::vector<char> file_image(hid_t file, const std::string& what) {
 
 Handle open_file(const std::string& path) {
   quiet();
+  // A FIFO would block the open below until a writer appears (in the loaders' child: until
+  // the timeout), a device would be read as a file.
+  if (const std::string kind = special_file_kind(path); !kind.empty())
+    throw InputError(path + ": is " + kind + ", not a regular file");
   FILE* probe = std::fopen(path.c_str(), "rb");
   if (probe == nullptr) throw InputError(path + ": cannot open (missing or unreadable)");
   std::fclose(probe);

@@ -4,6 +4,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/mman.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -16,11 +17,25 @@
 #include <cstdint>
 #include <cctype>
 #include <cstring>
+#include <limits>
+#include <mutex>
+#include <new>
 #include <sstream>
 #include <thread>
 
 #include "util/error.hpp"
 #include "util/log.hpp"
+#include "util/signals.hpp"
+
+// Sanitizers reserve terabytes of address space for their shadow memory: RLIMIT_AS would stop
+// them at their start, so the child's address space is not capped in such a build.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define WMSCENE_ISOLATE_NO_AS_CAP 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#define WMSCENE_ISOLATE_NO_AS_CAP 1
+#endif
+#endif
 
 // Present when the process runs under a sanitizer: the death callback a fuzzer installs (it
 // writes the current input as a crash artifact) must not run in the child, whose death the
@@ -68,8 +83,9 @@ class Child {
   }
   void kill() { if (pid_ > 0) ::kill(pid_, SIGKILL); }
   // The wait status once the child has ended; waits at most until deadline, then kills it.
-  // *killed is set when the deadline passed.
-  int reap(Clock::time_point deadline, bool* killed) {
+  // *killed is set when the deadline passed, *stopped when a stop was requested (SIGINT /
+  // SIGTERM, util/signals.hpp): the child is then killed at once.
+  int reap(Clock::time_point deadline, bool* killed, bool* stopped) {
     auto pause = std::chrono::microseconds(50);
     for (;;) {
       int st = 0;
@@ -81,6 +97,11 @@ class Child {
       if (r < 0 && errno != EINTR) {
         pid_ = -1;
         throw Error(std::string("waitpid: ") + std::strerror(errno));
+      }
+      if (stop_requested()) {
+        *stopped = true;
+        kill();
+        return wait_blocking();
       }
       if (Clock::now() >= deadline) {
         *killed = true;
@@ -115,8 +136,40 @@ void write_all(int fd, const char* p, size_t n) {
   }
 }
 
-[[noreturn]] void child_main(int result_fd, int stderr_fd, size_t max_result,
+// The child's address space now (VmSize, /proc/self/statm), 0 when it cannot be read. Read
+// with plain system calls, before anything in the child allocates.
+size_t address_space_bytes() {
+  const int fd = ::open("/proc/self/statm", O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return 0;
+  char buf[64] = {};
+  const ssize_t n = ::read(fd, buf, sizeof buf - 1);
+  ::close(fd);
+  if (n <= 0) return 0;
+  size_t pages = 0;
+  for (ssize_t i = 0; i < n && buf[i] >= '0' && buf[i] <= '9'; ++i) pages = pages * 10 + static_cast<size_t>(buf[i] - '0');
+  return pages * static_cast<size_t>(::sysconf(_SC_PAGESIZE));
+}
+
+void set_limit(int resource, rlim_t cap) {
+  rlimit cur{};
+  if (::getrlimit(resource, &cur) == 0 && cur.rlim_max != RLIM_INFINITY && cur.rlim_max < cap) cap = cur.rlim_max;
+  const rlimit lim{cap, cap};
+  ::setrlimit(resource, &lim);
+}
+
+struct ChildSetup {
+  pid_t parent = 0;
+  size_t max_result = 0;  // the result limit (bytes of payload)
+  size_t memory = 0;      // the address space the child may add (0: none, not capped)
+  std::string what, reader;
+};
+
+[[noreturn]] void child_main(int result_fd, int stderr_fd, const ChildSetup& setup,
                              const std::function<void(const ResultSink&)>& fn) {
+  // Die with the parent (SIGKILL when it ends), and end now if it is already gone (then the
+  // death signal was set too late to fire: this child was adopted by another process).
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (::getppid() != setup.parent) _exit(123);
   ::dup2(stderr_fd, STDERR_FILENO);
   ::close(stderr_fd);
   const int null = ::open("/dev/null", O_RDWR);
@@ -125,15 +178,36 @@ void write_all(int fd, const char* p, size_t n) {
     ::dup2(null, STDOUT_FILENO);
     if (null > STDERR_FILENO) ::close(null);
   }
-  // A crash handler inherited from the parent (a fuzzer's) must not run here either: the child
-  // dies as it would with none, and the parent reports how.
+  // The parent's stop handlers must not run here: a SIGINT or SIGTERM (Ctrl-C reaches the
+  // whole process group) ends the child, unless the parent ignores it (then so does the
+  // child, as a process started with nohup would). A crash handler inherited from the parent (a
+  // fuzzer's) must not run either: the child dies as it would with none, and the parent
+  // reports how (SIGSEGV stays with a sanitizer, whose report the fuzz targets judge). No
+  // signal stays blocked.
+  for (int sig : {SIGINT, SIGTERM}) {
+    struct sigaction now {};
+    if (::sigaction(sig, nullptr, &now) == 0 && !(now.sa_flags & SA_SIGINFO) && now.sa_handler == SIG_IGN) continue;
+    ::signal(sig, SIG_DFL);
+  }
   for (int sig : {SIGABRT, SIGFPE, SIGILL, SIGPIPE, SIGXFSZ}) ::signal(sig, SIG_DFL);
+  sigset_t none;
+  sigemptyset(&none);
+  ::sigprocmask(SIG_SETMASK, &none, nullptr);
   if (__sanitizer_set_death_callback != nullptr) __sanitizer_set_death_callback(nullptr);
+  // No core dump of a crash on a hostile file: RLIMIT_CORE 0, and not dumpable, which holds
+  // also where core_pattern pipes to a helper (the kernel ignores RLIMIT_CORE there).
+  set_limit(RLIMIT_CORE, 0);
+  ::prctl(PR_SET_DUMPABLE, 0);
+  // A runaway reader gets std::bad_alloc (reported below) instead of taking the machine's
+  // memory.
+  if (setup.memory > 0) {
+    const size_t now = address_space_bytes();
+    if (now > 0 && now <= std::numeric_limits<size_t>::max() - setup.memory) set_limit(RLIMIT_AS, rlim_t(now + setup.memory));
+  }
   // The result file cannot grow past the limit (SIGXFSZ kills the child instead): a runaway
   // child cannot fill memory through it.
-  const rlim_t cap = max_result > RLIM_INFINITY - kHeader - 1 ? RLIM_INFINITY : rlim_t(max_result + kHeader);
-  const rlimit fsize{cap, cap};
-  ::setrlimit(RLIMIT_FSIZE, &fsize);
+  const size_t max_result = setup.max_result;
+  set_limit(RLIMIT_FSIZE, max_result > RLIM_INFINITY - kHeader - 1 ? RLIM_INFINITY : rlim_t(max_result + kHeader));
 
   char header[kHeader] = {};
   write_all(result_fd, header, kHeader);  // filled in at the end
@@ -152,6 +226,11 @@ void write_all(int fd, const char* p, size_t n) {
   } catch (const Error& e) {
     status = kError;
     message = e.what();
+  } catch (const std::bad_alloc&) {
+    status = kInputError;
+    message = setup.what + ": " + setup.reader + " ran out of memory" +
+              (setup.memory > 0 ? " (its limit: " + std::to_string(setup.memory) + " bytes above the parent's)" : std::string()) +
+              "; the file is corrupt or hostile";
   } catch (const std::exception& e) {
     status = kOther;
     message = e.what();
@@ -170,6 +249,12 @@ void write_all(int fd, const char* p, size_t n) {
   // Never exit(): no atexit handlers (HDF5's library close, the leak checker), no flush of
   // stdio buffers copied from the parent.
   _exit(0);
+}
+
+std::string stop_name(int sig) {
+  if (sig == SIGINT) return "SIGINT";
+  if (sig == SIGTERM) return "SIGTERM";
+  return "signal " + std::to_string(sig);
 }
 
 // A message from the child as one printable line of bounded length.
@@ -205,6 +290,24 @@ void IsolateOptions::Check() const {
   require(max_result_bytes > 0, "isolate max_result_bytes", "must be > 0");
 }
 
+size_t isolated_result_limit(const std::string& what, const IsolateOptions& o) {
+  struct stat st {};
+  if (::stat(what.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return o.max_result_bytes;
+  const size_t size = static_cast<size_t>(st.st_size);
+  if (o.result_bytes_per_input_byte > 0 && size > (o.max_result_bytes / o.result_bytes_per_input_byte)) return o.max_result_bytes;
+  const size_t tied = size * o.result_bytes_per_input_byte;
+  if (tied > o.max_result_bytes - std::min(o.max_result_bytes, o.result_floor_bytes)) return o.max_result_bytes;
+  return tied + o.result_floor_bytes;
+}
+
+bool isolate_caps_address_space() {
+#ifdef WMSCENE_ISOLATE_NO_AS_CAP
+  return false;
+#else
+  return true;
+#endif
+}
+
 IsolatedResult::IsolatedResult(IsolatedResult&& o) noexcept { *this = std::move(o); }
 IsolatedResult& IsolatedResult::operator=(IsolatedResult&& o) noexcept {
   if (this != &o) {
@@ -234,6 +337,26 @@ IsolatedResult run_isolated(const std::string& what, const std::function<std::st
 IsolatedResult run_isolated_stream(const std::string& what, const std::function<void(const ResultSink&)>& fn,
                                    const IsolateOptions& o) {
   o.Check();
+  // One call at a time: a child forked while another call runs would hold that call's pipe
+  // and result file open (its parent would then wait for both children).
+  static std::mutex one_at_a_time;
+  const std::lock_guard<std::mutex> lock(one_at_a_time);
+  const auto interrupted = [&](int sig) {
+    return Interrupted(what + ": stopped by " + stop_name(sig) + " while " + o.reader + " was reading it", sig);
+  };
+  if (const int sig = stop_signal()) throw interrupted(sig);
+
+  ChildSetup setup;
+  setup.parent = ::getpid();
+  setup.max_result = isolated_result_limit(what, o);
+  setup.what = what;
+  setup.reader = o.reader;
+  if (isolate_caps_address_space()) {
+    const size_t m = setup.max_result;
+    setup.memory = o.max_child_memory_bytes > 0 ? o.max_child_memory_bytes
+                   : m > (std::numeric_limits<size_t>::max() - (size_t(256) << 20)) / 2 ? std::numeric_limits<size_t>::max() / 2
+                                                                                       : 2 * m + (size_t(256) << 20);
+  }
   Fd result(::memfd_create("wmscene-isolated-result", MFD_CLOEXEC));
   if (result.get() < 0) throw Error(what + ": cannot create the result file: " + std::strerror(errno));
   int ep[2];
@@ -245,23 +368,29 @@ IsolatedResult run_isolated_stream(const std::string& what, const std::function<
   if (pid < 0) throw Error(what + ": cannot fork the reader process: " + std::strerror(errno));
   if (pid == 0) {
     ::close(err_r.get());
-    child_main(result.get(), err_w.get(), o.max_result_bytes, fn);
+    child_main(result.get(), err_w.get(), setup, fn);
   }
   Child child(pid);
   err_w.reset();
 
   // Wait for the child to end (its stderr reaches end of file), keeping the start of stderr.
+  // A stop request (SIGINT interrupts the poll; a flag set otherwise is seen within 25 ms)
+  // kills the child at once.
   std::string err;
-  bool timed_out = false;
+  bool timed_out = false, stopped = false;
   char buf[1 << 14];
   while (err_r.get() >= 0) {
+    if (stop_requested()) {
+      stopped = true;
+      break;
+    }
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
     if (left <= 0) {
       timed_out = true;
       break;
     }
     pollfd pfd{err_r.get(), POLLIN, 0};
-    const int r = ::poll(&pfd, 1, static_cast<int>(std::min<long long>(left, 1000)));
+    const int r = ::poll(&pfd, 1, static_cast<int>(std::min<long long>(left, 25)));
     if (r < 0) {
       if (errno == EINTR) continue;
       throw Error(what + ": poll: " + std::strerror(errno));
@@ -276,19 +405,30 @@ IsolatedResult run_isolated_stream(const std::string& what, const std::function<
     if (err.size() < o.max_stderr_bytes)
       err.append(buf, std::min(static_cast<size_t>(got), o.max_stderr_bytes - err.size()));
   }
-  if (timed_out) child.kill();
-  bool killed_late = false;
+  if (timed_out || stopped) child.kill();
+  bool killed_late = false, stopped_late = false;
   // A child that closed its stderr early still has until the deadline (and 1 s at least).
-  const int status = child.reap(timed_out ? Clock::now() : std::max(deadline, Clock::now() + std::chrono::seconds(1)), &killed_late);
+  const int status = child.reap(timed_out || stopped ? Clock::now() : std::max(deadline, Clock::now() + std::chrono::seconds(1)),
+                                &killed_late, &stopped_late);
   err_r.reset();
+  // A stop wins over whatever the child did: Ctrl-C reaches the child too, which then dies of
+  // SIGINT, and that is no crash on the file.
+  const bool died_of_stop = WIFSIGNALED(status) && (WTERMSIG(status) == SIGINT || WTERMSIG(status) == SIGTERM);
+  if (const int sig = stop_signal(); sig != 0 && (stopped || stopped_late || died_of_stop)) throw interrupted(sig);
 
   if (o.child_stderr != nullptr) *o.child_stderr = err;
   const std::string said = first_line(err);
   if (!said.empty()) log().debug("{}: {} wrote to stderr: {}", what, o.reader, said);
 
   const std::string hostile = "; the file is corrupt or hostile";
-  const std::string too_large = what + ": " + o.reader + "'s result is larger than the limit of " +
-                                std::to_string(o.max_result_bytes) + " bytes";
+  std::string too_large = what + ": " + o.reader + "'s result is larger than the limit of " +
+                          std::to_string(setup.max_result) + " bytes";
+  if (setup.max_result != o.max_result_bytes) {
+    struct stat in {};
+    if (::stat(what.c_str(), &in) == 0)
+      too_large += " (" + std::to_string(o.result_bytes_per_input_byte) + " x the file's " + std::to_string(in.st_size) +
+                   " bytes + " + std::to_string(o.result_floor_bytes) + ")";
+  }
   if (timed_out || killed_late)
     throw InputError(what + ": " + o.reader + " timed out after " + seconds_text(o.timeout_s) + " s" + hostile);
   if (WIFSIGNALED(status)) {
@@ -296,7 +436,7 @@ IsolatedResult run_isolated_stream(const std::string& what, const std::function<
     if (sig == SIGXFSZ) throw InputError(too_large);
     const char* name = ::strsignal(sig);
     throw InputError(what + ": " + o.reader + " crashed on this file: signal " + std::to_string(sig) +
-                     " (" + (name ? name : "?") + ")" + hostile);
+                     " (" + (name ? name : "?") + (WCOREDUMP(status) ? ", core dumped" : "") + ")" + hostile);
   }
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
     throw InputError(what + ": " + o.reader + " crashed on this file: exit status " +
@@ -308,7 +448,7 @@ IsolatedResult run_isolated_stream(const std::string& what, const std::function<
   if (size < kHeader)
     throw InputError(what + ": " + o.reader + "'s result is truncated (" + std::to_string(size) + " of at least " +
                      std::to_string(kHeader) + " bytes)" + hostile);
-  if (size - kHeader > o.max_result_bytes) throw InputError(too_large);
+  if (size - kHeader > setup.max_result) throw InputError(too_large);
   IsolatedResult out;
   out.map_ = ::mmap(nullptr, static_cast<size_t>(size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, result.get(), 0);
   if (out.map_ == MAP_FAILED) {

@@ -19,6 +19,7 @@ void install_stop_handlers() {
 }
 
 int stop_signal() { return g_signal; }
+void clear_stop() { g_signal = 0; }
 int stop_exit_code() { return g_signal ? 128 + g_signal : 0; }
 
 }  // namespace wmscene::util

@@ -9,6 +9,8 @@ void install_stop_handlers();
 // The signal received (SIGINT or SIGTERM), 0 when none.
 int stop_signal();
 inline bool stop_requested() { return stop_signal() != 0; }
+// Forgets the signal received (a test, or a program that handled the stop and goes on).
+void clear_stop();
 // 128 + signal (130 for SIGINT, 143 for SIGTERM), for main()'s exit code.
 int stop_exit_code();
 
