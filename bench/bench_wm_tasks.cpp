@@ -25,12 +25,14 @@
 // value, default 0) and optimistic_init (default 1 - init_spread), off = the faithful 0.25;
 // epsilon_decay (epsilon = value, default 0.3, halflife --halflife; off = epsilon 0); traces
 // (lambda = value, default 0.9); replay (train_passes = value, default the reliable mode's);
+// test_prior (the weights re-expressed with this prior after training, default 0.5);
 // and the settings alpha=value and epsilon=value (constant exploration).
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <sstream>
@@ -190,6 +192,8 @@ void apply_mode(const std::string& spec, wm::VotingOptions& o, double halflife) 
       o.wm.lambda = on ? (has ? number(val, tok) : 0.9) : 0.0;
     } else if (tok == "replay") {
       o.train_passes = on ? (has ? int(number(val, tok)) : wm::kReliableTrainPasses) : 1;
+    } else if (tok == "test_prior") {
+      o.test_prior = on ? (has ? number(val, tok) : 0.5) : std::numeric_limits<double>::quiet_NaN();
     } else if (tok == "epsilon") {
       if (!has) throw util::InputError("--modes: epsilon needs a value (+epsilon=0.05)");
       o.wm.epsilon = number(val, tok);

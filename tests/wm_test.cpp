@@ -735,7 +735,7 @@ TEST(WmLearning, ReplayPresentsTheTrainingTrialsAgain) {
 }
 
 // The pruned search stays exact on the states the reliable mode leaves (optimistic initial
-// weights near the top, learned ones below and at 1).
+// weights near the top, learned ones below and at 1), also after a test prior's rebase.
 TEST(WmLearning, PrunedSearchMatchesThePlainEnumerationInTheReliableMode) {
   for (uint64_t dense_limit : {uint64_t(1) << 21, uint64_t(10)}) {
     Options o;
@@ -748,6 +748,7 @@ TEST(WmLearning, PrunedSearchMatchesThePlainEnumerationInTheReliableMode) {
       const int k = 1 + int(rng.below(7));
       for (int i = 0; i < k; ++i) c.push_back(Chunk::one_hot("c", 8, int(rng.below(8))));
       m.start_episode({1.0});
+      if (e == 150) m.rebase_prior(0.5);  // and after the test prior's rebase (bounds rebuilt)
       ASSERT_EQ(m.greedy_choice(c, false), m.greedy_choice(c, true)) << e;
       m.tick(c);
       m.set_reward(rng.bernoulli(0.6) ? 1.0 : -1.0);
@@ -926,4 +927,164 @@ TEST(WmLearning, ReliableReachesTheGoalOnGroundTruthLikeSets) {
     o.wm.capacity = 1; o.wm.alpha = 0.1; o.wm.seed = seed; o.seed = seed;
     EXPECT_LE(wm::run_voting_experiment(ground_truth_like(4, seed), o).test_total, 4200) << seed;
   }
+}
+
+// Area levels: the cuts are the lower quantiles of each percept's chunk areas (hand-computed),
+// a chunk's type is its percept and level, and a task that only the areas tell apart (both
+// images hold A and B; the target's A is large) is learnt with levels and not without them.
+TEST(WmAreaLevels, CutsAreTheQuantilesOfEachPerceptsAreas) {
+  const std::vector<wm::VotingImage> im = {{{"A", "B"}, true, {0.1, 0.9}}, {{"A"}, false, {0.2}},
+                                           {{"A", "A"}, true, {0.3, 0.4}}, {{"A", "B"}, false, {0.5, 0.8}},
+                                           {{"A"}, true, {0.6}}};
+  const auto a = wm::area_levels(im, {"A", "B", "C"}, 3);
+  ASSERT_EQ(a.cuts.size(), 3u);
+  // A: 0.1 0.2 0.3 0.4 0.5 0.6, cuts at ranks 6/3 = 2 and 12/3 = 4; B: 0.8 0.9, ranks 0 and 1.
+  EXPECT_EQ(a.cuts[0], (std::vector<double>{0.3, 0.5}));
+  EXPECT_EQ(a.cuts[1], (std::vector<double>{0.8, 0.9}));
+  EXPECT_EQ(a.cuts[2], (std::vector<double>{0.0, 0.0}));  // no chunk: every cut 0
+  EXPECT_EQ(a.level(0, 0.25), 0);
+  EXPECT_EQ(a.level(0, 0.3), 1);  // a cut belongs to the level above it
+  EXPECT_EQ(a.level(0, 0.49), 1);
+  EXPECT_EQ(a.level(0, 0.55), 2);
+  EXPECT_EQ(a.level(2, 0.01), 2);
+  EXPECT_EQ(wm::area_levels(im, {"A", "B"}, 1).cuts.size(), 0u);
+  EXPECT_THROW(wm::area_levels({{{"A"}, true, {}}}, {"A"}, 2), util::InputError);  // no areas
+  EXPECT_THROW(wm::area_levels(im, {"A"}, 0), util::InputError);
+  wm::AreaLevels bad{2, {{0.5}, {0.2, 0.3}}};
+  EXPECT_THROW(bad.Check(2, "x"), util::InputError);  // a row of the wrong length
+  bad.cuts = {{0.5}};
+  EXPECT_THROW(bad.Check(2, "x"), util::InputError);  // a row missing
+}
+
+TEST(WmAreaLevels, OnlyLevelsTellALargeLandmarkFromASmallOne) {
+  // Target images hold a large A, non-target images a small A; both hold B.
+  std::vector<wm::VotingImage> im;
+  util::Rng rng(3);
+  for (int i = 0; i < 20; ++i) {
+    const bool t = i % 2 == 0;
+    im.push_back({{"A", "B"}, t, {t ? 0.3 + 0.1 * rng.uniform() : 0.05 + 0.1 * rng.uniform(), 0.5}});
+  }
+  for (int levels : {1, 2}) {
+    int worst = 5000, best = 0;
+    for (uint64_t seed = 1; seed <= 5; ++seed) {
+      wm::VotingOptions o;
+      o.set_mode(wm::Mode::kReliable);
+      o.wm.capacity = 2; o.wm.alpha = 0.1; o.wm.seed = seed; o.seed = seed;
+      o.area_levels = levels; o.test_trials = 500;
+      const int got = wm::run_voting_experiment(im, o).test_total;
+      worst = std::min(worst, got);
+      best = std::max(best, got);
+    }
+    if (levels == 1) EXPECT_LE(best, 300) << "without levels the two classes look the same";
+    else EXPECT_EQ(worst, 500) << "with two levels the large A tells the target";
+  }
+  // The voter names the level in the chunk type and needs the areas.
+  Options o;
+  o.capacity = 1; o.alpha = 0.1;
+  wm::Voter v({"A", "B"}, o, 1.0, wm::area_levels(im, {"A", "B"}, 2));
+  EXPECT_EQ(v.wm().options().chunk_size, 8);
+  EXPECT_EQ(v.wm().feature_names(),
+            (std::vector<std::string>{"A@0_L", "A@0_NL", "A@1_L", "A@1_NL", "B@0_L", "B@0_NL", "B@1_L", "B@1_NL"}));
+  EXPECT_THROW(v.vote({"A", "B"}), util::InputError);
+  // With the content {A@1_L} valued above every other, it is the one chosen.
+  for (uint64_t g = 0; g < v.wm().num_weights(); ++g) v.wm().set_weight(g, -1.0);
+  v.wm().set_weight(v.wm().conj_offset() + v.wm().conj_unit({2}), 5.0);
+  const auto vote = v.vote({"A"}, {0.9});
+  ASSERT_EQ(vote.selected.size(), 1u);
+  EXPECT_EQ(vote.selected[0].substr(0, 3), "A@1");
+}
+
+// A voter with levels keeps them through HDF5 and the wire, and votes the same afterwards;
+// hostile cuts are refused by name.
+TEST(WmAreaLevels, LevelsSurviveSaveAndLoad) {
+  Options o;
+  o.capacity = 2; o.alpha = 0.1;
+  wm::Voter v({"A", "B"}, o, 1.0, wm::AreaLevels{3, {{0.1, 0.2}, {0.3, 0.6}}});
+  for (int i = 0; i < 30; ++i) {
+    v.vote({"A", "B"}, {0.05 * (i % 6), 0.1 * (i % 7)});
+    v.feedback(i % 3 == 0);
+  }
+  v.flush();
+  const std::string path = tmp_path("levels");
+  {
+    auto f = util::h5::create_file(path);
+    auto g = util::h5::create_group(f.id(), "voter");
+    v.save(g.id());
+  }
+  auto same = [&](wm::Voter l) {
+    EXPECT_EQ(l.area_levels().levels, 3);
+    EXPECT_EQ(l.area_levels().cuts, v.area_levels().cuts);
+    for (int i = 0; i < 7; ++i) {
+      const std::vector<double> a = {0.04 * i, 0.11 * i};
+      EXPECT_EQ(wm::Voter(l).vote({"A", "B"}, a).selected, wm::Voter(v).vote({"A", "B"}, a).selected) << i;
+    }
+  };
+  {
+    auto f = util::h5::open_file(path);
+    auto g = util::h5::open_group(f.id(), "voter", "voter");
+    same(wm::Voter::load(g.id(), "voter"));
+  }
+  util::wire::Writer w("voter");
+  v.write(w);
+  const std::string bytes = w.take();
+  util::wire::Reader r(bytes, "voter", "voter.bin");
+  same(wm::Voter::read(r, "voter.bin"));
+  r.finish();
+  {  // Descending cuts are refused, naming them.
+    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
+    H5Ldelete(g, "area_cuts", H5P_DEFAULT);
+    util::h5::write(g, "area_cuts", std::vector<double>{0.5, 0.1, 0.3, 0.6}, {2, 2});
+    H5Gclose(g);
+    H5Fclose(f);
+    auto ff = util::h5::open_file(path);
+    auto gg = util::h5::open_group(ff.id(), "voter", "voter");
+    try {
+      wm::Voter::load(gg.id(), "voter");
+      ADD_FAILURE() << "loaded descending cuts";
+    } catch (const util::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("area cuts"), std::string::npos) << e.what();
+    }
+  }
+  std::remove(path.c_str());
+}
+
+// The test prior: a content chosen twice with rewards 1, 1 from w0 = 1 (reliable, spread 0:
+// ties go to the empty content) holds a running mean with k = 1/alpha - 1 = 9 pseudo-visits
+// at w0; re-expressed with the prior 0.5 it is (9 * 0.5 + 2) / 11; a content never chosen
+// becomes 0.5. Dense and sparse stores agree, and the rebased memory keeps learning as one
+// that started at 0.5.
+TEST(WmLearning, TestPriorReexpressesTheRunningMeans) {
+  for (uint64_t dense_limit : {uint64_t(1) << 21, uint64_t(1)}) {
+    Options o;
+    o.set_mode(wm::Mode::kReliable);
+    o.capacity = 1; o.chunk_size = 2; o.state_size = 1; o.alpha = 0.1; o.init_spread = 0.0;
+    o.init_mean = 1.0; o.dense_limit = dense_limit;
+    WorkingMemory m(o);
+    const std::vector<Chunk> c = {Chunk::one_hot("a", 2, 0)};
+    const uint64_t empty = m.conj_offset() + m.conj_unit({2}), a = m.conj_offset() + m.conj_unit({0});
+    for (int e = 0; e < 2; ++e) {
+      m.start_episode({1.0});
+      ASSERT_TRUE(m.tick(c).chosen.empty()) << "ties go to the empty content";
+      m.set_reward(1.0);
+    }
+    m.end_episode();
+    ASSERT_EQ(m.visits(empty), 2u);
+    EXPECT_NEAR(m.weight(empty), 1.0, 1e-12);
+    m.rebase_prior(0.5);
+    EXPECT_NEAR(m.weight(empty), 6.5 / 11.0, 1e-12) << dense_limit;
+    EXPECT_NEAR(m.weight(a), 0.5, 1e-12);
+    EXPECT_EQ(m.options().init_mean, 0.5);
+    // The next choice: the empty content (0.59) over the untried one (0.5); a reward 0 then
+    // gives (4.5 + 2) / 12.
+    m.start_episode({1.0});
+    EXPECT_TRUE(m.tick(c).chosen.empty());
+    m.set_reward(0.0);
+    m.end_episode();
+    EXPECT_NEAR(m.weight(empty), 6.5 / 12.0, 1e-12);
+  }
+  Options f;  // faithful: no visit counts, refused by name
+  f.capacity = 1; f.chunk_size = 2; f.state_size = 1;
+  WorkingMemory m(f);
+  EXPECT_THROW(m.rebase_prior(0.5), util::InputError);
 }

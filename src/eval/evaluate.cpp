@@ -498,7 +498,8 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
           frozen_voter.wm().set_epsilon(0.0);
           for (size_t k : sp.test) {
             util::Stopwatch vclock;
-            const wm::Vote v = frozen_voter.vote(seen.at(test_frames[k].corpus).chunks);
+            const wm::Vote v = frozen_voter.vote(seen.at(test_frames[k].corpus).chunks,
+                                                    seen.at(test_frames[k].corpus).areas);
             if (s == 0 && t == 0) vote_ms[wi][k] = vclock.ms();
             frozen[t][name].decisions[size_t(s)][k] = v.target;
             frozen[t][name].values[size_t(s)][k] = vote_value(v);
@@ -506,7 +507,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
           if (learn) {
             wm::Voter lv = c.voter;
             for (size_t k : sp.test) {
-              const wm::Vote v = lv.vote(seen.at(test_frames[k].corpus).chunks);
+              const wm::Vote v = lv.vote(seen.at(test_frames[k].corpus).chunks, seen.at(test_frames[k].corpus).areas);
               online[t][name].decisions[size_t(s)][k] = v.target;
               online[t][name].values[size_t(s)][k] = vote_value(v);
               lv.feedback(test_frames[k].label[t]);
@@ -598,13 +599,17 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
         if (o.build.cluster.join == "gate") s << " unassigned " << o.build.cluster.unassigned;
         if (o.build.cluster.epsilon > 0) s << " epsilon " << o.build.cluster.epsilon;
       }
-      if (o.build.max_df < 1.0) s << ", max df " << o.build.max_df;
       else s << " K " << o.build.cluster.clusters;
+      if (o.build.max_df < 1.0) s << ", max df " << o.build.max_df;
       if (o.build.core_k > 0) s << ", core k " << o.build.core_k;
     }
     s << "; WM " << o.classifier.wm_mode << " alpha " << o.classifier.alpha << " epsilon " << o.classifier.epsilon << " init " << o.classifier.init_mean
       << " trials " << o.classifier.train_trials << (o.classifier.separate_start_unit ? " separate start unit" : "")
-      << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
+      << (o.classifier.wm_area_levels > 1 ? " area levels " + std::to_string(o.classifier.wm_area_levels) : "")
+      ;
+    if (!std::isnan(o.classifier.wm_test_prior)) s << " test prior " << o.classifier.wm_test_prior;
+    s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
+    if (o.build.perceive.max_chunks > 0) s << ", max chunks " << o.build.perceive.max_chunks;
     if (o.build.perceive.blobs.merge_percepts) s << ", chunks percepts";
     if (o.build.perceive.blobs.min_blob_size > 1) s << ", min blob " << o.build.perceive.blobs.min_blob_size;
     res.settings = s.str();

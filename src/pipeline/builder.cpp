@@ -1,6 +1,7 @@
 #include "pipeline/builder.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -37,6 +38,9 @@ void ClassifierOptions::Check() const {
   util::require(train_trials >= 2 && train_trials <= 1000000, "--train-trials", "must be in 2..1000000");
   wm::mode_from_string(wm_mode, "--wm-mode");
   baselines::check_input(baseline_input, "--baseline-input");
+  util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
+  util::require(std::isnan(wm_test_prior) || (std::isfinite(wm_test_prior) && wm_mode == "reliable"),
+                "--wm-test-prior", "must be finite and needs --wm-mode reliable");
 }
 
 void BuildOptions::Check() const {
@@ -435,6 +439,8 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.train_trials = o.train_trials;
   vo.seed = seed;
   vo.percepts = percepts;
+  vo.area_levels = o.wm_area_levels;
+  if (!std::isnan(o.wm_test_prior)) vo.test_prior = o.wm_test_prior;
   return vo;
 }
 
@@ -443,12 +449,13 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
                                            uint64_t seed, const std::vector<double>& idf) {
   const wm::VotingOptions vo = voting_options(percepts, o, seed);
   const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
-  VotingClassifiers c{wm::Voter(vo.percepts, vo.wm), baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts)};
+  VotingClassifiers c{wm::Voter(vo.percepts, vo.wm, vo.state_value, wm::area_levels(images, vo.percepts, vo.area_levels)),
+                       baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts)};
   std::vector<std::vector<double>> xs;
   std::vector<bool> ys;
   for (size_t i : schedule.train) {
     const auto& img = images[i];
-    const wm::Vote v = c.voter.vote(img.percepts);
+    const wm::Vote v = c.voter.vote(img.percepts, img.areas);
     c.correct_while_training += v.target == img.target;
     c.voter.feedback(img.target);
     const auto x = baselines::input_vector(img, vo.percepts, o.baseline_input, idf);
@@ -459,10 +466,11 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   // Replay (the reliable mode): the WM sees the training trials again; the baselines once.
   for (int pass = 1; pass < vo.train_passes; ++pass)
     for (size_t i : schedule.train) {
-      c.voter.vote(images[i].percepts);
+      c.voter.vote(images[i].percepts, images[i].areas);
       c.voter.feedback(images[i].target);
     }
   c.voter.flush();
+  if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);
   c.svm.train(xs, ys);
   return c;
 }

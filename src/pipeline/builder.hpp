@@ -3,6 +3,7 @@
 // -> one HDF5 model, written atomically.
 #pragma once
 #include <array>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,11 @@ struct ClassifierOptions {
   // Perceptron / SVM input (baselines::input_vector): tfidf (default: measured better on held-out
   // real frames, docs/results/percepts.md) | area | presence (the paper's Experiment 5).
   std::string baseline_input = "tfidf";
+  // > 1: the WM's chunk types are percept x area level (wm::AreaLevels: quantiles of each
+  // percept's chunk areas over the training images); 1 = the paper's percept types.
+  int wm_area_levels = 1;
+  // The WM's test prior (wm::VotingOptions::test_prior; needs --wm-mode reliable). NaN: off.
+  double wm_test_prior = std::numeric_limits<double>::quiet_NaN();
   bool enabled() const { return !labels_csv.empty(); }
   void Check() const;
 };

@@ -69,6 +69,10 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
   app.add_option("--train-trials", c.train_trials, "training trials, alternating target / non-target");
   app.add_flag("--separate-start-unit", c.separate_start_unit, "WM fix flag (docs/wm.md); off = faithful");
   app.add_option("--wm-mode", c.wm_mode, "WM learning: faithful (the paper, default) or reliable (docs/wm.md)");
+  app.add_option("--wm-area-levels", c.wm_area_levels,
+                 "WM chunk types: percept x this many area levels (quantiles of the training chunks' areas); 1 = the paper");
+  app.add_option("--wm-test-prior", c.wm_test_prior,
+                 "WM: after training, contents re-expressed with this prior instead of the optimistic start (needs --wm-mode reliable)");
   app.add_option("--baseline-input", c.baseline_input,
                  "perceptron / SVM input: tfidf (default: idf-weighted percept areas), area or presence (the paper)");
 }

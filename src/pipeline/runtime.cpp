@@ -48,7 +48,7 @@ FrameResult Runtime::process(const cv::Mat& frame, const std::string& source, st
   r.perception = perceiver_->perceive(frame, source);
   r.chunk_percepts = perceiver_->chunk_percepts(r.perception);
   util::Stopwatch vote;
-  r.vote = voter_->vote(r.chunk_percepts);
+  r.vote = voter_->vote(r.chunk_percepts, Perceiver::chunk_areas(r.perception));
   r.decision = r.vote.target;
   if (options_.learn && label) voter_->feedback(*label);
   if (model_.perceptron || model_.svm) {

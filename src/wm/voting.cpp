@@ -19,11 +19,59 @@ void VotingOptions::Check() const {
   util::require(test_epsilon <= 1, "voting.test_epsilon", "must be <= 1 (< 0 = wm.epsilon)");
   util::require(std::isfinite(state_value), "voting.state_value", "must be finite");
   util::require(train_passes >= 1, "voting.train_passes", "must be at least 1");
+  util::require(area_levels >= 1 && area_levels <= 64, "voting.area_levels", "must be 1..64");
+  util::require(std::isnan(test_prior) || (std::isfinite(test_prior) && wm.visit_decay), "voting.test_prior",
+                "must be finite and needs visit_decay (NaN: off)");
 }
 
 void VotingOptions::set_mode(Mode m) {
   wm.set_mode(m);
   train_passes = m == Mode::kReliable ? kReliableTrainPasses : 1;
+}
+
+int AreaLevels::level(size_t p, double area) const {
+  if (levels <= 1) return 0;
+  const auto& c = cuts[p];
+  return static_cast<int>(std::upper_bound(c.begin(), c.end(), area) - c.begin());
+}
+
+void AreaLevels::Check(size_t k, const std::string& where) const {
+  util::require(levels >= 1 && levels <= 64, where + " area levels", "must be 1..64");
+  util::require(cuts.size() == (levels == 1 ? 0 : k), where + " area cuts",
+                "has " + std::to_string(cuts.size()) + " rows for " + std::to_string(k) + " percepts");
+  for (auto& c : cuts) {
+    util::require(c.size() == size_t(levels - 1), where + " area cuts",
+                  "need " + std::to_string(levels - 1) + " a percept");
+    for (size_t j = 0; j < c.size(); ++j)
+      util::require(std::isfinite(c[j]) && (j == 0 || c[j - 1] <= c[j]), where + " area cuts",
+                    "must be finite and ascending");
+  }
+}
+
+AreaLevels area_levels(const std::vector<VotingImage>& images, const std::vector<std::string>& vocab,
+                       int q) {
+  AreaLevels a;
+  a.levels = q;
+  util::require(q >= 1 && q <= 64, "area levels", "must be 1..64");
+  if (q == 1) return a;
+  std::vector<std::vector<double>> areas(vocab.size());
+  for (auto& im : images) {
+    util::require(im.areas.size() == im.percepts.size(), "area levels",
+                  "every image needs one area per chunk");
+    for (size_t b = 0; b < im.percepts.size(); ++b) {
+      auto it = std::find(vocab.begin(), vocab.end(), im.percepts[b]);
+      if (it != vocab.end()) areas[size_t(it - vocab.begin())].push_back(im.areas[b]);
+    }
+  }
+  for (auto& v : areas) {
+    std::sort(v.begin(), v.end());
+    std::vector<double> c;
+    for (int j = 1; j < q; ++j)
+      // The lower quantile (nearest rank), so equal areas share a level.
+      c.push_back(v.empty() ? 0.0 : v[std::min(v.size() - 1, size_t(j) * v.size() / size_t(q))]);
+    a.cuts.push_back(std::move(c));
+  }
+  return a;
 }
 
 std::vector<std::string> percept_vocabulary(const std::vector<VotingImage>& images) {
@@ -62,31 +110,41 @@ std::vector<double> sliding_mean(const std::vector<uint8_t>& correct, int window
 
 // ---------------------------------------------------------------------------------------------
 namespace {
-Options task_options(Options wm, size_t k) {
+Options task_options(Options wm, size_t k, int levels) {
   util::require(k >= 1, "voting percepts", "the vocabulary is empty");
-  wm.chunk_size = static_cast<int>(2 * k);
+  util::require(levels >= 1 && levels <= 64, "voting area levels", "must be 1..64");
+  wm.chunk_size = static_cast<int>(2 * k * size_t(levels));
   wm.state_size = 1;
   return wm;
 }
-std::vector<std::string> chunk_names(const std::vector<std::string>& percepts) {
+// A chunk type's name: the percept, its area level when there are several, the vote.
+std::string type_name(const std::string& p, int level, int levels, bool landmark) {
+  return (levels > 1 ? p + "@" + std::to_string(level) : p) + (landmark ? "_L" : "_NL");
+}
+std::vector<std::string> chunk_names(const std::vector<std::string>& percepts, int levels) {
   std::vector<std::string> n;
-  for (auto& p : percepts) {
-    n.push_back(p + "_L");
-    n.push_back(p + "_NL");
-  }
+  for (auto& p : percepts)
+    for (int l = 0; l < levels; ++l) {
+      n.push_back(type_name(p, l, levels, true));
+      n.push_back(type_name(p, l, levels, false));
+    }
   return n;
 }
 }  // namespace
 
-Voter::Voter(const std::vector<std::string>& percepts, const Options& wm, double state_value)
-    : Voter(percepts, WorkingMemory(task_options(wm, percepts.size())), state_value) {}
+Voter::Voter(const std::vector<std::string>& percepts, const Options& wm, double state_value,
+             AreaLevels levels)
+    : Voter(percepts, WorkingMemory(task_options(wm, percepts.size(), levels.levels)), state_value,
+            std::move(levels)) {}
 
-Voter::Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value)
-    : percepts_(std::move(percepts)), wm_(std::move(wm)), state_value_(state_value) {
+Voter::Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels)
+    : percepts_(std::move(percepts)), wm_(std::move(wm)), state_value_(state_value),
+      levels_(std::move(levels)) {
   std::set<std::string> uniq(percepts_.begin(), percepts_.end());
   util::require(uniq.size() == percepts_.size(), "voting percepts", "names must be distinct");
   util::require(std::isfinite(state_value_), "voting.state_value", "must be finite");
-  wm_.set_feature_names(chunk_names(percepts_));
+  levels_.Check(percepts_.size(), "voter");
+  wm_.set_feature_names(chunk_names(percepts_, levels_.levels));
   alpha_ = wm_.options().alpha;
 }
 
@@ -98,14 +156,19 @@ int Voter::percept_id(const std::string& p) const {
   return static_cast<int>(lin - percepts_.begin());
 }
 
-Vote Voter::vote(const std::vector<std::string>& blob_percepts) {
+Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) {
   const int C = wm_.options().chunk_size;
+  const int q = levels_.levels;
+  util::require(q == 1 || areas.size() == blob_percepts.size(), "voter",
+                "chunks by area level need one area per blob");
   std::vector<Chunk> cands;
   cands.reserve(2 * blob_percepts.size());
   for (size_t b = 0; b < blob_percepts.size(); ++b) {
     const int id = percept_id(blob_percepts[b]);
-    cands.push_back(Chunk::one_hot(blob_percepts[b] + "_L", C, 2 * id, int64_t(b)));
-    cands.push_back(Chunk::one_hot(blob_percepts[b] + "_NL", C, 2 * id + 1, int64_t(b)));
+    const int l = levels_.level(size_t(id), q == 1 ? 0.0 : areas[b]);
+    const int type = id * q + l;
+    cands.push_back(Chunk::one_hot(type_name(blob_percepts[b], l, q, true), C, 2 * type, int64_t(b)));
+    cands.push_back(Chunk::one_hot(type_name(blob_percepts[b], l, q, false), C, 2 * type + 1, int64_t(b)));
   }
   wm_.start_episode({state_value_}, 0.0, true);
   const TickResult t = wm_.tick(cands, {}, learning_);
@@ -141,29 +204,50 @@ void Voter::save(hid_t group) const {
   wm_.save(group);
   util::h5::write_strings(group, "percepts", percepts_);
   util::h5::write_attr(group, "state_value", state_value_);
+  if (levels_.levels > 1) {  // a voter without levels is stored as before
+    util::h5::write_attr(group, "area_levels", int64_t(levels_.levels));
+    std::vector<double> flat;
+    for (auto& c : levels_.cuts) flat.insert(flat.end(), c.begin(), c.end());
+    util::h5::write(group, "area_cuts", flat, {hsize_t(levels_.cuts.size()), hsize_t(levels_.levels - 1)});
+  }
 }
 
 Voter Voter::load(hid_t group, const std::string& where) {
   WorkingMemory wm = WorkingMemory::load(group, where);
   auto percepts = util::h5::read_strings(group, "percepts", where);
   const double sv = util::h5::read_attr_double(group, "state_value", where);
-  return from_stored(std::move(wm), std::move(percepts), sv, where);
+  AreaLevels levels;
+  if (util::h5::has_attr(group, "area_levels")) {
+    const int64_t q = util::h5::read_attr_int(group, "area_levels", where);
+    util::require(q >= 2 && q <= 64, where + " area_levels", "must be 2..64");
+    levels.levels = int(q);
+    const auto flat = util::h5::read<double>(group, "area_cuts", where,
+                                             {hsize_t(percepts.size()), hsize_t(q - 1)});
+    for (size_t p = 0; p < percepts.size(); ++p)
+      levels.cuts.emplace_back(flat.begin() + long(p * size_t(q - 1)), flat.begin() + long((p + 1) * size_t(q - 1)));
+  }
+  return from_stored(std::move(wm), std::move(percepts), sv, std::move(levels), where);
 }
 
 Voter Voter::from_stored(WorkingMemory wm, std::vector<std::string> percepts, double sv,
-                         const std::string& where) {
-  util::require(2 * percepts.size() == size_t(wm.options().chunk_size), where + " percepts",
-                "has " + std::to_string(percepts.size()) + " names, chunk_size is " +
-                    std::to_string(wm.options().chunk_size));
+                         AreaLevels levels, const std::string& where) {
+  util::require(levels.levels >= 1 && levels.levels <= 64, where + " area_levels", "must be 1..64");
+  util::require(2 * percepts.size() * size_t(levels.levels) == size_t(wm.options().chunk_size),
+                where + " percepts",
+                "has " + std::to_string(percepts.size()) + " names and " + std::to_string(levels.levels) +
+                    " area levels, chunk_size is " + std::to_string(wm.options().chunk_size));
   util::require(wm.options().state_size == 1, where + " state_size", "a voter has one state");
   util::require(std::isfinite(sv), where + " state_value", "must be finite");
-  return Voter(std::move(percepts), std::move(wm), sv);
+  levels.Check(percepts.size(), where);
+  return Voter(std::move(percepts), std::move(wm), sv, std::move(levels));
 }
 
 void Voter::write(util::wire::Writer& w) const {
   wm_.write(w);
   w(percepts_);
   w(state_value_);
+  w(levels_.levels);
+  w(levels_.cuts);
 }
 
 Voter Voter::read(util::wire::Reader& r, const std::string& where) {
@@ -172,7 +256,10 @@ Voter Voter::read(util::wire::Reader& r, const std::string& where) {
   r(percepts);
   double sv = 0;
   r(sv);
-  return from_stored(std::move(wm), std::move(percepts), sv, where);
+  AreaLevels levels;
+  r(levels.levels);
+  r(levels.cuts);
+  return from_stored(std::move(wm), std::move(percepts), sv, std::move(levels), where);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -181,18 +268,22 @@ VotingResult run_voting_experiment(const std::vector<VotingImage>& images,
   const VotingSchedule sched = voting_schedule(images, options);
   std::vector<std::string> vocab =
       options.percepts.empty() ? percept_vocabulary(images) : options.percepts;
-  Voter voter(vocab, options.wm, options.state_value);
+  Voter voter(vocab, options.wm, options.state_value, area_levels(images, vocab, options.area_levels));
   VotingResult res;
   std::vector<double> ms;
   auto trial = [&](size_t i) {
     util::Stopwatch sw;
-    const Vote v = voter.vote(images[i].percepts);
+    const Vote v = voter.vote(images[i].percepts, images[i].areas);
     voter.feedback(images[i].target);
     ms.push_back(sw.ms());
     return uint8_t(v.target == images[i].target ? 1 : 0);
   };
   for (int pass = 0; pass < options.train_passes; ++pass)
     for (size_t i : sched.train) res.train_correct.push_back(trial(i));
+  if (!std::isnan(options.test_prior)) {
+    voter.flush();  // the last training reward first
+    voter.wm().rebase_prior(options.test_prior);
+  }
   if (!options.learn_during_test) voter.set_learning(false);
   if (options.test_epsilon >= 0) voter.wm().set_epsilon(options.test_epsilon);
   for (size_t i : sched.test) res.test_correct.push_back(trial(i));

@@ -3,6 +3,7 @@
 // target when more selected chunks are _L than _NL (a tie or nothing is non-target).
 #pragma once
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -19,6 +20,24 @@ struct VotingImage {
   // baselines' area code (baselines::input_vector); empty where only presence is known.
   std::vector<double> areas;
 };
+
+// Area levels (docs/wm.md "Area levels"): a chunk's type is its percept and the level of its
+// area among the training chunks of that percept, so the memory can tell a door filling the
+// frame from a sliver of the same percept. One level is the paper's types (a percept name).
+struct AreaLevels {
+  int levels = 1;
+  std::vector<std::vector<double>> cuts;  // per vocabulary percept: levels - 1 ascending areas
+  // The level 0..levels-1 of a chunk of percept p with this area (the cuts it reaches).
+  int level(size_t p, double area) const;
+  // InputError naming where unless levels >= 1 and cuts holds k rows of levels - 1 finite,
+  // ascending values (no rows when levels is 1).
+  void Check(size_t k, const std::string& where) const;
+};
+// Cuts at the quantiles j / q (j = 1..q-1) of the areas of each percept's chunks in images
+// (a percept with no chunk: every cut 0, its chunks at the top level). InputError when an image
+// has no areas for its chunks.
+AreaLevels area_levels(const std::vector<VotingImage>& images, const std::vector<std::string>& vocab,
+                       int q);
 
 // The reliable mode's replay: passes over the training trials (VotingOptions::set_mode; 20
 // leaves no ground-truth error after training, docs/results/wm-learning.md).
@@ -40,6 +59,12 @@ struct VotingOptions {
   // Replay (a learning change, docs/wm.md): the training trials are presented this many times
   // in the same order before testing (1 = once, the paper's protocol).
   int train_passes = 1;
+  // Chunk types by percept and area level (AreaLevels, computed from the images); 1 = the paper.
+  int area_levels = 1;
+  // The test prior (WorkingMemory::rebase_prior, docs/wm.md): after the training trials every
+  // conjunctive weight is re-expressed with this prior instead of its initial value. NaN: off
+  // (the paper). Needs visit_decay.
+  double test_prior = std::numeric_limits<double>::quiet_NaN();
 
   // wm.set_mode(m) and the mode's train_passes (faithful 1, reliable kReliableTrainPasses).
   void set_mode(Mode m);
@@ -70,11 +95,14 @@ struct Vote {
 // The online voter: one episode with one tick per image.
 class Voter {
  public:
-  // wm: capacity etc.; chunk_size / state_size are set from percepts.
-  Voter(const std::vector<std::string>& percepts, const Options& wm, double state_value = 1.0);
+  // wm: capacity etc.; chunk_size / state_size are set from percepts and levels (2 K levels
+  // chunk codes: p_L, p_NL per percept and level).
+  Voter(const std::vector<std::string>& percepts, const Options& wm, double state_value = 1.0,
+        AreaLevels levels = {});
   // Starts an episode (absorbing the pending reward), offers p_L and p_NL per blob, votes.
-  // InputError for a percept outside the vocabulary.
-  Vote vote(const std::vector<std::string>& blob_percepts);
+  // areas: per blob, its share of the frame (needed with more than one area level).
+  // InputError for a percept outside the vocabulary or missing areas.
+  Vote vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas = {});
   // Reward 1 / 0 (or 1 / -1 with Options::signed_reward) for the last vote against the image's
   // label; applied at the next vote (or flush()), as the toolkit does.
   void feedback(bool label);
@@ -88,6 +116,7 @@ class Voter {
   WorkingMemory& wm() { return wm_; }
   const WorkingMemory& wm() const { return wm_; }
   const std::vector<std::string>& percepts() const { return percepts_; }
+  const AreaLevels& area_levels() const { return levels_; }
   void save(hid_t group) const;  // the memory plus the percepts and state value
   static Voter load(hid_t group, const std::string& where);
   // The same content through util/wire.hpp (the isolated model loader), read through the
@@ -96,14 +125,15 @@ class Voter {
   static Voter read(util::wire::Reader& r, const std::string& where);
 
  private:
-  Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value);
+  Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels);
   // The checks of a stored voter (load and read end here).
   static Voter from_stored(WorkingMemory wm, std::vector<std::string> percepts, double state_value,
-                           const std::string& where);
+                           AreaLevels levels, const std::string& where);
   int percept_id(const std::string& p) const;
   std::vector<std::string> percepts_;
   WorkingMemory wm_;
   double state_value_;
+  AreaLevels levels_;
   bool learning_ = true;
   double alpha_ = 0.0;
   std::optional<bool> last_vote_;

@@ -228,23 +228,68 @@ WorkingMemory::WorkingMemory(const Options& options) : opt_(options), rng_(optio
   if (dense_) {
     conj_dense_.resize(U_);
     for (uint64_t u = 0; u < U_; ++u) conj_dense_[u] = initial_weight(S_ + u);
-    max_tree_.resize(W_ + 1);
-    for (size_t j = 1; j <= W_; ++j) {
-      const std::vector<double>& below = j == 1 ? conj_dense_ : max_tree_[j - 1];
-      std::vector<double>& level = max_tree_[j];
-      level.resize(U_ / pow_[j]);
-      for (uint64_t p = 0; p < level.size(); ++p) {
-        double mx = below[p * (C_ + 1)];
-        for (uint64_t c = 1; c <= C_; ++c) mx = std::max(mx, below[p * (C_ + 1) + c]);
-        level[p] = mx;
-      }
-    }
+    build_max_tree();
   } else {
     learned_max_.resize(W_);
     build_init_tree();
   }
   state_.assign(S_, 0.0);
   if (opt_.visit_decay) small_visits_.assign(small_w_.size() + 1, 0.0);
+}
+
+void WorkingMemory::build_max_tree() {
+  max_tree_.assign(W_ + 1, {});
+  for (size_t j = 1; j <= W_; ++j) {
+    const std::vector<double>& below = j == 1 ? conj_dense_ : max_tree_[j - 1];
+    std::vector<double>& level = max_tree_[j];
+    level.resize(U_ / pow_[j]);
+    for (uint64_t p = 0; p < level.size(); ++p) {
+      double mx = below[p * (C_ + 1)];
+      for (uint64_t c = 1; c <= C_; ++c) mx = std::max(mx, below[p * (C_ + 1) + c]);
+      level[p] = mx;
+    }
+  }
+}
+
+void WorkingMemory::rebase_prior(double p) {
+  util::require(finite(p), "wm prior", "must be finite");
+  util::require(opt_.visit_decay, "wm prior", "needs visit_decay (the weights as running means)");
+  util::require(opt_.alpha > 0 && opt_.alpha <= 1, "wm prior", "needs the training alpha, in (0, 1]");
+  const double k = 1.0 / opt_.alpha - 1.0;  // the initial value's pseudo-visits
+  // w = (k w0 + sum r) / (k + n)  ->  (k p + sum r) / (k + n); no visit: p.
+  auto rebased = [&](uint64_t u, double w) {
+    const double* v = conj_visits_.find(u);
+    const double n = v ? *v : 0.0;
+    return n == 0 ? p : w + k * (p - initial_weight(S_ + u)) / (k + n);
+  };
+  if (dense_) {
+    for (uint64_t u = 0; u < U_; ++u) conj_dense_[u] = rebased(u, conj_dense_[u]);
+  } else {
+    // The stored weights and the visited ones (a visit that left a weight unchanged stores
+    // nothing), each rebased from its value now.
+    std::vector<std::pair<uint64_t, double>> changed;
+    conj_sparse_.for_each([&](uint64_t u, double w) { changed.emplace_back(u, rebased(u, w)); });
+    conj_visits_.for_each([&](uint64_t u, double) {
+      if (!conj_sparse_.find(u)) changed.emplace_back(u, rebased(u, conj_weight(u)));
+    });
+    for (auto& [u, w] : changed) conj_sparse_.at_or_insert(u, w) = w;
+  }
+  // Every weight not stored now starts at p: the memory is one that began there.
+  opt_.init_mean = p;
+  opt_.init_spread = 0.0;
+  init_max_ = std::nextafter(p, std::numeric_limits<double>::infinity());
+  if (dense_) {
+    build_max_tree();
+  } else {
+    learned_max_.assign(W_, UnitMap{});
+    conj_sparse_.for_each([&](uint64_t u, double w) {
+      for (size_t d = 0; d < W_; ++d) {
+        double& mx = learned_max_[d].at_or_insert(u / pow_[W_ - d], -std::numeric_limits<double>::infinity());
+        mx = std::max(mx, w);
+      }
+    });
+    build_init_tree();
+  }
 }
 
 double WorkingMemory::current_epsilon() const {

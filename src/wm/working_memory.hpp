@@ -202,6 +202,13 @@ class WorkingMemory {
   int episode_time() const { return time_; }
   // Episodes started so far (start_episode calls; saved with the memory).
   uint64_t episodes() const { return episodes_; }
+  // The test prior (docs/wm.md): with visit_decay each conjunctive weight is a running mean of
+  // its rewards with k = 1/alpha - 1 pseudo-visits at its initial value w0; this re-expresses
+  // every one with the prior p instead, w <- w + k (p - w0) / (k + n) (a weight never visited:
+  // p), and sets init_mean = p, init_spread = 0. After optimistic training, a content without
+  // evidence then no longer outranks one with it. InputError without visit_decay or with alpha
+  // outside (0, 1] (call it before freezing).
+  void rebase_prior(double p);
   // The exploration probability of a tick now: epsilon, or its decayed value when
   // epsilon_halflife > 0.
   double current_epsilon() const;
@@ -309,6 +316,7 @@ class WorkingMemory {
   // slots 0..d-1); *learned = whether some weight under it may differ from its initial value.
   double prefix_bound(int d, uint64_t p, bool* learned) const;
   void build_init_tree();  // init_tree_ for the sparse store
+  void build_max_tree();   // max_tree_ for the dense store
 
   Options opt_;
   uint64_t S_ = 0, C_ = 0, W_ = 0, U_ = 0;
