@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -177,6 +178,48 @@ TEST(Scalar, CoarseBinsEqualMergedPaperBins) {
 
 // Scalar Gabor responses vs an independent 2-D correlation (OpenCV filter2D with masks built
 // from the formula, BORDER_REFLECT_101): per pixel within 1e-4 of that filter's RMS response.
+// Grey-world: hand-computed on a 2x1 frame, and a frame under a dimmer, warmer light (each
+// channel scaled) gives nearly the histograms of the original.
+TEST(Scalar, GreyWorldCancelsAGainAndACast) {
+  cv::Mat two(1, 2, CV_8UC3);
+  two.at<cv::Vec3b>(0, 0) = {10, 100, 200};
+  two.at<cv::Vec3b>(0, 1) = {30, 100, 255};  // means 20, 100, 227.5
+  FeatureParams p;
+  EXPECT_EQ(normalise_colour(two, p).data, two.data);  // none: the frame itself
+  p.colour_norm = "grey-world";
+  const cv::Mat n = normalise_colour(two, p);
+  EXPECT_EQ(n.at<cv::Vec3b>(0, 0), cv::Vec3b(64, 128, 113));  // 10*6.4, 100*1.28, round(200*0.5626)
+  EXPECT_EQ(n.at<cv::Vec3b>(0, 1), cv::Vec3b(192, 128, 143));  // round(255*0.5626)
+  cv::Mat black(4, 4, CV_8UC3, cv::Scalar(0, 0, 0));
+  EXPECT_EQ(cv::countNonZero(normalise_colour(black, p).reshape(1)), 0);  // mean 0: no division by 0
+
+  const cv::Mat frame = pattern_frame(160, 120);
+  cv::Mat dim;
+  std::vector<cv::Mat> ch;
+  cv::split(frame, ch);
+  ch[0].convertTo(ch[0], CV_8U, 0.62);
+  ch[1].convertTo(ch[1], CV_8U, 0.70);
+  ch[2].convertTo(ch[2], CV_8U, 0.78);
+  cv::merge(ch, dim);
+  auto same_windows = [&](const FeatureParams& q) {
+    const auto a = extract_scalar(frame, q), b = extract_scalar(dim, q);
+    double overlap = 0;  // mean histogram intersection over windows
+    for (size_t r = 0; r < a.set.rows(); ++r) {
+      std::map<int32_t, int> ha;
+      for (auto k = a.set.hist_indptr[r]; k < a.set.hist_indptr[r + 1]; ++k) ha[a.set.hist_indices[k]] = a.set.hist_counts[k];
+      int inter = 0;
+      for (auto k = b.set.hist_indptr[r]; k < b.set.hist_indptr[r + 1]; ++k)
+        inter += std::min<int>(ha[b.set.hist_indices[k]], b.set.hist_counts[k]);
+      overlap += double(inter) / a.set.window_pixels;
+    }
+    return overlap / double(a.set.rows());
+  };
+  FeatureParams plain;
+  const double raw = same_windows(plain), norm = same_windows(p);
+  EXPECT_GE(norm, 0.9) << "grey-world should undo a per-channel gain";
+  EXPECT_GT(norm, raw + 0.2) << "raw " << raw;
+}
+
 TEST(Gabor, ScalarMatchesFilter2DForEverySetIFilter) {
   const cv::Mat bgr = pattern_frame(64, 48);
   FeatureParams p;
@@ -308,6 +351,9 @@ TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
   FeatureParams paper_achromatic;
   paper_achromatic.achromatic = true;
   expect_paths_agree(frame, paper_achromatic, "bins 100x10x10 achromatic");
+  FeatureParams grey_world;
+  grey_world.colour_norm = "grey-world";
+  expect_paths_agree(frame, grey_world, "grey-world");
   const int n[] = {18, 21, 24}, m[] = {12, 14, 16};
   for (int i = 0; i < 3; ++i) {
     FeatureParams p;

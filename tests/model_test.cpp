@@ -498,6 +498,20 @@ TEST_F(ModelTest, FeaturesFileRoundTripAndCorruption) {
     }
     EXPECT_FALSE(features::read_features_file(pa_path).params.achromatic);
   }
+  {  // The colour normalisation round-trips; absent reads as none; an unknown one is refused.
+    features::FeatureParams pg;
+    pg.colour_norm = "grey-world";
+    const std::string pg_path = (dir_ / "fg.h5").string();
+    features::write_features_file(pg_path, features::extract_scalar(img, pg), "random.png");
+    EXPECT_EQ(features::read_features_file(pg_path).params.colour_norm, "grey-world");
+    {
+      h5::Handle file(H5Fopen(pg_path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+      ASSERT_GE(H5Adelete(file.id(), "colour_norm"), 0);
+    }
+    EXPECT_EQ(features::read_features_file(pg_path).params.colour_norm, "none");
+  }
+  EXPECT_HAS(corrupt("f8.h5", [&](hid_t r) { h5::write_attr(r, "colour_norm", std::string("retinex")); }),
+             "colour_norm");
   std::ifstream in(path, std::ios::binary);
   const std::string bytes(std::istreambuf_iterator<char>(in), {});
   const std::string cut = (dir_ / "fcut.h5").string();

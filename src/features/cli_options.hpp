@@ -16,6 +16,8 @@ inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
       "colour histogram bins HxSxV (paper: 100x10x10; docs/results/percepts.md measures 10x5x5)");
   app.add_flag("--achromatic", p.achromatic,
                "pixels of the lowest saturation bin go to hue bin 0 (their hue is noise); off in the paper");
+  app.add_option("--colour-norm", p.colour_norm,
+                 "frame colour normalisation before the features: none (the paper) or grey-world (channel means to 128)");
 }
 
 }  // namespace wmscene::features

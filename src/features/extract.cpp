@@ -30,6 +30,27 @@ cv::Mat to_bgr8(const cv::Mat& frame, const std::string& what) {
   return out;
 }
 
+cv::Mat normalise_colour(const cv::Mat& bgr8, const FeatureParams& p) {
+  if (p.colour_norm == "none") return bgr8;
+  const cv::Scalar mean = cv::mean(bgr8);
+  uint8_t lut[3][256];
+  for (int c = 0; c < 3; ++c) {
+    const double scale = 128.0 / std::max(mean[c], 1.0);
+    for (int v = 0; v < 256; ++v) lut[c][v] = static_cast<uint8_t>(std::min(255.0, std::round(v * scale)));
+  }
+  cv::Mat out(bgr8.size(), CV_8UC3);
+  for (int y = 0; y < bgr8.rows; ++y) {
+    const uint8_t* s = bgr8.ptr<uint8_t>(y);
+    uint8_t* d = out.ptr<uint8_t>(y);
+    for (int x = 0; x < 3 * bgr8.cols; x += 3) {
+      d[x] = lut[0][s[x]];
+      d[x + 1] = lut[1][s[x + 1]];
+      d[x + 2] = lut[2][s[x + 2]];
+    }
+  }
+  return out;
+}
+
 void hsv_bins_and_grey(const cv::Mat& bgr, const FeatureParams& p, cv::Mat& bins, cv::Mat& grey) {
   bins.create(bgr.size(), CV_16U);
   grey.create(bgr.size(), CV_64F);
@@ -46,7 +67,7 @@ void hsv_bins_and_grey(const cv::Mat& bgr, const FeatureParams& p, cv::Mat& bins
 
 FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) {
   params.Check();
-  const cv::Mat bgr = to_bgr8(frame, "frame");
+  const cv::Mat bgr = normalise_colour(to_bgr8(frame, "frame"), params);
   FrameFeatures out;
   out.params = params;
   out.grid = WindowGrid::of(bgr.cols, bgr.rows, params);

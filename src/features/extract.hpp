@@ -16,6 +16,11 @@ namespace wmscene::features {
 // 1/257, alpha dropped). what names the frame in errors (InputError for empty or odd types).
 cv::Mat to_bgr8(const cv::Mat& frame, const std::string& what);
 
+// The frame the features describe: bgr8 itself for colour_norm none; for grey-world each
+// channel c mapped through v -> round(v * 128 / max(mean_c, 1)) saturated to 255 (the frame
+// means in double). Both paths describe this frame.
+cv::Mat normalise_colour(const cv::Mat& bgr8, const FeatureParams& params);
+
 // Scalar reference path: plain single-threaded C++ of the definition, double precision.
 FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params);
 

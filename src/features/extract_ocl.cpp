@@ -175,12 +175,15 @@ struct OclEngine::Impl {
     std::vector<int32_t> len;
     std::vector<float> tex;
     cl_event done = nullptr;
+    cv::Mat host;  // the frame being uploaded (normalise_colour's), alive until collected
   };
 
   // Queues the whole frame; results land in st when st.done completes. With times, waits
   // after each stage to time it.
-  void enqueue(const cv::Mat& bgr, Staging& st, StageTimes* times) {
+  void enqueue(const cv::Mat& bgr8, Staging& st, StageTimes* times) {
     util::Stopwatch stage;
+    st.host = normalise_colour(bgr8, params);
+    const cv::Mat& bgr = st.host;
     auto mark = [&](double StageTimes::*slot) {
       if (!times) return;
       CL_CHECK(clFinish(ctx.queue()));

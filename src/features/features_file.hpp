@@ -28,6 +28,7 @@ void wire_fields(IO& io, P& p) {
   io(p.s_bins);
   io(p.v_bins);
   io(p.achromatic);
+  io(p.colour_norm);
   io(p.gabor_set);
   io(p.radius_rule);
   io(p.border);

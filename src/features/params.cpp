@@ -51,6 +51,8 @@ void FeatureParams::Check() const {
           "must be 0 (colour only), 1, 2 or 3, got " + std::to_string(gabor_set));
   require(radius_rule == "ceil3sigma", "radius_rule", "only 'ceil3sigma' is supported, got '" + radius_rule + "'");
   require(border == "reflect101", "border", "only 'reflect101' is supported, got '" + border + "'");
+  require(colour_norm == "none" || colour_norm == "grey-world", "colour_norm",
+          "must be none or grey-world, got '" + colour_norm + "'");
   require(texture_norm == "sum", "texture_norm", "only 'sum' is supported, got '" + texture_norm + "'");
 }
 
@@ -80,7 +82,7 @@ void parse_bins(const std::string& text, FeatureParams& p) {
 
 bool FeatureParams::operator==(const FeatureParams& o) const {
   return window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
-         v_bins == o.v_bins && achromatic == o.achromatic && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
+         v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
          border == o.border && texture_norm == o.texture_norm;
 }
 
@@ -88,7 +90,7 @@ std::string FeatureParams::describe() const {
   static const char* names[] = {"none", "I", "II", "III"};
   std::ostringstream s;
   s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins
-    << (achromatic ? " achromatic" : "") << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
+    << (achromatic ? " achromatic" : "") << (colour_norm != "none" ? " " + colour_norm : "") << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
   return s.str();
 }
 

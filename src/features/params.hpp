@@ -31,6 +31,10 @@ struct FeatureParams {
   // 1 / s_bins) go to hue bin 0, since their hue is mostly noise (white, grey and black
   // surfaces otherwise spread over every hue bin; docs/results/percepts.md).
   bool achromatic = false;
+  // Colour normalisation of the frame before any feature (normalise_colour): none (the paper)
+  // or grey-world (each channel scaled so its frame mean is 128: a global gain and a colour
+  // cast of the light cancel; docs/features.md).
+  std::string colour_norm = "none";
   int gabor_set = 1;     // 1..3, or 0 for colour only (no texture values)
   std::string radius_rule = "ceil3sigma";
   std::string border = "reflect101";
