@@ -1,9 +1,17 @@
 // io: the label CSV parser, the image loader (bad files of every kind) and the frame sources.
 #include <gtest/gtest.h>
+#include <fcntl.h>
+#include <spdlog/sinks/ostream_sink.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <memory>
+#include <sstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -11,6 +19,7 @@
 #include "io/image.hpp"
 #include "io/labels.hpp"
 #include "util/error.hpp"
+#include "util/log.hpp"
 
 using namespace wmscene;
 namespace fs = std::filesystem;
@@ -48,6 +57,33 @@ class IoTest : public ::testing::Test {
   }
   fs::path dir_;
 };
+
+// What the library logs while it lives (an extra sink on the library's logger, at info level).
+class LogCapture {
+ public:
+  LogCapture() : sink_(std::make_shared<spdlog::sinks::ostream_sink_mt>(out_)) {
+    util::set_log_level("info");
+    util::log().sinks().push_back(sink_);
+  }
+  ~LogCapture() {
+    auto& sinks = util::log().sinks();
+    sinks.erase(std::remove(sinks.begin(), sinks.end(), sink_), sinks.end());
+  }
+  std::string text() {
+    util::log().flush();
+    return out_.str();
+  }
+
+ private:
+  std::ostringstream out_;
+  std::shared_ptr<spdlog::sinks::ostream_sink_mt> sink_;
+};
+
+size_t count_of(const std::string& text, const std::string& part) {
+  size_t n = 0;
+  for (size_t at = text.find(part); at != std::string::npos; at = text.find(part, at + 1)) ++n;
+  return n;
+}
 
 // The message of the InputError that f throws ("" when it throws none).
 template <class F>
@@ -136,6 +172,45 @@ TEST_F(IoTest, LabelsUnknownFileWhenChecked) {
   EXPECT_NE(input_error([&] { io::read_labels(path("nope.csv")); }).find("nope.csv"), std::string::npos);
 }
 
+TEST_F(IoTest, LabelsOutsideTheCsvsFolderAreResolvedAndSaid) {
+  // The rule: `file` is joined to the CSV's folder as written (`..` included), an absolute one
+  // used as it is; both are accepted, counted, and said in one line.
+  fs::create_directories(path("m/sub"));
+  encode("up.png", picture(30, 20));
+  encode("abs.png", picture(31, 20));
+  encode("m/in.png", picture(32, 20));
+  encode("m/x.png", picture(33, 20));
+  const std::string abs_outside = path("abs.png"), abs_inside = path("m/x.png");
+  const std::string csv = write("m/l.csv", "file,target\n../up.png,1\n" + abs_outside + ",0\nsub/../in.png,1\n" + abs_inside + ",0\n");
+  LogCapture log;
+  const io::LabelTable t = io::read_labels(csv, true);
+  ASSERT_EQ(t.paths.size(), 4u);
+  EXPECT_EQ(t.paths[0], path("m") + "/../up.png");
+  EXPECT_EQ(t.paths[1], abs_outside);
+  EXPECT_EQ(t.paths[2], path("m") + "/sub/../in.png");
+  EXPECT_EQ(t.paths[3], abs_inside);
+  EXPECT_EQ(t.outside, 2u);  // ../up.png and the absolute path beside m/; not sub/../in.png, not m/x.png
+  EXPECT_EQ(t.first_outside, "../up.png");
+  const std::string said = log.text();
+  EXPECT_NE(said.find(csv + ": 2 of 4 files lie outside the CSV's folder (absolute or through '..'), used as written, e.g. '../up.png' -> " +
+                      path("m") + "/../up.png"),
+            std::string::npos)
+      << said;
+  // The frames are the files named, in order.
+  auto s = io::open_source(csv);
+  io::Frame f;
+  std::vector<int> widths;
+  while (s->next(f)) widths.push_back(f.image.cols);
+  EXPECT_EQ(widths, (std::vector<int>{30, 31, 32, 33}));
+  // A CSV whose files all stay inside says nothing.
+  LogCapture quiet;
+  io::read_labels(write("m/inside.csv", "file\nx.png\nsub/../in.png\n"), true);
+  EXPECT_EQ(quiet.text().find("outside"), std::string::npos) << quiet.text();
+  // A missing file outside is named with the path looked for.
+  const std::string e = input_error([&] { io::read_labels(write("m/gone.csv", "file\n../../nowhere.png\n"), true); });
+  EXPECT_NE(e.find("file '../../nowhere.png' does not exist (looked for " + path("m") + "/../../nowhere.png)"), std::string::npos) << e;
+}
+
 // ---- images -------------------------------------------------------------------------------
 
 TEST_F(IoTest, ImageMissingEmptyNotAnImage) {
@@ -193,6 +268,144 @@ TEST_F(IoTest, ImageKindsLoadAsStored) {
   EXPECT_EQ(deep.depth(), CV_16U);
   const cv::Mat alpha = io::load_image(encode("alpha.png", picture(20, 10, CV_8UC4)));
   EXPECT_EQ(alpha.channels(), 4);
+}
+
+// Little-endian / big-endian header fields.
+std::string le(uint64_t v, int n) {
+  std::string s;
+  for (int i = 0; i < n; ++i) s += static_cast<char>((v >> (8 * i)) & 0xFF);
+  return s;
+}
+std::string be(uint64_t v, int n) {
+  std::string s = le(v, n);
+  std::reverse(s.begin(), s.end());
+  return s;
+}
+
+TEST_F(IoTest, ImageHugeBmpPnmTiffHeadersRefusedBeforeDecoding) {
+  // Headers that declare 20000 x 20000 (400 M pixels) with no pixel data: the message must be
+  // the size limit, read from the header, not a decoder's failure (or its allocation).
+  std::vector<std::pair<std::string, std::string>> huge;
+  // BMP, BITMAPINFOHEADER, negative height (top-down).
+  huge.emplace_back("info.bmp", "BM" + le(54, 4) + le(0, 4) + le(54, 4) + le(40, 4) + le(20000, 4) +
+                                    le(static_cast<uint32_t>(-20000), 4) + le(1, 2) + le(24, 2) + std::string(24, '\0'));
+  // BMP, the old BITMAPCOREHEADER (16-bit sizes): 65535 x 65535.
+  huge.emplace_back("core.bmp", "BM" + le(26, 4) + le(0, 4) + le(26, 4) + le(12, 4) + le(65535, 2) + le(65535, 2) +
+                                    le(1, 2) + le(24, 2));
+  huge.emplace_back("p6.ppm", "P6\n20000 20000\n255\n");
+  huge.emplace_back("p5.pgm", "P5 # a comment\n20000\n20000 255\n");
+  // TIFF, both byte orders, SHORT and LONG sizes; BigTIFF with LONG8.
+  huge.emplace_back("ii.tif", "II" + le(42, 2) + le(8, 4) + le(2, 2) + le(256, 2) + le(3, 2) + le(1, 4) + le(20000, 4) +
+                                  le(257, 2) + le(4, 2) + le(1, 4) + le(20000, 4) + le(0, 4));
+  huge.emplace_back("mm.tiff", "MM" + be(42, 2) + be(8, 4) + be(2, 2) + be(256, 2) + be(4, 2) + be(1, 4) + be(20000, 4) +
+                                   be(257, 2) + be(3, 2) + be(1, 4) + be(20000, 2) + be(0, 2) + be(0, 4));
+  huge.emplace_back("big.tif", "II" + le(43, 2) + le(8, 2) + le(0, 2) + le(16, 8) + le(2, 8) + le(256, 2) + le(16, 2) +
+                                   le(1, 8) + le(20000, 8) + le(257, 2) + le(16, 2) + le(1, 8) + le(20000, 8) + le(0, 8));
+  for (const auto& [name, bytes] : huge) {
+    const std::string f = write(name, bytes);
+    const cv::Size want = name == "core.bmp" ? cv::Size(65535, 65535) : cv::Size(20000, 20000);
+    EXPECT_EQ(io::image_header_size(f), want) << name;
+    const std::string e = input_error([&] { io::load_image(f); });
+    EXPECT_NE(e.find(name), std::string::npos) << e;
+    EXPECT_NE(e.find(std::to_string(want.width) + "x" + std::to_string(want.height) + " is larger than the limit"), std::string::npos)
+        << name << ": " << e;
+  }
+  // A TIFF whose first IFD has no ImageWidth: refused, not decoded blind.
+  const std::string nosize = write("nosize.tif", "II" + le(42, 2) + le(8, 4) + le(1, 2) + le(259, 2) + le(3, 2) + le(1, 4) +
+                                                     le(1, 4) + le(0, 4));
+  EXPECT_NE(input_error([&] { io::load_image(nosize); }).find("nosize.tif: not a decodable image (its TIFF header gives no image size)"),
+            std::string::npos);
+  // The header reader agrees with files OpenCV writes, and they load.
+  for (const std::string name : {"r.tif", "r.tiff", "r.ppm", "r.pgm", "r.bmp"}) {
+    const cv::Mat m = picture(33, 21, name == "r.pgm" ? CV_8UC1 : CV_8UC3);
+    const std::string f = encode(name, m);
+    EXPECT_EQ(io::read_image_header(f).format, io::format_of_extension(f)) << name;
+    EXPECT_EQ(io::image_header_size(f), cv::Size(33, 21)) << name;
+    EXPECT_EQ(io::load_image(f).size(), cv::Size(33, 21)) << name;
+  }
+  // Big-endian TIFF as libtiff writes it is not produced by OpenCV; the MM header above covers it.
+}
+
+TEST_F(IoTest, ImageContentDecidesNotTheExtension) {
+  LogCapture log;
+  // A PNG named .jpg and a JPEG named .png: decoded as what they hold, and said.
+  const std::string png = read_all(encode("real.png", picture(30, 20)));
+  const std::string jpg = read_all(encode("real.jpg", picture(30, 20)));
+  const std::string png_as_jpg = write("png_named.jpg", png);
+  const std::string jpg_as_png = write("jpg_named.png", jpg);
+  EXPECT_EQ(io::load_image(png_as_jpg).size(), cv::Size(30, 20));
+  EXPECT_EQ(io::load_image(jpg_as_png).size(), cv::Size(30, 20));
+  const std::string said = log.text();
+  EXPECT_NE(said.find(png_as_jpg + ": the content is a PNG image, the extension says JPEG; decoded as PNG"), std::string::npos) << said;
+  EXPECT_NE(said.find(jpg_as_png + ": the content is a JPEG image, the extension says PNG; decoded as JPEG"), std::string::npos) << said;
+  // Files that match their extension are not mentioned.
+  EXPECT_EQ(io::load_image(path("real.png")).size(), cv::Size(30, 20));
+  EXPECT_EQ(said.find("real.png"), std::string::npos) << said;
+  // A whole folder of them does not flood the log: 5 named, then one line, then silence.
+  for (int i = 0; i < 8; ++i) io::load_image(write("many" + std::to_string(i) + ".bmp", png));
+  const std::string all = log.text();
+  EXPECT_EQ(count_of(all, "the content is a"), 5u) << all;
+  EXPECT_EQ(count_of(all, "further images whose content does not match their extension are not reported"), 1u) << all;
+  // Content OpenCV would decode but whose size the loader cannot check first (PAM, here
+  // declaring 100000 x 100000) is refused by its content, whatever the extension says.
+  const std::string pam_small = "P7\nWIDTH 4\nHEIGHT 4\nDEPTH 3\nMAXVAL 255\nTUPLTYPE RGB\nENDHDR\n" + std::string(48, '\x40');
+  const std::string pam_huge = "P7\nWIDTH 100000\nHEIGHT 100000\nDEPTH 3\nMAXVAL 255\nTUPLTYPE RGB\nENDHDR\n" + std::string(48, '\x40');
+  for (const auto& [name, bytes] : {std::pair<std::string, std::string>{"pam.png", pam_small}, {"pam.ppm", pam_huge}}) {
+    const std::string f = write(name, bytes);
+    const std::string e = input_error([&] { io::load_image(f); });
+    EXPECT_EQ(e, f + ": not a decodable image (unknown format: the content is not PNG, JPEG, BMP, PBM/PGM/PPM or TIFF)");
+  }
+  if (!cv::imread(path("pam.png"), cv::IMREAD_UNCHANGED).empty())
+    std::printf("[   NOTE   ] OpenCV itself decodes the small PAM: the refusal above is the loader's\n");
+}
+
+// Runs f in another thread and returns its InputError message; fails (and unblocks f by
+// opening the FIFOs for writing) when f has not returned within 5 s.
+template <class F>
+std::string refused_without_blocking(F f, const std::vector<std::string>& fifos) {
+  auto done = std::async(std::launch::async, [&] { return input_error(f); });
+  if (done.wait_for(std::chrono::seconds(5)) != std::future_status::ready) {
+    ADD_FAILURE() << "blocked on a FIFO";
+    for (const auto& p : fifos) {
+      const int fd = ::open(p.c_str(), O_WRONLY | O_NONBLOCK);
+      if (fd >= 0) ::close(fd);
+    }
+  }
+  return done.get();
+}
+
+TEST_F(IoTest, FifoGivenAsImageCsvOrInputIsRefusedWithoutBlocking) {
+  const std::string img = path("frame.jpg"), csv = path("labels.csv"), stream = path("stream");
+  for (const auto& p : {img, csv, stream}) ASSERT_EQ(::mkfifo(p.c_str(), 0600), 0) << p;
+  const std::vector<std::string> fifos{img, csv, stream};
+  EXPECT_EQ(refused_without_blocking([&] { io::load_image(img); }, fifos), img + ": is a named pipe (FIFO), not an image file");
+  EXPECT_EQ(refused_without_blocking([&] { io::read_labels(csv, false); }, fifos),
+            csv + ": is a named pipe (FIFO), not a label CSV file");
+  for (const auto& p : {img, csv, stream}) {
+    const std::string e = refused_without_blocking([&] { io::open_source(p); }, fifos);
+    EXPECT_EQ(e.rfind("--input: '" + p + "' is a named pipe (FIFO), not a folder, manifest, image or video file", 0), 0u) << e;
+  }
+  // In a folder a FIFO is not listed as an image; in a manifest it is a bad image (skipped or
+  // fatal as --on-bad-image says), never opened.
+  fs::create_directories(path("only_fifo"));
+  ASSERT_EQ(::mkfifo(path("only_fifo/a.png").c_str(), 0600), 0);
+  EXPECT_NE(refused_without_blocking([&] { io::open_source(path("only_fifo")); }, {path("only_fifo/a.png")}).find("holds no images"),
+            std::string::npos);
+  encode("good.png", picture(30, 20));
+  const std::string manifest = write("m.csv", "file\nframe.jpg\ngood.png\n");
+  io::SourceOptions skip;
+  skip.on_bad_image = io::OnBadImage::Skip;
+  auto fut = std::async(std::launch::async, [&] {
+    auto s = io::open_source(manifest, skip);
+    io::Frame f;
+    std::vector<std::string> got;
+    while (s->next(f)) got.push_back(fs::path(f.source).filename().string());
+    return std::make_pair(got, s->skipped());
+  });
+  ASSERT_EQ(fut.wait_for(std::chrono::seconds(5)), std::future_status::ready) << "blocked on a FIFO in a manifest";
+  const auto [got, skipped] = fut.get();
+  EXPECT_EQ(got, std::vector<std::string>{"good.png"});
+  EXPECT_EQ(skipped, 1u);
 }
 
 // ---- frame sources ------------------------------------------------------------------------
@@ -280,6 +493,29 @@ TEST_F(IoTest, SourceVideoThatEndsEarly) {
   EXPECT_GT(n, 0u);
   EXPECT_LT(n, 20u);
   EXPECT_FALSE(s->next(f));  // stays at the end, no spinning
+}
+
+TEST_F(IoTest, VideoFramesLargerThanTheLimitAreRefused) {
+  // Video frames have the images' pixel limit; a stream that declares larger frames is refused
+  // when it is opened, before a frame is decoded. (A limit lowered to 32 x 24 - 1 pixels stands
+  // in for a 40 M pixel video, which would take minutes to write here.)
+  EXPECT_EQ(io::SourceOptions{}.max_frame_pixels, io::kMaxImagePixels);
+  const std::string avi = path("v.avi");
+  {
+    cv::VideoWriter w(avi, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, cv::Size(32, 24));
+    if (!w.isOpened()) GTEST_SKIP() << "OpenCV cannot write MJPG here";
+    for (int i = 0; i < 5; ++i) w.write(picture(32, 24));
+  }
+  io::SourceOptions o;
+  o.max_frame_pixels = 32 * 24 - 1;
+  EXPECT_EQ(input_error([&] { io::open_source(avi, o); }),
+            "--input: '" + avi + "' has frames of 32x24, larger than the limit of 767 pixels");
+  o.max_frame_pixels = 32 * 24;
+  auto s = io::open_source(avi, o);
+  io::Frame f;
+  size_t n = 0;
+  while (s->next(f)) ++n;
+  EXPECT_EQ(n, 5u);
 }
 
 }  // namespace

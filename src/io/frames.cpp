@@ -8,6 +8,7 @@
 #include "io/image.hpp"
 #include "io/labels.hpp"
 #include "util/error.hpp"
+#include "util/fs.hpp"
 #include "util/log.hpp"
 #include "util/timer.hpp"
 
@@ -52,7 +53,8 @@ class FileListSource : public FrameSource {
 
 class VideoSource : public FrameSource {
  public:
-  VideoSource(const std::string& spec, double timeout_s) : spec_(spec), timeout_s_(timeout_s) {
+  VideoSource(const std::string& spec, const SourceOptions& o)
+      : spec_(spec), timeout_s_(o.camera_timeout_s), max_pixels_(o.max_frame_pixels) {
     if (spec.rfind("camera:", 0) == 0) {
       const std::string n = spec.substr(7);
       if (n.empty() || n.find_first_not_of("0123456789") != std::string::npos || n.size() > 3)
@@ -63,12 +65,22 @@ class VideoSource : public FrameSource {
       cap_.open(spec);
     }
     if (!cap_.isOpened()) throw util::InputError("--input: cannot open '" + spec + "' as a video or camera");
+    // The size the stream declares, before any frame is decoded into our memory.
+    const double w = cap_.get(cv::CAP_PROP_FRAME_WIDTH), h = cap_.get(cv::CAP_PROP_FRAME_HEIGHT);
+    if (w > 0 && h > 0 && w * h > static_cast<double>(max_pixels_))
+      throw util::InputError("--input: '" + spec + "' has frames of " + std::to_string(static_cast<long long>(w)) + "x" +
+                             std::to_string(static_cast<long long>(h)) + ", larger than the limit of " +
+                             std::to_string(max_pixels_) + " pixels");
     if (!live_) count_ = static_cast<long long>(cap_.get(cv::CAP_PROP_FRAME_COUNT));
   }
   bool next(Frame& f) override {
     util::Stopwatch waited;
     for (;;) {
       if (cap_.read(f.image) && !f.image.empty()) {
+        if (static_cast<long long>(f.image.cols) * f.image.rows > max_pixels_)  // a stream that grew
+          throw util::InputError(spec_ + "#" + std::to_string(index_) + ": frame of " + std::to_string(f.image.cols) + "x" +
+                                 std::to_string(f.image.rows) + " is larger than the limit of " + std::to_string(max_pixels_) +
+                                 " pixels");
         f.source = spec_ + "#" + std::to_string(index_);
         f.index = index_++;
         return true;
@@ -86,6 +98,7 @@ class VideoSource : public FrameSource {
   cv::VideoCapture cap_;
   bool live_ = false;
   double timeout_s_;
+  long long max_pixels_;
   size_t index_ = 0;
   long long count_ = -1;
 };
@@ -94,20 +107,23 @@ class VideoSource : public FrameSource {
 
 std::unique_ptr<FrameSource> open_source(const std::string& spec, const SourceOptions& opts) {
   std::error_code ec;
-  if (spec.rfind("camera:", 0) == 0) return std::make_unique<VideoSource>(spec, opts.camera_timeout_s);
+  if (spec.rfind("camera:", 0) == 0) return std::make_unique<VideoSource>(spec, opts);
   if (fs::is_directory(spec, ec)) {
     auto files = list_images(spec);
     if (files.empty()) throw util::InputError("--input: folder '" + spec + "' holds no images");
     return std::make_unique<FileListSource>(std::move(files), opts.on_bad_image);
   }
   if (!fs::exists(spec, ec)) throw util::InputError("--input: '" + spec + "' does not exist");
+  if (const std::string kind = util::special_file_kind(spec); kind == "a named pipe (FIFO)" || kind == "a socket")
+    throw util::InputError("--input: '" + spec + "' is " + kind +
+                           ", not a folder, manifest, image or video file (a pipe would block until written to)");
   if (fs::path(spec).extension() == ".csv") {
     const LabelTable t = read_labels(spec, opts.on_bad_image == OnBadImage::Fail);
     if (t.paths.empty()) throw util::InputError("--input: manifest '" + spec + "' lists no files");
     return std::make_unique<FileListSource>(t.paths, opts.on_bad_image);
   }
   if (is_image_file(spec)) return std::make_unique<FileListSource>(std::vector<std::string>{spec}, opts.on_bad_image);
-  return std::make_unique<VideoSource>(spec, opts.camera_timeout_s);
+  return std::make_unique<VideoSource>(spec, opts);
 }
 
 }  // namespace wmscene::io

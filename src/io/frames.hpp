@@ -6,6 +6,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "io/image.hpp"
+
 namespace wmscene::io {
 
 struct Frame {
@@ -34,10 +36,16 @@ struct SourceOptions {
   OnBadImage on_bad_image = OnBadImage::Fail;
   // camera / live video: how long to wait for a frame before ending the stream (seconds).
   double camera_timeout_s = 5.0;
+  // Largest video or camera frame (pixels), as for image files (io::kMaxImagePixels): a stream
+  // that declares larger frames is refused when it is opened, a larger frame read later ends
+  // the run with an InputError naming the stream and frame.
+  long long max_frame_pixels = kMaxImagePixels;
 };
 
 // DIR, MANIFEST.csv, VIDEO (any other file), or camera:N. InputError naming the input when it
-// cannot be opened (missing folder, empty folder, unreadable video, no camera).
+// cannot be opened (missing folder, empty folder, unreadable video, no camera). A named pipe or
+// socket is refused before it is opened (it would block until a writer appears); a device
+// (/dev/video0) is opened as a video.
 std::unique_ptr<FrameSource> open_source(const std::string& spec, const SourceOptions& opts = {});
 
 }  // namespace wmscene::io

@@ -6,6 +6,8 @@
 #include <sstream>
 
 #include "util/error.hpp"
+#include "util/fs.hpp"
+#include "util/log.hpp"
 
 namespace wmscene::io {
 
@@ -40,6 +42,21 @@ std::vector<std::string> split_line(const std::string& line, const std::string& 
     s = b == std::string::npos ? "" : s.substr(b, e - b + 1);
   }
   return out;
+}
+
+// Whether `file` (as written in a CSV whose folder is base) names a path outside base, by the
+// paths' text alone (no file system access).
+bool leaves_folder(const fs::path& base, const std::string& file) {
+  const fs::path f(file);
+  if (!f.is_absolute()) {
+    const fs::path n = f.lexically_normal();
+    return !n.empty() && *n.begin() == "..";
+  }
+  std::error_code ec;
+  const fs::path b = fs::absolute(base.empty() ? fs::path(".") : base, ec).lexically_normal();
+  if (ec) return true;
+  const fs::path rel = f.lexically_normal().lexically_relative(b);
+  return rel.empty() || *rel.begin() == "..";
 }
 
 }  // namespace
@@ -117,6 +134,7 @@ LabelTable parse_labels(const std::string& text_in, const std::string& csv_path,
     const std::string resolved = fs::path(fields[0]).is_absolute() ? fields[0] : (base / fields[0]).string();
     if (check_files && !fs::exists(resolved))
       throw InputError(where + ": file '" + fields[0] + "' does not exist (looked for " + resolved + ")");
+    if (leaves_folder(base, fields[0]) && t.outside++ == 0) t.first_outside = fields[0];
     t.files.push_back(fields[0]);
     t.paths.push_back(resolved);
     t.cells.emplace_back(fields.begin() + 1, fields.end());
@@ -126,11 +144,19 @@ LabelTable parse_labels(const std::string& text_in, const std::string& csv_path,
 }
 
 LabelTable read_labels(const std::string& csv_path, bool check_files) {
+  if (const std::string kind = util::special_file_kind(csv_path); !kind.empty())
+    throw InputError(csv_path + ": is " + kind + ", not a label CSV file");
   std::ifstream in(csv_path, std::ios::binary);
   if (!in) throw InputError(csv_path + ": label CSV is missing or unreadable");
   std::ostringstream ss;
   ss << in.rdbuf();
-  return parse_labels(ss.str(), csv_path, check_files);
+  LabelTable t = parse_labels(ss.str(), csv_path, check_files);
+  if (t.outside > 0) {
+    const int r = t.row_of(t.first_outside);
+    util::log().info("{}: {} of {} files lie outside the CSV's folder (absolute or through '..'), used as written, e.g. '{}' -> {}",
+                     csv_path, t.outside, t.files.size(), t.first_outside, r >= 0 ? t.paths[size_t(r)] : t.first_outside);
+  }
+  return t;
 }
 
 }  // namespace wmscene::io
