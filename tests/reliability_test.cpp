@@ -10,6 +10,7 @@
 #include <signal.h>
 #include <sys/mount.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -20,6 +21,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <sstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -783,6 +785,71 @@ TEST_F(Reliability, BuildModelInterruptedWritesNoModel) {
   EXPECT_HAS(bm.err(), "interrupted");
   EXPECT_EQ(read_all(out), "previous model bytes");
   for (const auto& e : fs::directory_iterator(dir_)) EXPECT_EQ(e.path().filename().string().find("interrupted.h5.tmp"), std::string::npos);
+}
+
+// The processes whose parent is pid (from /proc/*/stat).
+std::vector<pid_t> children_of(pid_t pid) {
+  std::vector<pid_t> out;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    const std::string stat = read_all(e.path().string() + "/stat");
+    const size_t close = stat.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream in(stat.substr(close + 1));
+    std::string state;
+    long long ppid = 0;
+    if (in >> state >> ppid && ppid == pid) out.push_back(static_cast<pid_t>(std::stoll(name)));
+  }
+  return out;
+}
+
+TEST_F(Reliability, CtrlCDuringAHungModelLoadStopsAtOnce) {
+  // libhdf5 loops on this file in its metadata cache, allocating as it goes: the reader child
+  // runs for about 2 s until it reaches its memory limit (RLIMIT_AS; before that limit it ran
+  // into the 30 s timeout). SIGINT as soon as the reader child exists (found in /proc, polled
+  // every 5 ms, so well inside those 2 s): the runtime kills it and exits 130 at once, with
+  // one line that says so, and leaves no process behind.
+  const std::string hang = std::string(WMSCENE_SOURCE_DIR) + "/fuzz/hdf5-crashes/model-cache-timeout.h5";
+  ASSERT_TRUE(fs::exists(hang)) << hang;
+  const std::string out = path("hung.jsonl");
+  write_file(out, "earlier results\n");
+  Spawned rt({bin_dir() + "/runtime", "--model", hang, "--device", "scalar", "--input", first_frame_, "--output", out, "--log-level", "quiet"});
+  std::vector<pid_t> reader;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (reader.empty() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20)) {
+    reader = children_of(rt.pid());
+    if (reader.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_EQ(reader.size(), 1u) << "the runtime started no reader child";
+  const auto signalled = std::chrono::steady_clock::now();
+  kill(rt.pid(), SIGINT);
+  const int rc = rt.finish();
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - signalled).count();
+  EXPECT_EQ(rc, 130) << rt.err();
+  EXPECT_LT(took, 5.0) << "the stop waited for the reader's timeout";
+  const auto errors = error_lines(rt.err());
+  ASSERT_EQ(errors.size(), 1u) << rt.err();
+  EXPECT_HAS(errors[0], "model-cache-timeout.h5: stopped by SIGINT while the HDF5 reader was reading it");
+  EXPECT_EQ(read_all(out), "earlier results\n");
+  EXPECT_NE(kill(reader[0], 0), 0) << "the reader child " << reader[0] << " is still there";
+}
+
+TEST_F(Reliability, NamedPipesAreRefusedWithoutBlocking) {
+  // A FIFO as --model, --input, --labels or build-model's --images: exit 2 at once, one line
+  // naming it (an open would block until a writer appears; `timeout` catches a hang).
+  const std::string pipe_h5 = path("pipe.h5"), pipe_csv = path("pipe.csv"), pipe_any = path("pipe");
+  for (const auto& p : {pipe_h5, pipe_csv, pipe_any}) ASSERT_EQ(mkfifo(p.c_str(), 0600), 0) << p;
+  const std::string out = path("pipe.jsonl");
+  const std::string t = "timeout 20 ";
+  expect_refused(t + bin_dir() + "/runtime --log-level quiet --model " + pipe_h5 + " --input " + first_frame_ + " --output " + out, out,
+                 {pipe_h5 + ": is a named pipe (FIFO), not a regular file"});
+  expect_refused(t + runtime("--input " + pipe_any + " --output " + out), out, {"--input: '" + pipe_any + "' is a named pipe (FIFO)"});
+  expect_refused(t + runtime("--input " + pipe_csv + " --output " + out), out, {"--input: '" + pipe_csv + "' is a named pipe (FIFO)"});
+  expect_refused(t + runtime("--input " + first_frame_ + " --labels " + pipe_csv + " --target target --output " + out), out,
+                 {pipe_csv + ": is a named pipe (FIFO), not a label CSV file"});
+  expect_refused(t + bin_dir() + "/build-model --device scalar --log-level quiet --images " + pipe_csv + " --out " + out, out,
+                 {pipe_csv, "named pipe"});
 }
 
 TEST_F(Reliability, VideoThatEndsEarlyEndsWithTheSummary) {
