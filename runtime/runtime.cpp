@@ -53,9 +53,9 @@ int main(int argc, char** argv) {
     app.add_option("--epsilon", o.epsilon, "exploration probability while voting");
     app.add_option("--device", o.perceive.device, "auto|opencl|opencl:N|scalar");
     app.add_option("--threads", o.perceive.threads, "threads for the window searches");
-    app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "smallest blob, in windows");
-    app.add_option("--max-chunks", o.perceive.max_chunks, "offer only the K chunks of largest area x idf (0: every chunk)");
-    app.add_option("--connectivity", o.perceive.blobs.connectivity, "4 or 8");
+    app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "smallest blob, in windows (default: the model's)");
+    app.add_option("--max-chunks", o.perceive.max_chunks, "offer only the K chunks of largest area x idf (0: every chunk; default: the model's)");
+    app.add_option("--connectivity", o.perceive.blobs.connectivity, "4 or 8 (default: the model's)");
     pipeline::add_chunk_options(app, o.perceive.blobs);
     app.add_option("--on-bad-image", on_bad, "skip or fail (default) on an unreadable image");
     app.add_option("--camera-timeout", camera_timeout, "seconds to wait for a camera frame before ending");
@@ -63,6 +63,9 @@ int main(int argc, char** argv) {
     app.add_option("--log-level", log_level, "quiet, info or debug");
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "runtime", rc)) return rc;
     util::set_log_level(log_level);
+    // The chunks are made as the model's classifiers were trained unless an option says otherwise.
+    o.chunks_from_model = !(app.count("--chunks") || app.count("--min-blob-size") || app.count("--max-chunks") ||
+                            app.count("--connectivity"));
     if (list_devices) {
 #ifdef WMSCENE_HAVE_OPENCL
       std::cout << ocl::describe_devices();

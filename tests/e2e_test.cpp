@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <set>
 
 #include "io/image.hpp"
 #include "io/labels.hpp"
@@ -109,6 +110,22 @@ TEST_F(EndToEnd, CoarseAchromaticBinsTravelThroughTheModel) {
   const size_t n = r.perception.labels.labels.size();
   for (size_t w = 0; w < n; ++w) same += r.perception.labels.labels[w] == m.labels[w];
   EXPECT_GE(same, static_cast<size_t>(0.98 * n));
+}
+
+// The runtime makes its chunks as the model's classifiers were trained (model::ChunkSettings),
+// unless told otherwise: one chunk per percept here, every blob with chunks_from_model off.
+TEST_F(EndToEnd, RuntimeMakesChunksAsTheModelWasTrained) {
+  model::Model m = *model_;
+  m.chunks.merge_percepts = true;
+  const cv::Mat img = io::load_image(m.provenance.files[0]);
+  pipeline::Runtime rt(m, pipeline::RuntimeOptions{});
+  const pipeline::FrameResult r = rt.process(img, "train0");
+  std::set<int32_t> seen;
+  for (const auto& c : r.perception.chunks) EXPECT_TRUE(seen.insert(c.percept).second) << "percept " << c.percept << " twice";
+  pipeline::RuntimeOptions own;
+  own.chunks_from_model = false;
+  pipeline::Runtime blobs(m, own);
+  EXPECT_GT(blobs.process(img, "train0").perception.chunks.size(), r.perception.chunks.size());
 }
 
 TEST_F(EndToEnd, OnlineLearningChangesTheMemoryAndSavesWhole) {

@@ -69,6 +69,7 @@ model::Model small_model() {
   m.assignment.gate_distance = 0.75;
   m.assignment.max_df = 0.5;
   m.baseline_input = "area";
+  m.chunks = {8, 3, true, 5};
   return m;
 }
 
@@ -240,6 +241,10 @@ TEST_F(ModelTest, RoundTripKeepsEveryField) {
   EXPECT_EQ(b.assignment.gate_distance, 0.75);
   EXPECT_EQ(b.assignment.max_df, 0.5);
   EXPECT_EQ(b.baseline_input, "area");
+  EXPECT_EQ(b.chunks.connectivity, 8);
+  EXPECT_EQ(b.chunks.min_blob_size, 3);
+  EXPECT_TRUE(b.chunks.merge_percepts);
+  EXPECT_EQ(b.chunks.max_chunks, 5);
   // The loaded tree answers as the original: every database row finds its own label.
   const index::SearchTree t = b.search_tree();
   for (size_t r = 0; r < b.database->rows(); r += 7) EXPECT_EQ(t.search(*b.database, r).label, b.labels[r]);
@@ -325,6 +330,16 @@ TEST_F(ModelTest, AssignmentAttributesAndTheVersionBeforeThem) {
                h5::write_attr(g.id(), "baseline_input", std::string("counts"));
              })),
              "baseline_input");
+  EXPECT_HAS(load_error(mutated("chunks.h5", [](hid_t r) {
+               h5::Handle g(H5Gopen2(r, "classifiers", H5P_DEFAULT));
+               h5::write_attr(g.id(), "chunks", std::string("segments"));
+             })),
+             "chunks");
+  EXPECT_HAS(load_error(mutated("conn.h5", [](hid_t r) {
+               h5::Handle g(H5Gopen2(r, "classifiers", H5P_DEFAULT));
+               h5::write_attr(g.id(), "connectivity", int64_t(6));
+             })),
+             "connectivity");
   const model::Model inf = model::load_model(mutated("gateinf.h5", set("gate_distance", INFINITY)));
   EXPECT_TRUE(std::isinf(inf.assignment.gate_distance));
 }

@@ -127,6 +127,10 @@ void write_model_body(hid_t root, const Model& m) {
     h5::Handle cg = h5::create_group(root, "classifiers");
     h5::write_attr(cg.id(), "target_column", m.target_column);
     h5::write_attr(cg.id(), "baseline_input", m.baseline_input);
+    h5::write_attr(cg.id(), "chunks", std::string(m.chunks.merge_percepts ? "percepts" : "blobs"));
+    h5::write_attr(cg.id(), "connectivity", int64_t(m.chunks.connectivity));
+    h5::write_attr(cg.id(), "min_blob_size", int64_t(m.chunks.min_blob_size));
+    h5::write_attr(cg.id(), "max_chunks", int64_t(m.chunks.max_chunks));
     if (m.voter) {
       h5::Handle g = h5::create_group(cg.id(), "wm");
       m.voter->save(g.id());
@@ -170,9 +174,11 @@ static_assert(sizeof(Model) ==
                       3 * sizeof(std::vector<int32_t>) + sizeof(index::TreeArrays) +
                       sizeof(index::SearchTreeOptions) + sizeof(Assignment) + sizeof(std::optional<wm::Voter>) +
                       sizeof(std::optional<baselines::Perceptron>) +
-                      sizeof(std::optional<baselines::LinearSvm>) + 2 * sizeof(std::string) + sizeof(Provenance),
+                      sizeof(std::optional<baselines::LinearSvm>) + 2 * sizeof(std::string) + sizeof(ChunkSettings) +
+                      sizeof(Provenance),
               "Model changed: carry the new field in model_fields (model.cpp), check it in "
               "validate_model, then update this check");
+static_assert(sizeof(ChunkSettings) == 4 * sizeof(int), "ChunkSettings changed: carry it in model_fields");
 static_assert(sizeof(Assignment) == 2 * sizeof(double),
               "Assignment changed: carry the new field in model_fields and the HDF5 /percepts attributes");
 static_assert(sizeof(Percept) == 8 + sizeof(std::string) + 8 + 8 + sizeof(std::vector<int32_t>) + 8,
@@ -257,6 +263,10 @@ void model_fields(IO& io, M& m, const std::string& where) {
   classifier_field(io, m.svm, c + "/svm");
   io(m.target_column);
   io(m.baseline_input);
+  io(m.chunks.connectivity);
+  io(m.chunks.min_blob_size);
+  io(m.chunks.merge_percepts);
+  io(m.chunks.max_chunks);
   provenance_fields(io, m.provenance);
 }
 
@@ -381,6 +391,20 @@ Model read_model_hdf5(const std::string& path) {
     h5::Handle cg = h5::open_group(root, "classifiers", where);
     m.target_column = h5::read_attr_string(cg.id(), "target_column", w);
     if (version >= 2) m.baseline_input = h5::read_attr_string(cg.id(), "baseline_input", w);  // 1: presence
+    if (h5::has_attr(cg.id(), "chunks")) {  // absent (older files): the paper's blobs
+      const std::string c = h5::read_attr_string(cg.id(), "chunks", w);
+      if (c != "blobs" && c != "percepts") throw InputError(w + ": attribute 'chunks' must be blobs or percepts, not '" + c + "'");
+      m.chunks.merge_percepts = c == "percepts";
+    }
+    auto small = [&](const char* name, int& out) {
+      if (!h5::has_attr(cg.id(), name)) return;
+      const int64_t v = h5::read_attr_int(cg.id(), name, w);
+      if (v < 0 || v > 1000000) throw InputError(w + ": attribute '" + name + "' is out of range");
+      out = int(v);
+    };
+    small("connectivity", m.chunks.connectivity);
+    small("min_blob_size", m.chunks.min_blob_size);
+    small("max_chunks", m.chunks.max_chunks);
     if (h5::has(cg.id(), "wm")) {
       h5::Handle g = h5::open_group(cg.id(), "wm", w);
       m.voter = wm::Voter::load(g.id(), w + "/wm");
@@ -499,6 +523,10 @@ void validate_model(const Model& m, const std::string& where) {
   if (m.perceptron) same_vocabulary(m.perceptron->percepts(), ":/classifiers/perceptron");
   if (m.svm) same_vocabulary(m.svm->percepts(), ":/classifiers/svm");
   baselines::check_input(m.baseline_input, where + ":/classifiers: attribute 'baseline_input'");
+  const std::string cw = where + ":/classifiers: attribute ";
+  if (m.chunks.connectivity != 4 && m.chunks.connectivity != 8) throw InputError(cw + "'connectivity' must be 4 or 8");
+  if (m.chunks.min_blob_size < 1 || m.chunks.min_blob_size > 1000000) throw InputError(cw + "'min_blob_size' must be in 1..1000000");
+  if (m.chunks.max_chunks < 0 || m.chunks.max_chunks > 1000000) throw InputError(cw + "'max_chunks' must be in 0..1000000");
 }
 
 Model load_model_in_process(const std::string& path) {

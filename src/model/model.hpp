@@ -56,6 +56,17 @@ struct Assignment {
   double max_df = 1.0;
 };
 
+// How the classifiers' chunks were made from the window labels (build-model's --connectivity,
+// --min-blob-size, --chunks, --max-chunks; scene::BlobOptions and PerceiveOptions::max_chunks):
+// the runtime makes its chunks the same way unless told otherwise. Absent in a file: these
+// defaults (the paper's blobs).
+struct ChunkSettings {
+  int connectivity = 4;
+  int min_blob_size = 1;
+  bool merge_percepts = false;  // one chunk per percept present
+  int max_chunks = 0;           // 0: every chunk
+};
+
 struct Model {
   features::FeatureParams params;
   std::shared_ptr<features::FeatureSet> database;  // every training window
@@ -70,6 +81,7 @@ struct Model {
   std::optional<baselines::LinearSvm> svm;
   std::string target_column;        // label column the classifiers were trained on
   std::string baseline_input = "presence";  // the perceptron's and SVM's input code (baselines::input_vector)
+  ChunkSettings chunks;             // how the classifiers' chunks were made
   Provenance provenance;
 
   // "unassigned" for 0, else the percept's name; InputError for an unknown label.

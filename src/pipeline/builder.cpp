@@ -424,6 +424,8 @@ void train_classifiers(model::Model& m, const ClassifierOptions& o, const Percei
     progress.done();
   }
   train_classifiers_on(m, images, o, seed);
+  m.chunks = {perceive.blobs.connectivity, perceive.blobs.min_blob_size, perceive.blobs.merge_percepts,
+              perceive.max_chunks};
 }
 
 wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const ClassifierOptions& o, uint64_t seed) {
@@ -485,6 +487,7 @@ void train_classifiers_on(model::Model& m, const std::vector<wm::VotingImage>& i
   m.svm = std::move(c.svm);
   m.target_column = o.target_column;
   m.baseline_input = o.baseline_input;
+  m.chunks = model::ChunkSettings{};  // the paper's blobs unless train_classifiers says more
 }
 
 }  // namespace wmscene::pipeline

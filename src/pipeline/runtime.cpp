@@ -19,6 +19,13 @@ void RuntimeOptions::Check() const {
 
 Runtime::Runtime(model::Model model, const RuntimeOptions& options) : model_(std::move(model)), options_(options) {
   options_.Check();
+  if (options_.chunks_from_model) {
+    const model::ChunkSettings& c = model_.chunks;
+    options_.perceive.blobs.connectivity = c.connectivity;
+    options_.perceive.blobs.min_blob_size = c.min_blob_size;
+    options_.perceive.blobs.merge_percepts = c.merge_percepts;
+    options_.perceive.max_chunks = c.max_chunks;
+  }
   perceiver_ = std::make_unique<Perceiver>(model_, options_.perceive);
   device_ = perceiver_->extractor().device_name();
   const bool fresh = !model_.voter || (options_.wm_size > 0 && model_.voter->wm().options().capacity != options_.wm_size);

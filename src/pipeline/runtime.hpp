@@ -22,6 +22,10 @@ struct RuntimeOptions {
   bool learn = false;       // keep learning from the reward of labelled frames (TD)
   double alpha = 0.1;       // learning rate of a fresh WM
   uint64_t seed = 1;
+  // true: perceive's chunk settings (connectivity, min_blob_size, merge_percepts, max_chunks)
+  // are taken from the model (model::ChunkSettings: how its classifiers were trained); false:
+  // perceive's own.
+  bool chunks_from_model = true;
   void Check() const;
 };
 
