@@ -608,6 +608,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
       << (o.classifier.wm_area_levels > 1 ? " area levels " + std::to_string(o.classifier.wm_area_levels) : "")
       ;
     if (!std::isnan(o.classifier.wm_test_prior)) s << " test prior " << o.classifier.wm_test_prior;
+    if (o.classifier.wm_or_code != "none") s << " OR code " << o.classifier.wm_or_code;
     s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
     if (o.build.perceive.max_chunks > 0) s << ", max chunks " << o.build.perceive.max_chunks;
     if (o.build.perceive.blobs.merge_percepts) s << ", chunks percepts";

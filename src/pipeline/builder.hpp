@@ -35,6 +35,9 @@ struct ClassifierOptions {
   // > 1: the WM's chunk types are percept x area level (wm::AreaLevels: quantiles of each
   // percept's chunk areas over the training images); 1 = the paper's percept types.
   int wm_area_levels = 1;
+  // The WM critic's OR code over the occupied slots (wm::Options::or_code): none (the paper's
+  // voting runs), max or noisy-or: a weight per chunk type shared by every content holding it.
+  std::string wm_or_code = "none";
   // The WM's test prior (wm::VotingOptions::test_prior; needs --wm-mode reliable). NaN: off.
   double wm_test_prior = std::numeric_limits<double>::quiet_NaN();
   bool enabled() const { return !labels_csv.empty(); }

@@ -71,6 +71,8 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
   app.add_option("--wm-mode", c.wm_mode, "WM learning: faithful (the paper, default) or reliable (docs/wm.md)");
   app.add_option("--wm-area-levels", c.wm_area_levels,
                  "WM chunk types: percept x this many area levels (quantiles of the training chunks' areas); 1 = the paper");
+  app.add_option("--wm-or-code", c.wm_or_code,
+                 "WM critic's OR code: none (default), max or noisy-or (a weight per chunk type, shared by the contents holding it)");
   app.add_option("--wm-test-prior", c.wm_test_prior,
                  "WM: after training, contents re-expressed with this prior instead of the optimistic start (needs --wm-mode reliable)");
   app.add_option("--baseline-input", c.baseline_input,
