@@ -69,6 +69,12 @@ FrameResult Runtime::process(const cv::Mat& frame, const std::string& source, st
   return r;
 }
 
+void Runtime::feedback(bool label) {
+  if (!options_.learn) throw util::InputError("feedback: the runtime does not learn (RuntimeOptions::learn is off)");
+  if (frames_ == 0) throw util::InputError("feedback: no frame processed yet");
+  voter_->feedback(label);
+}
+
 void Runtime::finish() {
   if (options_.learn) voter_->flush();
 }

@@ -47,6 +47,10 @@ class Runtime {
   // One frame; label (optional) is the frame's truth: with learn, its reward trains the WM.
   FrameResult process(const cv::Mat& frame, const std::string& source = "frame",
                       std::optional<bool> label = std::nullopt);
+  // The truth of the last processed frame (one processed without a label): with learn, its
+  // reward trains the WM (applied at the next frame or finish()). InputError before the
+  // first frame or when the runtime does not learn.
+  void feedback(bool label);
   // Applies the last pending reward (call before saving the model).
   void finish();
   // The model with the current WM (for --save-model).
