@@ -27,6 +27,11 @@ endif()
 
 include(cmake/Dependencies.cmake)
 include(cmake/EmbedKernels.cmake)
+include(cmake/Python.cmake)
+if(WMSCENE_BUILD_PYTHON)
+  # The module is a shared object that links the static module libraries.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 # ---- the library: one static library per module (src/<module>/), wmscene = all of them ----
 # Module dependencies (a module may use the modules listed after it).
@@ -97,6 +102,14 @@ foreach(src ${WMSCENE_TOOLS})
   wmscene_executable(${exe} ${src})
 endforeach()
 
+# ---- the Python module (python/ -> build/python/wmscene*.so; cmake/Python.cmake) ----------
+if(WMSCENE_BUILD_PYTHON)
+  pybind11_add_module(wmscene_python MODULE NO_EXTRAS python/wmscene.cpp)
+  set_target_properties(wmscene_python PROPERTIES OUTPUT_NAME wmscene
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+  target_link_libraries(wmscene_python PRIVATE wmscene)
+endif()
+
 if(WMSCENE_BENCH)
   file(GLOB WMSCENE_BENCHES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/bench_*.cpp)
   foreach(src ${WMSCENE_BENCHES})
@@ -141,6 +154,14 @@ if(WMSCENE_TESTS)
         PROPERTIES ENVIRONMENT "WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin" SKIP_REGULAR_EXPRESSION "${WMSCENE_GTEST_SKIPPED}")
     endif()
   endforeach()
+  # The Python tests (tests/python, unittest) with the module built here and the executables
+  # of bin/ (their fixtures are made by make-hallway and build-model).
+  if(WMSCENE_BUILD_PYTHON)
+    add_test(NAME python_test COMMAND ${PYTHON_EXECUTABLE} -m unittest discover -v
+      -s ${CMAKE_SOURCE_DIR}/tests/python -p "*_test.py")
+    set_tests_properties(python_test PROPERTIES ENVIRONMENT
+      "PYTHONPATH=${CMAKE_BINARY_DIR}/python;WMSCENE_BIN=${CMAKE_BINARY_DIR}/bin;WMSCENE_BINARY_DIR=${CMAKE_BINARY_DIR}")
+  endif()
 endif()
 
 # ---- libFuzzer targets (fuzz/*.cpp -> bin/fuzz-*; clang only; scripts/fuzz) --------------

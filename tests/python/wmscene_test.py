@@ -1,0 +1,230 @@
+"""The Python module against the executables: the same features as `build-model features`,
+the same decisions as `runtime`, ValueError for bad frames. Run by ctest (python_test) with
+PYTHONPATH=build/python and WMSCENE_BIN=build/bin; a fixture that cannot be made fails every
+test, it never skips."""
+import json
+import os
+import shutil
+import subprocess
+import unittest
+
+import numpy as np
+
+import wmscene
+
+BIN = os.environ.get("WMSCENE_BIN", "")
+WORK = os.path.join(os.environ.get("WMSCENE_BINARY_DIR", "."), "test-data", "python")
+
+
+def run(*args):
+    """Runs an executable of bin/; CalledProcessError (with its stderr) when it fails."""
+    return subprocess.run([os.path.join(BIN, args[0]), *args[1:]], check=True, capture_output=True, text=True)
+
+
+def write_ppm(path, bgr):
+    """A BGR uint8 frame as a binary PPM (RGB on disk), a format io::load_image reads."""
+    h, w, _ = bgr.shape
+    with open(path, "wb") as f:
+        f.write(b"P6\n%d %d\n255\n" % (w, h))
+        f.write(np.ascontiguousarray(bgr[:, :, ::-1]).tobytes())
+
+
+def read_labels(csv_path, column):
+    """file -> 0/1 of a label CSV (files relative to its folder, as the runtime reads them)."""
+    rows = {}
+    with open(csv_path) as f:
+        header = f.readline().strip().split(",")
+        col = header.index(column)
+        for line in f:
+            cells = line.strip().split(",")
+            if len(cells) > col:
+                rows[os.path.join(os.path.dirname(csv_path), cells[0])] = cells[col] == "1"
+    return rows
+
+
+def decisions(row):
+    """What must agree between the executable's row and the module's dict."""
+    keep = ("frame", "decision", "votes", "wm", "label", "correct", "perceptron", "svm", "distance_computations")
+    d = {k: row.get(k) for k in keep}
+    d["chunks"] = [(c["percept"], c["area"], c["bbox"]) for c in row["chunks"]]
+    return d
+
+
+class ModuleTest(unittest.TestCase):
+    setup_error = None
+
+    @classmethod
+    def setUpClass(cls):
+        try:
+            for exe in ("make-hallway", "build-model", "runtime"):
+                if not os.path.exists(os.path.join(BIN, exe)):
+                    raise RuntimeError("%s not found in WMSCENE_BIN='%s'" % (exe, BIN))
+            shutil.rmtree(WORK, ignore_errors=True)
+            os.makedirs(WORK)
+            run("make-hallway", "--preset", "percepts", "--out", WORK + "/h", "--seed", "1", "--size", "240x160",
+                "--log-level", "quiet")
+            run("make-hallway", "--preset", "exp2", "--out", WORK + "/exp2", "--seed", "1", "--size", "240x160",
+                "--log-level", "quiet")
+            # Percepts from seven training frames (every third), the classifiers from 24 exp2
+            # frames (a WM of size 1 in the reliable mode, which tells the places apart here), the
+            # runtime on 12 others (half of them targets): a build of a few seconds.
+            train = sorted(read_labels(WORK + "/h/train/labels.csv", "target"))
+            with open(WORK + "/train.csv", "w") as f:
+                f.write("file\n" + "".join(os.path.abspath(p) + "\n" for p in train[::3]))
+            exp2 = read_labels(WORK + "/exp2/labels.csv", "target")
+            names = sorted(exp2)
+            for csv, chosen in (("wm.csv", names[0::3][:24]), ("test.csv", names[1::3][:12])):
+                with open(os.path.join(WORK, csv), "w") as f:
+                    f.write("file,target\n" + "".join("%s,%d\n" % (os.path.abspath(p), exp2[p]) for p in chosen))
+            run("build-model", "--images", WORK + "/train.csv", "--out", WORK + "/model.h5", "--device", "scalar",
+                "--labels", WORK + "/wm.csv", "--target", "target", "--wm-size", "1", "--wm-mode", "reliable", "--seed", "1",
+                "--log-level", "quiet")
+            cls.test_labels = {os.path.abspath(p): exp2[p] for p in names[1::3][:12]}
+            cls.test_frames = sorted(cls.test_labels)
+        except (OSError, RuntimeError, subprocess.CalledProcessError) as e:
+            cls.setup_error = "%s %s" % (e, getattr(e, "stderr", "") or "")
+
+    def setUp(self):
+        if self.setup_error:
+            self.fail("setup failed: " + self.setup_error)
+
+    def assert_features_equal(self, a, b):
+        (ip_a, ix_a, v_a), t_a = a
+        (ip_b, ix_b, v_b), t_b = b
+        np.testing.assert_array_equal(ip_a, ip_b)
+        np.testing.assert_array_equal(ix_a, ix_b)
+        np.testing.assert_array_equal(v_a, v_b)
+        np.testing.assert_array_equal(t_a, t_b)
+
+    # ---- features --------------------------------------------------------------------------
+
+    def test_features_equal_build_model_features_on_a_hallway_frame(self):
+        image = sorted(os.path.join(WORK, "h", "test", n) for n in os.listdir(WORK + "/h/test") if n.endswith(".jpg"))[0]
+        run("build-model", "features", "--image", image, "--out", WORK + "/f0.h5", "--device", "scalar")
+        from_file = wmscene.read_features(WORK + "/f0.h5")
+        here = wmscene.extract_features(wmscene.load_image(image), device="scalar")
+        self.assert_features_equal(here, from_file)
+        (indptr, indices, values), texture = here
+        self.assertEqual(len(indptr) - 1, 23 * 15)  # 240x160, N=15, M=10
+        self.assertEqual(texture.shape, (23 * 15, 40))
+        self.assertEqual(indices.dtype, np.int32)
+        self.assertEqual(values.dtype, np.float32)
+
+    def test_features_of_an_array_equal_those_of_the_same_frame_on_disk(self):
+        # Channel order and layout: a numpy frame (BGR), a non-contiguous view of it, and the
+        # same pixels written as PPM and read by the executable.
+        rng = np.random.default_rng(5)
+        frame = rng.integers(0, 256, size=(40, 50, 3), dtype=np.uint8)
+        write_ppm(WORK + "/random.ppm", frame)
+        run("build-model", "features", "--image", WORK + "/random.ppm", "--out", WORK + "/random.h5", "--device",
+            "scalar", "--window", "18", "--shift", "12", "--bins", "10x5x5")
+        from_file = wmscene.read_features(WORK + "/random.h5")
+        here = wmscene.extract_features(frame, window=18, shift=12, bins="10x5x5", device="scalar")
+        self.assert_features_equal(here, from_file)
+        wide = np.zeros((40, 100, 3), dtype=np.uint8)
+        wide[:, ::2] = frame
+        view = wide[:, ::2]
+        self.assertFalse(view.flags["C_CONTIGUOUS"])
+        self.assert_features_equal(wmscene.extract_features(view, window=18, shift=12, bins="10x5x5", device="scalar"),
+                                   from_file)
+
+    def test_a_pure_red_frame_falls_in_the_bin_of_the_definition(self):
+        # DESIGN.md: R=1, G=B=0 -> h=0, S=1, V=1 -> bins (0, 9, 9) -> index 0*100 + 9*10 + 9 = 99.
+        frame = np.zeros((30, 30, 3), dtype=np.uint8)
+        frame[:, :, 2] = 255
+        (indptr, indices, values), texture = wmscene.extract_features(frame, device="scalar")
+        self.assertEqual(len(indptr) - 1, 4)  # windows at 0 and 10 in each direction
+        np.testing.assert_array_equal(indptr, [0, 1, 2, 3, 4])
+        np.testing.assert_array_equal(indices, [99, 99, 99, 99])
+        np.testing.assert_array_equal(values, [1.0, 1.0, 1.0, 1.0])
+        np.testing.assert_array_equal(texture.sum(axis=1) <= 1.0 + 1e-5, [True] * 4)
+
+    # ---- the runtime -----------------------------------------------------------------------
+
+    def runtime_rows(self, *extra):
+        out = WORK + "/rt%d.jsonl" % len(extra)
+        run("runtime", "--model", WORK + "/model.h5", "--input", WORK + "/test.csv", "--output", out, "--device", "scalar",
+            "--log-level", "quiet", *extra)
+        with open(out) as f:
+            rows = [json.loads(line) for line in f]
+        self.assertTrue(rows[-1]["summary"])
+        return rows[:-1]
+
+    def test_runtime_process_gives_the_decisions_of_the_runtime_executable(self):
+        expected = self.runtime_rows("--labels", WORK + "/test.csv", "--target", "target")
+        rt = wmscene.Runtime(wmscene.load_model(WORK + "/model.h5"), device="scalar")
+        got = [rt.process(wmscene.load_image(p), source=p, label=self.test_labels[p]) for p in self.test_frames]
+        self.assertEqual(len(got), len(expected))
+        self.assertEqual(len(expected), 12)
+        # Both labels and both decisions occur, so that agreeing is not agreeing on a constant.
+        self.assertEqual(sorted({r["label"] for r in expected}), ["non-target", "target"])
+        self.assertEqual(sorted({r["decision"] for r in expected}), ["non-target", "target"])
+        self.assertEqual(set(got[0].keys()), set(expected[0].keys()))
+        for g, e in zip(got, expected):
+            self.assertEqual(g["source"], e["source"])
+            self.assertEqual(decisions(g), decisions(e))
+        self.assertEqual(rt.overlay(wmscene.load_image(self.test_frames[-1])).shape, (160, 240, 3))
+
+    def test_learning_through_feedback_gives_the_decisions_of_runtime_learn(self):
+        expected = self.runtime_rows("--labels", WORK + "/test.csv", "--target", "target", "--learn",
+                                     "--epsilon", "0")
+        rt = wmscene.Runtime(wmscene.load_model(WORK + "/model.h5"), device="scalar", learn=True, epsilon=0)
+        got = []
+        for p in self.test_frames:
+            row = rt.process(wmscene.load_image(p), source=p)
+            rt.feedback(self.test_labels[p])
+            got.append(row)
+        for g, e in zip(got, expected):
+            e = decisions(e)
+            e["label"] = e["correct"] = None  # the module's rows had no label (given afterwards)
+            self.assertEqual(decisions(g), e)
+
+    def test_model_exposes_its_percepts_and_parameters(self):
+        m = wmscene.load_model(WORK + "/model.h5")
+        self.assertGreater(len(m.percepts), 1)
+        self.assertEqual([p["id"] for p in m.percepts], list(range(1, len(m.percepts) + 1)))
+        self.assertEqual(m.params["window"], 15)
+        self.assertEqual(m.params["bins"], "100x10x10")
+        self.assertEqual(m.classifiers["wm_size"], 1)
+        self.assertEqual(m.classifiers["target_column"], "target")
+        self.assertEqual(len(m.training_files), 7)
+
+    # ---- bad input -------------------------------------------------------------------------
+
+    def test_bad_frames_raise_value_error(self):
+        rt = wmscene.Runtime(wmscene.load_model(WORK + "/model.h5"), device="scalar")
+        with self.assertRaisesRegex(ValueError, "dtype must be uint8"):
+            rt.process(np.zeros((160, 240, 3), dtype=np.float32))
+        with self.assertRaisesRegex(ValueError, "height x width x 3"):
+            rt.process(np.zeros((160, 240), dtype=np.uint8))
+        with self.assertRaisesRegex(ValueError, "height x width x 3"):
+            wmscene.extract_features(np.zeros((160, 240, 4), dtype=np.uint8))
+        with self.assertRaisesRegex(ValueError, "numpy array"):
+            wmscene.extract_features([[1, 2, 3]])
+        with self.assertRaises(ValueError):
+            wmscene.extract_features(np.zeros((30, 30, 3), dtype=np.uint8), windw=15)
+        with self.assertRaisesRegex(ValueError, "feedback"):
+            rt.feedback(True)  # not learning
+
+    def test_a_frame_smaller_than_a_window_gives_the_runtimes_message(self):
+        tiny = np.full((8, 8, 3), 90, dtype=np.uint8)
+        os.makedirs(WORK + "/tiny", exist_ok=True)
+        write_ppm(WORK + "/tiny/tiny.ppm", tiny)
+        r = subprocess.run([os.path.join(BIN, "runtime"), "--model", WORK + "/model.h5", "--input", WORK + "/tiny",
+                            "--device", "scalar"], capture_output=True, text=True)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        rt = wmscene.Runtime(wmscene.load_model(WORK + "/model.h5"), device="scalar")
+        with self.assertRaises(ValueError) as caught:
+            rt.process(tiny, source=WORK + "/tiny/tiny.ppm")
+        message = str(caught.exception)
+        self.assertIn("window", message)
+        self.assertNotIn("\n", message)
+        self.assertIn(message, r.stderr)
+
+    def test_a_missing_model_raises_value_error_naming_it(self):
+        with self.assertRaisesRegex(ValueError, "no-such-model.h5"):
+            wmscene.load_model(WORK + "/no-such-model.h5")
+
+
+if __name__ == "__main__":
+    unittest.main()
