@@ -62,10 +62,12 @@ def main():
         label = truth.get(os.path.normpath(path))
         r = rt.process(wmscene.load_image(path), source=path, label=label)
         correct += bool(r.get("correct"))
-        percepts = ",".join(c["percept"] for c in r["chunks"])
-        print("%-40s %-10s votes %d/%d  %.1f ms  %s%s" % (
+        # The chunks the working memory holds (those that voted), by percept.
+        held = [r["chunks"][w["blob"]]["percept"] for w in r["wm"] if 0 <= w["blob"] < len(r["chunks"])]
+        print("%-32s %-10s votes %d/%d  %6.1f ms  %s%d chunks, WM: %s" % (
             os.path.basename(path), r["decision"], r["votes"]["target"], r["votes"]["non_target"], r["ms"]["total"],
-            "" if label is None else ("correct " if r["correct"] else "WRONG   "), percepts))
+            "" if label is None else ("correct " if r["correct"] else "WRONG   "), len(r["chunks"]),
+            ", ".join(held) or "-"))
     if truth:
         print("%d of %d frames correct" % (correct, len(frames)))
     return 0

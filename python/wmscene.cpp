@@ -8,7 +8,9 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -93,6 +95,28 @@ py::tuple features_tuple(features::FrameFeatures&& f) {
   py::tuple hist = py::make_tuple(share(std::move(s.hist_indptr), {rows + 1}), share(std::move(s.hist_indices), {nnz}),
                                   share(std::move(values), {nnz}));
   return py::make_tuple(hist, share(std::move(s.texture), {rows, static_cast<py::ssize_t>(s.texture_dims)}));
+}
+
+// One extractor per parameters and device, kept for the next call (an OpenCL extractor
+// builds its kernels once); calls on the same extractor run one after the other.
+struct CachedExtractor {
+  std::mutex mutex;
+  features::Extractor extractor;
+  CachedExtractor(const features::FeatureParams& p, const std::string& device)
+      : extractor(p, features::DeviceSpec::parse(device)) {}
+};
+
+std::shared_ptr<CachedExtractor> cached_extractor(const features::FeatureParams& p, const std::string& device) {
+  static std::mutex mutex;
+  static std::map<std::string, std::shared_ptr<CachedExtractor>> cache;
+  const std::string key = p.describe() + "|" + std::to_string(p.h_bins) + "x" + std::to_string(p.s_bins) + "x" +
+                          std::to_string(p.v_bins) + "|" + std::to_string(p.achromatic) + "|" + p.colour_norm + "|" +
+                          std::to_string(p.gabor_set) + "|" + p.radius_rule + "|" + p.border + "|" + p.texture_norm +
+                          "|" + device;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto& entry = cache[key];
+  if (!entry) entry = std::make_shared<CachedExtractor>(p, device);
+  return entry;
 }
 
 py::object to_python(const nlohmann::json& j) {
@@ -188,8 +212,9 @@ PYBIND11_MODULE(wmscene, mod) {
         features::FrameFeatures f;
         {
           py::gil_scoped_release nogil;
-          features::Extractor ex(p, features::DeviceSpec::parse(device));
-          f = ex.extract(v.mat, "frame");
+          const std::shared_ptr<CachedExtractor> ex = cached_extractor(p, device);
+          std::lock_guard<std::mutex> lock(ex->mutex);
+          f = ex->extractor.extract(v.mat, "frame");
         }
         return features_tuple(std::move(f));
       },
