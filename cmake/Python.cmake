@@ -4,7 +4,11 @@
 # or OFF. Sets WMSCENE_BUILD_PYTHON and PYTHON_EXECUTABLE.
 set(WMSCENE_PYTHON AUTO CACHE STRING "Build the Python module wmscene: AUTO (when pybind11 is found), ON or OFF")
 set(WMSCENE_BUILD_PYTHON OFF)
-if(NOT WMSCENE_PYTHON STREQUAL "OFF")
+if(WMSCENE_SANITIZE AND NOT WMSCENE_PYTHON STREQUAL "ON")
+  # An instrumented module cannot be imported by an uninstrumented python3 (the sanitizer
+  # runtime must come first), so the sanitizer build has no Python module and no python_test.
+  message(STATUS "wmscene: no Python module in a sanitizer build (WMSCENE_SANITIZE)")
+elseif(NOT WMSCENE_PYTHON STREQUAL "OFF")
   # The first python3 on PATH that has numpy; else Debian's own (python3-numpy installs into it:
   # a python3 from pyenv or a virtual environment earlier on PATH may lack numpy).
   if(NOT PYTHON_EXECUTABLE)
