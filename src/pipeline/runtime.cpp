@@ -54,12 +54,13 @@ FrameResult Runtime::process(const cv::Mat& frame, const std::string& source, st
   r.label = label;
   r.perception = perceiver_->perceive(frame, source);
   r.chunk_percepts = perceiver_->chunk_percepts(r.perception);
+  const std::vector<double> areas = Perceiver::chunk_areas(r.perception);  // the WM's levels, the baselines' code
   util::Stopwatch vote;
-  r.vote = voter_->vote(r.chunk_percepts, Perceiver::chunk_areas(r.perception));
+  r.vote = voter_->vote(r.chunk_percepts, areas);
   r.decision = r.vote.target;
   if (options_.learn && label) voter_->feedback(*label);
   if (model_.perceptron || model_.svm) {
-    const wm::VotingImage image{r.chunk_percepts, false, Perceiver::chunk_areas(r.perception)};
+    const wm::VotingImage image{r.chunk_percepts, false, areas};
     const auto x = baselines::input_vector(image, model_.percept_names(), model_.baseline_input, perceiver_->idf());
     if (model_.perceptron) r.perceptron = model_.perceptron->predict(x);
     if (model_.svm) r.svm = model_.svm->predict(x);
