@@ -282,12 +282,7 @@ void WorkingMemory::rebase_prior(double p) {
     build_max_tree();
   } else {
     learned_max_.assign(W_, UnitMap{});
-    conj_sparse_.for_each([&](uint64_t u, double w) {
-      for (size_t d = 0; d < W_; ++d) {
-        double& mx = learned_max_[d].at_or_insert(u / pow_[W_ - d], -std::numeric_limits<double>::infinity());
-        mx = std::max(mx, w);
-      }
-    });
+    conj_sparse_.for_each([&](uint64_t u, double w) { raise_learned_max(u, w); });
     build_init_tree();
   }
 }
@@ -370,12 +365,13 @@ void WorkingMemory::add_conj_weight(uint64_t unit, double delta) {
   } else {
     double& w = conj_sparse_.at_or_insert(unit, initial_weight(S_ + unit));
     w += delta;
-    const double v = w;
-    for (size_t d = 0; d < W_; ++d) {
-      double& mx = learned_max_[d].at_or_insert(unit / pow_[W_ - d],
-                                                -std::numeric_limits<double>::infinity());
-      mx = std::max(mx, v);
-    }
+    raise_learned_max(unit, w);
+  }
+}
+void WorkingMemory::raise_learned_max(uint64_t unit, double v) {
+  for (size_t d = 0; d < W_; ++d) {
+    double& mx = learned_max_[d].at_or_insert(unit / pow_[W_ - d], -std::numeric_limits<double>::infinity());
+    mx = std::max(mx, v);
   }
 }
 

@@ -317,6 +317,7 @@ class WorkingMemory {
   double prefix_bound(int d, uint64_t p, bool* learned) const;
   void build_init_tree();  // init_tree_ for the sparse store
   void build_max_tree();   // max_tree_ for the dense store
+  void raise_learned_max(uint64_t unit, double v);  // learned_max_ over the unit's prefixes (sparse store)
 
   Options opt_;
   uint64_t S_ = 0, C_ = 0, W_ = 0, U_ = 0;
