@@ -16,6 +16,7 @@
 #include <memory>
 #include <thread>
 
+#include "features/cli_options.hpp"
 #include "features/coarsen.hpp"
 #include "features/extract.hpp"
 #include "index/nearest.hpp"
@@ -129,6 +130,8 @@ int main(int argc, char** argv) {
     app.add_option("--test", test, "test frames with masks/ (DIR/test)")->required();
     app.add_option("--real", real, "also run the rules on these unlabelled frames ('' to skip)");
     app.add_option("--device", device, "feature device: auto|opencl|scalar");
+    features::FeatureParams fp;
+    features::add_segment_options(app, fp);
     app.add_option("--threads", threads, "threads");
     app.add_option("--core-k", core_k, "k of the mutual-reachability tree");
     app.add_option("--only", only, "run only the rules whose name contains one of these comma-separated strings");
@@ -142,7 +145,7 @@ int main(int argc, char** argv) {
                    "training window: the per-class ceiling of any clustering under this distance (0: skip)");
     CLI11_PARSE(app, argc, argv);
     std::setvbuf(stdout, nullptr, _IOLBF, 0);
-    features::Extractor ex(features::FeatureParams{}, features::DeviceSpec::parse(device));
+    features::Extractor ex(fp, features::DeviceSpec::parse(device));
     co.Check(ex.params());
     std::printf("histogram for the distance: %s\n", co.describe().c_str());
 

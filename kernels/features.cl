@@ -1,5 +1,6 @@
 // Feature kernels of wmscene (DESIGN.md "default feature definition").
 // Build options (-D): H_BINS S_BINS V_BINS ACHROMATIC (0/1)  WIN (N)  SHIFT (M)  NN (= WIN * WIN)
+//   SEGMENTS (0/1): segment-aware windows, only the pixels whose label equals the centre's
 // Scalar twins: src/features/hsv.hpp (hsv_bin) and src/features/extract.cpp.
 
 int reflect101(int p, int n) {
@@ -57,9 +58,12 @@ __kernel void prepare(__global const uchar* bgr, const int width, const int heig
 // bitonic network over NP (power of two >= NN) slots, padded with 0xFFFF, then run-length
 // coded: the distinct bins with their counts, ascending, into slots [w * NN, w * NN + len).
 // The network is branch-free across lanes, so it vectorises on CPUs.
+// With SEGMENTS, a pixel outside the centre's segment enters as 0xFFFF (sorted last, not coded):
+// the counts then sum to the kept pixels, which the host rescales to NN (rescale_counts).
 __kernel void hist_windows(__global const ushort* bins, const int width, const int cols,
                            const int windows, __global ushort* out_bins,
-                           __global ushort* out_counts, __global int* out_len) {
+                           __global ushort* out_counts, __global int* out_len,
+                           __global const int* labels) {
   const int w0 = get_global_id(0) * LANES;
   if (w0 >= windows) return;
   ushort k[NP * LANES];
@@ -67,9 +71,17 @@ __kernel void hist_windows(__global const ushort* bins, const int width, const i
     const int w = min(w0 + l, windows - 1);
     const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
     int i = 0;
+#if SEGMENTS
+    const int centre = labels[(y0 + WIN / 2) * width + x0 + WIN / 2];
+#endif
     for (int dy = 0; dy < WIN; ++dy) {
       __global const ushort* row = bins + (y0 + dy) * width + x0;
+#if SEGMENTS
+      __global const int* lab = labels + (y0 + dy) * width + x0;
+      for (int dx = 0; dx < WIN; ++dx, ++i) k[i * LANES + l] = lab[dx] == centre ? row[dx] : (ushort)0xFFFF;
+#else
       for (int dx = 0; dx < WIN; ++dx, ++i) k[i * LANES + l] = row[dx];
+#endif
     }
     for (; i < NP; ++i) k[i * LANES + l] = (ushort)0xFFFF;
   }
@@ -98,6 +110,9 @@ __kernel void hist_windows(__global const ushort* bins, const int width, const i
     ushort cur = k[l], run = 0;
     for (int i = 0; i < NN; ++i) {
       const ushort v = k[i * LANES + l];
+#if SEGMENTS
+      if (v == (ushort)0xFFFF) break;  // the pixels of other segments, sorted last
+#endif
       if (v != cur) {
         ob[n] = cur;
         oc[n] = run;
@@ -140,6 +155,40 @@ __kernel void window_texture(__global const float* sums, const int stride, const
     float s = 0.0f;
     for (int dx = 0; dx < WIN; ++dx) s += m[dx];
     s *= 1.0f / NN;
+    out[(size_t)w * planes + k] = s;
+    total += s;
+  }
+  if (total > 0.0f) {
+    const float inv = 1.0f / total;
+    for (int k = 0; k < planes; ++k) out[(size_t)w * planes + k] *= inv;
+  }
+}
+
+// Segment-aware texture: per window and plane the mean magnitude over the pixels whose label
+// equals the centre's, then divided by the window's sum over the T planes (as window_texture).
+// One work-item per window; out: windows x T.
+__kernel void window_texture_masked(__global const float* mag, const int stride, const int width,
+                                    const int height, const int cols, const int windows,
+                                    const int planes, __global const int* labels,
+                                    __global float* out) {
+  const int w = get_global_id(0);
+  if (w >= windows) return;
+  const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
+  const int centre = labels[(y0 + WIN / 2) * width + x0 + WIN / 2];
+  int kept = 0;
+  for (int dy = 0; dy < WIN; ++dy)
+    for (int dx = 0; dx < WIN; ++dx) kept += labels[(y0 + dy) * width + x0 + dx] == centre;
+  const float inv_kept = 1.0f / (float)kept;
+  float total = 0.0f;
+  for (int k = 0; k < planes; ++k) {
+    __global const float* m = mag + ((size_t)k * height + y0) * stride + x0;
+    float s = 0.0f;
+    for (int dy = 0; dy < WIN; ++dy) {
+      __global const int* lab = labels + (y0 + dy) * width + x0;
+      for (int dx = 0; dx < WIN; ++dx)
+        if (lab[dx] == centre) s += m[(size_t)dy * stride + dx];
+    }
+    s *= inv_kept;
     out[(size_t)w * planes + k] = s;
     total += s;
   }

@@ -75,11 +75,16 @@ features::FeatureParams feature_params(features::FeatureParams p, const py::kwar
     else if (k == "bins") features::parse_bins(v.cast<std::string>(), p);
     else if (k == "achromatic") p.achromatic = v.cast<bool>();
     else if (k == "colour_norm") p.colour_norm = v.cast<std::string>();
+    else if (k == "segments") p.segments = v.cast<std::string>();
+    else if (k == "segment_k") p.segment.k = v.cast<double>();
+    else if (k == "segment_sigma") p.segment.sigma = v.cast<double>();
+    else if (k == "segment_min") p.segment.min_size = v.cast<int>();
+    else if (k == "segment_scale") p.segment.scale = v.cast<int>();
     else if (k == "gabor_set") p.gabor_set = v.cast<int>();
     else if (k == "device" && device) *device = v.cast<std::string>();
     else known = false;
     if (known && used) used->push_back(k);
-    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (window, shift, bins, achromatic, colour_norm, gabor_set, device)");
+    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (window, shift, bins, achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, gabor_set, device)");
   }
   p.Check();
   return p;
@@ -146,6 +151,10 @@ py::dict params_dict(const features::FeatureParams& p) {
   d["window"] = p.window, d["shift"] = p.shift;
   d["bins"] = std::to_string(p.h_bins) + "x" + std::to_string(p.s_bins) + "x" + std::to_string(p.v_bins);
   d["achromatic"] = p.achromatic, d["colour_norm"] = p.colour_norm, d["gabor_set"] = p.gabor_set;
+  d["segments"] = p.segments;
+  if (p.segments != "none")
+    d["segment_k"] = p.segment.k, d["segment_sigma"] = p.segment.sigma, d["segment_min"] = p.segment.min_size,
+    d["segment_scale"] = p.segment.scale;
   d["radius_rule"] = p.radius_rule, d["border"] = p.border, d["texture_norm"] = p.texture_norm;
   d["texture_dims"] = p.texture_dims(), d["dims"] = p.dims();
   return d;
@@ -221,7 +230,7 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("frame"),
       "Features of a BGR uint8 frame: ((indptr, indices, values), texture), the colour histograms as CSR "
       "(one row per window in grid order; values = count / N^2) and the texture as windows x T. Keywords: "
-      "window, shift, bins ('100x10x10'), achromatic, colour_norm, gabor_set, device (auto|opencl|opencl:N|scalar).");
+      "window, shift, bins ('100x10x10'), achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, gabor_set, device (auto|opencl|opencl:N|scalar).");
 
   mod.def(
       "read_features",

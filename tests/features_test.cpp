@@ -335,6 +335,18 @@ TEST(OpenCL, MatchesScalarOnRandomAndPatternFrames) {
   expect_paths_agree(pattern_frame(20, 16), p, "smaller than the radius");
 }
 
+TEST(OpenCL, MatchesScalarWithSegmentAwareWindows) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  FeatureParams p;
+  p.segments = "graph";
+  expect_paths_agree(random_frame(97, 61, 11), p, "segments, random 97x61");
+  expect_paths_agree(pattern_frame(160, 120), p, "segments, pattern 160x120");
+  p.segment.scale = 1, p.segment.k = 80, p.segment.min_size = 10;
+  expect_paths_agree(pattern_frame(160, 120), p, "segments at full resolution, small k");
+  p.gabor_set = 0;
+  expect_paths_agree(pattern_frame(64, 48), p, "segments, colour only");
+}
+
 TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
   if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
   const cv::Mat frame = pattern_frame(120, 90);
@@ -375,6 +387,9 @@ TEST(OpenCL, MatchesScalarOnRealHallwayFrames) {
   for (size_t i = 0; i < files.size(); i += files.size() / 3 + 1) {
     const cv::Mat img = cv::imread(files[i].string(), cv::IMREAD_COLOR);
     expect_paths_agree(img, FeatureParams{}, files[i].filename().string());
+    FeatureParams seg;
+    seg.segments = "graph";
+    expect_paths_agree(img, seg, files[i].filename().string() + " with segments");
   }
 }
 

@@ -1,4 +1,4 @@
-// Command-line options of the colour histogram (--bins, --achromatic), shared by build-model
+// Command-line options of the colour histogram (--bins, --achromatic, --colour-norm, --segments), shared by build-model
 // and the benchmarks that build models. Header-only: the executables link CLI11, the library
 // does not.
 #pragma once
@@ -10,6 +10,16 @@
 
 namespace wmscene::features {
 
+// Segment-aware windows (docs/features.md): --segments and the graph segmentation's settings.
+inline void add_segment_options(CLI::App& app, FeatureParams& p) {
+  app.add_option("--segments", p.segments,
+                 "window features over: none (every pixel, the paper) or graph (the pixels of the centre's graph segment)");
+  app.add_option("--segment-k", p.segment.k, "graph segments: threshold k (larger: larger segments)");
+  app.add_option("--segment-sigma", p.segment.sigma, "graph segments: Gaussian smoothing sigma before the edge weights");
+  app.add_option("--segment-min", p.segment.min_size, "graph segments: smallest segment, pixels of the reduced frame");
+  app.add_option("--segment-scale", p.segment.scale, "graph segments: the frame reduced by this factor before segmenting");
+}
+
 inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
   app.add_option_function<std::string>(
       "--bins", [&p](const std::string& v) { parse_bins(v, p); },
@@ -18,6 +28,7 @@ inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
                "pixels of the lowest saturation bin go to hue bin 0 (their hue is noise); off in the paper");
   app.add_option("--colour-norm", p.colour_norm,
                  "frame colour normalisation before the features: none (the paper) or grey-world (channel means to 128)");
+  add_segment_options(app, p);
 }
 
 }  // namespace wmscene::features

@@ -7,6 +7,7 @@
 
 #include "features/gabor.hpp"
 #include "features/hsv.hpp"
+#include "features/segment.hpp"
 #include "util/error.hpp"
 #include "util/log.hpp"
 #include "util/timer.hpp"
@@ -65,6 +66,25 @@ void hsv_bins_and_grey(const cv::Mat& bgr, const FeatureParams& p, cv::Mat& bins
   }
 }
 
+void rescale_counts(uint16_t* counts, size_t n, int target) {
+  int64_t pixels = 0;
+  for (size_t i = 0; i < n; ++i) pixels += counts[i];
+  if (pixels == target || pixels == 0) return;
+  // Largest remainder: floor(c * target / pixels) each, then one more to the bins with the
+  // largest remainders (ties: the earlier bin) until the sum is target. Every bin keeps >= 1
+  // since pixels <= target.
+  int64_t sum = 0;
+  std::vector<std::pair<int64_t, size_t>> rem(n);
+  for (size_t i = 0; i < n; ++i) {
+    const int64_t scaled = int64_t(counts[i]) * target;
+    counts[i] = static_cast<uint16_t>(scaled / pixels);
+    sum += scaled / pixels;
+    rem[i] = {-(scaled % pixels), i};
+  }
+  std::sort(rem.begin(), rem.end());
+  for (size_t i = 0; sum < target; ++i, ++sum) ++counts[rem[i].second];
+}
+
 FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) {
   params.Check();
   const cv::Mat bgr = normalise_colour(to_bgr8(frame, "frame"), params);
@@ -81,23 +101,49 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) 
   cv::Mat bins, grey;
   hsv_bins_and_grey(bgr, params, bins, grey);
 
+  // Segment-aware windows: each window keeps the pixels of its centre's segment (the offsets
+  // into the frame, per window); every pixel otherwise.
+  const bool masked = params.segments != "none";
+  std::vector<std::vector<int32_t>> kept;
+  if (masked) {
+    const cv::Mat labels = segment_graph(bgr, params.segment);
+    kept.resize(static_cast<size_t>(nwin));
+    for (int w = 0; w < nwin; ++w) {
+      const int x0 = grid.x(w), y0 = grid.y(w);
+      const int32_t centre = labels.at<int32_t>(y0 + n / 2, x0 + n / 2);
+      for (int y = y0; y < y0 + n; ++y) {
+        const auto* row = labels.ptr<int32_t>(y);
+        for (int x = x0; x < x0 + n; ++x)
+          if (row[x] == centre) kept[static_cast<size_t>(w)].push_back(y * bgr.cols + x);
+      }
+    }
+  }
+
   // Colour: dense counts + list of touched bins per window.
   std::vector<uint16_t> count(static_cast<size_t>(fs.hist_bins), 0);
   std::vector<int32_t> touched;
   fs.hist_indptr.reserve(static_cast<size_t>(nwin) + 1);
+  const auto* bin_at = bins.ptr<uint16_t>(0);
   for (int w = 0; w < nwin; ++w) {
     touched.clear();
-    for (int dy = 0; dy < n; ++dy) {
-      const uint16_t* row = bins.ptr<uint16_t>(grid.y(w) + dy) + grid.x(w);
-      for (int dx = 0; dx < n; ++dx)
-        if (count[row[dx]]++ == 0) touched.push_back(row[dx]);
+    if (masked) {
+      for (int32_t at : kept[static_cast<size_t>(w)])
+        if (count[bin_at[at]]++ == 0) touched.push_back(bin_at[at]);
+    } else {
+      for (int dy = 0; dy < n; ++dy) {
+        const uint16_t* row = bins.ptr<uint16_t>(grid.y(w) + dy) + grid.x(w);
+        for (int dx = 0; dx < n; ++dx)
+          if (count[row[dx]]++ == 0) touched.push_back(row[dx]);
+      }
     }
     std::sort(touched.begin(), touched.end());
+    const size_t first = fs.hist_counts.size();
     for (int32_t b : touched) {
       fs.hist_indices.push_back(b);
       fs.hist_counts.push_back(count[b]);
       count[b] = 0;
     }
+    if (masked) rescale_counts(fs.hist_counts.data() + first, touched.size(), n * n);
     fs.hist_indptr.push_back(static_cast<int64_t>(fs.hist_indices.size()));
   }
 
@@ -115,6 +161,15 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) 
           const cv::Vec2d v = c.at<cv::Vec2d>(y, x);
           mag.at<double>(y, x) = std::sqrt(v[0] * v[0] + v[1] * v[1]);
         }
+      if (masked) {  // mean over the kept pixels
+        const auto* m = mag.ptr<double>(0);
+        for (int w = 0; w < nwin; ++w) {
+          double sum = 0;
+          for (int32_t at : kept[static_cast<size_t>(w)]) sum += m[at];
+          tex[static_cast<size_t>(w) * t + f.index] = sum / static_cast<double>(kept[static_cast<size_t>(w)].size());
+        }
+        continue;
+      }
       cv::integral(mag, integral, CV_64F);
       for (int w = 0; w < nwin; ++w) {
         const int x0 = grid.x(w), y0 = grid.y(w);

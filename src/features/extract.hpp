@@ -24,6 +24,12 @@ cv::Mat normalise_colour(const cv::Mat& bgr8, const FeatureParams& params);
 // Scalar reference path: plain single-threaded C++ of the definition, double precision.
 FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params);
 
+// A window's counts in ascending bin order (the pixels of its centre's segment) scaled to sum to
+// target (N^2) by the largest-remainder rule (ties: the earlier bin), so a segment-aware
+// histogram has the same total as a full window's and the distance and its bounds stay as
+// they are. Both paths call it.
+void rescale_counts(uint16_t* counts, size_t n, int target);
+
 // Per-pixel HSV bins (CV_16U) and the grey image (CV_64F) of an 8-bit BGR frame.
 void hsv_bins_and_grey(const cv::Mat& bgr8, const FeatureParams& params, cv::Mat& bins, cv::Mat& grey);
 

@@ -3,6 +3,7 @@
 
 #include "features/gabor.hpp"
 #include "features/ocl_engine.hpp"
+#include "features/segment.hpp"
 #include "util/timer.hpp"
 
 namespace wmscene::features {
@@ -51,10 +52,12 @@ struct OclEngine::Impl {
   ocl::Context ctx;
   GaborBank bank;
   std::vector<LambdaPass> passes;
-  ocl::Kernel prepare, hist, column_sums, texture;
+  ocl::Kernel prepare, hist, column_sums, texture, texture_masked;
+  bool segments = false;  // segment-aware windows: labels from segment_graph on the host
   int pad = 0;
   // Buffers for the current frame size.
   int width = 0, height = 0, stride = 0;  // stride: width rounded up to kVec
+  ocl::Buffer d_labels;  // segment labels (int32 per pixel); one int when segments are off
   ocl::Buffer d_bgr, d_grey, d_bins, d_hist_bins, d_hist_counts, d_hist_len, d_rows, d_mag, d_sums, d_tex;
 
   Impl(const FeatureParams& p, const ocl::DeviceInfo& dev) : params(p), ctx(dev), bank(GaborSet::paper(p.gabor_set == 0 ? 1 : p.gabor_set)) {
@@ -64,11 +67,14 @@ struct OclEngine::Impl {
     const std::string common = "-cl-mad-enable -D H_BINS=" + std::to_string(p.h_bins) +
                                " -D S_BINS=" + std::to_string(p.s_bins) + " -D V_BINS=" +
                                std::to_string(p.v_bins) + " -D ACHROMATIC=" + (p.achromatic ? "1" : "0") + " -D WIN=" + std::to_string(p.window) +
-                               " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np2);
+                               " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np2) +
+                               " -D SEGMENTS=" + (p.segments != "none" ? "1" : "0");
+    segments = p.segments != "none";
     prepare = ocl::Kernel(ctx.kernel("features.cl", common, "prepare"));
     hist = ocl::Kernel(ctx.kernel("features.cl", common, "hist_windows"));
     column_sums = ocl::Kernel(ctx.kernel("features.cl", common, "window_column_sums"));
     texture = ocl::Kernel(ctx.kernel("features.cl", common, "window_texture"));
+    if (segments) texture_masked = ocl::Kernel(ctx.kernel("features.cl", common, "window_texture_masked"));
     if (p.gabor_set == 0) return;
     const GaborSet set = p.gabor();
     const ThetaPlan plan(set.thetas);
@@ -149,6 +155,7 @@ struct OclEngine::Impl {
     d_hist_bins = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, grid.count() * nn * sizeof(uint16_t));
     d_hist_counts = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, grid.count() * nn * sizeof(uint16_t));
     d_hist_len = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, grid.count() * sizeof(int32_t));
+    d_labels = ocl::Buffer(ctx, CL_MEM_READ_ONLY, (segments ? px : 1) * sizeof(int32_t));
     const int t = params.texture_dims();
     if (t > 0) {
       int max_planes = 0, max_r = 0;
@@ -175,7 +182,8 @@ struct OclEngine::Impl {
     std::vector<int32_t> len;
     std::vector<float> tex;
     cl_event done = nullptr;
-    cv::Mat host;  // the frame being uploaded (normalise_colour's), alive until collected
+    cv::Mat host;    // the frame being uploaded (normalise_colour's), alive until collected
+    cv::Mat labels;  // its segment labels (segment-aware windows), alive until collected
   };
 
   // Queues the whole frame; results land in st when st.done completes. With times, waits
@@ -197,11 +205,16 @@ struct OclEngine::Impl {
     const int w = bgr.cols, h = bgr.rows, pw = stride + 2 * pad;
     cl_command_queue q = ctx.queue();
     CL_CHECK(clEnqueueWriteBuffer(q, d_bgr.get(), CL_FALSE, 0, static_cast<size_t>(w) * h * 3, bgr.data, 0, nullptr, nullptr));
+    if (segments) {
+      st.labels = segment_graph(bgr, params.segment);
+      CL_CHECK(clEnqueueWriteBuffer(q, d_labels.get(), CL_FALSE, 0, static_cast<size_t>(w) * h * sizeof(int32_t),
+                                    st.labels.data, 0, nullptr, nullptr));
+    }
     mark(&StageTimes::upload_ms);
     prepare.arg(0, d_bgr).arg(1, w).arg(2, h).arg(3, pad).arg(4, pw).arg(5, d_grey).arg(6, d_bins);
     run2d(prepare, static_cast<size_t>(pw), static_cast<size_t>(h));
     mark(&StageTimes::prepare_ms);
-    hist.arg(0, d_bins).arg(1, w).arg(2, st.grid.cols).arg(3, nwin).arg(4, d_hist_bins).arg(5, d_hist_counts).arg(6, d_hist_len);
+    hist.arg(0, d_bins).arg(1, w).arg(2, st.grid.cols).arg(3, nwin).arg(4, d_hist_bins).arg(5, d_hist_counts).arg(6, d_hist_len).arg(7, d_labels);
     run1d(hist, static_cast<size_t>((nwin + 15) / 16));  // 16 windows a work-item
     mark(&StageTimes::hist_ms);
     const int t = params.texture_dims();
@@ -213,11 +226,17 @@ struct OclEngine::Impl {
         run2d(pass.cols, static_cast<size_t>(stride / kVec), static_cast<size_t>(h));
       }
       mark(&StageTimes::gabor_ms);
-      column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
-      const size_t global3[3] = {static_cast<size_t>(stride / 16), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)};
-      CL_CHECK(clEnqueueNDRangeKernel(q, column_sums.get(), 3, nullptr, global3, nullptr, 0, nullptr, nullptr));
-      texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
-      run1d(texture, static_cast<size_t>(nwin));
+      if (segments) {
+        texture_masked.arg(0, d_mag).arg(1, stride).arg(2, w).arg(3, h).arg(4, st.grid.cols).arg(5, nwin).arg(6, t)
+            .arg(7, d_labels).arg(8, d_tex);
+        run1d(texture_masked, static_cast<size_t>(nwin));
+      } else {
+        column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
+        const size_t global3[3] = {static_cast<size_t>(stride / 16), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)};
+        CL_CHECK(clEnqueueNDRangeKernel(q, column_sums.get(), 3, nullptr, global3, nullptr, 0, nullptr, nullptr));
+        texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
+        run1d(texture, static_cast<size_t>(nwin));
+      }
       mark(&StageTimes::texture_ms);
     }
     st.bins.resize(nwin * nn);
@@ -262,10 +281,12 @@ struct OclEngine::Impl {
     for (int w = 0; w < nwin; ++w) {
       const uint16_t* b = st.bins.data() + w * nn;
       const uint16_t* c = st.counts.data() + w * nn;
+      const size_t first = k;
       for (int i = 0; i < st.len[w]; ++i, ++k) {
         fs.hist_indices[k] = b[i];
         fs.hist_counts[k] = c[i];
       }
+      if (segments) rescale_counts(fs.hist_counts.data() + first, k - first, static_cast<int>(nn));
       fs.hist_indptr[w + 1] = static_cast<int64_t>(k);
     }
     fs.texture = std::move(st.tex);

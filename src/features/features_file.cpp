@@ -17,6 +17,13 @@ void write_params(hid_t obj, const FeatureParams& p) {
   h5::write_attr(obj, "v_bins", int64_t(p.v_bins));
   h5::write_attr(obj, "achromatic", int64_t(p.achromatic ? 1 : 0));
   if (p.colour_norm != "none") h5::write_attr(obj, "colour_norm", p.colour_norm);  // absent: none
+  if (p.segments != "none") {  // absent: none
+    h5::write_attr(obj, "segments", p.segments);
+    h5::write_attr(obj, "segment_k", p.segment.k);
+    h5::write_attr(obj, "segment_sigma", p.segment.sigma);
+    h5::write_attr(obj, "segment_min", int64_t(p.segment.min_size));
+    h5::write_attr(obj, "segment_scale", int64_t(p.segment.scale));
+  }
   h5::write_attr(obj, "gabor_set", int64_t(p.gabor_set));
   h5::write_attr(obj, "radius_rule", p.radius_rule);
   h5::write_attr(obj, "border", p.border);
@@ -42,6 +49,13 @@ FeatureParams read_params(hid_t obj, const std::string& where) {
     p.achromatic = a == 1;
   }
   if (h5::has_attr(obj, "colour_norm")) p.colour_norm = h5::read_attr_string(obj, "colour_norm", where);
+  if (h5::has_attr(obj, "segments")) {
+    p.segments = h5::read_attr_string(obj, "segments", where);
+    p.segment.k = h5::read_attr_double(obj, "segment_k", where);
+    p.segment.sigma = h5::read_attr_double(obj, "segment_sigma", where);
+    p.segment.min_size = small_int("segment_min");
+    p.segment.scale = small_int("segment_scale");
+  }
   p.gabor_set = small_int("gabor_set");
   p.radius_rule = h5::read_attr_string(obj, "radius_rule", where);
   p.border = h5::read_attr_string(obj, "border", where);
@@ -90,7 +104,7 @@ namespace {
 
 // A layout change of these structs must reach wire_fields / wire_set_fields (features_file.hpp)
 // and frame_fields below; these sizes are here to say so when it happens.
-static_assert(sizeof(FeatureParams) == 8 * sizeof(int) + 4 * sizeof(std::string),  // 6 ints, a bool, padding
+static_assert(sizeof(FeatureParams) == 8 * sizeof(int) + 5 * sizeof(std::string) + sizeof(SegmentParams),  // 6 ints, a bool, padding
               "FeatureParams changed: carry the new field in wire_fields (features_file.hpp), "
               "write_params and read_params, then update this check");
 static_assert(sizeof(FeatureSet) == 4 * sizeof(int) + 4 * sizeof(std::vector<int>),

@@ -29,6 +29,11 @@ void wire_fields(IO& io, P& p) {
   io(p.v_bins);
   io(p.achromatic);
   io(p.colour_norm);
+  io(p.segments);
+  io(p.segment.k);
+  io(p.segment.sigma);
+  io(p.segment.min_size);
+  io(p.segment.scale);
   io(p.gabor_set);
   io(p.radius_rule);
   io(p.border);

@@ -37,6 +37,13 @@ int GaborSet::radius(int lambda_index) const {
   return static_cast<int>(std::ceil(3.0 * sigma(lambda_index) - 1e-9));
 }
 
+void SegmentParams::Check() const {
+  require(k > 0 && k <= 1e6, "segment_k", "must be in (0, 1e6], got " + std::to_string(k));
+  require(sigma >= 0 && sigma <= 10, "segment_sigma", "must be in [0, 10], got " + std::to_string(sigma));
+  require(min_size >= 1 && min_size <= 1000000, "segment_min", "must be in 1..1000000, got " + std::to_string(min_size));
+  require(scale >= 1 && scale <= 16, "segment_scale", "must be in 1..16, got " + std::to_string(scale));
+}
+
 void FeatureParams::Check() const {
   require(window >= 1 && window <= 255, "window", "must be in 1..255, got " + std::to_string(window));
   require(shift >= 1 && shift <= 4096, "shift", "must be in 1..4096, got " + std::to_string(shift));
@@ -53,6 +60,8 @@ void FeatureParams::Check() const {
   require(border == "reflect101", "border", "only 'reflect101' is supported, got '" + border + "'");
   require(colour_norm == "none" || colour_norm == "grey-world", "colour_norm",
           "must be none or grey-world, got '" + colour_norm + "'");
+  require(segments == "none" || segments == "graph", "segments", "must be none or graph, got '" + segments + "'");
+  if (segments != "none") segment.Check();
   require(texture_norm == "sum", "texture_norm", "only 'sum' is supported, got '" + texture_norm + "'");
 }
 
@@ -82,7 +91,8 @@ void parse_bins(const std::string& text, FeatureParams& p) {
 
 bool FeatureParams::operator==(const FeatureParams& o) const {
   return window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
-         v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
+         v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm &&
+         segments == o.segments && (segments == "none" || segment == o.segment) && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
          border == o.border && texture_norm == o.texture_norm;
 }
 
@@ -90,7 +100,11 @@ std::string FeatureParams::describe() const {
   static const char* names[] = {"none", "I", "II", "III"};
   std::ostringstream s;
   s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins
-    << (achromatic ? " achromatic" : "") << (colour_norm != "none" ? " " + colour_norm : "") << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
+    << (achromatic ? " achromatic" : "") << (colour_norm != "none" ? " " + colour_norm : "");
+  if (segments != "none")
+    s << " segments=" << segments << "(k=" << segment.k << " sigma=" << segment.sigma << " min=" << segment.min_size
+      << " scale=" << segment.scale << ")";
+  s << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
   return s.str();
 }
 

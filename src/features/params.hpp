@@ -23,6 +23,18 @@ struct GaborSet {
   int radius(int lambda_index) const;
 };
 
+// The over-segmentation of segment-aware windows (features/segment.hpp defines it).
+struct SegmentParams {
+  double k = 300.0;    // threshold constant: larger k, larger segments
+  double sigma = 0.8;  // Gaussian smoothing before the edge weights (0: none)
+  int min_size = 50;   // smallest segment in pixels of the reduced frame
+  int scale = 2;       // reduction factor before segmenting (1: full resolution)
+  void Check() const;  // InputError naming the field (segment_k, segment_sigma, segment_min, segment_scale)
+  bool operator==(const SegmentParams& o) const {
+    return k == o.k && sigma == o.sigma && min_size == o.min_size && scale == o.scale;
+  }
+};
+
 struct FeatureParams {
   int window = 15;  // N: window side in pixels
   int shift = 10;   // M: step between windows in pixels
@@ -35,6 +47,11 @@ struct FeatureParams {
   // or grey-world (each channel scaled so its frame mean is 128: a global gain and a colour
   // cast of the light cancel; docs/features.md).
   std::string colour_norm = "none";
+  // Window features over which pixels: none (every pixel of the window, the paper) or graph
+  // (only the pixels of the window in the same graph segment as its centre pixel, the
+  // histogram rescaled to N^2 pixels; docs/features.md "Segment-aware windows").
+  std::string segments = "none";
+  SegmentParams segment;
   int gabor_set = 1;     // 1..3, or 0 for colour only (no texture values)
   std::string radius_rule = "ceil3sigma";
   std::string border = "reflect101";

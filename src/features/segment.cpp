@@ -1,0 +1,164 @@
+#include "features/segment.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include <opencv2/imgproc.hpp>
+
+#include "util/error.hpp"
+
+namespace wmscene::features {
+
+namespace {
+
+constexpr double kWeightScale = 16.0;  // integer weight = round(16 * distance)
+
+void check(const cv::Mat& bgr8, const SegmentParams& p) {
+  util::require(bgr8.type() == CV_8UC3 && !bgr8.empty(), "segment", "needs a non-empty 8-bit BGR frame");
+  p.Check();
+}
+
+// Labels numbered 0.. in raster order of their first pixel, from any root-per-pixel array.
+std::vector<int32_t> raster_labels(const std::vector<uint32_t>& root) {
+  std::vector<int32_t> id(root.size(), -1), out(root.size());
+  int32_t next = 0;
+  for (size_t i = 0; i < root.size(); ++i) {
+    int32_t& l = id[root[i]];
+    if (l < 0) l = next++;
+    out[i] = l;
+  }
+  return out;
+}
+
+struct UnionFind {
+  std::vector<uint32_t> parent, size;
+  std::vector<double> internal;  // Int(C) of a root, in real weight units
+  explicit UnionFind(size_t n) : parent(n), size(n, 1), internal(n, 0.0) {
+    std::iota(parent.begin(), parent.end(), 0u);
+  }
+  uint32_t find(uint32_t x) {
+    while (parent[x] != x) {
+      parent[x] = parent[parent[x]];
+      x = parent[x];
+    }
+    return x;
+  }
+  uint32_t unite(uint32_t a, uint32_t b, double w) {  // a, b roots
+    if (size[a] < size[b] || (size[a] == size[b] && a > b)) std::swap(a, b);
+    parent[b] = a;
+    size[a] += size[b];
+    internal[a] = w;  // edges come in ascending order: w is the heaviest inside the union
+    return a;
+  }
+};
+
+}  // namespace
+
+cv::Mat segment_prepare(const cv::Mat& bgr8, const SegmentParams& p) {
+  check(bgr8, p);
+  cv::Mat f;
+  bgr8.convertTo(f, CV_32FC3);
+  if (p.scale > 1) {
+    const cv::Size small((bgr8.cols + p.scale - 1) / p.scale, (bgr8.rows + p.scale - 1) / p.scale);
+    cv::Mat r;
+    cv::resize(f, r, small, 0, 0, cv::INTER_AREA);
+    f = r;
+  }
+  if (p.sigma > 0) {
+    const int radius = std::max(1, static_cast<int>(std::ceil(4 * p.sigma)));
+    cv::Mat s;
+    cv::GaussianBlur(f, s, cv::Size(2 * radius + 1, 2 * radius + 1), p.sigma, p.sigma, cv::BORDER_REFLECT_101);
+    f = s;
+  }
+  return f;
+}
+
+std::vector<PixelEdge> segment_edges(const cv::Mat& s) {
+  const int w = s.cols, h = s.rows;
+  static const int dx[4] = {1, 0, 1, -1}, dy[4] = {0, 1, 1, 1};
+  std::vector<PixelEdge> edges;
+  edges.reserve(static_cast<size_t>(w) * h * 4);
+  uint32_t max_w = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const cv::Vec3f a = s.at<cv::Vec3f>(y, x);
+      for (int d = 0; d < 4; ++d) {
+        const int x2 = x + dx[d], y2 = y + dy[d];
+        if (x2 < 0 || x2 >= w || y2 >= h) continue;
+        const cv::Vec3f b = s.at<cv::Vec3f>(y2, x2);
+        const double d0 = a[0] - b[0], d1 = a[1] - b[1], d2 = a[2] - b[2];
+        const auto q = static_cast<uint32_t>(std::lround(kWeightScale * std::sqrt(d0 * d0 + d1 * d1 + d2 * d2)));
+        edges.push_back({static_cast<uint32_t>(y * w + x), static_cast<uint32_t>(y2 * w + x2), q});
+        max_w = std::max(max_w, q);
+      }
+    }
+  // Counting sort by weight, stable: the (w, index) order.
+  std::vector<uint32_t> start(static_cast<size_t>(max_w) + 2, 0);
+  for (const PixelEdge& e : edges) ++start[e.w + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  std::vector<PixelEdge> sorted(edges.size());
+  for (const PixelEdge& e : edges) sorted[start[e.w]++] = e;
+  return sorted;
+}
+
+cv::Mat segment_graph(const cv::Mat& bgr8, const SegmentParams& p) {
+  const cv::Mat s = segment_prepare(bgr8, p);
+  const std::vector<PixelEdge> edges = segment_edges(s);
+  UnionFind uf(static_cast<size_t>(s.cols) * s.rows);
+  for (const PixelEdge& e : edges) {
+    const uint32_t a = uf.find(e.a), b = uf.find(e.b);
+    if (a == b) continue;
+    const double w = e.w / kWeightScale;
+    if (w <= std::min(uf.internal[a] + p.k / uf.size[a], uf.internal[b] + p.k / uf.size[b])) uf.unite(a, b, w);
+  }
+  for (const PixelEdge& e : edges) {
+    const uint32_t a = uf.find(e.a), b = uf.find(e.b);
+    if (a != b && (uf.size[a] < static_cast<uint32_t>(p.min_size) || uf.size[b] < static_cast<uint32_t>(p.min_size)))
+      uf.unite(a, b, std::max({uf.internal[a], uf.internal[b], e.w / kWeightScale}));
+  }
+  std::vector<uint32_t> root(uf.parent.size());
+  for (uint32_t i = 0; i < root.size(); ++i) root[i] = uf.find(i);
+  const std::vector<int32_t> small = raster_labels(root);
+  cv::Mat out(bgr8.size(), CV_32S);
+  for (int y = 0; y < out.rows; ++y) {
+    const int32_t* src = small.data() + static_cast<size_t>(std::min(y / p.scale, s.rows - 1)) * s.cols;
+    auto* dst = out.ptr<int32_t>(y);
+    for (int x = 0; x < out.cols; ++x) dst[x] = src[std::min(x / p.scale, s.cols - 1)];
+  }
+  return out;
+}
+
+std::vector<int32_t> segment_reference(const cv::Mat& s, const SegmentParams& p) {
+  const size_t n = static_cast<size_t>(s.cols) * s.rows;
+  const std::vector<PixelEdge> edges = segment_edges(s);
+  // label[i]: the smallest pixel index of i's component; members and Int per label.
+  std::vector<uint32_t> label(n);
+  std::iota(label.begin(), label.end(), 0u);
+  std::vector<std::vector<uint32_t>> members(n);
+  for (uint32_t i = 0; i < n; ++i) members[i] = {i};
+  std::vector<double> internal(n, 0.0);
+  auto merge = [&](uint32_t a, uint32_t b, double w) {
+    const uint32_t keep = std::min(a, b), gone = std::max(a, b);
+    for (uint32_t m : members[gone]) label[m] = keep;
+    members[keep].insert(members[keep].end(), members[gone].begin(), members[gone].end());
+    members[gone].clear();
+    internal[keep] = w;
+  };
+  for (const PixelEdge& e : edges) {
+    const uint32_t a = label[e.a], b = label[e.b];
+    if (a == b) continue;
+    const double w = e.w / kWeightScale;
+    const double ta = internal[a] + p.k / static_cast<double>(members[a].size());
+    const double tb = internal[b] + p.k / static_cast<double>(members[b].size());
+    if (w <= std::min(ta, tb)) merge(a, b, w);
+  }
+  for (const PixelEdge& e : edges) {
+    const uint32_t a = label[e.a], b = label[e.b];
+    if (a != b && (members[a].size() < static_cast<size_t>(p.min_size) || members[b].size() < static_cast<size_t>(p.min_size)))
+      merge(a, b, std::max({internal[a], internal[b], e.w / kWeightScale}));
+  }
+  return raster_labels(label);
+}
+
+}  // namespace wmscene::features
