@@ -161,6 +161,20 @@ inline void lane_bounds(const float* __restrict block, const float* __restrict u
 #endif
 }
 
+// The same bound for one pair of rows (a and b of the summaries), for scattered pairs that no
+// block layout serves (the approximate MST's neighbour-of-neighbour candidates).
+inline float pair_bound(const BoundSummaries& s, size_t a, size_t b, float inv_pixels) {
+  const int G = s.hist_groups, Gt = s.texture_groups;
+  const float* ha = &s.hist_norm[a * G];
+  const float* hb = &s.hist_norm[b * G];
+  const float* ta = &s.texture_sum[a * Gt];
+  const float* tb = &s.texture_sum[b * Gt];
+  float h2 = 0.0f, t = 0.0f;
+  for (int g = 0; g < G; ++g) h2 += (ha[g] - hb[g]) * (ha[g] - hb[g]);
+  for (int g = 0; g < Gt; ++g) t += std::fabs(ta[g] - tb[g]);
+  return (std::sqrt(h2) * inv_pixels + t) * (1.0f - kBoundRelSlack) - kBoundAbsSlack;
+}
+
 // Bit l set when a[l] < b[l] (the lanes that need an exact distance).
 inline uint32_t less_mask(const float* a, const float* b) {
 #ifdef __AVX512F__

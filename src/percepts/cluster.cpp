@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "percepts/bounds.hpp"
+#include "percepts/union_find.hpp"
 #include "util/error.hpp"
 
 namespace wmscene::percepts {
@@ -37,18 +38,6 @@ void ClusterOptions::Check() const {
 
 namespace {
 
-struct UnionFind {
-  std::vector<uint32_t> parent;
-  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  uint32_t find(uint32_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
-    }
-    return x;
-  }
-};
-
 std::vector<MstEdge> sorted_edges(size_t n, const std::vector<MstEdge>& edges) {
   util::require(n >= 1, "cut_tree", "needs at least one row");
   util::require(edges.size() == n - 1, "cut_tree", "a spanning tree of " + std::to_string(n) + " rows has " +
@@ -59,11 +48,7 @@ std::vector<MstEdge> sorted_edges(size_t n, const std::vector<MstEdge>& edges) {
     util::require(std::isfinite(x.weight), "cut_tree", "edge weight is not finite");
     if (x.u > x.v) std::swap(x.u, x.v);
   }
-  std::sort(e.begin(), e.end(), [](const MstEdge& a, const MstEdge& b) {
-    if (a.weight != b.weight) return a.weight < b.weight;
-    if (a.u != b.u) return a.u < b.u;
-    return a.v < b.v;
-  });
+  std::sort(e.begin(), e.end(), edge_before);
   return e;
 }
 
@@ -347,6 +332,40 @@ Clustering cluster_percepts(const features::FeatureSet& set, const Mst& tree, co
   Clustering cl = cut_tree(set.rows(), tree.edges, options);
   if (options.rule == "condensed" && options.join != "none") join_cores(set, cl, options);
   return cl;
+}
+
+double adjusted_rand_index(const std::vector<int>& a, const std::vector<int>& b) {
+  util::require(a.size() == b.size(), "adjusted_rand_index", "the labellings have different lengths");
+  auto pairs = [](double c) { return c * (c - 1.0) / 2.0; };
+  // Pair counts of the contingency table, the rows and the columns (labels as dense indices).
+  auto dense = [](const std::vector<int>& x) {
+    std::vector<int> sorted(x);
+    std::sort(sorted.begin(), sorted.end());
+    sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
+    std::vector<size_t> out(x.size());
+    for (size_t i = 0; i < x.size(); ++i)
+      out[i] = static_cast<size_t>(std::lower_bound(sorted.begin(), sorted.end(), x[i]) - sorted.begin());
+    return std::make_pair(out, sorted.size());
+  };
+  const auto [da, na] = dense(a);
+  const auto [db, nb] = dense(b);
+  std::vector<uint64_t> cells(a.size());
+  for (size_t i = 0; i < a.size(); ++i) cells[i] = static_cast<uint64_t>(da[i]) * nb + db[i];
+  std::sort(cells.begin(), cells.end());
+  double index = 0.0;
+  for (size_t i = 0, j = 0; i < cells.size(); i = j) {
+    while (j < cells.size() && cells[j] == cells[i]) ++j;
+    index += pairs(double(j - i));
+  }
+  std::vector<double> ca(na, 0.0), cb(nb, 0.0);
+  for (size_t i = 0; i < a.size(); ++i) ca[da[i]] += 1.0, cb[db[i]] += 1.0;
+  double sa = 0.0, sb = 0.0;
+  for (double c : ca) sa += pairs(c);
+  for (double c : cb) sb += pairs(c);
+  const double all = pairs(double(a.size()));
+  const double expected = all > 0.0 ? sa * sb / all : 0.0, top = 0.5 * (sa + sb);
+  if (top == expected) return 1.0;
+  return (index - expected) / (top - expected);
 }
 
 }  // namespace wmscene::percepts

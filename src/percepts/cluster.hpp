@@ -72,4 +72,9 @@ void join_cores(const features::FeatureSet& set, Clustering& clustering, const C
 // cut_tree, then join_cores when the rule is condensed and join is nearest-core.
 Clustering cluster_percepts(const features::FeatureSet& set, const Mst& tree, const ClusterOptions& options);
 
+// Adjusted Rand index of two labellings of the same rows (Hubert & Arabie 1985): 1 for the same
+// partition, about 0 for independent ones. Every label is a class, 0 (unassigned) included.
+// 1 when both put every row in one class. InputError when the lengths differ.
+double adjusted_rand_index(const std::vector<int>& a, const std::vector<int>& b);
+
 }  // namespace wmscene::percepts

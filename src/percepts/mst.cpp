@@ -287,17 +287,24 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
     std::vector<MstEdge> queue;
     size_t queue_head = 0;
     // A queued row leaves the scan at once: it joins through its forced edge whatever the
-    // distances, so no later step needs its best distance.
+    // distances, so no later step needs its best distance. The whole piece is queued when its
+    // first row joins (breadth first: the order the steps take its edges in), so a large piece
+    // is not scanned by its own rows; the queue is empty then (a new piece starts only at a
+    // synchronised step), so the order of the steps is the same as queueing row by row.
     auto join = [&](size_t r) {
       if (!options.forced) return;
       joined[r] = 1;
-      for (size_t k = fadj_ptr[r]; k < fadj_ptr[r + 1]; ++k)
-        if (!joined[fadj[k]]) {
-          const uint32_t w = fadj[k];
-          joined[w] = 1;
-          queue.push_back({static_cast<uint32_t>(r), w, fadj_w[k]});
-          if (owner_of(w) == t) p.remove_lane(pos[w], pos);
-        }
+      auto visit = [&](size_t x) {
+        for (size_t k = fadj_ptr[x]; k < fadj_ptr[x + 1]; ++k)
+          if (!joined[fadj[k]]) {
+            const uint32_t w = fadj[k];
+            joined[w] = 1;
+            queue.push_back({static_cast<uint32_t>(x), w, fadj_w[k]});
+            if (owner_of(w) == t) p.remove_lane(pos[w], pos);
+          }
+      };
+      visit(r);
+      for (size_t i = queue_head; i < queue.size(); ++i) visit(queue[i].v);
     };
     size_t u = start, sync = 0;
     bool u_queued = false;  // u joined through a forced edge (its lane is gone already)
@@ -357,7 +364,6 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
         u = e.v;
         u_queued = true;
         if (t == 0) out.edges.push_back(e);
-        join(u);
         continue;
       }
       // Alternate the slot halves per synchronised step (forced steps do not synchronise), so a

@@ -40,6 +40,10 @@ struct MstStats {
   uint64_t core_exact = 0;   // exact distances computed for the core distances
   double seconds = 0.0;      // Prim's loop
   double core_seconds = 0.0; // core distances (0 without core_k)
+  // The approximate tree (approx_mst.hpp; 0 for the exact one):
+  uint64_t knn_exact = 0;    // exact distances of the k-nearest-neighbour search (tree centres included)
+  uint64_t knn_pieces = 0;   // pieces the kNN graph's forest left apart (joined by Prim's exact scan)
+  double knn_seconds = 0.0;  // search tree and kNN graph
 };
 
 struct Mst {

@@ -1,0 +1,61 @@
+// Approximate minimum spanning tree for large row counts (issue 17), beside the exact Prim of
+// mst.hpp and with its distance and lower bounds (bounds.hpp):
+//  1. a k-nearest-neighbour graph. First lists: each row's neighbouring rows (neighbouring
+//     windows of a frame: along its row, and above and below when grid_cols is given), then the
+//     project's search tree (index::SearchTree, hierarchical k-means over the same distance,
+//     built over every row): the row's own leaf and best-bin-first over checks - 1 more, a
+//     leaf's members filtered by the lower bound before an exact distance. Then NN-descent
+//     rounds (Dong, Charikar & Li 2011: the neighbours of a row's neighbours are candidates, the
+//     scalar lower bound before each exact distance). The tree alone finds too few true
+//     neighbours on real frames (a weight 21% above the exact tree's on the hallway frames with
+//     8 leaves; docs/performance.md "Approximate MST");
+//  2. Kruskal with a union-find on that graph: a forest;
+//  3. the pieces the forest leaves apart joined by their exact nearest pairs: the exact Prim of
+//     mst.hpp with the forest as forced edges (MstOptions::forced) scans only the rows outside
+//     the pieces already joined, so the result is always a spanning tree, and the exact MST
+//     whenever the forest is part of one (k >= n - 1 with checks >= the tree's leaves).
+// Deterministic for a seed (the tree's centre draws); the number of threads does not change it
+// (each round reads the last round's lists and writes new ones).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "features/feature_set.hpp"
+#include "percepts/mst.hpp"
+
+namespace wmscene::percepts {
+
+struct ApproxMstOptions {
+  int k = 10;          // neighbours per row in the graph (--mst-k)
+  int checks = 2;      // search-tree leaves searched per row (its own leaf, then best-bin-first)
+  int window = 10;     // rows q - window .. q + window are candidates of row q (neighbouring windows)
+  int grid_cols = 0;   // > 0: windows a frame row (rows stacked frame by frame): the rows above and below too
+  int rounds = 8;      // NN-descent rounds at most (0: the tree's lists only)
+  double min_change = 0.001;  // ... ending when fewer than this share of the n x k entries changed
+  int random = 2;      // NN-descent: rows drawn at random offered to each row in every round
+  int branching = 4;   // search tree: centres per node
+  int leaf_size = 128; // search tree: largest leaf
+  uint64_t seed = 1;   // search tree: seed of the centre draws
+  // Throws InputError naming the field.
+  void Check() const;
+};
+
+// The approximate tree (edges, total weight, stats as the exact one; the kNN stage in
+// stats.knn_*). options: threads and bound groups as for the exact tree; core_k must be 0 and
+// forced unset (InputError otherwise: mutual reachability needs exact core distances).
+Mst approximate_spanning_tree(const features::FeatureSet& set, const MstOptions& options = {},
+                              const ApproxMstOptions& approx = {});
+
+// --mst: "exact", "approx" or "auto" (exact up to kAutoExactRows rows, approx above; the
+// measurement behind the threshold is in docs/performance.md "Approximate MST").
+constexpr size_t kAutoExactRows = 100000;
+void check_mst_method(const std::string& method, const std::string& where);
+// Whether method picks the approximate tree for this many rows.
+bool approx_chosen(const std::string& method, size_t rows);
+
+// The tree the method picks for set's rows: minimum_spanning_tree or approximate_spanning_tree.
+Mst spanning_tree(const features::FeatureSet& set, const std::string& method, const MstOptions& options = {},
+                  const ApproxMstOptions& approx = {});
+
+}  // namespace wmscene::percepts
