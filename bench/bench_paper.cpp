@@ -1148,6 +1148,7 @@ int run_real(const RealArgs& a) {
     co.labels_csv = csv;
     co.target_column = column;
     co.wm_size = 2;
+    co.wm_mode = "faithful";  // the paper's WM, as in the tables above
     pipeline::train_classifiers(mm, co, po, 1, io::OnBadImage::Fail);
     pipeline::RuntimeOptions ro;
     ro.perceive = po;

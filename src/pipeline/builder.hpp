@@ -28,7 +28,9 @@ struct ClassifierOptions {
   double init_mean = 0.25;     // initial weight mean m (paper: 0.25)
   int train_trials = 80;       // the paper's protocol: alternating target / non-target
   bool separate_start_unit = false;  // the fix flag of docs/wm.md (default off: faithful)
-  std::string wm_mode = "faithful";  // faithful (the paper, WMtk) | reliable (docs/wm.md: its flags and replay)
+  // reliable (default: measured better on every ground-truth task and on held-out real frames,
+  // docs/results/wm-learning.md) | faithful (the paper, WMtk 1.0.5; bench-paper's rows)
+  std::string wm_mode = "reliable";
   // Perceptron / SVM input (baselines::input_vector): tfidf (default: measured better on held-out
   // real frames, docs/results/percepts.md) | area | presence (the paper's Experiment 5).
   std::string baseline_input = "tfidf";

@@ -68,7 +68,7 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
   app.add_option("--alpha", c.alpha, "TD learning rate of the WM");
   app.add_option("--train-trials", c.train_trials, "training trials, alternating target / non-target");
   app.add_flag("--separate-start-unit", c.separate_start_unit, "WM fix flag (docs/wm.md); off = faithful");
-  app.add_option("--wm-mode", c.wm_mode, "WM learning: faithful (the paper, default) or reliable (docs/wm.md)");
+  app.add_option("--wm-mode", c.wm_mode, "WM learning: reliable (default, docs/wm.md) or faithful (the paper, WMtk)");
   app.add_option("--wm-area-levels", c.wm_area_levels,
                  "WM chunk types: percept x this many area levels (quantiles of the training chunks' areas); 1 = the paper");
   app.add_option("--wm-or-code", c.wm_or_code,
