@@ -55,6 +55,7 @@ void EvaluateOptions::Check() const {
   build.params.Check();
   build.cluster.Check();
   build.tree.Check();
+  build.CheckMst();
   pipeline::ClassifierOptions c = classifier;
   c.labels_csv = "-";
   c.target_column = "-";
@@ -364,11 +365,14 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   std::optional<model::Model> shared;
   if (loaded) shared = std::move(loaded);
   // Folds: one exact MST over every percept frame, computed once; each fold's exact MST is
-  // grown around its edges between the fold's rows (pipeline::learn_percepts with a base).
+  // grown around its edges between the fold's rows (pipeline::learn_percepts with a base). The
+  // approximate tree (--mst approx, or auto above its size) is no such base: each fold builds its own.
   std::optional<pipeline::CorpusMst> base;
   pipeline::BuildOptions bo = o.build;
   bo.params = params;
-  if (!shared_model && o.build.core_k == 0) {
+  size_t percept_rows = 0;
+  for (size_t i : percept_frames) percept_rows += corpus.frames[i].set.rows();
+  if (!shared_model && o.build.core_k == 0 && !pipeline::uses_approx_mst(bo, percept_rows)) {
     util::Stopwatch clock;
     base = pipeline::corpus_mst(corpus, percept_frames, bo);
     percept_s += clock.seconds();
@@ -602,6 +606,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
       else s << " K " << o.build.cluster.clusters;
       if (o.build.max_df < 1.0) s << ", max df " << o.build.max_df;
       if (o.build.core_k > 0) s << ", core k " << o.build.core_k;
+      if (o.build.mst != "exact") s << ", mst " << o.build.mst << " k " << o.build.mst_k;
     }
     s << "; WM " << o.classifier.wm_mode << " alpha " << o.classifier.alpha << " epsilon " << o.classifier.epsilon << " init " << o.classifier.init_mean
       << " trials " << o.classifier.train_trials << (o.classifier.separate_start_unit ? " separate start unit" : "")

@@ -14,6 +14,7 @@
 #include "features/extract.hpp"
 #include "io/image.hpp"
 #include "io/labels.hpp"
+#include "percepts/approx_mst.hpp"
 #include "percepts/mst.hpp"
 #include "percepts/table.hpp"
 #include "util/error.hpp"
@@ -44,12 +45,20 @@ void ClassifierOptions::Check() const {
                 "--wm-test-prior", "must be finite and needs --wm-mode reliable");
 }
 
+void BuildOptions::CheckMst() const {
+  util::require(core_k >= 0 && core_k <= 1000, "--core-k", "must be in 0..1000");
+  percepts::check_mst_method(mst, "--mst");
+  util::require(mst_k >= 1 && mst_k <= 1000, "--mst-k", "must be in 1..1000");
+  util::require(mst != "approx" || core_k == 0, "--mst",
+                "approx needs the plain distance (--core-k 0): mutual reachability needs exact core distances");
+}
+
 void BuildOptions::Check() const {
   util::require(!images.empty(), "--images", "is required");
   util::require(!out.empty(), "--out", "is required");
   features::DeviceSpec::parse(device);
   util::require(threads >= 1 && threads <= 256, "--threads", "must be in 1..256");
-  util::require(core_k >= 0 && core_k <= 1000, "--core-k", "must be in 0..1000");
+  CheckMst();
   params.Check();
   cluster.Check();
   tree.Check();
@@ -189,9 +198,12 @@ percepts::MstOptions mst_options(const BuildOptions& o, const features::FeatureS
 
 }  // namespace
 
+bool uses_approx_mst(const BuildOptions& o, size_t vectors) { return percepts::approx_chosen(o.mst, vectors); }
+
 CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& o) {
   util::require(o.core_k == 0, "--core-k", "a shared MST for folds needs the plain distance (core k 0)");
   const auto db = stack_features(corpus, use, o);
+  util::require(!uses_approx_mst(o, db->rows()), "corpus_mst", "a shared MST for folds is the exact tree");
   return {use, percepts::minimum_spanning_tree(*db, mst_options(o, *db))};
 }
 
@@ -244,7 +256,26 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
     forest = percepts::restricted_forest(base->mst.edges, keep);
     mo.forced = &forest;
   }
-  const percepts::Mst mst = percepts::minimum_spanning_tree(*db, mo);
+  // --mst: the approximate tree for large sets (a base is the exact tree's: evaluate gives none then).
+  const bool approx = uses_approx_mst(o, db->rows());
+  if (approx) {
+    util::require(o.core_k == 0, "--mst", "approx (auto above " + std::to_string(percepts::kAutoExactRows) +
+                                              " vectors) needs the plain distance (--core-k 0)");
+    util::require(base == nullptr, "learn_percepts", "a base MST goes with the exact tree");
+  }
+  percepts::ApproxMstOptions ao;
+  ao.k = o.mst_k;
+  ao.seed = o.seed;
+  // The windows above and below a window are candidate neighbours when the frames share a grid.
+  ao.grid_cols = corpus.frames[use.front()].grid.cols;
+  for (size_t i : use)
+    if (corpus.frames[i].grid.cols != ao.grid_cols) ao.grid_cols = 0;
+  const percepts::Mst mst = approx ? percepts::approximate_spanning_tree(*db, mo, ao) : percepts::minimum_spanning_tree(*db, mo);
+  if (approx)
+    util::log().info("mst: approximate (--mst {}, k {}): kNN graph {:.2f} s, {} pieces joined exactly, total weight {:.6g}",
+                     o.mst, ao.k, mst.stats.knn_seconds, mst.stats.knn_pieces, mst.total_weight);
+  else
+    util::log().info("mst: exact (--mst {}), total weight {:.6g}", o.mst, mst.total_weight);
   if (!mst.edges.empty()) {  // the distances --epsilon-merge is chosen from
     std::vector<double> w;
     w.reserve(mst.edges.size());
@@ -337,7 +368,8 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
                          {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"clusters", co.clusters},
                          {"join", co.join}, {"join_factor", co.join_factor}, {"unassigned", co.unassigned},
-                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"core_k", o.core_k},
+                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"core_k", o.core_k}, {"mst", o.mst},
+                         {"mst_k", o.mst_k}, {"mst_used", uses_approx_mst(o, rep.vectors) ? "approx" : "exact"},
                          {"branching", o.tree.branching}, {"leaf_size", o.tree.leaf_size}};
 
   // 5. Classifiers.

@@ -11,6 +11,7 @@
 #include "index/search_tree.hpp"
 #include "io/frames.hpp"
 #include "model/model.hpp"
+#include "percepts/approx_mst.hpp"
 #include "percepts/cluster.hpp"
 #include "percepts/mst.hpp"
 #include "pipeline/perceiver.hpp"
@@ -55,6 +56,10 @@ struct BuildOptions {
   features::FeatureParams params;
   percepts::ClusterOptions cluster;
   int core_k = 0;              // > 0: mutual-reachability MST
+  // --mst: exact (Prim, default), approx (kNN graph + Kruskal + exact joins, percepts/approx_mst.hpp)
+  // or auto (exact up to percepts::kAutoExactRows vectors); --mst-k: the kNN graph's k.
+  std::string mst = "exact";
+  int mst_k = 10;
   index::SearchTreeOptions tree;
   double max_df = 1.0;         // --max-df: percepts in more of the training frames give no chunk
   std::string preview_dir;     // --preview DIR: each image beside its segmentation
@@ -63,6 +68,7 @@ struct BuildOptions {
   ClassifierOptions classifiers;
   PerceiveOptions perceive;    // blobs for the classifiers' chunks
   void Check() const;
+  void CheckMst() const;       // --core-k, --mst, --mst-k (part of Check)
 };
 
 struct StageReport {
@@ -104,12 +110,15 @@ FeatureCorpus extract_corpus(const std::vector<std::string>& files, const featur
 // previews are not used). No file is written. report gets the mst / percepts / tree stages.
 // base (optional): the MST of a superset of use's frames (corpus_mst); the fold's exact MST is
 // then grown around base's edges between kept rows (percepts::MstOptions::forced), which costs
-// a fraction of a fresh Prim when few frames are left out. Plain distance only (core_k 0).
+// a fraction of a fresh Prim when few frames are left out. Plain distance (core_k 0) and the
+// exact tree only (uses_approx_mst false for the superset's rows).
 struct CorpusMst {
   std::vector<size_t> frames;  // corpus frames, in the order of the MST's rows
   percepts::Mst mst;
 };
 CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& options);
+// Whether --mst picks the approximate tree for this many vectors.
+bool uses_approx_mst(const BuildOptions& options, size_t vectors);
 model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& options,
                             BuildReport* report = nullptr, const CorpusMst* base = nullptr);
 

@@ -47,6 +47,10 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--max-df", o.max_df, "percepts in more than this share of the training frames give no chunk");
   app.add_option("--join-factor", o.cluster.join_factor, "nearest-core: multiple of a core's longest internal MST edge");
   app.add_option("--core-k", o.core_k, "mutual-reachability MST with this k (0: plain distance)");
+  app.add_option("--mst", o.mst,
+                 "exact (default), approx (kNN graph + Kruskal, pieces joined exactly) or auto (exact up to " +
+                     std::to_string(percepts::kAutoExactRows) + " vectors)");
+  app.add_option("--mst-k", o.mst_k, "approx: neighbours per vector in the kNN graph");
   app.add_option("--branching", o.tree.branching, "search tree: centres per node");
   app.add_option("--leaf-size", o.tree.leaf_size, "search tree: largest leaf");
   app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "classifier chunks: smallest blob in windows");
