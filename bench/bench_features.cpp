@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "features/cli_options.hpp"
 #include "features/extract.hpp"
 #include "features/gabor.hpp"
 #include "util/error.hpp"
@@ -75,11 +76,13 @@ int main(int argc, char** argv) {
     app.add_option("--size", size, "frame size WxH");
     app.add_option("--device", device, "OpenCL device: opencl or opencl:N");
     app.add_flag("--json", json, "print one JSON object instead of the table");
+    features::FeatureParams params;
+    features::add_segment_options(app, params);  // segment-aware windows: the segmentation counts in the upload stage
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-features", rc)) return rc;
     int w = 0, h = 0;
     if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 15 || h < 15 || w > 8192 || h > 8192)
       throw util::InputError("--size: '" + size + "' is not WxH with 15..8192");
-    features::FeatureParams params;
+    params.Check();
     std::vector<cv::Mat> input;
     for (int i = 0; i < std::max({frames, scalar_frames, cv_frames}); ++i) input.push_back(make_frame(w, h, 100 + i));
 

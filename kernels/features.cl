@@ -175,19 +175,20 @@ __kernel void window_texture_masked(__global const float* mag, const int stride,
   if (w >= windows) return;
   const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
   const int centre = labels[(y0 + WIN / 2) * width + x0 + WIN / 2];
+  uchar keep[NN];  // the window's mask, read once for every plane
   int kept = 0;
-  for (int dy = 0; dy < WIN; ++dy)
-    for (int dx = 0; dx < WIN; ++dx) kept += labels[(y0 + dy) * width + x0 + dx] == centre;
+  for (int dy = 0, i = 0; dy < WIN; ++dy)
+    for (int dx = 0; dx < WIN; ++dx, ++i) {
+      keep[i] = labels[(y0 + dy) * width + x0 + dx] == centre;
+      kept += keep[i];
+    }
   const float inv_kept = 1.0f / (float)kept;
   float total = 0.0f;
   for (int k = 0; k < planes; ++k) {
     __global const float* m = mag + ((size_t)k * height + y0) * stride + x0;
     float s = 0.0f;
-    for (int dy = 0; dy < WIN; ++dy) {
-      __global const int* lab = labels + (y0 + dy) * width + x0;
-      for (int dx = 0; dx < WIN; ++dx)
-        if (lab[dx] == centre) s += m[(size_t)dy * stride + dx];
-    }
+    for (int dy = 0, i = 0; dy < WIN; ++dy)
+      for (int dx = 0; dx < WIN; ++dx, ++i) s += keep[i] ? m[(size_t)dy * stride + dx] : 0.0f;
     s *= inv_kept;
     out[(size_t)w * planes + k] = s;
     total += s;

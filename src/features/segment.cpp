@@ -57,14 +57,12 @@ struct UnionFind {
 
 cv::Mat segment_prepare(const cv::Mat& bgr8, const SegmentParams& p) {
   check(bgr8, p);
+  cv::Mat small = bgr8;
+  if (p.scale > 1)  // area average on the 8-bit frame (rounded), a quarter of the float work at scale 2
+    cv::resize(bgr8, small, cv::Size((bgr8.cols + p.scale - 1) / p.scale, (bgr8.rows + p.scale - 1) / p.scale), 0, 0,
+               cv::INTER_AREA);
   cv::Mat f;
-  bgr8.convertTo(f, CV_32FC3);
-  if (p.scale > 1) {
-    const cv::Size small((bgr8.cols + p.scale - 1) / p.scale, (bgr8.rows + p.scale - 1) / p.scale);
-    cv::Mat r;
-    cv::resize(f, r, small, 0, 0, cv::INTER_AREA);
-    f = r;
-  }
+  small.convertTo(f, CV_32FC3);
   if (p.sigma > 0) {
     const int radius = std::max(1, static_cast<int>(std::ceil(4 * p.sigma)));
     cv::Mat s;
@@ -77,22 +75,26 @@ cv::Mat segment_prepare(const cv::Mat& bgr8, const SegmentParams& p) {
 std::vector<PixelEdge> segment_edges(const cv::Mat& s) {
   const int w = s.cols, h = s.rows;
   static const int dx[4] = {1, 0, 1, -1}, dy[4] = {0, 1, 1, 1};
-  std::vector<PixelEdge> edges;
-  edges.reserve(static_cast<size_t>(w) * h * 4);
+  std::vector<PixelEdge> edges(static_cast<size_t>(w) * h * 4);
+  size_t n = 0;
   uint32_t max_w = 0;
-  for (int y = 0; y < h; ++y)
+  for (int y = 0; y < h; ++y) {
+    const float* row = s.ptr<float>(y);
+    const float* next = y + 1 < h ? s.ptr<float>(y + 1) : nullptr;
     for (int x = 0; x < w; ++x) {
-      const cv::Vec3f a = s.at<cv::Vec3f>(y, x);
+      const float* a = row + 3 * x;
       for (int d = 0; d < 4; ++d) {
-        const int x2 = x + dx[d], y2 = y + dy[d];
-        if (x2 < 0 || x2 >= w || y2 >= h) continue;
-        const cv::Vec3f b = s.at<cv::Vec3f>(y2, x2);
-        const double d0 = a[0] - b[0], d1 = a[1] - b[1], d2 = a[2] - b[2];
-        const auto q = static_cast<uint32_t>(std::lround(kWeightScale * std::sqrt(d0 * d0 + d1 * d1 + d2 * d2)));
-        edges.push_back({static_cast<uint32_t>(y * w + x), static_cast<uint32_t>(y2 * w + x2), q});
+        const int x2 = x + dx[d];
+        if (x2 < 0 || x2 >= w || (dy[d] == 1 && !next)) continue;
+        const float* b = (dy[d] ? next : row) + 3 * x2;
+        const float d0 = a[0] - b[0], d1 = a[1] - b[1], d2 = a[2] - b[2];
+        const auto q = static_cast<uint32_t>(float(kWeightScale) * std::sqrt(d0 * d0 + d1 * d1 + d2 * d2) + 0.5f);
+        edges[n++] = {static_cast<uint32_t>(y * w + x), static_cast<uint32_t>((y + dy[d]) * w + x2), q};
         max_w = std::max(max_w, q);
       }
     }
+  }
+  edges.resize(n);
   // Counting sort by weight, stable: the (w, index) order.
   std::vector<uint32_t> start(static_cast<size_t>(max_w) + 2, 0);
   for (const PixelEdge& e : edges) ++start[e.w + 1];

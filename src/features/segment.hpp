@@ -5,9 +5,9 @@
 // heavier than min(Int(A) + k / |A|, Int(B) + k / |B|), Int(C) the heaviest MST edge inside C.
 //
 // Our definition, so both the fast path and the reference below give the same labels:
-//  * the frame is reduced by `scale` (area average, cv::INTER_AREA) and smoothed with a
+//  * the frame is reduced by `scale` (8-bit area average, cv::INTER_AREA) and smoothed with a
 //    Gaussian of `sigma` (cv::GaussianBlur, reflect-101 border), in float BGR;
-//  * the graph is 8-connected; an edge's weight is the Euclidean BGR distance, rounded to
+//  * the graph is 8-connected; an edge's weight is the Euclidean BGR distance (float), rounded to
 //    1/16 of a grey level (an integer w, real weight w / 16);
 //  * edges are taken in ascending (w, index) order, index = 4 * pixel + direction (right,
 //    down, down-right, down-left), so ties are deterministic;
