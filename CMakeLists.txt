@@ -107,7 +107,7 @@ if(WMSCENE_BUILD_PYTHON)
   pybind11_add_module(wmscene_python MODULE NO_EXTRAS python/wmscene.cpp)
   set_target_properties(wmscene_python PROPERTIES OUTPUT_NAME wmscene
     LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
-  target_link_libraries(wmscene_python PRIVATE wmscene)
+  target_link_libraries(wmscene_python PRIVATE wmscene CLI11::CLI11)  # CLI11: evaluate()'s keywords (eval/cli_options.hpp)
 endif()
 
 if(WMSCENE_BENCH)

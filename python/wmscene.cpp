@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "eval/cli_options.hpp"
+#include "eval/evaluate.hpp"
 #include "features/extract.hpp"
 #include "features/features_file.hpp"
 #include "io/image.hpp"
@@ -348,4 +350,47 @@ PYBIND11_MODULE(wmscene, mod) {
       "build-model --images IMAGES --out OUT with options as keywords (window, shift, bins, achromatic, colour_norm, "
       "gabor_set, device, seed, threads, clusters, min_cluster_size, labels, target, wm_size, epsilon, wm_mode, "
       "min_blob_size, max_chunks, chunks); returns the model it wrote.");
+
+  mod.def(
+      "evaluate",
+      [](const py::kwargs& kw) {
+        // The keywords are evaluate's options ('_' for '-'), parsed by the executable's own
+        // declarations (eval/cli_options.hpp): True is a flag, a list is joined with commas.
+        std::vector<std::string> args{"evaluate"};
+        for (auto item : kw) {
+          std::string name = py::str(item.first);
+          std::replace(name.begin(), name.end(), '_', '-');
+          const py::handle v = item.second;
+          if (py::isinstance<py::bool_>(v)) {
+            if (v.cast<bool>()) args.push_back("--" + name);
+            continue;
+          }
+          std::string value;
+          if (py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v)) {
+            for (auto e : v) value += (value.empty() ? "" : ",") + std::string(py::str(e));
+          } else {
+            value = py::str(v);
+          }
+          args.push_back("--" + name);
+          args.push_back(value);
+        }
+        CLI::App app{"evaluate"};
+        eval::EvaluateCli cli;
+        cli.bind(app);
+        std::vector<std::string> reversed(args.rbegin(), args.rend() - 1);  // CLI11 takes them last first
+        try {
+          app.parse(reversed);
+        } catch (const CLI::ParseError& e) {
+          throw util::InputError(std::string("evaluate: ") + e.what());
+        }
+        cli.finish();
+        eval::EvaluationResult r;
+        {
+          py::gil_scoped_release nogil;
+          r = eval::evaluate(cli.o);
+        }
+        return py::module_::import("json").attr("loads")(r.to_json().dump());
+      },
+      "evaluate with its options as keywords (train_labels, test_labels, leave_one_out, labels, folds, target, "
+      "wm_sizes, wm_seeds, peers, ... : `evaluate --help`, '_' for '-'); returns the object `evaluate --json` prints.");
 }

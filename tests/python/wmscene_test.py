@@ -56,7 +56,7 @@ class ModuleTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         try:
-            for exe in ("make-hallway", "build-model", "runtime"):
+            for exe in ("make-hallway", "build-model", "runtime", "evaluate"):
                 if not os.path.exists(os.path.join(BIN, exe)):
                     raise RuntimeError("%s not found in WMSCENE_BIN='%s'" % (exe, BIN))
             shutil.rmtree(WORK, ignore_errors=True)
@@ -224,6 +224,36 @@ class ModuleTest(unittest.TestCase):
     def test_a_missing_model_raises_value_error_naming_it(self):
         with self.assertRaisesRegex(ValueError, "no-such-model.h5"):
             wmscene.load_model(WORK + "/no-such-model.h5")
+
+    # ---- evaluate ----------------------------------------------------------------------------
+
+    def test_evaluate_gives_the_scores_of_the_evaluate_executable(self):
+        args = dict(train_labels=WORK + "/wm.csv", test_labels=WORK + "/test.csv", target="target",
+                    wm_sizes=[1, 2], wm_seeds=1, peers="hsv", device="scalar", seed=3)
+        here = wmscene.evaluate(**args)
+        cli = []
+        for k, v in args.items():
+            cli += ["--" + k.replace("_", "-"), ",".join(map(str, v)) if isinstance(v, list) else str(v)]
+        there = json.loads(run("evaluate", *cli, "--json").stdout)
+        self.assertEqual(here["protocol"], "two-pass")
+        self.assertEqual(here["scored_frames"], 12)
+        for name in ("wm1", "wm2", "perceptron", "svm"):
+            a = here["targets"]["target"]["classifiers"][name]
+            b = there["targets"]["target"]["classifiers"][name]
+            self.assertEqual(a["confusion"], b["confusion"], name)
+            self.assertEqual(a["balanced_accuracy"], b["balanced_accuracy"], name)
+        self.assertEqual(here["targets"]["target"]["peers"]["hsv"]["confusion"],
+                         there["targets"]["target"]["peers"]["hsv"]["confusion"])
+        self.assertEqual(here["settings"], there["settings"])
+
+    def test_evaluate_refuses_bad_options_with_value_error(self):
+        with self.assertRaisesRegex(ValueError, "target"):  # the required option missing
+            wmscene.evaluate(train_labels=WORK + "/wm.csv", test_labels=WORK + "/test.csv")
+        with self.assertRaisesRegex(ValueError, "no-such-option"):
+            wmscene.evaluate(target="target", no_such_option=1)
+        with self.assertRaisesRegex(ValueError, "wm-sizes"):
+            wmscene.evaluate(train_labels=WORK + "/wm.csv", test_labels=WORK + "/test.csv", target="target",
+                             wm_sizes="1,x")
 
 
 if __name__ == "__main__":
