@@ -166,7 +166,8 @@ __kernel void window_texture(__global const float* sums, const int stride, const
 
 // Segment-aware texture: per window and plane the mean magnitude over the pixels whose label
 // equals the centre's, then divided by the window's sum over the T planes (as window_texture).
-// One work-item per window; out: windows x T.
+// One work-item per window; out: windows x T. Runs after window_texture, which has written
+// the windows that lie inside one segment: those return at once.
 __kernel void window_texture_masked(__global const float* mag, const int stride, const int width,
                                     const int height, const int cols, const int windows,
                                     const int planes, __global const int* labels,
@@ -182,6 +183,7 @@ __kernel void window_texture_masked(__global const float* mag, const int stride,
       keep[i] = labels[(y0 + dy) * width + x0 + dx] == centre;
       kept += keep[i];
     }
+  if (kept == NN) return;  // the whole window: window_texture's value, already in out
   const float inv_kept = 1.0f / (float)kept;
   float total = 0.0f;
   for (int k = 0; k < planes; ++k) {

@@ -226,16 +226,15 @@ struct OclEngine::Impl {
         run2d(pass.cols, static_cast<size_t>(stride / kVec), static_cast<size_t>(h));
       }
       mark(&StageTimes::gabor_ms);
-      if (segments) {
+      column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
+      const size_t global3[3] = {static_cast<size_t>(stride / 16), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)};
+      CL_CHECK(clEnqueueNDRangeKernel(q, column_sums.get(), 3, nullptr, global3, nullptr, 0, nullptr, nullptr));
+      texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
+      run1d(texture, static_cast<size_t>(nwin));
+      if (segments) {  // the windows that cross a segment's edge, over their kept pixels
         texture_masked.arg(0, d_mag).arg(1, stride).arg(2, w).arg(3, h).arg(4, st.grid.cols).arg(5, nwin).arg(6, t)
             .arg(7, d_labels).arg(8, d_tex);
         run1d(texture_masked, static_cast<size_t>(nwin));
-      } else {
-        column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
-        const size_t global3[3] = {static_cast<size_t>(stride / 16), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)};
-        CL_CHECK(clEnqueueNDRangeKernel(q, column_sums.get(), 3, nullptr, global3, nullptr, 0, nullptr, nullptr));
-        texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
-        run1d(texture, static_cast<size_t>(nwin));
       }
       mark(&StageTimes::texture_ms);
     }
