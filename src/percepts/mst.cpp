@@ -204,7 +204,7 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
 
   // Forced edges (options.forced): adjacency lists, and the tree starts in the largest piece.
   std::vector<size_t> fadj_ptr, start_of;
-  std::vector<uint32_t> fadj;
+  std::vector<uint32_t> fadj, piece_of;  // piece_of: the forced piece of each row (its union-find root)
   std::vector<double> fadj_w;
   uint32_t start = 0;
   if (options.forced) {
@@ -233,7 +233,8 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
       fadj[fill[e.v]] = e.u, fadj_w[fill[e.v]++] = e.weight;
     }
     std::vector<uint32_t> size(n, 0);
-    for (size_t i = 0; i < n; ++i) ++size[find(static_cast<uint32_t>(i))];
+    piece_of.resize(n);
+    for (size_t i = 0; i < n; ++i) ++size[piece_of[i] = find(static_cast<uint32_t>(i))];
     uint32_t best_root = 0;
     for (size_t i = 0; i < n; ++i)
       if (size[i] > size[best_root]) best_root = static_cast<uint32_t>(i);
@@ -284,6 +285,7 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
     // Forced pieces: every thread keeps the same queue (the same deterministic steps), so the
     // forced steps need no barrier; a piece's rows are queued when its first row joins.
     std::vector<uint8_t> joined(options.forced ? n : 0, 0);
+    std::vector<double> piece_best(options.forced ? n : 0, kInf);  // per piece: least best of its rows here
     std::vector<MstEdge> queue;
     size_t queue_head = 0;
     // A queued row leaves the scan at once: it joins through its forced edge whatever the
@@ -332,9 +334,23 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
           const size_t lane = base + l;
           const size_t v = p.id[lane];
           const double best = p.bestd[lane];
+          // A forced piece joins whole, through its row nearest to the tree: a row farther than
+          // the best row of its piece (in this thread's share) cannot be that row, and its own
+          // best distance is not needed after the piece joins. Without this, the rows of a piece
+          // far from the tree pass the filter against their own loose best at every step. The
+          // piece's best only falls, so the lane's filter takes it (its best distance stays).
+          const double piece = options.forced ? piece_best[piece_of[v]] : kInf;
+          if (lb[l] >= float_above(piece)) {
+            p.bestf[lane] = float_above(piece);
+            continue;
+          }
           const double h = ex.hist(v);
           ++cnt.hist;
           if (h + tlb[l] >= best) continue;
+          if (h + tlb[l] > piece) {
+            p.bestf[lane] = float_above(piece);
+            continue;
+          }
           double d = h + ex.texture(v);
           ++cnt.full;
           if (mr) d = std::max(d, std::max(core_u, core[v]));
@@ -344,6 +360,7 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
             // the lane leaves the filter for good (duplicate windows would pass it every step).
             p.bestf[lane] = d <= (mr ? core[v] : 0.0) ? -kInfF : float_above(d);
             parent[v] = static_cast<uint32_t>(u);
+            if (options.forced) piece_best[piece_of[v]] = std::min(piece, d);
           }
         }
         // The chunk's minimum; lanes are scanned only when it can beat (or tie) the best so far.
