@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.hpp"
+#include "util/union_find.hpp"
 
 namespace wmscene::features {
 
@@ -31,25 +32,18 @@ std::vector<int32_t> raster_labels(const std::vector<uint32_t>& root) {
   return out;
 }
 
-struct UnionFind {
-  std::vector<uint32_t> parent, size;
-  std::vector<double> internal;  // Int(C) of a root, in real weight units
-  explicit UnionFind(size_t n) : parent(n), size(n, 1), internal(n, 0.0) {
-    std::iota(parent.begin(), parent.end(), 0u);
-  }
-  uint32_t find(uint32_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
-    }
-    return x;
-  }
-  uint32_t unite(uint32_t a, uint32_t b, double w) {  // a, b roots
+// The union-find with each root's size and Int(C) (the heaviest MST edge inside it).
+struct Components {
+  util::UnionFind uf;
+  std::vector<uint32_t> size;
+  std::vector<double> internal;  // in real weight units
+  explicit Components(size_t n) : uf(n), size(n, 1), internal(n, 0.0) {}
+  uint32_t find(uint32_t x) { return uf.find(x); }
+  void unite(uint32_t a, uint32_t b, double w) {  // a, b roots
     if (size[a] < size[b] || (size[a] == size[b] && a > b)) std::swap(a, b);
-    parent[b] = a;
+    uf.parent[b] = a;
     size[a] += size[b];
     internal[a] = w;  // edges come in ascending order: w is the heaviest inside the union
-    return a;
   }
 };
 
@@ -107,7 +101,7 @@ std::vector<PixelEdge> segment_edges(const cv::Mat& s) {
 cv::Mat segment_graph(const cv::Mat& bgr8, const SegmentParams& p) {
   const cv::Mat s = segment_prepare(bgr8, p);
   const std::vector<PixelEdge> edges = segment_edges(s);
-  UnionFind uf(static_cast<size_t>(s.cols) * s.rows);
+  Components uf(static_cast<size_t>(s.cols) * s.rows);
   for (const PixelEdge& e : edges) {
     const uint32_t a = uf.find(e.a), b = uf.find(e.b);
     if (a == b) continue;
@@ -119,7 +113,7 @@ cv::Mat segment_graph(const cv::Mat& bgr8, const SegmentParams& p) {
     if (a != b && (uf.size[a] < static_cast<uint32_t>(p.min_size) || uf.size[b] < static_cast<uint32_t>(p.min_size)))
       uf.unite(a, b, std::max({uf.internal[a], uf.internal[b], e.w / kWeightScale}));
   }
-  std::vector<uint32_t> root(uf.parent.size());
+  std::vector<uint32_t> root(uf.size.size());
   for (uint32_t i = 0; i < root.size(); ++i) root[i] = uf.find(i);
   const std::vector<int32_t> small = raster_labels(root);
   cv::Mat out(bgr8.size(), CV_32S);

@@ -1,26 +1,15 @@
-// The union-find and the deterministic edge order shared by the cut (cluster.cpp) and the
-// approximate MST's Kruskal step (approx_mst.cpp).
+// The union-find (util/union_find.hpp) and the deterministic edge order shared by the cut
+// (cluster.cpp) and the approximate MST's Kruskal step (approx_mst.cpp).
 #pragma once
 #include <cstddef>
 #include <cstdint>
-#include <numeric>
-#include <vector>
 
 #include "percepts/mst.hpp"
+#include "util/union_find.hpp"
 
 namespace wmscene::percepts::detail {
 
-struct UnionFind {
-  std::vector<uint32_t> parent;
-  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  uint32_t find(uint32_t x) {
-    while (parent[x] != x) {
-      parent[x] = parent[parent[x]];
-      x = parent[x];
-    }
-    return x;
-  }
-};
+using util::UnionFind;
 
 // (weight, smaller row, larger row) on edges whose u < v: every rule that walks edges in
 // order is deterministic.
