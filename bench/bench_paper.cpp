@@ -339,7 +339,7 @@ Perceived perceive_frames(pipeline::Perceiver& perceiver, const std::vector<cv::
   Perceived out;
   for (size_t i = 0; i < frames.size(); ++i) {
     const auto p = perceiver.perceive(frames[i], "frame " + std::to_string(i));
-    out.images.push_back({perceiver.chunk_percepts(p), bool(targets[i])});
+    out.images.push_back({perceiver.chunk_percepts(p), bool(targets[i]), {}});  // presence only
     out.ball.push_back(balls[i]);
     out.feat_ms.push_back(p.features_ms);
     out.hist_ms.push_back(perceiver.extractor().last_times().hist_ms);
@@ -1082,7 +1082,7 @@ int run_real(const RealArgs& a) {
     md << "### `" << column << "` (" << positives << " of " << labels.size() << " frames are targets)\n\n"
        << "| classifier | accuracy | precision | recall |\n|---|---|---|---|\n";
     std::vector<wm::VotingImage> all;
-    for (size_t i = 0; i < labels.size(); ++i) all.push_back({chunks[i], labels[i] == 1});
+    for (size_t i = 0; i < labels.size(); ++i) all.push_back({chunks[i], labels[i] == 1, {}});
     auto loo = [&](auto&& classify) {  // classify(train images, test image) -> bool
       Confusion c;
       for (size_t i = 0; i < all.size(); ++i) {
