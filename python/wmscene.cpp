@@ -357,8 +357,13 @@ PYBIND11_MODULE(wmscene, mod) {
         // The keywords are evaluate's options ('_' for '-'), parsed by the executable's own
         // declarations (eval/cli_options.hpp): True is a flag, a list is joined with commas.
         std::vector<std::string> args{"evaluate"};
+        std::string report;  // the executable's --report DIR: report.md and the two plots
         for (auto item : kw) {
           std::string name = py::str(item.first);
+          if (name == "report") {
+            report = py::str(item.second);
+            continue;
+          }
           std::replace(name.begin(), name.end(), '_', '-');
           const py::handle v = item.second;
           if (py::isinstance<py::bool_>(v)) {
@@ -388,9 +393,11 @@ PYBIND11_MODULE(wmscene, mod) {
         {
           py::gil_scoped_release nogil;
           r = eval::evaluate(cli.o);
+          if (!report.empty()) eval::write_report(r, report);
         }
         return py::module_::import("json").attr("loads")(r.to_json().dump());
       },
       "evaluate with its options as keywords (train_labels, test_labels, leave_one_out, labels, folds, target, "
-      "wm_sizes, wm_seeds, peers, ... : `evaluate --help`, '_' for '-'); returns the object `evaluate --json` prints.");
+      "wm_sizes, wm_seeds, peers, ... : `evaluate --help`, '_' for '-'; report=DIR writes report.md and the plots); "
+      "returns the object `evaluate --json` prints.");
 }

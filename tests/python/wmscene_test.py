@@ -230,7 +230,10 @@ class ModuleTest(unittest.TestCase):
     def test_evaluate_gives_the_scores_of_the_evaluate_executable(self):
         args = dict(train_labels=WORK + "/wm.csv", test_labels=WORK + "/test.csv", target="target",
                     wm_sizes=[1, 2], wm_seeds=1, peers="hsv", device="scalar", seed=3)
-        here = wmscene.evaluate(**args)
+        shutil.rmtree(WORK + "/report", ignore_errors=True)
+        here = wmscene.evaluate(report=WORK + "/report", **args)
+        for name in ("report.md", "pr-curves.png", "decisions.png"):
+            self.assertTrue(os.path.getsize(os.path.join(WORK, "report", name)) > 0, name)
         cli = []
         for k, v in args.items():
             cli += ["--" + k.replace("_", "-"), ",".join(map(str, v)) if isinstance(v, list) else str(v)]
