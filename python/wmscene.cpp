@@ -82,11 +82,12 @@ features::FeatureParams feature_params(features::FeatureParams p, const py::kwar
     else if (k == "segment_sigma") p.segment.sigma = v.cast<double>();
     else if (k == "segment_min") p.segment.min_size = v.cast<int>();
     else if (k == "segment_scale") p.segment.scale = v.cast<int>();
+    else if (k == "segment_pool") p.segment.pool = v.cast<std::string>();
     else if (k == "gabor_set") p.gabor_set = v.cast<int>();
     else if (k == "device" && device) *device = v.cast<std::string>();
     else known = false;
     if (known && used) used->push_back(k);
-    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (window, shift, bins, achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, gabor_set, device)");
+    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (window, shift, bins, achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, device)");
   }
   p.Check();
   return p;
@@ -156,7 +157,7 @@ py::dict params_dict(const features::FeatureParams& p) {
   d["segments"] = p.segments;
   if (p.segments != "none")
     d["segment_k"] = p.segment.k, d["segment_sigma"] = p.segment.sigma, d["segment_min"] = p.segment.min_size,
-    d["segment_scale"] = p.segment.scale;
+    d["segment_scale"] = p.segment.scale, d["segment_pool"] = p.segment.pool;
   d["radius_rule"] = p.radius_rule, d["border"] = p.border, d["texture_norm"] = p.texture_norm;
   d["texture_dims"] = p.texture_dims(), d["dims"] = p.dims();
   return d;
@@ -232,7 +233,7 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("frame"),
       "Features of a BGR uint8 frame: ((indptr, indices, values), texture), the colour histograms as CSR "
       "(one row per window in grid order; values = count / N^2) and the texture as windows x T. Keywords: "
-      "window, shift, bins ('100x10x10'), achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, gabor_set, device (auto|opencl|opencl:N|scalar).");
+      "window, shift, bins ('100x10x10'), achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, device (auto|opencl|opencl:N|scalar).");
 
   mod.def(
       "read_features",

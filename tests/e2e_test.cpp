@@ -112,6 +112,34 @@ TEST_F(EndToEnd, CoarseAchromaticBinsTravelThroughTheModel) {
   EXPECT_GE(same, static_cast<size_t>(0.98 * n));
 }
 
+// Segment pooling: build-model clusters one vector per segment; every window of a segment
+// takes its segment's label, and the runtime gives a training frame its stored labels back.
+TEST_F(EndToEnd, PooledSegmentsAreClusteredAsOneVectorEach) {
+  pipeline::BuildOptions o;
+  o.images = (dir_ / "percepts" / "train").string();
+  o.out = (dir_ / "model-pooled.h5").string();
+  o.seed = 3;
+  o.params.segments = "graph";
+  o.params.segment.pool = "segment";
+  o.cluster.min_cluster_size = 0.02;
+  pipeline::BuildReport rep;
+  pipeline::build_model(o, &rep);
+  const model::Model m = model::load_model(o.out);
+  EXPECT_EQ(m.params.segment.pool, "segment");
+  ASSERT_EQ(m.labels.size(), m.database->rows());
+  const features::RowGroups g = features::group_equal_rows(*m.database);
+  EXPECT_LT(g.first.size() * 10, m.database->rows()) << "segments, not windows";
+  for (size_t r = 0; r < m.labels.size(); ++r)
+    ASSERT_EQ(m.labels[r], m.labels[g.first[g.of[r]]]) << "row " << r << " has another label than its segment";
+  EXPECT_GT(m.percepts.size(), 1u);
+  pipeline::Runtime rt(m, pipeline::RuntimeOptions{});
+  const pipeline::FrameResult r = rt.process(io::load_image(m.provenance.files[0]), "train0");
+  size_t same = 0;
+  const size_t n = r.perception.labels.labels.size();
+  for (size_t w = 0; w < n; ++w) same += r.perception.labels.labels[w] == m.labels[w];
+  EXPECT_EQ(same, n) << "a training frame's segments are in the database";
+}
+
 // The runtime makes its chunks as the model's classifiers were trained (model::ChunkSettings),
 // unless told otherwise: one chunk per percept here, every blob with chunks_from_model off.
 TEST_F(EndToEnd, RuntimeMakesChunksAsTheModelWasTrained) {

@@ -3,7 +3,9 @@
 // plain definition where one segment covers the window.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <map>
 #include <opencv2/imgproc.hpp>
 
 #include "features/extract.hpp"
@@ -191,4 +193,107 @@ TEST(Scalar, SegmentParamsTravelThroughTheFeaturesFile) {
   EXPECT_EQ(back.params.segment.scale, 3);
   EXPECT_EQ(back.set.hist_counts, f.set.hist_counts);
   EXPECT_NE(p.describe().find("segments=graph"), std::string::npos);
+}
+
+TEST(Pool, ApportionKnownValues) {
+  auto run = [](std::vector<uint64_t> in, uint64_t target) {
+    std::vector<uint64_t> out(in.size());
+    apportion(in.data(), in.size(), target, out.data());
+    return out;
+  };
+  EXPECT_EQ(run({5, 3}, 4), (std::vector<uint64_t>{3, 1}));          // remainders 0.5 / 0.5: the earlier bin
+  EXPECT_EQ(run({1, 1, 1}, 2), (std::vector<uint64_t>{1, 1, 0}));    // a bin may round to 0 when scaling down
+  EXPECT_EQ(run({900, 450, 1}, 225), (std::vector<uint64_t>{150, 75, 0}));
+  EXPECT_EQ(run({2, 7}, 9), (std::vector<uint64_t>{2, 7}));          // already the target
+  EXPECT_EQ(run({1, 2}, 225), (std::vector<uint64_t>{75, 150}));
+  EXPECT_THROW(run({0, 0}, 5), util::Error);
+}
+
+TEST(Pool, EveryWindowOfASegmentDescribesTheWholeSegment) {
+  const cv::Mat frame = blocks_frame(96, 64, 3, 10);
+  FeatureParams win, pool;
+  win.segments = pool.segments = "graph";
+  win.segment.scale = pool.segment.scale = 1;
+  pool.segment.pool = "segment";
+  const auto a = extract_scalar(frame, win), b = extract_scalar(frame, pool);
+  const cv::Mat labels = segment_graph(frame, win.segment);
+  ASSERT_EQ(a.set.rows(), b.set.rows());
+  const int n = win.window, t = a.set.texture_dims;
+  // Brute force: group the windows by their centre's label and pool the window rows by hand.
+  std::map<int32_t, std::vector<size_t>> by_segment;
+  for (int w = 0; w < a.grid.count(); ++w)
+    by_segment[labels.at<int32_t>(a.grid.y(w) + n / 2, a.grid.x(w) + n / 2)].push_back(static_cast<size_t>(w));
+  ASSERT_GE(by_segment.size(), 4u) << "the blocks give several segments";
+  for (const auto& [label, rows] : by_segment) {
+    std::map<int32_t, uint64_t> sum;
+    std::vector<double> tex(static_cast<size_t>(t), 0.0);
+    for (size_t r : rows) {
+      for (int64_t k = a.set.hist_indptr[r]; k < a.set.hist_indptr[r + 1]; ++k) sum[a.set.hist_indices[k]] += a.set.hist_counts[k];
+      for (int j = 0; j < t; ++j) tex[static_cast<size_t>(j)] += a.set.texture_row(r)[j];
+    }
+    std::vector<int32_t> bins;
+    std::vector<uint64_t> counts, shares(sum.size());
+    for (const auto& [bin, c] : sum) bins.push_back(bin), counts.push_back(c);
+    apportion(counts.data(), counts.size(), static_cast<uint64_t>(n * n), shares.data());
+    std::vector<int32_t> want_bins;
+    std::vector<uint16_t> want_counts;
+    for (size_t i = 0; i < bins.size(); ++i)
+      if (shares[i] > 0) want_bins.push_back(bins[i]), want_counts.push_back(static_cast<uint16_t>(shares[i]));
+    double total = 0;
+    for (double v : tex) total += v;
+    for (size_t r : rows) {
+      const auto from = b.set.hist_indptr[r], to = b.set.hist_indptr[r + 1];
+      ASSERT_EQ(std::vector<int32_t>(b.set.hist_indices.begin() + from, b.set.hist_indices.begin() + to), want_bins) << "segment " << label;
+      ASSERT_EQ(std::vector<uint16_t>(b.set.hist_counts.begin() + from, b.set.hist_counts.begin() + to), want_counts);
+      for (int j = 0; j < t; ++j) ASSERT_NEAR(b.set.texture_row(r)[j], tex[static_cast<size_t>(j)] / total, 1e-6);
+    }
+  }
+  b.set.Check("pooled");
+  EXPECT_EQ(group_equal_rows(b.set).first.size(), by_segment.size()) << "one distinct row per segment";
+}
+
+TEST(Pool, GroupEqualRowsAgainstPairwiseComparison) {
+  FeatureParams p;
+  p.segments = "graph", p.segment.pool = "segment", p.segment.scale = 1;
+  auto f = extract_scalar(blocks_frame(80, 50, 7, 20), p);
+  FeatureSet s = f.set;
+  s.append(f.set);  // every row twice
+  s.texture[s.texture.size() - 1] = std::nextafter(s.texture.back(), 2.0f);  // the last row now differs by one bit
+  const RowGroups g = group_equal_rows(s);
+  ASSERT_EQ(g.of.size(), s.rows());
+  for (size_t a = 0; a < s.rows(); ++a) {
+    EXPECT_EQ(g.first[g.of[a]] <= a, true);
+    for (size_t b = a + 1; b < s.rows(); b += 7) {
+      const bool equal = s.subset({a}).hist_indices == s.subset({b}).hist_indices &&
+                         s.subset({a}).hist_counts == s.subset({b}).hist_counts && s.subset({a}).texture == s.subset({b}).texture;
+      ASSERT_EQ(g.of[a] == g.of[b], equal) << a << " " << b;
+    }
+  }
+  for (size_t i = 1; i < g.first.size(); ++i) EXPECT_LT(g.first[i - 1], g.first[i]);
+  EXPECT_NE(g.of[s.rows() - 1], g.of[f.set.rows() - 1]) << "one bit of texture makes another group";
+}
+
+TEST(Pool, PoolTravelsThroughTheFeaturesFileAndIsChecked) {
+  FeatureParams p;
+  p.segments = "graph", p.segment.pool = "segment";
+  p.gabor_set = 0;
+  const auto f = extract_scalar(blocks_frame(64, 48, 5, 10), p);
+  const auto path = std::filesystem::temp_directory_path() / ("wmscene_pool_" + std::to_string(::getpid()) + ".h5");
+  write_features_file(path.string(), f, "test");
+  const auto back = read_features_file_in_process(path.string());
+  std::filesystem::remove(path);
+  EXPECT_EQ(back.params.segment.pool, "segment");
+  EXPECT_TRUE(back.params == p);
+  EXPECT_NE(p.describe().find("pool=segment"), std::string::npos);
+  FeatureParams window = p;
+  window.segment.pool = "window";
+  EXPECT_FALSE(window == p);
+  FeatureParams bad = p;
+  bad.segment.pool = "frame";
+  try {
+    bad.Check();
+    ADD_FAILURE() << "segment_pool frame not refused";
+  } catch (const util::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("segment_pool"), std::string::npos) << e.what();
+  }
 }

@@ -345,6 +345,10 @@ TEST(OpenCL, MatchesScalarWithSegmentAwareWindows) {
   expect_paths_agree(pattern_frame(160, 120), p, "segments at full resolution, small k");
   p.gabor_set = 0;
   expect_paths_agree(pattern_frame(64, 48), p, "segments, colour only");
+  FeatureParams pooled;
+  pooled.segments = "graph", pooled.segment.pool = "segment";
+  expect_paths_agree(random_frame(97, 61, 12), pooled, "segments pooled, random 97x61");
+  expect_paths_agree(pattern_frame(160, 120), pooled, "segments pooled, pattern 160x120");
 }
 
 TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {

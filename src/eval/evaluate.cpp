@@ -372,7 +372,8 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   bo.params = params;
   size_t percept_rows = 0;
   for (size_t i : percept_frames) percept_rows += corpus.frames[i].set.rows();
-  if (!shared_model && o.build.core_k == 0 && !pipeline::uses_approx_mst(bo, percept_rows)) {
+  if (!shared_model && o.build.core_k == 0 && !pipeline::uses_approx_mst(bo, percept_rows) &&
+      !pipeline::pools_segments(params)) {
     util::Stopwatch clock;
     base = pipeline::corpus_mst(corpus, percept_frames, bo);
     percept_s += clock.seconds();

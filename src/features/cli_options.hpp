@@ -18,6 +18,9 @@ inline void add_segment_options(CLI::App& app, FeatureParams& p) {
   app.add_option("--segment-sigma", p.segment.sigma, "graph segments: Gaussian smoothing sigma before the edge weights");
   app.add_option("--segment-min", p.segment.min_size, "graph segments: smallest segment, pixels of the reduced frame");
   app.add_option("--segment-scale", p.segment.scale, "graph segments: the frame reduced by this factor before segmenting");
+  app.add_option("--segment-pool", p.segment.pool,
+                 "graph segments: a window describes its own pixels of its centre's segment (window) or the whole "
+                 "segment, pooled over the segment's windows (segment: percepts of segments)");
 }
 
 inline void add_histogram_options(CLI::App& app, FeatureParams& p) {

@@ -66,23 +66,30 @@ void hsv_bins_and_grey(const cv::Mat& bgr, const FeatureParams& p, cv::Mat& bins
   }
 }
 
-void rescale_counts(uint16_t* counts, size_t n, int target) {
-  int64_t pixels = 0;
-  for (size_t i = 0; i < n; ++i) pixels += counts[i];
-  if (pixels == target || pixels == 0) return;
-  // Largest remainder: floor(c * target / pixels) each, then one more to the bins with the
-  // largest remainders (ties: the earlier bin) until the sum is target. Every bin keeps >= 1
-  // since pixels <= target.
-  int64_t sum = 0;
-  std::vector<std::pair<int64_t, size_t>> rem(n);
+void apportion(const uint64_t* counts, size_t n, uint64_t target, uint64_t* out) {
+  uint64_t total = 0;
+  for (size_t i = 0; i < n; ++i) total += counts[i];
+  util::require(total > 0, "apportion", "needs a positive total");
+  uint64_t sum = 0;
+  std::vector<std::pair<uint64_t, size_t>> rem(n);  // (total - remainder, i): ascending = largest remainder first
   for (size_t i = 0; i < n; ++i) {
-    const int64_t scaled = int64_t(counts[i]) * target;
-    counts[i] = static_cast<uint16_t>(scaled / pixels);
-    sum += scaled / pixels;
-    rem[i] = {-(scaled % pixels), i};
+    const uint64_t scaled = counts[i] * target;
+    out[i] = scaled / total;
+    sum += out[i];
+    rem[i] = {total - scaled % total, i};
   }
   std::sort(rem.begin(), rem.end());
-  for (size_t i = 0; sum < target; ++i, ++sum) ++counts[rem[i].second];
+  for (size_t i = 0; sum < target; ++i, ++sum) ++out[rem[i].second];
+}
+
+void rescale_counts(uint16_t* counts, size_t n, int target) {
+  uint64_t pixels = 0;
+  for (size_t i = 0; i < n; ++i) pixels += counts[i];
+  if (pixels == static_cast<uint64_t>(target) || pixels == 0) return;
+  // Every bin keeps >= 1 since pixels <= target.
+  std::vector<uint64_t> in(counts, counts + n), out(n);
+  apportion(in.data(), n, static_cast<uint64_t>(target), out.data());
+  for (size_t i = 0; i < n; ++i) counts[i] = static_cast<uint16_t>(out[i]);
 }
 
 FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) {
@@ -105,8 +112,9 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) 
   // into the frame, per window); every pixel otherwise.
   const bool masked = params.segments != "none";
   std::vector<std::vector<int32_t>> kept;
+  cv::Mat labels;
   if (masked) {
-    const cv::Mat labels = segment_graph(bgr, params.segment);
+    labels = segment_graph(bgr, params.segment);
     kept.resize(static_cast<size_t>(nwin));
     for (int w = 0; w < nwin; ++w) {
       const int x0 = grid.x(w), y0 = grid.y(w);
@@ -187,6 +195,7 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) 
       }
     }
   }
+  if (masked && params.segment.pool == "segment") pool_segments(out, labels);
   return out;
 }
 

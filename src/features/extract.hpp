@@ -29,6 +29,10 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params);
 // histogram has the same total as a full window's and the distance and its bounds stay as
 // they are. Both paths call it.
 void rescale_counts(uint16_t* counts, size_t n, int target);
+// The largest-remainder rule itself: out[i] = floor(counts[i] * target / total), then one more to
+// the largest remainders (ties: the earlier index) until out sums to target (total > 0). When
+// total > target some out[i] may be 0.
+void apportion(const uint64_t* counts, size_t n, uint64_t target, uint64_t* out);
 
 // Per-pixel HSV bins (CV_16U) and the grey image (CV_64F) of an 8-bit BGR frame.
 void hsv_bins_and_grey(const cv::Mat& bgr8, const FeatureParams& params, cv::Mat& bins, cv::Mat& grey);

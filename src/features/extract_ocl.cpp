@@ -289,6 +289,7 @@ struct OclEngine::Impl {
       fs.hist_indptr[w + 1] = static_cast<int64_t>(k);
     }
     fs.texture = std::move(st.tex);
+    if (segments && params.segment.pool == "segment") pool_segments(out, st.labels);
     return out;
   }
 };

@@ -1,7 +1,9 @@
 #include "features/feature_set.hpp"
 
 #include <cmath>
+#include <cstring>
 #include <string>
+#include <unordered_map>
 
 #include "util/error.hpp"
 
@@ -15,6 +17,48 @@ void FeatureSet::append(const FeatureSet& o) {
   hist_indices.insert(hist_indices.end(), o.hist_indices.begin(), o.hist_indices.end());
   hist_counts.insert(hist_counts.end(), o.hist_counts.begin(), o.hist_counts.end());
   texture.insert(texture.end(), o.texture.begin(), o.texture.end());
+}
+
+RowGroups group_equal_rows(const FeatureSet& s) {
+  const size_t n = s.rows();
+  const int t = s.texture_dims;
+  auto same = [&](size_t a, size_t b) {
+    const int64_t la = s.hist_indptr[a + 1] - s.hist_indptr[a];
+    if (la != s.hist_indptr[b + 1] - s.hist_indptr[b]) return false;
+    for (int64_t k = 0; k < la; ++k)
+      if (s.hist_indices[static_cast<size_t>(s.hist_indptr[a] + k)] != s.hist_indices[static_cast<size_t>(s.hist_indptr[b] + k)] ||
+          s.hist_counts[static_cast<size_t>(s.hist_indptr[a] + k)] != s.hist_counts[static_cast<size_t>(s.hist_indptr[b] + k)])
+        return false;
+    return t == 0 || std::memcmp(s.texture_row(a), s.texture_row(b), sizeof(float) * static_cast<size_t>(t)) == 0;
+  };
+  auto hash = [&](size_t r) {
+    uint64_t h = 1469598103934665603ull;  // FNV-1a over the row's bytes
+    auto mix = [&](const void* p, size_t bytes) {
+      const auto* c = static_cast<const unsigned char*>(p);
+      for (size_t i = 0; i < bytes; ++i) h = (h ^ c[i]) * 1099511628211ull;
+    };
+    const auto from = static_cast<size_t>(s.hist_indptr[r]), to = static_cast<size_t>(s.hist_indptr[r + 1]);
+    mix(s.hist_indices.data() + from, (to - from) * sizeof(int32_t));
+    mix(s.hist_counts.data() + from, (to - from) * sizeof(uint16_t));
+    if (t > 0) mix(s.texture_row(r), sizeof(float) * static_cast<size_t>(t));
+    return h;
+  };
+  RowGroups g;
+  g.of.resize(n);
+  std::unordered_map<uint64_t, std::vector<uint32_t>> by_hash;
+  for (size_t r = 0; r < n; ++r) {
+    auto& candidates = by_hash[hash(r)];
+    uint32_t found = UINT32_MAX;
+    for (uint32_t c : candidates)
+      if (same(g.first[c], r)) { found = c; break; }
+    if (found == UINT32_MAX) {
+      found = static_cast<uint32_t>(g.first.size());
+      g.first.push_back(r);
+      candidates.push_back(found);
+    }
+    g.of[r] = found;
+  }
+  return g;
 }
 
 FeatureSet FeatureSet::subset(const std::vector<size_t>& rows_wanted) const {

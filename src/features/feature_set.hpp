@@ -34,6 +34,15 @@ struct FeatureSet {
   void Check(const std::string& where) const;
 };
 
+// Rows equal in every value (bins, counts and texture bits) as groups: of[r] is row r's group,
+// first[g] the first row of group g; groups are numbered in order of their first row. With
+// segment pooling every window of a segment has the same row, so the groups are the segments.
+struct RowGroups {
+  std::vector<size_t> first;
+  std::vector<uint32_t> of;
+};
+RowGroups group_equal_rows(const FeatureSet& s);
+
 // sum_k |a[k] - b[k]| over T floats in double, in eight lanes with a fixed reduction order
 // (the same result on every target); the fast paths' texture term.
 double texture_l1(const float* a, const float* b, int T);

@@ -23,6 +23,7 @@ void write_params(hid_t obj, const FeatureParams& p) {
     h5::write_attr(obj, "segment_sigma", p.segment.sigma);
     h5::write_attr(obj, "segment_min", int64_t(p.segment.min_size));
     h5::write_attr(obj, "segment_scale", int64_t(p.segment.scale));
+    if (p.segment.pool != "window") h5::write_attr(obj, "segment_pool", p.segment.pool);  // absent: window
   }
   h5::write_attr(obj, "gabor_set", int64_t(p.gabor_set));
   h5::write_attr(obj, "radius_rule", p.radius_rule);
@@ -55,6 +56,7 @@ FeatureParams read_params(hid_t obj, const std::string& where) {
     p.segment.sigma = h5::read_attr_double(obj, "segment_sigma", where);
     p.segment.min_size = small_int("segment_min");
     p.segment.scale = small_int("segment_scale");
+    if (h5::has_attr(obj, "segment_pool")) p.segment.pool = h5::read_attr_string(obj, "segment_pool", where);
   }
   p.gabor_set = small_int("gabor_set");
   p.radius_rule = h5::read_attr_string(obj, "radius_rule", where);
@@ -106,6 +108,9 @@ namespace {
 // and frame_fields below; these sizes are here to say so when it happens.
 static_assert(sizeof(FeatureParams) == 8 * sizeof(int) + 5 * sizeof(std::string) + sizeof(SegmentParams),  // 6 ints, a bool, padding
               "FeatureParams changed: carry the new field in wire_fields (features_file.hpp), "
+              "write_params and read_params, then update this check");
+static_assert(sizeof(SegmentParams) == 2 * sizeof(double) + 2 * sizeof(int) + sizeof(std::string),
+              "SegmentParams changed: carry the new field in wire_fields (features_file.hpp), "
               "write_params and read_params, then update this check");
 static_assert(sizeof(FeatureSet) == 4 * sizeof(int) + 4 * sizeof(std::vector<int>),
               "FeatureSet changed: carry the new field in wire_set_fields (features_file.hpp), "

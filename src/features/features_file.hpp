@@ -34,6 +34,7 @@ void wire_fields(IO& io, P& p) {
   io(p.segment.sigma);
   io(p.segment.min_size);
   io(p.segment.scale);
+  io(p.segment.pool);
   io(p.gabor_set);
   io(p.radius_rule);
   io(p.border);

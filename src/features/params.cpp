@@ -42,6 +42,7 @@ void SegmentParams::Check() const {
   require(sigma >= 0 && sigma <= 10, "segment_sigma", "must be in [0, 10], got " + std::to_string(sigma));
   require(min_size >= 1 && min_size <= 1000000, "segment_min", "must be in 1..1000000, got " + std::to_string(min_size));
   require(scale >= 1 && scale <= 16, "segment_scale", "must be in 1..16, got " + std::to_string(scale));
+  require(pool == "window" || pool == "segment", "segment_pool", "must be window or segment, got '" + pool + "'");
 }
 
 void FeatureParams::Check() const {
@@ -103,7 +104,7 @@ std::string FeatureParams::describe() const {
     << (achromatic ? " achromatic" : "") << (colour_norm != "none" ? " " + colour_norm : "");
   if (segments != "none")
     s << " segments=" << segments << "(k=" << segment.k << " sigma=" << segment.sigma << " min=" << segment.min_size
-      << " scale=" << segment.scale << ")";
+      << " scale=" << segment.scale << (segment.pool != "window" ? " pool=" + segment.pool : "") << ")";
   s << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
   return s.str();
 }

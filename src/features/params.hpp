@@ -25,13 +25,19 @@ struct GaborSet {
 
 // The over-segmentation of segment-aware windows (features/segment.hpp defines it).
 struct SegmentParams {
+  // What a window describes: window (the pixels of the window in its centre's segment) or
+  // segment (every window whose centre lies in a segment gets that segment's pooled
+  // descriptor: the sum of those windows' histograms rescaled to N^2, the mean of their texture;
+  // features/segment.hpp pool_segments). With segment, a frame's windows take one vector per
+  // segment and the model builder clusters segments, not windows (docs/features.md).
+  std::string pool = "window";
   double k = 300.0;    // threshold constant: larger k, larger segments
   double sigma = 0.8;  // Gaussian smoothing before the edge weights (0: none)
   int min_size = 50;   // smallest segment in pixels of the reduced frame
   int scale = 2;       // reduction factor before segmenting (1: full resolution)
-  void Check() const;  // InputError naming the field (segment_k, segment_sigma, segment_min, segment_scale)
+  void Check() const;  // InputError naming the field (segment_k, segment_sigma, segment_min, segment_scale, segment_pool)
   bool operator==(const SegmentParams& o) const {
-    return k == o.k && sigma == o.sigma && min_size == o.min_size && scale == o.scale;
+    return k == o.k && sigma == o.sigma && min_size == o.min_size && scale == o.scale && pool == o.pool;
   }
 };
 

@@ -6,6 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "features/extract.hpp"
 #include "util/error.hpp"
 #include "util/union_find.hpp"
 
@@ -155,6 +156,70 @@ std::vector<int32_t> segment_reference(const cv::Mat& s, const SegmentParams& p)
       merge(a, b, std::max({internal[a], internal[b], e.w / kWeightScale}));
   }
   return raster_labels(label);
+}
+
+void pool_segments(FrameFeatures& f, const cv::Mat& labels) {
+  const WindowGrid& g = f.grid;
+  const FeatureSet& in = f.set;
+  const int n = g.window, nwin = g.count();
+  util::require(labels.type() == CV_32S && labels.cols >= g.cols * g.shift && labels.rows >= 1, "pool_segments",
+                "needs the frame's CV_32S segment labels");
+  util::require(in.rows() == static_cast<size_t>(nwin), "pool_segments", "needs one row per window of the grid");
+  // Windows grouped by their centre's segment, groups in order of their first window.
+  std::vector<int32_t> centre(static_cast<size_t>(nwin));
+  for (int w = 0; w < nwin; ++w) centre[static_cast<size_t>(w)] = labels.at<int32_t>(g.y(w) + n / 2, g.x(w) + n / 2);
+  std::vector<int32_t> sorted = centre;
+  std::sort(sorted.begin(), sorted.end());
+  sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
+  std::vector<std::vector<int>> members(sorted.size());
+  std::vector<size_t> group(static_cast<size_t>(nwin));
+  for (int w = 0; w < nwin; ++w) {
+    group[static_cast<size_t>(w)] = static_cast<size_t>(std::lower_bound(sorted.begin(), sorted.end(), centre[static_cast<size_t>(w)]) - sorted.begin());
+    members[group[static_cast<size_t>(w)]].push_back(w);
+  }
+  // One pooled row per group.
+  FeatureSet pooled;
+  pooled.hist_bins = in.hist_bins;
+  pooled.texture_dims = in.texture_dims;
+  pooled.window_pixels = in.window_pixels;
+  const int t = in.texture_dims;
+  std::vector<uint64_t> dense(static_cast<size_t>(in.hist_bins), 0), sums, shares;
+  std::vector<int32_t> touched;
+  std::vector<double> tex(static_cast<size_t>(t));
+  for (const auto& m : members) {
+    touched.clear();
+    std::fill(tex.begin(), tex.end(), 0.0);
+    for (int w : m) {
+      for (int64_t k = in.hist_indptr[static_cast<size_t>(w)]; k < in.hist_indptr[static_cast<size_t>(w) + 1]; ++k) {
+        const int32_t b = in.hist_indices[static_cast<size_t>(k)];
+        if (dense[static_cast<size_t>(b)] == 0) touched.push_back(b);
+        dense[static_cast<size_t>(b)] += in.hist_counts[static_cast<size_t>(k)];
+      }
+      const float* row = in.texture_row(static_cast<size_t>(w));
+      for (int j = 0; j < t; ++j) tex[static_cast<size_t>(j)] += row[j];
+    }
+    std::sort(touched.begin(), touched.end());
+    sums.resize(touched.size());
+    shares.resize(touched.size());
+    for (size_t i = 0; i < touched.size(); ++i) sums[i] = dense[static_cast<size_t>(touched[i])], dense[static_cast<size_t>(touched[i])] = 0;
+    apportion(sums.data(), sums.size(), static_cast<uint64_t>(in.window_pixels), shares.data());
+    for (size_t i = 0; i < touched.size(); ++i)
+      if (shares[i] > 0) {
+        pooled.hist_indices.push_back(touched[i]);
+        pooled.hist_counts.push_back(static_cast<uint16_t>(shares[i]));
+      }
+    pooled.hist_indptr.push_back(static_cast<int64_t>(pooled.hist_indices.size()));
+    double total = 0;
+    for (double v : tex) total += v / static_cast<double>(m.size());
+    for (double v : tex) {
+      const double mean = v / static_cast<double>(m.size());
+      pooled.texture.push_back(static_cast<float>(total > 0 ? mean / total : mean));
+    }
+  }
+  // Every window takes its group's row.
+  std::vector<size_t> rows(static_cast<size_t>(nwin));
+  for (int w = 0; w < nwin; ++w) rows[static_cast<size_t>(w)] = group[static_cast<size_t>(w)];
+  f.set = pooled.subset(rows);
 }
 
 }  // namespace wmscene::features

@@ -21,6 +21,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "features/feature_set.hpp"
 #include "features/params.hpp"
 
 namespace wmscene::features {
@@ -28,6 +29,15 @@ namespace wmscene::features {
 // Segment labels (CV_32S, the frame's size) of an 8-bit BGR frame. Fast path: bucket sort of
 // the integer weights and a union-find with union by size and path halving.
 cv::Mat segment_graph(const cv::Mat& bgr8, const SegmentParams& params);
+
+// segment_pool "segment": every window of f whose centre pixel (x + N/2, y + N/2) has the
+// same label describes that segment by one pooled row, the same for all of them:
+//  * histogram: the sum of those windows' counts, scaled to N^2 by the largest-remainder rule
+//    (apportion; bins that round to 0 dropped);
+//  * texture: the mean of their texture rows (double, in window order), divided by its sum.
+// Windows are visited in grid order, so both paths give the same rows from the same input.
+// labels: CV_32S, the frame's size (segment_graph's).
+void pool_segments(FrameFeatures& f, const cv::Mat& labels);
 
 // The 8-connected edges of a reduced, smoothed frame in the order above (for the reference
 // implementation and the tests): per edge the two pixel indices and the integer weight.

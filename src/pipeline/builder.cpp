@@ -198,6 +198,8 @@ percepts::MstOptions mst_options(const BuildOptions& o, const features::FeatureS
 
 }  // namespace
 
+bool pools_segments(const features::FeatureParams& p) { return p.segments != "none" && p.segment.pool == "segment"; }
+
 bool uses_approx_mst(const BuildOptions& o, size_t vectors) { return percepts::approx_chosen(o.mst, vectors); }
 
 CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& o) {
@@ -231,10 +233,22 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   }
   rep.images = m.provenance.files.size();
   rep.vectors = db->rows();
+  // Segment pooling: the rows of a segment's windows are equal; the MST and the cut run over
+  // one row per segment (the units) and every window takes its segment's label.
+  const bool pooled = pools_segments(o.params);
+  features::RowGroups groups;
+  std::shared_ptr<const features::FeatureSet> units = db;
+  if (pooled) {
+    groups = features::group_equal_rows(*db);
+    units = std::make_shared<features::FeatureSet>(db->subset(groups.first));
+    util::log().info("segments: {} segment vectors from {} windows", units->rows(), db->rows());
+    util::require(base == nullptr, "learn_percepts", "a base MST is over windows, not segments");
+    util::require(units->rows() >= 2, "--segment-pool", "fewer than two segments in the training images");
+  }
 
   // MST (around base's edges between kept rows when given).
   check_stop();
-  percepts::MstOptions mo = mst_options(o, *db);
+  percepts::MstOptions mo = mst_options(o, *units);
   std::vector<percepts::MstEdge> forest;
   if (base) {
     util::require(o.core_k == 0, "--core-k", "a shared MST for folds needs the plain distance (core k 0)");
@@ -257,7 +271,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
     mo.forced = &forest;
   }
   // --mst: the approximate tree for large sets (a base is the exact tree's: evaluate gives none then).
-  const bool approx = uses_approx_mst(o, db->rows());
+  const bool approx = uses_approx_mst(o, units->rows());
   if (approx) {
     util::require(o.core_k == 0, "--mst", "approx (auto above " + std::to_string(percepts::kAutoExactRows) +
                                               " vectors) needs the plain distance (--core-k 0)");
@@ -269,8 +283,9 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   // The windows above and below a window are candidate neighbours when the frames share a grid.
   ao.grid_cols = corpus.frames[use.front()].grid.cols;
   for (size_t i : use)
-    if (corpus.frames[i].grid.cols != ao.grid_cols) ao.grid_cols = 0;
-  const percepts::Mst mst = approx ? percepts::approximate_spanning_tree(*db, mo, ao) : percepts::minimum_spanning_tree(*db, mo);
+    if (corpus.frames[i].grid.cols != ao.grid_cols || pooled) ao.grid_cols = 0;
+  const percepts::Mst mst =
+      approx ? percepts::approximate_spanning_tree(*units, mo, ao) : percepts::minimum_spanning_tree(*units, mo);
   if (approx)
     util::log().info("mst: approximate (--mst {}, k {}): kNN graph {:.2f} s, {} pieces joined exactly, total weight {:.6g}",
                      o.mst, ao.k, mst.stats.knn_seconds, mst.stats.knn_pieces, mst.total_weight);
@@ -291,7 +306,14 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   check_stop();
   percepts::ClusterOptions co = o.cluster;
   co.threads = o.threads;
-  const percepts::Clustering cl = percepts::cluster_percepts(*db, mst, co);
+  percepts::Clustering cl = percepts::cluster_percepts(*units, mst, co);
+  if (pooled) {  // every window takes its segment's label
+    std::vector<int> per_window(db->rows());
+    for (size_t r = 0; r < per_window.size(); ++r) per_window[r] = cl.labels[groups.of[r]];
+    util::log().info("segments: {} of {} segments unassigned", std::count(cl.labels.begin(), cl.labels.end(), 0),
+                     cl.labels.size());
+    cl.labels = std::move(per_window);
+  }
   const auto table = percepts::percept_table(*db, cl.labels, m.frame_of, means);
   for (const auto& info : table) {
     model::Percept p;

@@ -117,6 +117,9 @@ struct CorpusMst {
   percepts::Mst mst;
 };
 CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& options);
+// Whether the features pool segments (--segment-pool segment): learn_percepts then clusters one
+// vector per segment, and no base MST over windows applies.
+bool pools_segments(const features::FeatureParams& params);
 // Whether --mst picks the approximate tree for this many vectors.
 bool uses_approx_mst(const BuildOptions& options, size_t vectors);
 model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& options,
