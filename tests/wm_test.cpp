@@ -1,16 +1,13 @@
 // Working memory: hand-computed TD updates, enumeration order, ties, fast path against the
-// dense reference, save/load, and the configural tasks the paper poses.
+// dense reference, and the configural tasks the paper poses (saving and loading:
+// model_persist_test.cpp).
 #include <gtest/gtest.h>
-#include <hdf5.h>
 
 #include <cmath>
-#include <cstdio>
 #include <string>
 
 #include "util/error.hpp"
-#include "util/h5.hpp"
 #include "util/rng.hpp"
-#include "util/wire.hpp"
 #include "wm/voting.hpp"
 #include "wm/working_memory.hpp"
 
@@ -20,9 +17,6 @@ using wm::Options;
 using wm::WorkingMemory;
 
 namespace {
-std::string tmp_path(const std::string& name) {
-  return std::string(WMSCENE_BINARY_DIR) + "/wm_test_" + name + ".h5";
-}
 // Reference enumeration: an odometer over slots (digit 0 = empty, slot 0 fastest), keeping
 // only valid contents (distinct chunks, no full slot after an empty one).
 std::vector<std::vector<int>> odometer(int n, int W) {
@@ -211,97 +205,6 @@ TEST(WmOptions, CheckNamesTheField) {
   EXPECT_THROW(WorkingMemory{o}, util::InputError);
 }
 
-// ---- persistence ----
-TEST(WmSave, RoundTripKeepsWeightsAndBehaviour) {
-  Options o;
-  o.capacity = 2; o.chunk_size = 4; o.state_size = 1; o.alpha = 0.2; o.or_code = wm::OrCode::kMax;
-  o.seed = 12345678901234ULL;
-  WorkingMemory m(o);
-  m.set_feature_names({"a", "b", "c", "d"});
-  util::Rng rng(3);
-  for (int e = 0; e < 30; ++e) {
-    m.start_episode({1.0});
-    m.tick({Chunk::one_hot("x", 4, int(rng.below(4))), Chunk::one_hot("y", 4, int(rng.below(4)))});
-    m.set_reward(rng.uniform());
-  }
-  m.end_episode();
-  const std::string path = tmp_path("roundtrip");
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "wm");
-    m.save(g.id());
-  }
-  auto f = util::h5::open_file(path);
-  auto g = util::h5::open_group(f.id(), "wm", path + ":/wm");
-  WorkingMemory l = WorkingMemory::load(g.id(), path + ":/wm");
-  EXPECT_EQ(l.options().seed, o.seed);
-  EXPECT_EQ(l.feature_names(), m.feature_names());
-  ASSERT_EQ(l.num_weights(), m.num_weights());
-  for (uint64_t i = 0; i < m.num_weights(); ++i) EXPECT_EQ(l.weight(i), m.weight(i)) << i;
-  m.start_episode({1.0}); l.start_episode({1.0});
-  const std::vector<Chunk> c = {Chunk::one_hot("x", 4, 1), Chunk::one_hot("y", 4, 2)};
-  EXPECT_EQ(m.tick(c).chosen, l.tick(c).chosen);
-  std::remove(path.c_str());
-}
-
-namespace {
-// Saves a memory, applies corrupt(group), and expects load to fail naming `field`.
-template <class F>
-void expect_corrupt(const std::string& name, F corrupt, const std::string& field) {
-  Options o;
-  o.capacity = 2; o.chunk_size = 3;
-  WorkingMemory m(o);
-  m.start_episode();
-  m.tick({Chunk::one_hot("x", 3, 0)});
-  m.set_reward(1.0);
-  m.end_episode();
-  const std::string path = tmp_path(name);
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "wm");
-    m.save(g.id());
-    corrupt(g.id());
-  }
-  auto f = util::h5::open_file(path);
-  auto g = util::h5::open_group(f.id(), "wm", path + ":/wm");
-  try {
-    WorkingMemory::load(g.id(), path + ":/wm");
-    ADD_FAILURE() << name << ": load accepted a corrupted group";
-  } catch (const util::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << name << ": " << e.what();
-  }
-  std::remove(path.c_str());
-}
-void replace_ds(hid_t g, const char* name, const std::vector<double>& v) {
-  H5Ldelete(g, name, H5P_DEFAULT);
-  util::h5::write(g, name, v);
-}
-void replace_attr(hid_t g, const char* name, double v) {
-  H5Adelete(g, name);
-  util::h5::write_attr(g, name, v);
-}
-}  // namespace
-
-TEST(WmSave, CorruptedFieldsAreRefusedByName) {
-  expect_corrupt("nan", [](hid_t g) { replace_ds(g, "conj_weights", {NAN}); }, "conj_weights");
-  expect_corrupt("orlen", [](hid_t g) { replace_ds(g, "or_weights", {1, 2}); }, "or_weights");
-  expect_corrupt("unit", [](hid_t g) {
-    H5Ldelete(g, "conj_units", H5P_DEFAULT);
-    util::h5::write(g, "conj_units", std::vector<uint64_t>{999});
-  }, "conj_units");
-  expect_corrupt("alpha", [](hid_t g) { replace_attr(g, "alpha", -1.0); }, "alpha");
-  expect_corrupt("eps", [](hid_t g) { replace_attr(g, "epsilon", 2.0); }, "epsilon");
-  expect_corrupt("cap", [](hid_t g) {
-    H5Adelete(g, "capacity");
-    util::h5::write_attr(g, "capacity", int64_t(0));
-  }, "capacity");
-  expect_corrupt("bias", [](hid_t g) { H5Ldelete(g, "bias", H5P_DEFAULT); }, "bias");
-  expect_corrupt("orcode", [](hid_t g) {
-    H5Adelete(g, "or_code");
-    util::h5::write_attr(g, "or_code", std::string("xor"));
-  }, "or_code");
-}
-
 // ---- the voting task and configural problems ----
 namespace {
 std::vector<wm::VotingImage> biconditional() {
@@ -397,30 +300,6 @@ TEST(WmVoting, TopCodesNameTheStripeForCapacityOne) {
   const auto r = wm::run_voting_experiment(experiment2(5), o);
   ASSERT_FALSE(r.top_codes.empty());
   EXPECT_EQ(r.top_codes[0].names[0], "Object1_L");
-}
-
-TEST(WmVoting, VoterRefusesUnknownPerceptsAndSavesRoundTrip) {
-  Options o;
-  o.capacity = 2; o.alpha = 0.1;
-  wm::Voter v({"A", "B"}, o);
-  EXPECT_THROW(v.vote({"Z"}), util::InputError);
-  for (int i = 0; i < 20; ++i) {
-    v.vote({"A", "B"});
-    v.feedback(true);
-  }
-  v.flush();
-  const std::string path = tmp_path("voter");
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "voter");
-    v.save(g.id());
-  }
-  auto f = util::h5::open_file(path);
-  auto g = util::h5::open_group(f.id(), "voter", "voter");
-  wm::Voter l = wm::Voter::load(g.id(), "voter");
-  EXPECT_EQ(l.percepts(), v.percepts());
-  EXPECT_EQ(l.vote({"A", "B"}).selected, v.vote({"A", "B"}).selected);
-  std::remove(path.c_str());
 }
 
 // The pruned search of tick() against the plain enumeration of every distinct type tuple, on
@@ -756,98 +635,6 @@ TEST(WmLearning, PrunedSearchMatchesThePlainEnumerationInTheReliableMode) {
   }
 }
 
-// Persistence: a reliable memory stores its changes and learning state (format version 2)
-// and goes on exactly as the original; a faithful one is still stored as version 1.
-TEST(WmLearning, SaveKeepsTheChangesAndTheirState) {
-  wm::VotingOptions vo;
-  vo.set_mode(wm::Mode::kReliable);
-  vo.wm.capacity = 2; vo.wm.alpha = 0.1; vo.wm.signed_reward = true; vo.wm.epsilon = 0.1;
-  vo.wm.epsilon_halflife = 30;
-  wm::Voter v({"A", "B", "C"}, vo.wm);
-  util::Rng rng(4);
-  const std::vector<std::vector<std::string>> ims = {{"A", "B"}, {"A", "C"}, {"B", "C"}, {"C"}};
-  for (int i = 0; i < 60; ++i) {
-    const auto& p = ims[rng.below(4)];
-    v.vote(p);
-    v.feedback(p.size() == 2 && p[0] == "A");
-  }
-  v.flush();
-  const std::string path = tmp_path("reliable");
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "voter");
-    v.save(g.id());
-    EXPECT_EQ(util::h5::read_attr_int(g.id(), "format_version", "voter"), 2);
-  }
-  auto check = [&](wm::Voter l) {
-    const auto& a = v.wm();
-    const auto& b = l.wm();
-    EXPECT_EQ(b.options().mode(), a.options().mode());
-    EXPECT_TRUE(b.options().signed_reward && b.options().visit_decay && b.options().freeze_shared);
-    EXPECT_EQ(b.options().epsilon_halflife, 30);
-    EXPECT_EQ(b.episodes(), a.episodes());
-    EXPECT_DOUBLE_EQ(b.current_epsilon(), a.current_epsilon());
-    for (uint64_t g = 0; g <= a.num_weights(); ++g) {
-      ASSERT_EQ(b.weight(g), a.weight(g)) << g;
-      ASSERT_EQ(b.visits(g), a.visits(g)) << g;
-    }
-    wm::Voter x = v;  // go on learning from both (exploration off: the generator is not saved)
-    x.wm().set_epsilon(0.0);
-    l.wm().set_epsilon(0.0);
-    for (int i = 0; i < 20; ++i) {
-      const auto& p = ims[size_t(i) % 4];
-      ASSERT_EQ(x.vote(p).selected, l.vote(p).selected) << i;
-      x.feedback(i % 3 == 0);
-      l.feedback(i % 3 == 0);
-    }
-    x.flush();
-    l.flush();
-    for (uint64_t g = 0; g <= a.num_weights(); ++g) ASSERT_EQ(l.wm().weight(g), x.wm().weight(g)) << g;
-  };
-  {
-    auto f = util::h5::open_file(path);
-    auto g = util::h5::open_group(f.id(), "voter", "voter");
-    check(wm::Voter::load(g.id(), "voter"));
-  }
-  util::wire::Writer w("voter");
-  v.write(w);
-  const std::string bytes = w.take();
-  util::wire::Reader r(bytes, "voter", "voter.bin");
-  check(wm::Voter::read(r, "voter.bin"));
-  r.finish();
-  // Corrupted counts are refused by name.
-  {
-    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
-    H5Ldelete(g, "visit_counts", H5P_DEFAULT);
-    util::h5::write(g, "visit_counts", std::vector<double>{-1.0});
-    H5Gclose(g);
-    H5Fclose(f);
-    auto ff = util::h5::open_file(path);
-    auto gg = util::h5::open_group(ff.id(), "voter", "voter");
-    try {
-      wm::Voter::load(gg.id(), "voter");
-      ADD_FAILURE() << "loaded corrupted visit counts";
-    } catch (const util::InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("visit_counts"), std::string::npos) << e.what();
-    }
-  }
-  std::remove(path.c_str());
-  // Faithful: version 1, as before the changes.
-  wm::Voter fv({"A"}, Options{});
-  fv.vote({"A"});
-  fv.feedback(true);
-  fv.flush();
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "voter");
-    fv.save(g.id());
-    EXPECT_EQ(util::h5::read_attr_int(g.id(), "format_version", "voter"), 1);
-    EXPECT_FALSE(util::h5::has_attr(g.id(), "visit_decay"));
-  }
-  std::remove(path.c_str());
-}
-
 // ---- the tasks of issue 13 with the reliable mode (bench-wm-tasks measures them in full) ----
 namespace {
 wm::VotingOptions reliable_task(int W, uint64_t seed, int train) {
@@ -992,61 +779,6 @@ TEST(WmAreaLevels, OnlyLevelsTellALargeLandmarkFromASmallOne) {
   const auto vote = v.vote({"A"}, {0.9});
   ASSERT_EQ(vote.selected.size(), 1u);
   EXPECT_EQ(vote.selected[0].substr(0, 3), "A@1");
-}
-
-// A voter with levels keeps them through HDF5 and the wire, and votes the same afterwards;
-// hostile cuts are refused by name.
-TEST(WmAreaLevels, LevelsSurviveSaveAndLoad) {
-  Options o;
-  o.capacity = 2; o.alpha = 0.1;
-  wm::Voter v({"A", "B"}, o, 1.0, wm::AreaLevels{3, {{0.1, 0.2}, {0.3, 0.6}}});
-  for (int i = 0; i < 30; ++i) {
-    v.vote({"A", "B"}, {0.05 * (i % 6), 0.1 * (i % 7)});
-    v.feedback(i % 3 == 0);
-  }
-  v.flush();
-  const std::string path = tmp_path("levels");
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "voter");
-    v.save(g.id());
-  }
-  auto same = [&](wm::Voter l) {
-    EXPECT_EQ(l.area_levels().levels, 3);
-    EXPECT_EQ(l.area_levels().cuts, v.area_levels().cuts);
-    for (int i = 0; i < 7; ++i) {
-      const std::vector<double> a = {0.04 * i, 0.11 * i};
-      EXPECT_EQ(wm::Voter(l).vote({"A", "B"}, a).selected, wm::Voter(v).vote({"A", "B"}, a).selected) << i;
-    }
-  };
-  {
-    auto f = util::h5::open_file(path);
-    auto g = util::h5::open_group(f.id(), "voter", "voter");
-    same(wm::Voter::load(g.id(), "voter"));
-  }
-  util::wire::Writer w("voter");
-  v.write(w);
-  const std::string bytes = w.take();
-  util::wire::Reader r(bytes, "voter", "voter.bin");
-  same(wm::Voter::read(r, "voter.bin"));
-  r.finish();
-  {  // Descending cuts are refused, naming them.
-    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
-    H5Ldelete(g, "area_cuts", H5P_DEFAULT);
-    util::h5::write(g, "area_cuts", std::vector<double>{0.5, 0.1, 0.3, 0.6}, {2, 2});
-    H5Gclose(g);
-    H5Fclose(f);
-    auto ff = util::h5::open_file(path);
-    auto gg = util::h5::open_group(ff.id(), "voter", "voter");
-    try {
-      wm::Voter::load(gg.id(), "voter");
-      ADD_FAILURE() << "loaded descending cuts";
-    } catch (const util::InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("area cuts"), std::string::npos) << e.what();
-    }
-  }
-  std::remove(path.c_str());
 }
 
 // The test prior: a content chosen twice with rewards 1, 1 from w0 = 1 (reliable, spread 0:

@@ -6,9 +6,7 @@
 #include <opencv2/ml.hpp>
 
 #include "util/error.hpp"
-#include "util/h5.hpp"
 #include "util/rng.hpp"
-#include "util/wire.hpp"
 
 namespace wmscene::baselines {
 
@@ -104,21 +102,6 @@ void Perceptron::train(const std::vector<double>& x, bool label) {
   for (size_t i = 0; i < x.size(); ++i) w_[i] += opt_.alpha * err * x[i];
   bias_ += opt_.alpha * err;
 }
-void Perceptron::save(hid_t g) const {
-  util::h5::write_attr(g, "format", std::string("wmscene-perceptron"));
-  util::h5::write_attr(g, "alpha", opt_.alpha);
-  util::h5::write_strings(g, "percepts", percepts_);
-  util::h5::write(g, "weights", w_);
-  util::h5::write(g, "bias", std::vector<double>{bias_});
-}
-Perceptron Perceptron::load(hid_t g, const std::string& where) {
-  const auto fmt = util::h5::read_attr_string(g, "format", where);
-  util::require(fmt == "wmscene-perceptron", where + " format", "'" + fmt + "' is not wmscene-perceptron");
-  const double alpha = util::h5::read_attr_double(g, "alpha", where);
-  const auto percepts = util::h5::read_strings(g, "percepts", where);
-  return from_stored(alpha, percepts, util::h5::read<double>(g, "weights", where, {percepts.size()}),
-                     util::h5::read<double>(g, "bias", where, {1}), where);
-}
 Perceptron Perceptron::from_stored(double alpha, const std::vector<std::string>& percepts,
                                    std::vector<double> weights, const std::vector<double>& bias,
                                    const std::string& where) {
@@ -131,22 +114,6 @@ Perceptron Perceptron::from_stored(double alpha, const std::vector<std::string>&
   p.w_ = std::move(weights);
   p.bias_ = bias[0];
   return p;
-}
-void Perceptron::write(util::wire::Writer& w) const {
-  w(opt_.alpha);
-  w(percepts_);
-  w(w_);
-  w(std::vector<double>{bias_});
-}
-Perceptron Perceptron::read(util::wire::Reader& r, const std::string& where) {
-  double alpha = 0;
-  std::vector<std::string> percepts;
-  std::vector<double> weights, bias;
-  r(alpha);
-  r(percepts);
-  r(weights);
-  r(bias);
-  return from_stored(alpha, percepts, std::move(weights), bias, where);
 }
 
 LinearSvm::LinearSvm(const std::vector<std::string>& percepts, const SvmOptions& o)
@@ -193,21 +160,6 @@ double LinearSvm::decision(const std::vector<double>& x) const {
   for (size_t i = 0; i < x.size(); ++i) d += w_[i] * x[i];
   return d;
 }
-void LinearSvm::save(hid_t g) const {
-  util::h5::write_attr(g, "format", std::string("wmscene-linear-svm"));
-  util::h5::write_attr(g, "c", opt_.c);
-  util::h5::write_strings(g, "percepts", percepts_);
-  util::h5::write(g, "weights", w_);
-  util::h5::write(g, "bias", std::vector<double>{b_});
-}
-LinearSvm LinearSvm::load(hid_t g, const std::string& where) {
-  const auto fmt = util::h5::read_attr_string(g, "format", where);
-  util::require(fmt == "wmscene-linear-svm", where + " format", "'" + fmt + "' is not wmscene-linear-svm");
-  const double c = util::h5::read_attr_double(g, "c", where);
-  const auto percepts = util::h5::read_strings(g, "percepts", where);
-  return from_stored(c, percepts, util::h5::read<double>(g, "weights", where, {percepts.size()}),
-                     util::h5::read<double>(g, "bias", where, {1}), where);
-}
 LinearSvm LinearSvm::from_stored(double c, const std::vector<std::string>& percepts,
                                  std::vector<double> weights, const std::vector<double>& bias,
                                  const std::string& where) {
@@ -220,22 +172,6 @@ LinearSvm LinearSvm::from_stored(double c, const std::vector<std::string>& perce
   s.w_ = std::move(weights);
   s.b_ = bias[0];
   return s;
-}
-void LinearSvm::write(util::wire::Writer& w) const {
-  w(opt_.c);
-  w(percepts_);
-  w(w_);
-  w(std::vector<double>{b_});
-}
-LinearSvm LinearSvm::read(util::wire::Reader& r, const std::string& where) {
-  double c = 0;
-  std::vector<std::string> percepts;
-  std::vector<double> weights, bias;
-  r(c);
-  r(percepts);
-  r(weights);
-  r(bias);
-  return from_stored(c, percepts, std::move(weights), bias, where);
 }
 
 BaselineResult run_perceptron_experiment(const std::vector<wm::VotingImage>& images,

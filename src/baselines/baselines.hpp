@@ -2,8 +2,6 @@
 // perceptron of eqs. 7-9 and a linear SVM (OpenCV ml::SVM, linear kernel). Same training
 // trials and test draws as the working memory (wm::voting_schedule); output > 0.5 is target.
 #pragma once
-#include <hdf5.h>
-
 #include <string>
 #include <vector>
 
@@ -44,17 +42,15 @@ class Perceptron {
   const std::vector<double>& weights() const { return w_; }
   double bias() const { return bias_; }
   const std::vector<std::string>& percepts() const { return percepts_; }
-  void save(hid_t group) const;
-  static Perceptron load(hid_t group, const std::string& where);
-  // The same content through util/wire.hpp (the isolated model loader), read through the
-  // same checks as load().
-  void write(util::wire::Writer& w) const;
-  static Perceptron read(util::wire::Reader& r, const std::string& where);
-
- private:
+  const PerceptronOptions& options() const { return opt_; }
+  // A stored perceptron (model/persist.hpp keeps alpha, the percepts, the weights and the
+  // bias), checked: alpha, one finite weight per percept, one finite bias; messages name
+  // where + field.
   static Perceptron from_stored(double alpha, const std::vector<std::string>& percepts,
                                 std::vector<double> weights, const std::vector<double>& bias,
                                 const std::string& where);
+
+ private:
   std::vector<std::string> percepts_;
   PerceptronOptions opt_;
   std::vector<double> w_;
@@ -77,15 +73,13 @@ class LinearSvm {
   const std::vector<double>& weights() const { return w_; }
   double bias() const { return b_; }
   const std::vector<std::string>& percepts() const { return percepts_; }
-  void save(hid_t group) const;
-  static LinearSvm load(hid_t group, const std::string& where);
-  void write(util::wire::Writer& w) const;  // as Perceptron::write / read
-  static LinearSvm read(util::wire::Reader& r, const std::string& where);
-
- private:
+  const SvmOptions& options() const { return opt_; }
+  // A stored SVM (model/persist.hpp), checked as Perceptron::from_stored.
   static LinearSvm from_stored(double c, const std::vector<std::string>& percepts,
                                std::vector<double> weights, const std::vector<double>& bias,
                                const std::string& where);
+
+ private:
   std::vector<std::string> percepts_;
   SvmOptions opt_;
   std::vector<double> w_;

@@ -5,6 +5,7 @@
 #include <ctime>
 
 #include "features/features_file.hpp"
+#include "model/persist.hpp"
 #include "util/error.hpp"
 #include "util/fs.hpp"
 #include "util/h5.hpp"
@@ -133,15 +134,15 @@ void write_model_body(hid_t root, const Model& m) {
     h5::write_attr(cg.id(), "max_chunks", int64_t(m.chunks.max_chunks));
     if (m.voter) {
       h5::Handle g = h5::create_group(cg.id(), "wm");
-      m.voter->save(g.id());
+      save_voter(g.id(), *m.voter);
     }
     if (m.perceptron) {
       h5::Handle g = h5::create_group(cg.id(), "perceptron");
-      m.perceptron->save(g.id());
+      save_perceptron(g.id(), *m.perceptron);
     }
     if (m.svm) {
       h5::Handle g = h5::create_group(cg.id(), "svm");
-      m.svm->save(g.id());
+      save_svm(g.id(), *m.svm);
     }
   }
 }
@@ -224,16 +225,16 @@ void tree_fields(IO& io, T& t) {
   io(t.members);
 }
 
-// An optional classifier: a flag, then the object's own write / read (which validates).
-template <class IO, class C>
-void classifier_field(IO& io, C& c, const std::string& where) {
+// An optional classifier: a flag, then its wire form (persist.hpp; reading validates).
+template <class IO, class C, class Write, class Read>
+void classifier_field(IO& io, C& c, const std::string& where, Write write, Read read) {
   bool has = c.has_value();
   io(has);
   if (!has) return;
   if constexpr (IO::kReading)
-    c.emplace(C::value_type::read(io, where));
+    c.emplace(read(io, where));
   else
-    c->write(io);
+    write(io, *c);
 }
 
 template <class IO, class M>
@@ -258,9 +259,9 @@ void model_fields(IO& io, M& m, const std::string& where) {
   io(m.assignment.gate_distance);
   io(m.assignment.max_df);
   const std::string c = where + ":/classifiers";
-  classifier_field(io, m.voter, c + "/wm");
-  classifier_field(io, m.perceptron, c + "/perceptron");
-  classifier_field(io, m.svm, c + "/svm");
+  classifier_field(io, m.voter, c + "/wm", write_voter, read_voter);
+  classifier_field(io, m.perceptron, c + "/perceptron", write_perceptron, read_perceptron);
+  classifier_field(io, m.svm, c + "/svm", write_svm, read_svm);
   io(m.target_column);
   io(m.baseline_input);
   io(m.chunks.connectivity);
@@ -407,15 +408,15 @@ Model read_model_hdf5(const std::string& path) {
     small("max_chunks", m.chunks.max_chunks);
     if (h5::has(cg.id(), "wm")) {
       h5::Handle g = h5::open_group(cg.id(), "wm", w);
-      m.voter = wm::Voter::load(g.id(), w + "/wm");
+      m.voter = load_voter(g.id(), w + "/wm");
     }
     if (h5::has(cg.id(), "perceptron")) {
       h5::Handle g = h5::open_group(cg.id(), "perceptron", w);
-      m.perceptron = baselines::Perceptron::load(g.id(), w + "/perceptron");
+      m.perceptron = load_perceptron(g.id(), w + "/perceptron");
     }
     if (h5::has(cg.id(), "svm")) {
       h5::Handle g = h5::open_group(cg.id(), "svm", w);
-      m.svm = baselines::LinearSvm::load(g.id(), w + "/svm");
+      m.svm = load_svm(g.id(), w + "/svm");
     }
   }
   return m;

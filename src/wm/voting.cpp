@@ -5,8 +5,6 @@
 #include <set>
 
 #include "util/error.hpp"
-#include "util/h5.hpp"
-#include "util/wire.hpp"
 #include "util/rng.hpp"
 #include "util/timer.hpp"
 
@@ -200,35 +198,6 @@ void Voter::set_learning(bool on) {
   learning_ = on;
 }
 
-void Voter::save(hid_t group) const {
-  wm_.save(group);
-  util::h5::write_strings(group, "percepts", percepts_);
-  util::h5::write_attr(group, "state_value", state_value_);
-  if (levels_.levels > 1) {  // a voter without levels is stored as before
-    util::h5::write_attr(group, "area_levels", int64_t(levels_.levels));
-    std::vector<double> flat;
-    for (auto& c : levels_.cuts) flat.insert(flat.end(), c.begin(), c.end());
-    util::h5::write(group, "area_cuts", flat, {hsize_t(levels_.cuts.size()), hsize_t(levels_.levels - 1)});
-  }
-}
-
-Voter Voter::load(hid_t group, const std::string& where) {
-  WorkingMemory wm = WorkingMemory::load(group, where);
-  auto percepts = util::h5::read_strings(group, "percepts", where);
-  const double sv = util::h5::read_attr_double(group, "state_value", where);
-  AreaLevels levels;
-  if (util::h5::has_attr(group, "area_levels")) {
-    const int64_t q = util::h5::read_attr_int(group, "area_levels", where);
-    util::require(q >= 2 && q <= 64, where + " area_levels", "must be 2..64");
-    levels.levels = int(q);
-    const auto flat = util::h5::read<double>(group, "area_cuts", where,
-                                             {hsize_t(percepts.size()), hsize_t(q - 1)});
-    for (size_t p = 0; p < percepts.size(); ++p)
-      levels.cuts.emplace_back(flat.begin() + long(p * size_t(q - 1)), flat.begin() + long((p + 1) * size_t(q - 1)));
-  }
-  return from_stored(std::move(wm), std::move(percepts), sv, std::move(levels), where);
-}
-
 Voter Voter::from_stored(WorkingMemory wm, std::vector<std::string> percepts, double sv,
                          AreaLevels levels, const std::string& where) {
   util::require(levels.levels >= 1 && levels.levels <= 64, where + " area_levels", "must be 1..64");
@@ -240,26 +209,6 @@ Voter Voter::from_stored(WorkingMemory wm, std::vector<std::string> percepts, do
   util::require(std::isfinite(sv), where + " state_value", "must be finite");
   levels.Check(percepts.size(), where);
   return Voter(std::move(percepts), std::move(wm), sv, std::move(levels));
-}
-
-void Voter::write(util::wire::Writer& w) const {
-  wm_.write(w);
-  w(percepts_);
-  w(state_value_);
-  w(levels_.levels);
-  w(levels_.cuts);
-}
-
-Voter Voter::read(util::wire::Reader& r, const std::string& where) {
-  WorkingMemory wm = WorkingMemory::read(r, where);
-  std::vector<std::string> percepts;
-  r(percepts);
-  double sv = 0;
-  r(sv);
-  AreaLevels levels;
-  r(levels.levels);
-  r(levels.cuts);
-  return from_stored(std::move(wm), std::move(percepts), sv, std::move(levels), where);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -117,18 +117,14 @@ class Voter {
   const WorkingMemory& wm() const { return wm_; }
   const std::vector<std::string>& percepts() const { return percepts_; }
   const AreaLevels& area_levels() const { return levels_; }
-  void save(hid_t group) const;  // the memory plus the percepts and state value
-  static Voter load(hid_t group, const std::string& where);
-  // The same content through util/wire.hpp (the isolated model loader), read through the
-  // same checks as load().
-  void write(util::wire::Writer& w) const;
-  static Voter read(util::wire::Reader& r, const std::string& where);
+  double state_value() const { return state_value_; }
+  // A stored voter (model/persist.hpp keeps the memory, the percepts, the state value and the
+  // levels), checked against the memory's sizes; messages name where + field.
+  static Voter from_stored(WorkingMemory wm, std::vector<std::string> percepts, double state_value,
+                           AreaLevels levels, const std::string& where);
 
  private:
   Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels);
-  // The checks of a stored voter (load and read end here).
-  static Voter from_stored(WorkingMemory wm, std::vector<std::string> percepts, double state_value,
-                           AreaLevels levels, const std::string& where);
   int percept_id(const std::string& p) const;
   std::vector<std::string> percepts_;
   WorkingMemory wm_;

@@ -1,8 +1,6 @@
 #include "wm/working_memory.hpp"
 
 #include <algorithm>
-#include <cerrno>
-#include <cstdlib>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -10,8 +8,6 @@
 #include <sstream>
 
 #include "util/error.hpp"
-#include "util/h5.hpp"
-#include "util/wire.hpp"
 
 namespace wmscene::wm {
 
@@ -1041,152 +1037,50 @@ std::string WorkingMemory::format_weights(size_t max_conj_rows) const {
 }
 
 // ---------------------------------------------------------------------------------------------
-void WorkingMemory::save(hid_t group) const {
-  namespace h5 = util::h5;
-  h5::write_attr(group, "format", std::string("wmscene-wm"));
-  // Version 1 (the toolkit's fields only) unless a learning change is on, so a faithful memory
-  // is stored exactly as before the changes existed.
-  const bool v2 = has_learning_changes();
-  h5::write_attr(group, "format_version", int64_t(v2 ? 2 : 1));
-  h5::write_attr(group, "capacity", int64_t(opt_.capacity));
-  h5::write_attr(group, "chunk_size", int64_t(opt_.chunk_size));
-  h5::write_attr(group, "state_size", int64_t(opt_.state_size));
-  h5::write_attr(group, "or_code", to_string(opt_.or_code));
-  h5::write_attr(group, "alpha", opt_.alpha);
-  h5::write_attr(group, "gamma", opt_.gamma);
-  h5::write_attr(group, "lambda", opt_.lambda);
-  h5::write_attr(group, "epsilon", opt_.epsilon);
-  h5::write_attr(group, "init_mean", opt_.init_mean);
-  h5::write_attr(group, "init_spread", opt_.init_spread);
-  // As a decimal string: the seed is 64-bit unsigned.
-  h5::write_attr(group, "seed", std::to_string(opt_.seed));
-  h5::write_attr(group, "separate_start_unit", int64_t(opt_.separate_start_unit ? 1 : 0));
-  h5::write_attr(group, "dense_limit", std::to_string(opt_.dense_limit));
-  std::vector<double> st(small_w_.begin(), small_w_.begin() + long(S_));
-  std::vector<double> orw(small_w_.begin() + long(S_), small_w_.begin() + long(S_ + C_ + 1));
-  h5::write(group, "state_weights", st);
-  h5::write(group, "or_weights", orw);
-  h5::write(group, "bias", std::vector<double>{small_w_[S_ + C_ + 1], start_unit_w_});
-  const auto units = changed_units();
-  std::vector<double> vals;
-  for (uint64_t u : units) vals.push_back(conj_weight(u));
-  h5::write(group, "conj_units", units);
-  h5::write(group, "conj_weights", vals);
-  if (!feature_names_.empty()) h5::write_strings(group, "feature_names", feature_names_);
-  if (v2) {
-    const StoredLearning l = stored_learning();
-    h5::write_attr(group, "signed_reward", int64_t(opt_.signed_reward ? 1 : 0));
-    h5::write_attr(group, "epsilon_halflife", opt_.epsilon_halflife);
-    h5::write_attr(group, "visit_decay", int64_t(opt_.visit_decay ? 1 : 0));
-    h5::write_attr(group, "freeze_shared", int64_t(opt_.freeze_shared ? 1 : 0));
-    h5::write_attr(group, "episodes", std::to_string(l.episodes));
-    if (opt_.visit_decay) {
-      h5::write(group, "small_visits", l.small_visits);
-      h5::write(group, "visit_units", l.visit_units);
-      h5::write(group, "visit_counts", l.visit_counts);
-    }
-  }
-}
-
 bool WorkingMemory::has_learning_changes() const {
   return opt_.signed_reward || opt_.epsilon_halflife > 0 || opt_.visit_decay || opt_.freeze_shared;
 }
 
-WorkingMemory::StoredLearning WorkingMemory::stored_learning() const {
-  StoredLearning l;
-  l.episodes = episodes_;
+StoredMemory WorkingMemory::stored() const {
+  StoredMemory s;
+  s.options = opt_;
+  s.state_weights.assign(small_w_.begin(), small_w_.begin() + long(S_));
+  s.or_weights.assign(small_w_.begin() + long(S_), small_w_.begin() + long(S_ + C_ + 1));
+  s.bias = {small_w_[S_ + C_ + 1], start_unit_w_};
+  s.conj_units = changed_units();
+  for (uint64_t u : s.conj_units) s.conj_weights.push_back(conj_weight(u));
+  if (!feature_names_.empty()) s.feature_names = feature_names_;
+  s.episodes = episodes_;
   if (opt_.visit_decay) {
-    l.small_visits = small_visits_;
+    s.small_visits = small_visits_;
     std::vector<std::pair<uint64_t, double>> v;
     conj_visits_.for_each([&](uint64_t u, double n) { v.emplace_back(u, n); });
     std::sort(v.begin(), v.end());
     for (auto& e : v) {
-      l.visit_units.push_back(e.first);
-      l.visit_counts.push_back(e.second);
+      s.visit_units.push_back(e.first);
+      s.visit_counts.push_back(e.second);
     }
   }
-  return l;
+  return s;
 }
 
 namespace {
-uint64_t parse_u64(const std::string& s, const std::string& what) {
-  util::require(!s.empty() && s.size() <= 20 && s.find_first_not_of("0123456789") == std::string::npos,
-                what, "'" + s + "' is not an unsigned integer");
-  errno = 0;
-  const unsigned long long v = std::strtoull(s.c_str(), nullptr, 10);
-  util::require(errno == 0, what, "'" + s + "' out of range");
-  return v;
-}
 void require_finite(const std::vector<double>& v, const std::string& what) {
   for (size_t i = 0; i < v.size(); ++i)
     util::require(std::isfinite(v[i]), what, "value " + std::to_string(i) + " is not finite");
 }
-}  // namespace
-
-WorkingMemory WorkingMemory::load(hid_t group, const std::string& where) {
-  namespace h5 = util::h5;
-  const std::string fmt = h5::read_attr_string(group, "format", where);
-  util::require(fmt == "wmscene-wm", where + " format", "'" + fmt + "' is not wmscene-wm");
-  const int64_t ver = h5::read_attr_int(group, "format_version", where);
-  util::require(ver == 1 || ver == 2, where + " format_version",
-                std::to_string(ver) + " is not 1 or 2");
-  Options o;
-  auto int_attr = [&](const char* name, int64_t lo, int64_t hi) {
-    const int64_t v = h5::read_attr_int(group, name, where);
-    util::require(v >= lo && v <= hi, where + " " + name,
-                  std::to_string(v) + " not in " + std::to_string(lo) + ".." + std::to_string(hi));
-    return static_cast<int>(v);
-  };
-  o.capacity = int_attr("capacity", 1, 10);
-  o.chunk_size = int_attr("chunk_size", 1, 1 << 30);
-  o.state_size = int_attr("state_size", 0, 1 << 30);
-  o.or_code = or_code_from_string(h5::read_attr_string(group, "or_code", where), where + " or_code");
-  o.alpha = h5::read_attr_double(group, "alpha", where);
-  o.gamma = h5::read_attr_double(group, "gamma", where);
-  o.lambda = h5::read_attr_double(group, "lambda", where);
-  o.epsilon = h5::read_attr_double(group, "epsilon", where);
-  o.init_mean = h5::read_attr_double(group, "init_mean", where);
-  o.init_spread = h5::read_attr_double(group, "init_spread", where);
-  o.seed = parse_u64(h5::read_attr_string(group, "seed", where), where + " seed");
-  o.separate_start_unit = int_attr("separate_start_unit", 0, 1) == 1;
-  o.dense_limit = parse_u64(h5::read_attr_string(group, "dense_limit", where), where + " dense_limit");
-  const auto st = h5::read<double>(group, "state_weights", where, {hsize_t(o.state_size)});
-  const auto orw = h5::read<double>(group, "or_weights", where, {hsize_t(o.chunk_size) + 1});
-  const auto bias = h5::read<double>(group, "bias", where, {2});
-  std::vector<hsize_t> dims;
-  const auto units = h5::read<uint64_t>(group, "conj_units", where, {h5::kAny}, &dims);
-  const auto vals = h5::read<double>(group, "conj_weights", where, {dims[0]});
-  std::vector<std::string> names;
-  const bool has_names = h5::has(group, "feature_names");
-  if (has_names) names = h5::read_strings(group, "feature_names", where);
-  StoredLearning l;
-  if (ver == 2) {
-    o.signed_reward = int_attr("signed_reward", 0, 1) == 1;
-    o.epsilon_halflife = h5::read_attr_double(group, "epsilon_halflife", where);
-    o.visit_decay = int_attr("visit_decay", 0, 1) == 1;
-    o.freeze_shared = int_attr("freeze_shared", 0, 1) == 1;
-    l.episodes = parse_u64(h5::read_attr_string(group, "episodes", where), where + " episodes");
-    if (o.visit_decay) {
-      l.small_visits = h5::read<double>(group, "small_visits", where, {h5::kAny});
-      std::vector<hsize_t> vd;
-      l.visit_units = h5::read<uint64_t>(group, "visit_units", where, {h5::kAny}, &vd);
-      l.visit_counts = h5::read<double>(group, "visit_counts", where, {vd[0]});
-    }
-  }
-  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, l, where);
-}
-
-namespace {
 // A stored memory may not make the loader allocate more dense conjunctive weights than this
 // (128 MiB; the default dense_limit is 2^21): a hostile model must not exhaust memory.
 constexpr uint64_t kMaxStoredDense = uint64_t(1) << 24;
 }  // namespace
 
-WorkingMemory WorkingMemory::from_stored(const Options& o, const std::vector<double>& st,
-                                         const std::vector<double>& orw, const std::vector<double>& bias,
-                                         const std::vector<uint64_t>& units, const std::vector<double>& vals,
-                                         const std::vector<std::string>* names, const StoredLearning& l,
-                                         const std::string& where) {
+WorkingMemory WorkingMemory::from_stored(const StoredMemory& s, const std::string& where) {
+  const Options& o = s.options;
+  const std::vector<double>& st = s.state_weights;
+  const std::vector<double>& orw = s.or_weights;
+  const std::vector<double>& bias = s.bias;
+  const std::vector<uint64_t>& units = s.conj_units;
+  const std::vector<double>& vals = s.conj_weights;
   try {
     o.Check();
   } catch (const InputError& e) {
@@ -1221,120 +1115,42 @@ WorkingMemory WorkingMemory::from_stored(const Options& o, const std::vector<dou
   wm.start_unit_w_ = bias[1];
   for (size_t i = 0; i < units.size(); ++i)
     wm.add_conj_weight(units[i], vals[i] - wm.conj_weight(units[i]));
-  if (names != nullptr) {
-    util::require(names->size() == wm.C_, where + " feature_names",
-                  "has " + std::to_string(names->size()) + " names, chunk_size is " +
+  if (s.feature_names) {
+    util::require(s.feature_names->size() == wm.C_, where + " feature_names",
+                  "has " + std::to_string(s.feature_names->size()) + " names, chunk_size is " +
                       std::to_string(wm.C_));
-    wm.feature_names_ = *names;
+    wm.feature_names_ = *s.feature_names;
   }
-  wm.episodes_ = l.episodes;
+  wm.episodes_ = s.episodes;
   auto count_ok = [](double n) {
     return finite(n) && n >= 0 && n <= 0x1.0p53 && n == std::floor(n);
   };
   if (o.visit_decay) {
-    util::require(l.small_visits.size() == wm.small_visits_.size(), where + " small_visits",
-                  "has " + std::to_string(l.small_visits.size()) + " values, expected " +
+    util::require(s.small_visits.size() == wm.small_visits_.size(), where + " small_visits",
+                  "has " + std::to_string(s.small_visits.size()) + " values, expected " +
                       std::to_string(wm.small_visits_.size()));
-    for (size_t i = 0; i < l.small_visits.size(); ++i)
-      util::require(count_ok(l.small_visits[i]), where + " small_visits",
+    for (size_t i = 0; i < s.small_visits.size(); ++i)
+      util::require(count_ok(s.small_visits[i]), where + " small_visits",
                     "value " + std::to_string(i) + " is not a count");
-    util::require(l.visit_counts.size() == l.visit_units.size(), where + " visit_counts",
-                  "has " + std::to_string(l.visit_counts.size()) + " values, visit_units " +
-                      std::to_string(l.visit_units.size()));
-    for (size_t i = 0; i < l.visit_units.size(); ++i) {
-      util::require(l.visit_units[i] < wm.U_, where + " visit_units",
-                    "unit " + std::to_string(l.visit_units[i]) + " >= (chunk_size+1)^capacity");
-      util::require(i == 0 || l.visit_units[i] > l.visit_units[i - 1], where + " visit_units",
+    util::require(s.visit_counts.size() == s.visit_units.size(), where + " visit_counts",
+                  "has " + std::to_string(s.visit_counts.size()) + " values, visit_units " +
+                      std::to_string(s.visit_units.size()));
+    for (size_t i = 0; i < s.visit_units.size(); ++i) {
+      util::require(s.visit_units[i] < wm.U_, where + " visit_units",
+                    "unit " + std::to_string(s.visit_units[i]) + " >= (chunk_size+1)^capacity");
+      util::require(i == 0 || s.visit_units[i] > s.visit_units[i - 1], where + " visit_units",
                     "not strictly ascending at " + std::to_string(i));
-      util::require(count_ok(l.visit_counts[i]), where + " visit_counts",
+      util::require(count_ok(s.visit_counts[i]), where + " visit_counts",
                     "value " + std::to_string(i) + " is not a count");
     }
-    wm.small_visits_ = l.small_visits;
-    for (size_t i = 0; i < l.visit_units.size(); ++i)
-      wm.conj_visits_.at_or_insert(l.visit_units[i], 0.0) = l.visit_counts[i];
+    wm.small_visits_ = s.small_visits;
+    for (size_t i = 0; i < s.visit_units.size(); ++i)
+      wm.conj_visits_.at_or_insert(s.visit_units[i], 0.0) = s.visit_counts[i];
   } else {
-    util::require(l.small_visits.empty() && l.visit_units.empty() && l.visit_counts.empty(),
+    util::require(s.small_visits.empty() && s.visit_units.empty() && s.visit_counts.empty(),
                   where + " visit counts", "stored without visit_decay");
   }
   return wm;
-}
-
-void WorkingMemory::write(util::wire::Writer& w) const {
-  const Options& o = opt_;
-  w(o.capacity);
-  w(o.chunk_size);
-  w(o.state_size);
-  w(static_cast<int32_t>(o.or_code));
-  w(o.alpha);
-  w(o.gamma);
-  w(o.lambda);
-  w(o.epsilon);
-  w(o.init_mean);
-  w(o.init_spread);
-  w(o.seed);
-  w(o.separate_start_unit);
-  w(o.dense_limit);
-  w(o.signed_reward);
-  w(o.epsilon_halflife);
-  w(o.visit_decay);
-  w(o.freeze_shared);
-  w(std::vector<double>(small_w_.begin(), small_w_.begin() + long(S_)));
-  w(std::vector<double>(small_w_.begin() + long(S_), small_w_.begin() + long(S_ + C_ + 1)));
-  w(std::vector<double>{small_w_[S_ + C_ + 1], start_unit_w_});
-  const auto units = changed_units();
-  std::vector<double> vals;
-  for (uint64_t u : units) vals.push_back(conj_weight(u));
-  w(units);
-  w(vals);
-  w(!feature_names_.empty());
-  w(feature_names_);
-  const StoredLearning l = stored_learning();
-  w(l.episodes);
-  w(l.small_visits);
-  w(l.visit_units);
-  w(l.visit_counts);
-}
-
-WorkingMemory WorkingMemory::read(util::wire::Reader& r, const std::string& where) {
-  Options o;
-  r(o.capacity);
-  r(o.chunk_size);
-  r(o.state_size);
-  int32_t or_code = 0;
-  r(or_code);
-  util::require(or_code >= 0 && or_code <= static_cast<int32_t>(OrCode::kNoisyOr), where + " or_code",
-                std::to_string(or_code) + " is not an OR code");
-  o.or_code = static_cast<OrCode>(or_code);
-  r(o.alpha);
-  r(o.gamma);
-  r(o.lambda);
-  r(o.epsilon);
-  r(o.init_mean);
-  r(o.init_spread);
-  r(o.seed);
-  r(o.separate_start_unit);
-  r(o.dense_limit);
-  r(o.signed_reward);
-  r(o.epsilon_halflife);
-  r(o.visit_decay);
-  r(o.freeze_shared);
-  std::vector<double> st, orw, bias, vals;
-  std::vector<uint64_t> units;
-  r(st);
-  r(orw);
-  r(bias);
-  r(units);
-  r(vals);
-  bool has_names = false;
-  r(has_names);
-  std::vector<std::string> names;
-  r(names);
-  StoredLearning l;
-  r(l.episodes);
-  r(l.small_visits);
-  r(l.visit_units);
-  r(l.visit_counts);
-  return from_stored(o, st, orw, bias, units, vals, has_names ? &names : nullptr, l, where);
 }
 
 }  // namespace wmscene::wm

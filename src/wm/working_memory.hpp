@@ -7,19 +7,13 @@
 // set_reward(r) after a tick ~ the reward function WMtk calls at the end of the tick;
 // contents() ~ getChunk(i) / getNumberOfChunks().
 #pragma once
-#include <hdf5.h>
-
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <vector>
 
 #include "util/rng.hpp"
-
-namespace wmscene::util::wire {
-class Writer;
-class Reader;
-}  // namespace wmscene::util::wire
 
 namespace wmscene::wm {
 
@@ -170,6 +164,26 @@ struct TickResult {
   uint64_t contents_considered = 0;  // distinct contents evaluated
 };
 
+// What persistence keeps of a memory (model/persist.hpp writes it to HDF5 and the wire): the
+// options, the feature names, the weights (changed conjunctive weights only) and the state of
+// the learning changes. Contents, traces and the exploration generator are not kept: a memory
+// made from it is at the start of an episode with its exploration re-seeded.
+struct StoredMemory {
+  Options options;
+  std::vector<double> state_weights;  // S
+  std::vector<double> or_weights;     // C + 1
+  std::vector<double> bias;           // the bias, then separate_start_unit's weight
+  std::vector<uint64_t> conj_units;   // the changed conjunctive units, ascending
+  std::vector<double> conj_weights;   // their weights
+  std::optional<std::vector<std::string>> feature_names;  // C names, when they were set
+  // The learning state of the changes: episodes started and, with visit_decay, the visit
+  // counts (small weights: S + C + 3 values; the visited units ascending with their counts).
+  uint64_t episodes = 0;
+  std::vector<double> small_visits;
+  std::vector<uint64_t> visit_units;
+  std::vector<double> visit_counts;
+};
+
 class WorkingMemory {
  public:
   explicit WorkingMemory(const Options& options);
@@ -257,17 +271,14 @@ class WorkingMemory {
   // Conjunctive units whose weight differs from its initial value (ascending).
   std::vector<uint64_t> changed_units() const;
 
-  // ---- persistence (util::h5) ----
-  // Writes options, feature names and weights (changed conjunctive weights only) into group.
-  // Contents, traces and the exploration generator are not saved: a loaded memory is at the
-  // start of an episode with its exploration re-seeded.
-  void save(hid_t group) const;
-  // Validates every field (types, shapes, ranges, NaN); messages name where + field.
-  static WorkingMemory load(hid_t group, const std::string& where);
-  // The same content through util/wire.hpp (the isolated model loader); read() makes the
-  // memory through the same checks as load().
-  void write(util::wire::Writer& w) const;
-  static WorkingMemory read(util::wire::Reader& r, const std::string& where);
+  // ---- the stored form (model/persist.hpp) ----
+  StoredMemory stored() const;
+  // Checks every field (options, every shape against them, finite weights, units in range and
+  // ascending, one name per feature, visit counts) and makes the memory; messages name
+  // where + field.
+  static WorkingMemory from_stored(const StoredMemory& s, const std::string& where);
+  // Whether a learning change with state to store is on (then the HDF5 form is version 2).
+  bool has_learning_changes() const;
 
  private:
   struct Input {  // a sparse input vector: global index -> value (bias included)
@@ -278,26 +289,6 @@ class WorkingMemory {
     std::vector<std::pair<int, double>> nz;  // non-zero features (general path)
   };
 
-  // What save() stores, checked (options, every shape against them, finite weights, units in
-  // range and ascending, one name per feature), then the memory; load() and read() end here.
-  // The learning state of the changes (format version 2): episodes started and, with
-  // visit_decay, the visit counts (small weights: S + C + 3 values; the visited units ascending
-  // with their counts).
-  struct StoredLearning {
-    uint64_t episodes = 0;
-    std::vector<double> small_visits;
-    std::vector<uint64_t> visit_units;
-    std::vector<double> visit_counts;
-  };
-  static WorkingMemory from_stored(const Options& o, const std::vector<double>& state_weights,
-                                   const std::vector<double>& or_weights, const std::vector<double>& bias,
-                                   const std::vector<uint64_t>& conj_units,
-                                   const std::vector<double>& conj_weights,
-                                   const std::vector<std::string>* feature_names,
-                                   const StoredLearning& learning, const std::string& where);
-  StoredLearning stored_learning() const;
-  // Whether a learning change with state to store is on (then save() writes format version 2).
-  bool has_learning_changes() const;
   double conj_weight(uint64_t unit) const;
   void add_conj_weight(uint64_t unit, double delta);
   double value_of(const Input& x) const;
