@@ -2,6 +2,39 @@
 // Build options (-D): H_BINS S_BINS V_BINS ACHROMATIC (0/1)  WIN (N)  SHIFT (M)  NN (= WIN * WIN)
 //   SEGMENTS (0/1): segment-aware windows, only the pixels whose label equals the centre's
 // Scalar twins: src/features/hsv.hpp (hsv_bin) and src/features/extract.cpp.
+// Tunables (-D, legal values in src/features/tuning.cpp): PREPARE_WG_X PREPARE_WG_Y HIST_MEM
+//   HIST_LANES HIST_WG HIST_LOCAL_WG COLSUM_VEC COLSUM_WG_X TEXTURE_WG (a work-group size of 0:
+//   the runtime chooses, no reqd_work_group_size).
+
+#if !defined(PREPARE_WG_X) || !defined(PREPARE_WG_Y) || !defined(HIST_MEM) || !defined(HIST_LANES) || \
+    !defined(HIST_WG) || !defined(HIST_LOCAL_WG) || !defined(COLSUM_VEC) || !defined(COLSUM_WG_X) || !defined(TEXTURE_WG)
+#error "a tunable is missing from the build options (src/features/tuning.hpp)"
+#endif
+
+// reqd_work_group_size when the tuning fixes the shape.
+#define WG_ATTR(x, y) __attribute__((reqd_work_group_size(x, y, 1)))
+#if PREPARE_WG_X > 0
+#define PREPARE_ATTR WG_ATTR(PREPARE_WG_X, PREPARE_WG_Y)
+#else
+#define PREPARE_ATTR
+#endif
+#if HIST_MEM == 1
+#define HIST_ATTR WG_ATTR(HIST_LOCAL_WG, 1)
+#elif HIST_WG > 0
+#define HIST_ATTR WG_ATTR(HIST_WG, 1)
+#else
+#define HIST_ATTR
+#endif
+#if COLSUM_WG_X > 0
+#define COLSUM_ATTR WG_ATTR(COLSUM_WG_X, 1)
+#else
+#define COLSUM_ATTR
+#endif
+#if TEXTURE_WG > 0
+#define TEXTURE_ATTR WG_ATTR(TEXTURE_WG, 1)
+#else
+#define TEXTURE_ATTR
+#endif
 
 int reflect101(int p, int n) {
   if (n == 1) return 0;
@@ -36,7 +69,7 @@ int hsv_bin(int b, int g, int r) {
 // One work-item per pixel of the horizontally padded grey image (padded_width x height):
 // grey = 0.299 R + 0.587 G + 0.114 B on [0, 1], reflect-101 beyond the left/right borders;
 // inside the frame also the pixel's HSV bin.
-__kernel void prepare(__global const uchar* bgr, const int width, const int height,
+__kernel PREPARE_ATTR void prepare(__global const uchar* bgr, const int width, const int height,
                       const int pad, const int padded_width, __global float* grey,
                       __global ushort* bins) {
   const int gx = get_global_id(0), y = get_global_id(1);
@@ -49,21 +82,42 @@ __kernel void prepare(__global const uchar* bgr, const int width, const int heig
   if (inside >= 0 && inside < width) bins[y * width + inside] = (ushort)hsv_bin(b, g, r);
 }
 
-#define LANES 16
+#define LANES HIST_LANES
+#if LANES == 1
+#define ushortL ushort
+#define vloadL(i, p) ((p)[i])
+#define vstoreL(v, i, p) ((p)[i] = (v))
+#elif LANES == 2
+#define ushortL ushort2
+#define vloadL vload2
+#define vstoreL vstore2
+#elif LANES == 4
+#define ushortL ushort4
+#define vloadL vload4
+#define vstoreL vstore4
+#elif LANES == 8
+#define ushortL ushort8
+#define vloadL vload8
+#define vstoreL vstore8
+#elif LANES == 16
 #define ushortL ushort16
 #define vloadL vload16
 #define vstoreL vstore16
+#else
+#error "HIST_LANES must be 1, 2, 4, 8 or 16"
+#endif
 
-// One work-item per LANES (16) windows (the lanes of ushort16): the window's N x N bins are sorted by a
+#if HIST_MEM == 0
+// One work-item per LANES windows (the lanes of ushortN): the window's N x N bins are sorted by a
 // bitonic network over NP (power of two >= NN) slots, padded with 0xFFFF, then run-length
 // coded: the distinct bins with their counts, ascending, into slots [w * NN, w * NN + len).
 // The network is branch-free across lanes, so it vectorises on CPUs.
 // With SEGMENTS, a pixel outside the centre's segment enters as 0xFFFF (sorted last, not coded):
 // the counts then sum to the kept pixels, which the host rescales to NN (rescale_counts).
-__kernel void hist_windows(__global const ushort* bins, const int width, const int cols,
-                           const int windows, __global ushort* out_bins,
-                           __global ushort* out_counts, __global int* out_len,
-                           __global const int* labels) {
+__kernel HIST_ATTR void hist_windows(__global const ushort* bins, const int width, const int cols,
+                                     const int windows, __global ushort* out_bins,
+                                     __global ushort* out_counts, __global int* out_len,
+                                     __global const int* labels) {
   const int w0 = get_global_id(0) * LANES;
   if (w0 >= windows) return;
   ushort k[NP * LANES];
@@ -128,22 +182,123 @@ __kernel void hist_windows(__global const ushort* bins, const int width, const i
   }
 }
 
-// Texture window means in two passes. First the vertical sums of every window row, 16
-// columns per work-item (stride is a multiple of 16): global (stride / 16, window rows, T);
-// sums[k][r][x] = sum over dy < WIN of mag[k][r*SHIFT + dy][x].
-__kernel void window_column_sums(__global const float* mag, const int stride, const int height,
-                                 const int grid_rows, __global float* sums) {
-  const int x = get_global_id(0) * 16, r = get_global_id(1), k = get_global_id(2);
+#elif HIST_MEM == 1
+// The local-memory variant (HIST_MEM 1): one work-group of HIST_LOCAL_WG work-items a window
+// (global = windows * HIST_LOCAL_WG). The same bitonic network over NP slots in local memory,
+// a compare-exchange a work-item a step, then the run-length code in parallel: each work-item
+// counts the run heads of its chunk, a prefix over the chunks places them, and a run's count
+// is the distance to the next run's start. Output as hist_windows in private memory.
+#define HWG HIST_LOCAL_WG
+#define CHUNK ((NP + HWG - 1) / HWG)
+__kernel HIST_ATTR void hist_windows(__global const ushort* bins, const int width, const int cols,
+                                     const int windows, __global ushort* out_bins,
+                                     __global ushort* out_counts, __global int* out_len,
+                                     __global const int* labels) {
+  __local ushort k[NP];
+  __local int first[HWG + 1];  // run heads before each chunk; [HWG]: all runs
+  __local int start[NP + 1];   // where run r starts; start[runs]: the end of the kept pixels
+  const int w = get_group_id(0), lid = get_local_id(0);
+  if (w >= windows) return;  // the whole group: no barrier is left waiting
+  const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
+#if SEGMENTS
+  const int centre = labels[(y0 + WIN / 2) * width + x0 + WIN / 2];
+#endif
+  for (int i = lid; i < NP; i += HWG) {
+    ushort v = (ushort)0xFFFF;
+    if (i < NN) {
+      const int p = (y0 + i / WIN) * width + x0 + i % WIN;
+      v = bins[p];
+#if SEGMENTS
+      if (labels[p] != centre) v = (ushort)0xFFFF;
+#endif
+    }
+    k[i] = v;
+  }
+  barrier(CLK_LOCAL_MEM_FENCE);
+  for (int size = 2; size <= NP; size <<= 1) {
+    for (int step = size >> 1; step > 0; step >>= 1) {
+      for (int q = lid; q < NP / 2; q += HWG) {
+        const int i = ((q & ~(step - 1)) << 1) | (q & (step - 1)), j = i + step;  // i ^ step, i < j
+        const ushort a = k[i], b = k[j];
+        const ushort lo = min(a, b), hi = max(a, b);
+        const bool up = (i & size) == 0;
+        k[i] = up ? lo : hi;
+        k[j] = up ? hi : lo;
+      }
+      barrier(CLK_LOCAL_MEM_FENCE);
+    }
+  }
+  // The kept pixels are a prefix of the sorted slots (0xFFFF sorts last, and no bin is 0xFFFF);
+  // slot 0 is kept (a window keeps at least its centre).
+  const int c0 = min(lid * CHUNK, NP), c1 = min(c0 + CHUNK, NP);
+  int heads = 0;
+  for (int i = c0; i < c1; ++i) heads += k[i] != (ushort)0xFFFF && (i == 0 || k[i] != k[i - 1]);
+  first[lid] = heads;
+  barrier(CLK_LOCAL_MEM_FENCE);
+  if (lid == 0) {
+    int s = 0;
+    for (int g = 0; g < HWG; ++g) {
+      const int h = first[g];
+      first[g] = s;
+      s += h;
+    }
+    first[HWG] = s;
+  }
+  barrier(CLK_LOCAL_MEM_FENCE);
+  const int runs = first[HWG];
+  __global ushort* ob = out_bins + (size_t)w * NN;
+  __global ushort* oc = out_counts + (size_t)w * NN;
+  int r = first[lid];
+  for (int i = c0; i < c1; ++i) {
+    const ushort v = k[i];
+    if (v == (ushort)0xFFFF) {
+      if (k[i - 1] != (ushort)0xFFFF) start[runs] = i;
+    } else if (i == 0 || v != k[i - 1]) {
+      start[r] = i;
+      ob[r] = v;
+      ++r;
+    }
+  }
+  if (lid == 0 && k[NP - 1] != (ushort)0xFFFF) start[runs] = NP;
+  barrier(CLK_LOCAL_MEM_FENCE);
+  for (int q = lid; q < runs; q += HWG) oc[q] = (ushort)(start[q + 1] - start[q]);
+  if (lid == 0) out_len[w] = runs;
+}
+#else
+#error "HIST_MEM must be 0 (private) or 1 (local)"
+#endif
+
+// Texture window means in two passes. First the vertical sums of every window row,
+// COLSUM_VEC columns per work-item (stride is a multiple of 16): global (stride / COLSUM_VEC,
+// window rows, T); sums[k][r][x] = sum over dy < WIN of mag[k][r*SHIFT + dy][x].
+#if COLSUM_VEC == 4
+#define floatC float4
+#define vloadC vload4
+#define vstoreC vstore4
+#elif COLSUM_VEC == 8
+#define floatC float8
+#define vloadC vload8
+#define vstoreC vstore8
+#elif COLSUM_VEC == 16
+#define floatC float16
+#define vloadC vload16
+#define vstoreC vstore16
+#else
+#error "COLSUM_VEC must be 4, 8 or 16"
+#endif
+__kernel COLSUM_ATTR void window_column_sums(__global const float* mag, const int stride, const int height,
+                                             const int grid_rows, __global float* sums) {
+  const int x = get_global_id(0) * COLSUM_VEC, r = get_global_id(1), k = get_global_id(2);
   if (x >= stride || r >= grid_rows) return;
   __global const float* m = mag + ((size_t)k * height + (size_t)r * SHIFT) * stride + x;
-  float16 s = 0.0f;
-  for (int dy = 0; dy < WIN; ++dy) s += vload16(0, m + (size_t)dy * stride);
-  vstore16(s, 0, sums + ((size_t)k * grid_rows + r) * stride + x);
+  floatC s = 0.0f;
+  for (int dy = 0; dy < WIN; ++dy) s += vloadC(0, m + (size_t)dy * stride);
+  vstoreC(s, 0, sums + ((size_t)k * grid_rows + r) * stride + x);
 }
 
 // Then per window: the horizontal sum of its column sums / (N * N) per plane, divided by the
 // window's sum over the T planes (left as is when the sum is 0). out: windows x T.
-__kernel void window_texture(__global const float* sums, const int stride, const int grid_rows,
+__kernel TEXTURE_ATTR void window_texture(__global const float* sums, const int stride, const int grid_rows,
                              const int cols, const int windows, const int planes,
                              __global float* out) {
   const int w = get_global_id(0);
@@ -168,7 +323,7 @@ __kernel void window_texture(__global const float* sums, const int stride, const
 // equals the centre's, then divided by the window's sum over the T planes (as window_texture).
 // One work-item per window; out: windows x T. Runs after window_texture, which has written
 // the windows that lie inside one segment: those return at once.
-__kernel void window_texture_masked(__global const float* mag, const int stride, const int width,
+__kernel TEXTURE_ATTR void window_texture_masked(__global const float* mag, const int stride, const int width,
                                     const int height, const int cols, const int windows,
                                     const int planes, __global const int* labels,
                                     __global float* out) {

@@ -8,17 +8,38 @@
 // Row taps per offset t = 0..R: [a0r a0i] [ajr aji]*NPAIR [g90]; column taps per t = 0..2R
 // (offset t - R): [G0] [bjr bji]*NPAIR [b90r b90i].
 
-#ifndef VEC
-#define VEC 8
+// Tunables (-D, legal values in src/features/tuning.cpp): GABOR_VEC (4, 8, 16 pixels a
+// work-item), GABOR_ROWS_WG_X/Y and GABOR_COLS_WG_X/Y (work-group shapes; 0: the runtime
+// chooses), GABOR_BAND (rows of a band; the host runs each band's row pass, then its column pass).
+#if !defined(GABOR_VEC) || !defined(GABOR_ROWS_WG_X) || !defined(GABOR_ROWS_WG_Y) || !defined(GABOR_COLS_WG_X) || \
+    !defined(GABOR_COLS_WG_Y) || !defined(GABOR_BAND)
+#error "a tunable is missing from the build options (src/features/tuning.hpp)"
 #endif
+#define VEC GABOR_VEC
 #if VEC == 16
 #define floatV float16
 #define vloadV vload16
 #define vstoreV vstore16
-#else
+#elif VEC == 8
 #define floatV float8
 #define vloadV vload8
 #define vstoreV vstore8
+#elif VEC == 4
+#define floatV float4
+#define vloadV vload4
+#define vstoreV vstore4
+#else
+#error "GABOR_VEC must be 4, 8 or 16"
+#endif
+#if GABOR_ROWS_WG_X > 0
+#define ROWS_ATTR __attribute__((reqd_work_group_size(GABOR_ROWS_WG_X, GABOR_ROWS_WG_Y, 1)))
+#else
+#define ROWS_ATTR
+#endif
+#if GABOR_COLS_WG_X > 0
+#define COLS_ATTR __attribute__((reqd_work_group_size(GABOR_COLS_WG_X, GABOR_COLS_WG_Y, 1)))
+#else
+#define COLS_ATTR
 #endif
 
 #define NPLANES (2 * HAS0 + 2 * NPAIR + HAS90)
@@ -31,17 +52,20 @@ int reflect101(int p, int n) {
   return p;
 }
 
-// Each work-item computes VEC (8 or 16) consecutive pixels of a row (explicit vectors, so the
+// Each work-item computes VEC (4, 8 or 16) consecutive pixels of a row (explicit vectors, so the
 // vector width does not depend on the implementation's work-group vectoriser).
 // Planes and magnitudes use the row stride `stride` (a multiple of VEC, >= width).
 
-// Global (stride / VEC, height + 2R). grey: stride + 2 pad wide, reflected 101 beyond the frame.
-__kernel void gabor_rows(__global const float* grey, const int stride, const int height,
-                         const int pad, const int padded_width, __constant float* taps,
-                         __global float* rows) {
-  const int x = get_global_id(0) * VEC, yy = get_global_id(1);
-  const int prow = height + 2 * R;
-  if (x >= stride || yy >= prow) return;
+// One band: global (stride / VEC, nrows); band row b is row yy = row0 + b of the padded
+// column (height + 2R rows, yy - R reflected 101 into the frame), written to row b of the
+// band's planes (plane_rows rows each). grey: stride + 2 pad wide, reflected 101 beyond the frame.
+__kernel ROWS_ATTR void gabor_rows(__global const float* grey, const int stride, const int height,
+                                   const int pad, const int padded_width, __constant float* taps,
+                                   __global float* rows, const int row0, const int nrows,
+                                   const int plane_rows) {
+  const int x = get_global_id(0) * VEC, b = get_global_id(1);
+  const int yy = row0 + b;
+  if (x >= stride || b >= nrows) return;
   const int ys = reflect101(yy - R, height);
   // g points at the centre tap. Row filters are Hermitian (a(-t) = conj a(t)), so each tap
   // pair (t, -t) costs one sum and one difference shared by every plane: real parts take the
@@ -61,21 +85,23 @@ __kernel void gabor_rows(__global const float* grey, const int stride, const int
       acc[p] = fma((floatV)(c[p]), odd ? diff : sum, acc[p]);
     }
   }
-  const size_t plane = (size_t)stride * prow;
+  const size_t plane = (size_t)stride * plane_rows;
 #pragma unroll
-  for (int p = 0; p < NPLANES; ++p) vstoreV(acc[p], 0, rows + p * plane + (size_t)yy * stride + x);
+  for (int p = 0; p < NPLANES; ++p) vstoreV(acc[p], 0, rows + p * plane + (size_t)b * stride + x);
 }
 
-// Global (stride / VEC, height). Writes |C| of each filter into mag plane out_index[slot]
-// (slots: theta 0, then pairs (t, pi - t), then theta pi/2).
-__kernel void gabor_cols(__global const float* rows, const int stride, const int height,
-                         __constant float* taps, __constant int* out_index,
-                         __global float* mag) {
-  const int x = get_global_id(0) * VEC, y = get_global_id(1);
-  if (x >= stride || y >= height) return;
-  const int prow = height + 2 * R;
-  const size_t plane = (size_t)stride * prow;
-  __global const float* base = rows + (size_t)y * stride + x;
+// One band: global (stride / VEC, nrows) for the output rows y = row0 + b, from the band's
+// row planes (their row b is padded row row0 + b). Writes |C| of each filter into mag plane
+// out_index[slot] (slots: theta 0, then pairs (t, pi - t), then theta pi/2).
+__kernel COLS_ATTR void gabor_cols(__global const float* rows, const int stride, const int height,
+                                   __constant float* taps, __constant int* out_index,
+                                   __global float* mag, const int row0, const int nrows,
+                                   const int plane_rows) {
+  const int x = get_global_id(0) * VEC, b = get_global_id(1);
+  const int y = row0 + b;
+  if (x >= stride || b >= nrows) return;
+  const size_t plane = (size_t)stride * plane_rows;
+  __global const float* base = rows + (size_t)b * stride + x;
   // Plane pointers, fixed for the whole tap loop.
 #if HAS0
   __global const float* q0r = base;

@@ -9,6 +9,7 @@
 
 #include "features/feature_set.hpp"
 #include "features/params.hpp"
+#include "features/tuning.hpp"
 
 namespace wmscene::features {
 
@@ -56,8 +57,10 @@ class OclEngine;  // the OpenCL path (extract_ocl.cpp)
 class Extractor {
  public:
   // auto: OpenCL when a platform and device exist and the kernels build, else scalar with
-  // one warning. opencl / opencl:N: an Error when it cannot start.
-  Extractor(const FeatureParams& params, const DeviceSpec& device);
+  // one warning. opencl / opencl:N: an Error when it cannot start. tuning: the OpenCL
+  // engine's (by default the device's entry in the user's tuning file, the shipped table or
+  // the defaults; logged "tuned" / "default").
+  Extractor(const FeatureParams& params, const DeviceSpec& device, const EngineTuning& tuning = {});
   ~Extractor();
   Extractor(Extractor&&) noexcept;
   Extractor& operator=(Extractor&&) noexcept;
@@ -69,6 +72,9 @@ class Extractor {
 
   bool uses_opencl() const { return engine_ != nullptr; }
   std::string device_name() const;
+  // Where the OpenCL engine's tuning came from ("file PATH", "shipped table", "fixed",
+  // "default"); "scalar" on the scalar path.
+  std::string tuning_source() const;
   const FeatureParams& params() const { return params_; }
   // Stage times of the last extract() call (OpenCL path: device-side events).
   const StageTimes& last_times() const { return times_; }

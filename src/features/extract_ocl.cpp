@@ -1,24 +1,32 @@
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
 #include "features/gabor.hpp"
 #include "features/ocl_engine.hpp"
 #include "features/segment.hpp"
+#include "util/log.hpp"
 #include "util/timer.hpp"
 
 namespace wmscene::features {
 
 namespace {
 
-constexpr int kVec = 16;  // pixels per work-item in the Gabor kernels (float16)
-static_assert(kVec % 16 == 0, "window_column_sums reads 16 columns a work-item");
-constexpr int kMaxDeviceWindow = 32;  // 8 x NP ushort slots in private memory
+constexpr int kStrideAlign = 16;  // row stride: a multiple of every legal gabor_vec and colsum_vec
+constexpr int kMaxDeviceWindow = 32;  // hist_windows: NP ushort slots a window (private: x LANES)
 
+// The tap buffers of one wavelength (tuning-independent).
 struct LambdaPass {
   int radius = 0;
-  ocl::Kernel rows, cols;
   ocl::Buffer row_taps, col_taps, out_index;
   int planes = 0;
+};
+
+// The kernels built for one tuning.
+struct TunedKernels {
+  Tuning tuning;
+  ocl::Kernel prepare, hist, column_sums, texture, texture_masked;
+  std::vector<std::pair<ocl::Kernel, ocl::Kernel>> gabor;  // (rows, cols) per wavelength
 };
 
 // Classifies the thetas of a set into theta = 0, theta = pi/2 and pairs (t, pi - t).
@@ -45,52 +53,87 @@ struct ThetaPlan {
   }
 };
 
+size_t round_up(size_t n, size_t m) { return m == 0 ? n : (n + m - 1) / m * m; }
+
+// Work-group products a tuning asks for, with the kernel each belongs to.
+std::vector<std::pair<const char*, size_t>> group_sizes(const Tuning& t) {
+  return {{"prepare", static_cast<size_t>(t.prepare_wg_x) * t.prepare_wg_y},
+          {"hist_windows", static_cast<size_t>(t.hist_mem ? t.hist_local_wg : t.hist_wg)},
+          {"gabor_rows", static_cast<size_t>(t.gabor_rows_wg_x) * t.gabor_rows_wg_y},
+          {"gabor_cols", static_cast<size_t>(t.gabor_cols_wg_x) * t.gabor_cols_wg_y},
+          {"window_column_sums", static_cast<size_t>(t.colsum_wg_x)},
+          {"window_texture", static_cast<size_t>(t.texture_wg)}};
+}
+
+// "" when the device can run the tuning (work-group sizes, local memory), else why not.
+std::string device_problem(const Tuning& t, const ocl::DeviceInfo& dev, int np) {
+  for (auto [kernel, n] : group_sizes(t))
+    if (dev.max_work_group > 0 && n > dev.max_work_group)
+      return std::string(kernel) + " asks for " + std::to_string(n) + " work-items, the device allows " + std::to_string(dev.max_work_group);
+  const size_t local = static_cast<size_t>(np) * 2 + (static_cast<size_t>(t.hist_local_wg) + 1) * 4 + (static_cast<size_t>(np) + 1) * 4;
+  if (t.hist_mem == 1 && dev.local_mem > 0 && local > dev.local_mem)
+    return "hist_mem 1 needs " + std::to_string(local) + " bytes of local memory, the device has " + std::to_string(dev.local_mem);
+  return "";
+}
+
+// Throws when a built kernel cannot run the work-group it was built for (registers, local memory).
+void check_group(const ocl::Kernel& k, const ocl::DeviceInfo& dev, const char* name, size_t wanted) {
+  if (wanted == 0) return;
+  size_t most = 0;
+  CL_CHECK(clGetKernelWorkGroupInfo(k.get(), dev.device_id, CL_KERNEL_WORK_GROUP_SIZE, sizeof most, &most, nullptr));
+  if (wanted > most)
+    throw util::Error(std::string("OpenCL: ") + name + " was built for " + std::to_string(wanted) + " work-items a group, the device runs it with at most " + std::to_string(most));
+}
+
 }  // namespace
 
 struct OclEngine::Impl {
   FeatureParams params;
-  ocl::Context ctx;
+  std::shared_ptr<ocl::Context> ctx_owner;
+  ocl::Context& ctx;
   GaborBank bank;
   std::vector<LambdaPass> passes;
-  ocl::Kernel prepare, hist, column_sums, texture, texture_masked;
+  EngineTuning request;
+  TuningLookup lookup;       // the tuning in use and where it came from
+  std::string size_class;    // the frame size class it was chosen for
+  TunedKernels k;
+  std::string common;        // the -D options of features.cl that are not tunables
+  int np = 1;                // slots of a window's sort (power of two >= N * N)
+  std::vector<int> has;      // per wavelength: has0, has90, npair (gabor.cl options)
   bool segments = false;  // segment-aware windows: labels from segment_graph on the host
   int pad = 0;
-  // Buffers for the current frame size.
-  int width = 0, height = 0, stride = 0;  // stride: width rounded up to kVec
+  // Buffers for the current frame size and tuning.
+  int width = 0, height = 0, stride = 0;  // stride: width rounded up to kStrideAlign
+  Tuning buffers_for;                       // the tuning the buffers were sized for (gabor_band)
+  int plane_rows = 0;                       // rows of one plane of d_rows (a band + 2 max radius)
   ocl::Buffer d_labels;  // segment labels (int32 per pixel); one int when segments are off
   ocl::Buffer d_bgr, d_grey, d_bins, d_hist_bins, d_hist_counts, d_hist_len, d_rows, d_mag, d_sums, d_tex;
 
-  Impl(const FeatureParams& p, const ocl::DeviceInfo& dev) : params(p), ctx(dev), bank(GaborSet::paper(p.gabor_set == 0 ? 1 : p.gabor_set)) {
+  Impl(const FeatureParams& p, std::shared_ptr<ocl::Context> c, const EngineTuning& req)
+      : params(p), ctx_owner(std::move(c)), ctx(*ctx_owner), bank(GaborSet::paper(p.gabor_set == 0 ? 1 : p.gabor_set)), request(req) {
     const int nn = p.window * p.window;
-    int np2 = 1;
-    while (np2 < nn) np2 <<= 1;
-    const std::string common = "-cl-mad-enable -D H_BINS=" + std::to_string(p.h_bins) +
-                               " -D S_BINS=" + std::to_string(p.s_bins) + " -D V_BINS=" +
-                               std::to_string(p.v_bins) + " -D ACHROMATIC=" + (p.achromatic ? "1" : "0") + " -D WIN=" + std::to_string(p.window) +
-                               " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np2) +
-                               " -D SEGMENTS=" + (p.segments != "none" ? "1" : "0");
+    while (np < nn) np <<= 1;
+    common = "-cl-mad-enable -D H_BINS=" + std::to_string(p.h_bins) +
+             " -D S_BINS=" + std::to_string(p.s_bins) + " -D V_BINS=" +
+             std::to_string(p.v_bins) + " -D ACHROMATIC=" + (p.achromatic ? "1" : "0") + " -D WIN=" + std::to_string(p.window) +
+             " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np) +
+             " -D SEGMENTS=" + (p.segments != "none" ? "1" : "0");
     segments = p.segments != "none";
-    prepare = ocl::Kernel(ctx.kernel("features.cl", common, "prepare"));
-    hist = ocl::Kernel(ctx.kernel("features.cl", common, "hist_windows"));
-    column_sums = ocl::Kernel(ctx.kernel("features.cl", common, "window_column_sums"));
-    texture = ocl::Kernel(ctx.kernel("features.cl", common, "window_texture"));
-    if (segments) texture_masked = ocl::Kernel(ctx.kernel("features.cl", common, "window_texture_masked"));
-    if (p.gabor_set == 0) return;
-    const GaborSet set = p.gabor();
+    if (p.gabor_set != 0) make_taps();
+    select(frame_size_class(720, 480));  // the design's frame; another size class re-selects at its first frame
+  }
+
+  void make_taps() {
+    const GaborSet set = params.gabor();
     const ThetaPlan plan(set.thetas);
     const int nl = static_cast<int>(set.lambdas.size());
     pad = bank.max_radius();
+    const int has0 = plan.zero >= 0, has90 = plan.ninety >= 0, npair = static_cast<int>(plan.pairs.size());
+    has = {has0, has90, npair};
     for (int l = 0; l < nl; ++l) {
       LambdaPass pass;
       pass.radius = set.radius(l);
       const int taps = 2 * pass.radius + 1;
-      const int has0 = plan.zero >= 0, has90 = plan.ninety >= 0, npair = static_cast<int>(plan.pairs.size());
-      const std::string opts = "-cl-mad-enable -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
-                               std::to_string(taps) + " -D NPAIR=" + std::to_string(npair) +
-                               " -D HAS0=" + std::to_string(has0) + " -D HAS90=" + std::to_string(has90) +
-                               " -D VEC=" + std::to_string(kVec);
-      pass.rows = ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_rows"));
-      pass.cols = ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_cols"));
       pass.planes = 2 * has0 + 2 * npair + has90;
       auto filt = [&](int theta_index) -> const GaborFilter& { return bank.filters()[theta_index * nl + l]; };
       std::vector<float> rt, ct;
@@ -134,6 +177,78 @@ struct OclEngine::Impl {
     }
   }
 
+  // Builds every kernel for tuning t (programs come from the context's cache when built before).
+  TunedKernels build(const Tuning& t) {
+    TunedKernels out;
+    out.tuning = t;
+    const std::string fopts = common + tuning_defines(t, "features.cl");
+    const auto& dev = ctx.device();
+    out.prepare = ocl::Kernel(ctx.kernel("features.cl", fopts, "prepare"));
+    out.hist = ocl::Kernel(ctx.kernel("features.cl", fopts, "hist_windows"));
+    out.column_sums = ocl::Kernel(ctx.kernel("features.cl", fopts, "window_column_sums"));
+    out.texture = ocl::Kernel(ctx.kernel("features.cl", fopts, "window_texture"));
+    if (segments) out.texture_masked = ocl::Kernel(ctx.kernel("features.cl", fopts, "window_texture_masked"));
+    const auto sizes = group_sizes(t);
+    check_group(out.prepare, dev, "prepare", sizes[0].second);
+    check_group(out.hist, dev, "hist_windows", sizes[1].second);
+    check_group(out.column_sums, dev, "window_column_sums", sizes[4].second);
+    check_group(out.texture, dev, "window_texture", sizes[5].second);
+    if (segments) check_group(out.texture_masked, dev, "window_texture_masked", sizes[5].second);
+    for (const auto& pass : passes) {
+      const std::string opts = "-cl-mad-enable -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
+                               std::to_string(2 * pass.radius + 1) + " -D NPAIR=" + std::to_string(has[2]) +
+                               " -D HAS0=" + std::to_string(has[0]) + " -D HAS90=" + std::to_string(has[1]) +
+                               tuning_defines(t, "gabor.cl");
+      out.gabor.emplace_back(ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_rows")), ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_cols")));
+      check_group(out.gabor.back().first, dev, "gabor_rows", sizes[2].second);
+      check_group(out.gabor.back().second, dev, "gabor_cols", sizes[3].second);
+    }
+    return out;
+  }
+
+  DeviceKey key_for(const std::string& cls) const {
+    const auto& d = ctx.device();
+    return DeviceKey{d.platform_name, d.device_name, d.driver, cls};
+  }
+
+  // Chooses and builds the tuning for frames of size class cls.
+  void select(const std::string& cls) {
+    TuningLookup found;
+    if (request.fixed) {
+      if (const std::string bad = request.fixed->problem(); !bad.empty()) throw util::Error("feature engine tuning: " + bad);
+      found.tuning = *request.fixed;
+      found.source = "fixed";
+    } else {
+      found = lookup_tuning(key_for(cls), request.file);
+      if (found.tuned())
+        if (const std::string bad = device_problem(found.tuning, ctx.device(), np); !bad.empty()) {
+          found.warning = "tuning from the " + found.source + " ignored, defaults used: " + bad;
+          found.tuning = Tuning{}, found.source = "default";
+        }
+    }
+    if (!k.hist.get() || found.tuning != k.tuning) {  // else built already (another size class, the same tuning)
+      try {
+        k = build(found.tuning);
+      } catch (const std::exception& e) {
+        if (request.fixed || !found.tuned()) throw;
+        std::string why = e.what();
+        why = why.substr(0, why.find('\n'));  // the first line: no compiler log in a one-line warning
+        found.warning = "tuning from the " + found.source + " did not build, defaults used: " + why;
+        found.tuning = Tuning{}, found.source = "default";
+        k = build(found.tuning);
+      }
+    }
+    const bool first = lookup.source == "default" && lookup.warning.empty() && size_class.empty();
+    const bool changed = first || found.source != lookup.source || found.tuning != lookup.tuning;
+    if (!request.fixed && changed) {  // at start, and when another size class changes the tuning
+      if (!found.warning.empty()) util::log().warn("feature engine: {}", found.warning);
+      util::log().info("feature engine on {}: {} for {} frames{}", ctx.device().device_name, found.tuned() ? "tuned" : "default",
+                       cls, found.tuned() ? " (" + found.source + ")" : "");
+    }
+    lookup = found;
+    size_class = cls;
+  }
+
   template <class T>
   ocl::Buffer upload(const std::vector<T>& v) {
     ocl::Buffer b(ctx, CL_MEM_READ_ONLY, v.size() * sizeof(T));
@@ -141,11 +256,15 @@ struct OclEngine::Impl {
     return b;
   }
 
+  int band_rows(int h) const { return k.tuning.gabor_band == 0 ? h : std::min(k.tuning.gabor_band, h); }
+
   void ensure_size(int w, int h) {
-    if (w == width && h == height) return;
+    if (!request.fixed && frame_size_class(w, h) != size_class) select(frame_size_class(w, h));
+    if (w == width && h == height && buffers_for == k.tuning) return;
     width = w;
     height = h;
-    stride = (w + kVec - 1) / kVec * kVec;
+    buffers_for = k.tuning;
+    stride = (w + kStrideAlign - 1) / kStrideAlign * kStrideAlign;
     const WindowGrid grid = WindowGrid::of(w, h, params);
     const size_t nn = static_cast<size_t>(params.window) * params.window;
     const size_t px = static_cast<size_t>(w) * h;
@@ -160,19 +279,24 @@ struct OclEngine::Impl {
     if (t > 0) {
       int max_planes = 0, max_r = 0;
       for (const auto& p : passes) max_planes = std::max(max_planes, p.planes), max_r = std::max(max_r, p.radius);
-      d_rows = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(max_planes) * stride * (h + 2 * max_r) * sizeof(float));
+      plane_rows = band_rows(h) + 2 * max_r;
+      d_rows = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(max_planes) * stride * plane_rows * sizeof(float));
       d_mag = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * stride * h * sizeof(float));
       d_sums = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * grid.rows * stride * sizeof(float));
       d_tex = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, static_cast<size_t>(grid.count()) * t * sizeof(float));
     }
   }
 
-  void run2d(const ocl::Kernel& k, size_t gx, size_t gy) {
-    const size_t global[2] = {gx, gy};
-    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 2, nullptr, global, nullptr, 0, nullptr, nullptr));
-  }
-  void run1d(const ocl::Kernel& k, size_t gx) {
-    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), k.get(), 1, nullptr, &gx, nullptr, 0, nullptr, nullptr));
+  // Enqueues k over global (rounded up to the work-group, which the kernels' bounds checks
+  // absorb); a local size of 0: the runtime chooses.
+  void run(const ocl::Kernel& kern, std::vector<size_t> global, std::vector<size_t> local) {
+    const bool fixed = local[0] > 0;
+    for (size_t d = 0; d < global.size(); ++d) {
+      if (!fixed) local[d] = 0;
+      global[d] = round_up(global[d], local[d]);
+    }
+    CL_CHECK(clEnqueueNDRangeKernel(ctx.queue(), kern.get(), static_cast<cl_uint>(global.size()), nullptr, global.data(),
+                                    fixed ? local.data() : nullptr, 0, nullptr, nullptr));
   }
 
   // Host staging of one frame's raw results.
@@ -211,30 +335,44 @@ struct OclEngine::Impl {
                                     st.labels.data, 0, nullptr, nullptr));
     }
     mark(&StageTimes::upload_ms);
-    prepare.arg(0, d_bgr).arg(1, w).arg(2, h).arg(3, pad).arg(4, pw).arg(5, d_grey).arg(6, d_bins);
-    run2d(prepare, static_cast<size_t>(pw), static_cast<size_t>(h));
+    const Tuning& tn = k.tuning;
+    k.prepare.arg(0, d_bgr).arg(1, w).arg(2, h).arg(3, pad).arg(4, pw).arg(5, d_grey).arg(6, d_bins);
+    run(k.prepare, {static_cast<size_t>(pw), static_cast<size_t>(h)}, {size_t(tn.prepare_wg_x), size_t(tn.prepare_wg_y)});
     mark(&StageTimes::prepare_ms);
-    hist.arg(0, d_bins).arg(1, w).arg(2, st.grid.cols).arg(3, nwin).arg(4, d_hist_bins).arg(5, d_hist_counts).arg(6, d_hist_len).arg(7, d_labels);
-    run1d(hist, static_cast<size_t>((nwin + 15) / 16));  // 16 windows a work-item
+    k.hist.arg(0, d_bins).arg(1, w).arg(2, st.grid.cols).arg(3, nwin).arg(4, d_hist_bins).arg(5, d_hist_counts).arg(6, d_hist_len).arg(7, d_labels);
+    if (tn.hist_mem == 1)  // a work-group a window
+      run(k.hist, {static_cast<size_t>(nwin) * tn.hist_local_wg}, {size_t(tn.hist_local_wg)});
+    else  // hist_lanes windows a work-item
+      run(k.hist, {static_cast<size_t>((nwin + tn.hist_lanes - 1) / tn.hist_lanes)}, {size_t(tn.hist_wg)});
     mark(&StageTimes::hist_ms);
     const int t = params.texture_dims();
     if (t > 0) {
-      for (auto& pass : passes) {
-        pass.rows.arg(0, d_grey).arg(1, stride).arg(2, h).arg(3, pad).arg(4, pw).arg(5, pass.row_taps).arg(6, d_rows);
-        run2d(pass.rows, static_cast<size_t>(stride / kVec), static_cast<size_t>(h + 2 * pass.radius));
-        pass.cols.arg(0, d_rows).arg(1, stride).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag);
-        run2d(pass.cols, static_cast<size_t>(stride / kVec), static_cast<size_t>(h));
+      const int band = band_rows(h);
+      for (size_t l = 0; l < passes.size(); ++l) {
+        const auto& pass = passes[l];
+        auto& [rows, cols] = k.gabor[l];
+        for (int y0 = 0; y0 < h; y0 += band) {  // a band's row pass, then its column pass
+          const int nout = std::min(band, h - y0);
+          rows.arg(0, d_grey).arg(1, stride).arg(2, h).arg(3, pad).arg(4, pw).arg(5, pass.row_taps).arg(6, d_rows)
+              .arg(7, y0).arg(8, nout + 2 * pass.radius).arg(9, plane_rows);
+          run(rows, {static_cast<size_t>(stride / tn.gabor_vec), static_cast<size_t>(nout + 2 * pass.radius)},
+              {size_t(tn.gabor_rows_wg_x), size_t(tn.gabor_rows_wg_y)});
+          cols.arg(0, d_rows).arg(1, stride).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag)
+              .arg(6, y0).arg(7, nout).arg(8, plane_rows);
+          run(cols, {static_cast<size_t>(stride / tn.gabor_vec), static_cast<size_t>(nout)},
+              {size_t(tn.gabor_cols_wg_x), size_t(tn.gabor_cols_wg_y)});
+        }
       }
       mark(&StageTimes::gabor_ms);
-      column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
-      const size_t global3[3] = {static_cast<size_t>(stride / 16), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)};
-      CL_CHECK(clEnqueueNDRangeKernel(q, column_sums.get(), 3, nullptr, global3, nullptr, 0, nullptr, nullptr));
-      texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
-      run1d(texture, static_cast<size_t>(nwin));
+      k.column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
+      run(k.column_sums, {static_cast<size_t>(stride / tn.colsum_vec), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)},
+          {size_t(tn.colsum_wg_x), 1, 1});
+      k.texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
+      run(k.texture, {static_cast<size_t>(nwin)}, {size_t(tn.texture_wg)});
       if (segments) {  // the windows that cross a segment's edge, over their kept pixels
-        texture_masked.arg(0, d_mag).arg(1, stride).arg(2, w).arg(3, h).arg(4, st.grid.cols).arg(5, nwin).arg(6, t)
+        k.texture_masked.arg(0, d_mag).arg(1, stride).arg(2, w).arg(3, h).arg(4, st.grid.cols).arg(5, nwin).arg(6, t)
             .arg(7, d_labels).arg(8, d_tex);
-        run1d(texture_masked, static_cast<size_t>(nwin));
+        run(k.texture_masked, {static_cast<size_t>(nwin)}, {size_t(tn.texture_wg)});
       }
       mark(&StageTimes::texture_ms);
     }
@@ -301,8 +439,10 @@ bool OclEngine::supports(const FeatureParams& p) {
   return ThetaPlan(set.thetas).ok && set.gamma == 1.0;
 }
 
-OclEngine::OclEngine(const FeatureParams& params, const ocl::DeviceInfo& device)
-    : impl_(std::make_unique<Impl>(params, device)) {}
+OclEngine::OclEngine(const FeatureParams& params, const ocl::DeviceInfo& device, const EngineTuning& tuning)
+    : impl_(std::make_unique<Impl>(params, std::make_shared<ocl::Context>(device), tuning)) {}
+OclEngine::OclEngine(const FeatureParams& params, std::shared_ptr<ocl::Context> ctx, const EngineTuning& tuning)
+    : impl_(std::make_unique<Impl>(params, std::move(ctx), tuning)) {}
 OclEngine::~OclEngine() = default;
 
 FrameFeatures OclEngine::extract(const cv::Mat& bgr8, StageTimes* times) {
@@ -325,6 +465,9 @@ std::vector<FrameFeatures> OclEngine::extract_batch(const std::vector<cv::Mat>& 
   if (!frames.empty()) out.push_back(impl_->collect(slot[(frames.size() - 1) % 2]));
   return out;
 }
+
+const TuningLookup& OclEngine::tuning() const { return impl_->lookup; }
+DeviceKey OclEngine::key(int width, int height) const { return impl_->key_for(frame_size_class(width, height)); }
 
 std::string OclEngine::device_name() const {
   const auto& d = impl_->ctx.device();

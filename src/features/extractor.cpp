@@ -12,7 +12,8 @@ namespace wmscene::features {
 class OclEngine {};  // built without OpenCL: never constructed
 #endif
 
-Extractor::Extractor(const FeatureParams& params, const DeviceSpec& device) : params_(params) {
+Extractor::Extractor(const FeatureParams& params, const DeviceSpec& device, [[maybe_unused]] const EngineTuning& tuning)
+    : params_(params) {
   params_.Check();
   if (device.kind == DeviceSpec::Kind::Scalar) return;
 #ifdef WMSCENE_HAVE_OPENCL
@@ -31,7 +32,7 @@ Extractor::Extractor(const FeatureParams& params, const DeviceSpec& device) : pa
       for (const auto& d : devs)
         if (d.type == "GPU") { chosen = &d; break; }
     }
-    engine_ = std::make_unique<OclEngine>(params_, *chosen);
+    engine_ = std::make_unique<OclEngine>(params_, *chosen, tuning);
   } catch (const std::exception& e) {
     if (must) throw;
     util::log().warn("OpenCL unavailable ({}); using the scalar path", e.what());
@@ -73,6 +74,13 @@ std::vector<FrameFeatures> Extractor::extract_batch(const std::vector<cv::Mat>& 
   std::vector<FrameFeatures> out;
   for (const auto& f : bgr) out.push_back(extract_scalar(f, params_));
   return out;
+}
+
+std::string Extractor::tuning_source() const {
+#ifdef WMSCENE_HAVE_OPENCL
+  if (engine_) return engine_->tuning().source;
+#endif
+  return "scalar";
 }
 
 std::string Extractor::device_name() const {

@@ -74,6 +74,12 @@ std::vector<DeviceInfo> list_devices() {
       clGetDeviceInfo(devs[d], CL_DEVICE_MAX_COMPUTE_UNITS, sizeof info.compute_units, &info.compute_units, nullptr);
       clGetDeviceInfo(devs[d], CL_DEVICE_GLOBAL_MEM_SIZE, sizeof info.global_mem, &info.global_mem, nullptr);
       clGetDeviceInfo(devs[d], CL_DEVICE_MAX_MEM_ALLOC_SIZE, sizeof info.max_alloc, &info.max_alloc, nullptr);
+      info.driver = device_str(devs[d], CL_DRIVER_VERSION);
+      clGetDeviceInfo(devs[d], CL_DEVICE_LOCAL_MEM_SIZE, sizeof info.local_mem, &info.local_mem, nullptr);
+      clGetDeviceInfo(devs[d], CL_DEVICE_MAX_WORK_GROUP_SIZE, sizeof info.max_work_group, &info.max_work_group, nullptr);
+      cl_bool unified = CL_TRUE;
+      clGetDeviceInfo(devs[d], CL_DEVICE_HOST_UNIFIED_MEMORY, sizeof unified, &unified, nullptr);
+      info.host_unified = unified == CL_TRUE;
       out.push_back(info);
     }
   }
@@ -95,7 +101,7 @@ std::string describe_devices() {
       last_platform = d.platform;
     }
     s << "  opencl:" << d.flat_index << "  " << d.type << "  " << d.device_name << "  (" << d.version
-      << ", " << d.compute_units << " compute units, " << (d.global_mem >> 20) << " MiB)\n";
+      << ", driver " << d.driver << ", " << d.compute_units << " compute units, " << (d.global_mem >> 20) << " MiB)\n";
   }
   return s.str();
 }

@@ -37,8 +37,12 @@ struct DeviceInfo {
   int platform = 0, device = 0;  // indices as listed
   int flat_index = 0;            // N of --device opencl:N (all devices of all platforms)
   std::string platform_name, device_name, version, type;
+  std::string driver;  // CL_DRIVER_VERSION (part of the key a tuning is stored under)
   cl_uint compute_units = 0;
   cl_ulong global_mem = 0, max_alloc = 0;
+  cl_ulong local_mem = 0;       // CL_DEVICE_LOCAL_MEM_SIZE
+  size_t max_work_group = 0;    // CL_DEVICE_MAX_WORK_GROUP_SIZE
+  bool host_unified = true;     // CL_DEVICE_HOST_UNIFIED_MEMORY (false: the device has its own memory)
   cl_platform_id platform_id = nullptr;
   cl_device_id device_id = nullptr;
 };

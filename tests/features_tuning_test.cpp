@@ -1,0 +1,300 @@
+// Per-device tuning of the OpenCL feature engine: the declared space, the tuning file (good,
+// for another device, malformed, hostile, missing), and every candidate of a sample of the
+// space against the scalar path (histograms identical, texture within 1e-5: the rule of
+// features_difference, the tuner's own check).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "features/extract.hpp"
+#include "features/tuning.hpp"
+#ifdef WMSCENE_HAVE_OPENCL
+#include "features/ocl_engine.hpp"
+#include "ocl/ocl.hpp"
+#endif
+#include "util/error.hpp"
+#include "util/rng.hpp"
+
+using namespace wmscene;
+using namespace wmscene::features;
+namespace fs = std::filesystem;
+
+namespace {
+
+cv::Mat random_frame(int w, int h, uint64_t seed) {
+  util::Rng rng(seed);
+  cv::Mat m(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) m.at<cv::Vec3b>(y, x)[c] = static_cast<uint8_t>(rng.below(256));
+  return m;
+}
+
+// Flat patches, stripes and noise: runs of equal bins (the run-length code) and texture.
+cv::Mat patch_frame(int w, int h, uint64_t seed) {
+  cv::Mat m = random_frame(w, h, seed);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if ((x / 23 + y / 17) % 2 == 0) m.at<cv::Vec3b>(y, x) = cv::Vec3b(40, static_cast<uint8_t>(100 + (x % 7) * 20), 200);
+  return m;
+}
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("wmscene_tuning_test_" + std::to_string(::getpid()) + "_" +
+                                        std::to_string(reinterpret_cast<uintptr_t>(this)));
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+  std::string write(const std::string& name, const std::string& text) const {
+    std::ofstream(path / name, std::ios::binary) << text;
+    return (path / name).string();
+  }
+};
+
+const DeviceKey kKey{"Some Platform", "Some Device", "1.0", "medium"};
+
+}  // namespace
+
+TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
+  EXPECT_EQ(Tuning{}.problem(), "");
+  std::set<std::string> names;
+  for (const auto& p : tunables()) {
+    EXPECT_TRUE(names.insert(p.name).second) << p.name;
+    EXPECT_TRUE(std::is_sorted(p.legal.begin(), p.legal.end())) << p.name;
+    EXPECT_TRUE(std::binary_search(p.legal.begin(), p.legal.end(), Tuning{}.*p.field)) << p.name << ": the default is not legal";
+  }
+  EXPECT_EQ(names.size(), 15u);
+  // Every tunable reaches exactly one kernel file as a -D.
+  for (const auto& p : tunables()) {
+    std::string up = p.name;
+    for (auto& c : up) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    const bool f = tuning_defines(Tuning{}, "features.cl").find(" -D " + up + "=") != std::string::npos;
+    const bool g = tuning_defines(Tuning{}, "gabor.cl").find(" -D " + up + "=") != std::string::npos;
+    EXPECT_NE(f, g) << p.name;
+  }
+}
+
+TEST(Tuning, IllegalValuesAndCombinationsAreNamed) {
+  Tuning t;
+  t.hist_lanes = 3;
+  EXPECT_NE(t.problem().find("hist_lanes = 3"), std::string::npos) << t.problem();
+  t = Tuning{};
+  t.prepare_wg_y = 4;  // a height without a width
+  EXPECT_NE(t.problem().find("prepare_wg_y"), std::string::npos) << t.problem();
+  t = Tuning{};
+  t.gabor_rows_wg_x = 64, t.gabor_rows_wg_y = 16;
+  EXPECT_NE(t.problem().find("> 256"), std::string::npos) << t.problem();
+}
+
+TEST(Tuning, SampleCoversEveryExtremeAndIsDeterministic) {
+  const auto a = tuning_sample(24, 7), b = tuning_sample(24, 7);
+  ASSERT_GE(a.size(), 20u);
+  EXPECT_EQ(a, b);
+  for (const auto& t : a) EXPECT_EQ(t.problem(), "") << t.str();
+  for (const auto& p : tunables())
+    for (int v : {p.legal.front(), p.legal.back()})
+      EXPECT_TRUE(std::any_of(a.begin(), a.end(), [&](const Tuning& t) { return t.*p.field == v; })) << p.name << " = " << v;
+  for (const char* g : {"prepare", "hist", "gabor", "gabor_wg", "texture"})
+    for (const auto& t : tuning_candidates(g, Tuning{})) EXPECT_EQ(t.problem(), "") << g << ": " << t.str();
+}
+
+TEST(Tuning, FileRoundTripAndLookup) {
+  TempDir dir;
+  const std::string path = (dir.path / "sub" / "tuning.json").string();
+  TuningEntry e;
+  e.key = kKey;
+  e.tuning.hist_mem = 1, e.tuning.gabor_vec = 8, e.tuning.gabor_band = 64;
+  store_tuning(path, e);
+  TuningEntry other = e;
+  other.key.device = "Another Device";
+  other.tuning = Tuning{};
+  other.tuning.texture_wg = 64;
+  store_tuning(path, other);
+  store_tuning(path, e);  // replaces, does not add
+  const auto entries = read_tuning_file(path);
+  ASSERT_EQ(entries.size(), 2u);
+  const TuningLookup found = lookup_tuning(kKey, path);
+  EXPECT_TRUE(found.tuned());
+  EXPECT_EQ(found.tuning, e.tuning);
+  EXPECT_EQ(found.warning, "");
+  // Another driver, another size class, another device: not this entry.
+  DeviceKey driver = kKey, size = kKey, device = kKey;
+  driver.driver = "2.0", size.size_class = "large", device.device = "Another Device Still";
+  for (const DeviceKey& k : {driver, size, device}) {
+    const TuningLookup l = lookup_tuning(k, path);
+    EXPECT_FALSE(l.tuned()) << k.str();
+    EXPECT_EQ(l.tuning, Tuning{});
+    EXPECT_EQ(l.warning, "");
+  }
+  // Missing file: defaults, no warning.
+  const TuningLookup missing = lookup_tuning(kKey, (dir.path / "none.json").string());
+  EXPECT_FALSE(missing.tuned());
+  EXPECT_EQ(missing.warning, "");
+}
+
+TEST(Tuning, MalformedAndHostileFilesGiveDefaultsAndOneWarning) {
+  TempDir dir;
+  const std::string good_entry =
+      R"({"platform":"Some Platform","device":"Some Device","driver":"1.0","size_class":"medium","tuning":%T%})";
+  auto file = [&](const std::string& tuning) {
+    std::string e = good_entry;
+    e.replace(e.find("%T%"), 3, tuning);
+    return R"({"format":"wmscene-tuning","format_version":1,"entries":[)" + e + "]}";
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"not JSON", "this is not json {"},
+      {"empty", ""},
+      {"binary", std::string("\x00\xff\xfe\x01", 4)},
+      {"wrong format", R"({"format":"other","format_version":1,"entries":[]})"},
+      {"wrong version", R"({"format":"wmscene-tuning","format_version":99,"entries":[]})"},
+      {"entries not an array", R"({"format":"wmscene-tuning","format_version":1,"entries":{}})"},
+      {"out of range", file(R"({"hist_lanes":3})")},
+      {"huge value", file(R"({"gabor_vec":1e300})")},
+      {"negative", file(R"({"prepare_wg_x":-8})")},
+      {"string value", file(R"({"gabor_vec":"16"})")},
+      {"illegal combination", file(R"({"gabor_cols_wg_x":64,"gabor_cols_wg_y":16})")},
+      {"height without width", file(R"({"prepare_wg_y":8})")},
+      {"unknown tunable", file(R"({"gabor_vec":16,"unroll":4})")},
+      {"deep nesting", std::string(100000, '[') + std::string(100000, ']')},
+      {"too large", std::string(2 << 20, ' ')},
+  };
+  for (const auto& [what, text] : cases) {
+    const std::string path = dir.write("bad.json", text);
+    const TuningLookup l = lookup_tuning(kKey, path);
+    EXPECT_FALSE(l.tuned()) << what;
+    EXPECT_EQ(l.tuning, Tuning{}) << what;
+    EXPECT_NE(l.warning.find("defaults used"), std::string::npos) << what << ": " << l.warning;
+    EXPECT_NE(l.warning.find(path), std::string::npos) << what << ": the warning names the file: " << l.warning;
+    EXPECT_EQ(l.warning.find('\n'), std::string::npos) << what << ": one line";
+    EXPECT_THROW(read_tuning_file(path), util::InputError) << what;
+  }
+  // A folder where the file should be.
+  fs::create_directories(dir.path / "folder.json");
+  EXPECT_NE(lookup_tuning(kKey, (dir.path / "folder.json").string()).warning, "");
+  // The good file parses (the cases above differ from it only where they say).
+  EXPECT_TRUE(lookup_tuning(kKey, dir.write("good.json", file(R"({"hist_lanes":4})"))).tuned());
+}
+
+TEST(Tuning, CachePathFollowsXdg) {
+  const char* old_xdg = std::getenv("XDG_CACHE_HOME");
+  const std::string saved = old_xdg ? old_xdg : "";
+  ::setenv("XDG_CACHE_HOME", "/some/cache", 1);
+  EXPECT_EQ(default_tuning_path(), "/some/cache/wmscene/feature-tuning.json");
+  ::setenv("XDG_CACHE_HOME", "relative", 1);  // not absolute: ignored (XDG base directory rule)
+  EXPECT_NE(default_tuning_path().find("/.cache/wmscene/feature-tuning.json"), std::string::npos);
+  if (old_xdg) ::setenv("XDG_CACHE_HOME", saved.c_str(), 1);
+  else ::unsetenv("XDG_CACHE_HOME");
+}
+
+#ifdef WMSCENE_HAVE_OPENCL
+namespace {
+
+bool have_opencl() { return !ocl::list_devices().empty(); }
+
+const ocl::DeviceInfo& first_device() {
+  static const auto devs = ocl::list_devices();
+  for (const auto& d : devs)
+    if (d.type == "GPU") return d;
+  return devs.front();
+}
+
+EngineTuning fixed(const Tuning& t) {
+  EngineTuning e;
+  e.fixed = t;
+  return e;
+}
+
+}  // namespace
+
+// Every candidate of a deterministic sample (each parameter's extremes, then seeded random
+// combinations) on frames whose widths are no multiple of any vector width or band, with
+// and without segment-aware windows: exactly the scalar path's histograms, texture within 1e-5.
+TEST(TuningOpenCL, EverySampledCandidateGivesTheScalarResult) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  const auto sample = tuning_sample(24, 20261217);
+  ASSERT_GE(sample.size(), 20u);
+  auto ctx = std::make_shared<ocl::Context>(first_device());
+  const cv::Mat frame = patch_frame(97, 83, 3);
+  FeatureParams plain, seg;
+  seg.segments = "graph";
+  const FeatureSet ref_plain = extract_scalar(frame, plain).set, ref_seg = extract_scalar(frame, seg).set;
+  for (size_t i = 0; i < sample.size(); ++i) {
+    OclEngine engine(plain, ctx, fixed(sample[i]));
+    EXPECT_EQ(features_difference(engine.extract(frame, nullptr).set, ref_plain), "") << sample[i].str();
+    if (i % 3 == 0 || sample[i].hist_mem == 1) {  // segments: the masked kernels and the local sort's kept prefix
+      OclEngine masked(seg, ctx, fixed(sample[i]));
+      EXPECT_EQ(features_difference(masked.extract(frame, nullptr).set, ref_seg), "") << "segments: " << sample[i].str();
+    }
+  }
+}
+
+// The local-memory histograms for every group size, on window sizes whose sort slots (NP)
+// are smaller than, equal to and larger than the group.
+TEST(TuningOpenCL, LocalMemoryHistogramsEqualTheScalarPath) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  auto ctx = std::make_shared<ocl::Context>(first_device());
+  const cv::Mat frame = patch_frame(90, 70, 5);
+  for (int n : {5, 15, 16, 32}) {
+    FeatureParams p;
+    p.window = n, p.shift = std::max(1, n / 2), p.gabor_set = 0;  // colour only: the histogram kernel
+    const FeatureSet ref = extract_scalar(frame, p).set;
+    for (int wg : {16, 256}) {
+      Tuning t;
+      t.hist_mem = 1, t.hist_local_wg = wg;
+      OclEngine engine(p, ctx, fixed(t));
+      EXPECT_EQ(features_difference(engine.extract(frame, nullptr).set, ref), "") << "N=" << n << " wg " << wg;
+    }
+  }
+}
+
+TEST(TuningOpenCL, EngineLoadsItsEntryAndFallsBackWithAWarning) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  TempDir dir;
+  const auto& dev = first_device();
+  FeatureParams p;
+  p.gabor_set = 0;  // quick to build: the lookup is what is tested
+  const std::string path = (dir.path / "tuning.json").string();
+  EngineTuning from_file;
+  from_file.file = path;
+  {  // missing file: defaults, no warning
+    OclEngine e(p, dev, from_file);
+    EXPECT_EQ(e.tuning().source, "default");
+    EXPECT_EQ(e.tuning().warning, "");
+  }
+  TuningEntry entry;
+  entry.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, "medium"};
+  entry.tuning.hist_lanes = 8;
+  TuningEntry elsewhere = entry;
+  elsewhere.key.device = "a device that is not this one";
+  elsewhere.tuning.hist_lanes = 4;
+  write_tuning_file(path, {elsewhere});
+  {  // another device's entry only: defaults
+    OclEngine e(p, dev, from_file);
+    EXPECT_EQ(e.tuning().source, "default");
+    EXPECT_EQ(e.tuning().tuning, Tuning{});
+  }
+  write_tuning_file(path, {elsewhere, entry});
+  {  // this device's entry
+    OclEngine e(p, dev, from_file);
+    EXPECT_EQ(e.tuning().source, "file " + path);
+    EXPECT_EQ(e.tuning().tuning, entry.tuning);
+    const cv::Mat frame = patch_frame(400, 300, 9);  // medium
+    EXPECT_EQ(features_difference(e.extract(frame, nullptr).set, extract_scalar(frame, p).set), "");
+  }
+  dir.write("tuning.json", "{\"format\":\"wmscene-tuning\",\"format_version\":1,\"entries\":[{\"platform\":");
+  {  // malformed: defaults and the warning
+    OclEngine e(p, dev, from_file);
+    EXPECT_EQ(e.tuning().source, "default");
+    EXPECT_NE(e.tuning().warning.find("defaults used"), std::string::npos) << e.tuning().warning;
+  }
+  {  // the Extractor reports the same
+    Extractor ex(p, DeviceSpec::parse("opencl"), from_file);
+    EXPECT_EQ(ex.tuning_source(), "default");
+  }
+}
+#endif
