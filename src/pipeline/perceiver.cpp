@@ -47,11 +47,17 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   const size_t n = f.set.rows();
   p.labels.labels.assign(n, 0);
   p.nearest.assign(n, -1);
-  const int threads = static_cast<int>(std::min<size_t>(static_cast<size_t>(options_.threads), std::max<size_t>(1, n / 256)));
+  // Segment pooling: the windows of a segment share one row, so one search per segment.
+  const bool pooled = f.params.segments != "none" && f.params.segment.pool == "segment";
+  features::RowGroups groups;
+  if (pooled) groups = features::group_equal_rows(f.set);
+  const size_t queries = pooled ? groups.first.size() : n;
+  const int threads = static_cast<int>(std::min<size_t>(static_cast<size_t>(options_.threads), std::max<size_t>(1, queries / 256)));
   std::vector<uint64_t> dist(static_cast<size_t>(threads), 0);
   const double gate = model_.assignment.gate_distance;
   auto work = [&](int t) {
-    for (size_t r = static_cast<size_t>(t); r < n; r += static_cast<size_t>(threads)) {
+    for (size_t q = static_cast<size_t>(t); q < queries; q += static_cast<size_t>(threads)) {
+      const size_t r = pooled ? groups.first[q] : q;
       const index::Neighbour nb = tree_.search(f.set, r, model_.tree_options.checks, gate);
       p.labels.labels[r] = nb.distance <= gate ? nb.label : 0;
       p.nearest[r] = nb.index;
@@ -63,6 +69,12 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   work(0);
   for (auto& th : pool) th.join();
   for (auto d : dist) p.distance_computations += d;
+  if (pooled)
+    for (size_t r = 0; r < n; ++r) {
+      const size_t first = groups.first[groups.of[r]];
+      p.labels.labels[r] = p.labels.labels[first];
+      p.nearest[r] = p.nearest[first];
+    }
   p.labels_ms = clock.ms();
   clock.restart();
   if (all_offered_) {
