@@ -519,3 +519,45 @@ TEST_F(IoTest, VideoFramesLargerThanTheLimitAreRefused) {
 }
 
 }  // namespace
+
+// --camera-timeout: a live source that stops delivering ends after the timeout, sleeping between
+// tries; one that delivers late within it goes on.
+TEST(CameraTimeout, AStalledSourceEndsAfterTheTimeoutWithoutSpinning) {
+  int calls = 0, tries = 0;
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_FALSE(io::read_with_timeout([&] { ++calls; return false; }, 0.3, 10, &tries));
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_GE(took, 0.3);
+  EXPECT_LT(took, 2.0);
+  EXPECT_EQ(tries, calls);
+  EXPECT_GE(calls, 2);
+  EXPECT_LE(calls, 40) << "about one try per 10 ms, not a busy loop";
+}
+
+TEST(CameraTimeout, AFrameThatComesLateWithinTheTimeoutIsRead) {
+  const auto start = std::chrono::steady_clock::now();
+  int tries = 0;
+  auto late = [&] { return std::chrono::steady_clock::now() - start > std::chrono::milliseconds(150); };
+  EXPECT_TRUE(io::read_with_timeout(late, 5.0, 10, &tries));
+  EXPECT_GE(tries, 2);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 2.0);
+  tries = 0;
+  EXPECT_TRUE(io::read_with_timeout([] { return true; }, 0.0, 10, &tries)) << "one try even with no time";
+  EXPECT_EQ(tries, 1);
+  EXPECT_FALSE(io::read_with_timeout([] { return false; }, 0.0, 10, &tries));
+  EXPECT_EQ(tries, 1);
+}
+
+TEST(CameraTimeout, ACameraThatCannotBeOpenedOrIsMisnamedIsRefusedByName) {
+  auto message = [](const std::string& spec) {
+    try {
+      io::open_source(spec);
+    } catch (const util::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(message("camera:999").find("camera:999"), std::string::npos);
+  EXPECT_NE(message("camera:x").find("is not camera:N"), std::string::npos);
+  EXPECT_NE(message("camera:").find("is not camera:N"), std::string::npos);
+}

@@ -74,22 +74,20 @@ class VideoSource : public FrameSource {
     if (!live_) count_ = static_cast<long long>(cap_.get(cv::CAP_PROP_FRAME_COUNT));
   }
   bool next(Frame& f) override {
-    util::Stopwatch waited;
-    for (;;) {
-      if (cap_.read(f.image) && !f.image.empty()) {
-        if (static_cast<long long>(f.image.cols) * f.image.rows > max_pixels_)  // a stream that grew
-          throw util::InputError(spec_ + "#" + std::to_string(index_) + ": frame of " + std::to_string(f.image.cols) + "x" +
-                                 std::to_string(f.image.rows) + " is larger than the limit of " + std::to_string(max_pixels_) +
-                                 " pixels");
-        f.source = spec_ + "#" + std::to_string(index_);
-        f.index = index_++;
-        return true;
-      }
-      // A file that ends (or ends early) is the end of the stream; a camera that stops
-      // delivering is given timeout_s before the stream ends. Never spins.
-      if (!live_ || waited.seconds() >= timeout_s_) return false;
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    // A file that ends (or ends early) is the end of the stream; a camera that stops
+    // delivering is given timeout_s before the stream ends.
+    auto read = [&] { return cap_.read(f.image) && !f.image.empty(); };
+    if (!(live_ ? read_with_timeout(read, timeout_s_) : read())) {
+      if (live_) util::log().warn("{}: no frame for {} s (--camera-timeout); ending the stream", spec_, timeout_s_);
+      return false;
     }
+    if (static_cast<long long>(f.image.cols) * f.image.rows > max_pixels_)  // a stream that grew
+      throw util::InputError(spec_ + "#" + std::to_string(index_) + ": frame of " + std::to_string(f.image.cols) + "x" +
+                             std::to_string(f.image.rows) + " is larger than the limit of " + std::to_string(max_pixels_) +
+                             " pixels");
+    f.source = spec_ + "#" + std::to_string(index_);
+    f.index = index_++;
+    return true;
   }
   long long size_hint() const override { return count_ > 0 ? count_ : -1; }
 
@@ -104,6 +102,22 @@ class VideoSource : public FrameSource {
 };
 
 }  // namespace
+
+bool read_with_timeout(const std::function<bool()>& read, double timeout_s, int poll_ms, int* tries) {
+  util::Stopwatch waited;
+  int n = 0;
+  for (;;) {
+    ++n;
+    if (read()) break;
+    if (waited.seconds() >= timeout_s) {
+      if (tries) *tries = n;
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(std::max(1, poll_ms)));
+  }
+  if (tries) *tries = n;
+  return true;
+}
 
 std::unique_ptr<FrameSource> open_source(const std::string& spec, const SourceOptions& opts) {
   std::error_code ec;

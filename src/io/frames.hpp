@@ -1,6 +1,7 @@
 // Frame sources: an image folder (sorted by name), a manifest CSV (its `file` column), a video
 // file or camera:N, all through OpenCV. Bad images are skipped (reported) or stop the run.
 #pragma once
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -41,6 +42,12 @@ struct SourceOptions {
   // the run with an InputError naming the stream and frame.
   long long max_frame_pixels = kMaxImagePixels;
 };
+
+// How a live source waits for its next frame: read() is called until it returns true, sleeping
+// poll_ms between tries (never spinning), and given up when timeout_s has passed since the first
+// try (at least one try is always made). Returns whether a frame came; *tries (optional) gets
+// the number of calls. The camera's --camera-timeout.
+bool read_with_timeout(const std::function<bool()>& read, double timeout_s, int poll_ms = 10, int* tries = nullptr);
 
 // DIR, MANIFEST.csv, VIDEO (any other file), or camera:N. InputError naming the input when it
 // cannot be opened (missing folder, empty folder, unreadable video, no camera). A named pipe or
