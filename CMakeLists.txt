@@ -34,26 +34,38 @@ if(WMSCENE_BUILD_PYTHON)
 endif()
 
 # ---- the library: one static library per module (src/<module>/), wmscene = all of them ----
-# Module dependencies (a module may use the modules listed after it).
+# Module dependencies: the modules each one includes (a module may use the modules listed
+# after it; what they use comes with them).
 set(WMSCENE_MODULE_DEPS
   "util:"
   "ocl:util"
   "features:ocl,util"
-  "io:features,util"
+  "io:util"
   "index:features,util"
   "percepts:features,index,util"
   "scene:util"
   "wm:util"
   "baselines:wm,util"
-  "sim:util"
-  "model:features,percepts,index,wm,baselines,util"
-  "pipeline:model,io,scene,features,index,wm,baselines,percepts,ocl,util"
-  "eval:pipeline,model,io,scene,features,index,wm,baselines,percepts,util")
+  "sim:features,util"
+  "model:features,index,wm,baselines,util"
+  "pipeline:model,io,scene,features,index,wm,baselines,percepts,util"
+  "eval:pipeline,model,io,util")
+# Test and benchmark support, built as wmscene_sim and not part of wmscene: the hallway
+# simulator (src/sim/), synthetic window features (percepts/synthetic.hpp) and coarsened
+# colour histograms (features/coarsen.hpp; the last two keep their modules' folders and
+# namespaces). A tool, benchmark or test that includes one of their headers links wmscene_sim.
+set(WMSCENE_SUPPORT_SOURCES
+  ${CMAKE_SOURCE_DIR}/src/percepts/synthetic.cpp ${CMAKE_SOURCE_DIR}/src/features/coarsen.cpp)
+set(WMSCENE_SUPPORT_INCLUDES "#include \"(sim/|percepts/synthetic\\.hpp|features/coarsen\\.hpp)")
 add_library(wmscene INTERFACE)
 foreach(entry ${WMSCENE_MODULE_DEPS})
   string(REPLACE ":" ";" parts "${entry}")
   list(GET parts 0 mod)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/${mod}/*.cpp)
+  list(REMOVE_ITEM srcs ${WMSCENE_SUPPORT_SOURCES})
+  if(mod STREQUAL "sim")
+    list(APPEND srcs ${WMSCENE_SUPPORT_SOURCES})
+  endif()
   if(NOT WMSCENE_OPENCL)
     list(FILTER srcs EXCLUDE REGEX ".*/src/ocl/.*")
     list(FILTER srcs EXCLUDE REGEX ".*_ocl\\.cpp$")
@@ -76,8 +88,20 @@ foreach(entry ${WMSCENE_MODULE_DEPS})
       endif()
     endforeach()
   endif()
-  target_link_libraries(wmscene INTERFACE wmscene_${mod})
+  if(NOT mod STREQUAL "sim")
+    target_link_libraries(wmscene INTERFACE wmscene_${mod})
+  endif()
 endforeach()
+# Links wmscene_sim into target when one of sources includes a support header.
+function(wmscene_link_support target)
+  foreach(src ${ARGN})
+    file(STRINGS ${src} uses REGEX "${WMSCENE_SUPPORT_INCLUDES}")
+    if(uses)
+      target_link_libraries(${target} PRIVATE wmscene_sim)
+      return()
+    endif()
+  endforeach()
+endfunction()
 if(TARGET wmscene_index)
   target_link_libraries(wmscene_index PUBLIC flann_cpp)
 endif()
@@ -91,6 +115,7 @@ endif()
 function(wmscene_executable name source)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE wmscene CLI11::CLI11)
+  wmscene_link_support(${name} ${source})
 endfunction()
 wmscene_executable(build-model builder/build_model.cpp)
 wmscene_executable(runtime runtime/runtime.cpp)
@@ -140,6 +165,7 @@ if(WMSCENE_TESTS)
     else()
       target_link_libraries(${base} PRIVATE wmscene)
     endif()
+    wmscene_link_support(${base} ${src})
     target_link_libraries(${base} PRIVATE GTest::gtest GTest::gtest_main)
     target_compile_definitions(${base} PRIVATE
       WMSCENE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" WMSCENE_BINARY_DIR="${CMAKE_BINARY_DIR}")

@@ -7,6 +7,7 @@
 //    around, at an S/V edge the missing neighbour's share stays in b. window_pixels is scaled by
 //    4 per soft axis, so histogram values still sum to 1 per window.
 // Merge is applied first, then soft. Texture is copied unchanged.
+// Experiment support: built into wmscene_sim, not the core library (CMakeLists.txt).
 #pragma once
 #include <string>
 

@@ -1,5 +1,6 @@
 // Synthetic window features for tests and benchmarks: clusters of similar colour and texture
 // plus scattered noise, with the sparsity of real windows (N*N pixels binned by DESIGN.md).
+// Test and benchmark support: built into wmscene_sim, not the core library (CMakeLists.txt).
 #pragma once
 #include <cstdint>
 #include <vector>
