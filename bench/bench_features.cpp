@@ -13,6 +13,9 @@
 #include "features/cli_options.hpp"
 #include "features/extract.hpp"
 #include "features/gabor.hpp"
+#ifdef WMSCENE_HAVE_OPENCL
+#include "features/tuner.hpp"
+#endif
 #include "util/error.hpp"
 #include "util/rng.hpp"
 #include "util/timer.hpp"
@@ -68,14 +71,23 @@ int main(int argc, char** argv) {
   return util::run_main("bench-features", [&] {
     CLI::App app{"Feature extraction benchmark: scalar vs OpenCL vs OpenCV filter2D"};
     int frames = 10, scalar_frames = 2, cv_frames = 3;
-    std::string size = "720x480", device = "opencl";
-    bool json = false;
+    std::string size = "720x480", device = "opencl", tune_file = features::default_tuning_path();
+    bool json = false, tune = false;
+    double tune_budget = 150;
+    int start_cost = 0;
     app.add_option("--frames", frames, "frames for the OpenCL path")->check(CLI::Range(1, 100000));
     app.add_option("--scalar-frames", scalar_frames, "frames for the (slow) scalar path")->check(CLI::Range(0, 1000));
     app.add_option("--opencv-frames", cv_frames, "frames for OpenCV filter2D")->check(CLI::Range(0, 1000));
     app.add_option("--size", size, "frame size WxH");
     app.add_option("--device", device, "OpenCL device: opencl or opencl:N");
     app.add_flag("--json", json, "print one JSON object instead of the table");
+    app.add_flag("--tune", tune,
+                 "tune the OpenCL engine for this device and frame size (every candidate checked against the scalar "
+                 "path first) and store the best in the user's tuning file ($XDG_CACHE_HOME/wmscene/feature-tuning.json)");
+    app.add_option("--tune-budget", tune_budget, "--tune: wall-clock budget in seconds")->check(CLI::Range(1.0, 3600.0));
+    app.add_option("--tune-file", tune_file, "--tune: the tuning file to write; without --tune: the one to read");
+    app.add_option("--start-cost", start_cost, "also time R engine starts (construction + first 160x120 frame) with the "
+                   "tuning file's entry and with the defaults")->check(CLI::Range(0, 100));
     features::FeatureParams params;
     features::add_segment_options(app, params);  // segment-aware windows: the segmentation counts in the upload stage
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-features", rc)) return rc;
@@ -83,6 +95,33 @@ int main(int argc, char** argv) {
     if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 15 || h < 15 || w > 8192 || h > 8192)
       throw util::InputError("--size: '" + size + "' is not WxH with 15..8192");
     params.Check();
+    const features::DeviceSpec spec = features::DeviceSpec::parse(device);
+    if (tune) {
+#ifdef WMSCENE_HAVE_OPENCL
+      features::TuneOptions opt;
+      opt.params = params;
+      opt.device_index = spec.index;
+      opt.budget_s = tune_budget;
+      opt.file = tune_file;
+      const auto r = features::tune_engine(opt, make_frame(w, h, 100));
+      nlohmann::json j = {{"device", r.key.str()}, {"tuning", r.best.str()}, {"default_ms", r.default_ms}, {"tuned_ms", r.tuned_ms},
+                          {"candidates", r.tried}, {"rejected", r.rejected}, {"budget_exhausted", r.budget_exhausted},
+                          {"seconds", r.seconds}, {"file", tune_file}, {"search", r.log}};
+      if (json) {
+        std::cout << j.dump() << "\n";
+      } else {
+        for (const auto& line : r.log) std::printf("  %s\n", line.c_str());
+        std::printf("bench-features --tune: %s\n  best %s\n  %.1f ms a frame tuned, %.1f ms with the defaults; %d candidates (%d rejected) in %.0f s%s\n",
+                    r.key.str().c_str(), r.best.str().c_str(), r.tuned_ms, r.default_ms, r.tried, r.rejected, r.seconds,
+                    r.budget_exhausted ? " (budget spent)" : "");
+      }
+      return 0;
+#else
+      throw util::InputError("--tune: this build has no OpenCL");
+#endif
+    }
+    features::EngineTuning engine_tuning;
+    engine_tuning.file = tune_file;
     std::vector<cv::Mat> input;
     for (int i = 0; i < std::max({frames, scalar_frames, cv_frames}); ++i) input.push_back(make_frame(w, h, 100 + i));
 
@@ -112,7 +151,19 @@ int main(int argc, char** argv) {
       cvt.push_back(c.ms());
     }
     // OpenCL path: warm-up (program build), per-stage times, then batch throughput.
-    features::Extractor ex(params, features::DeviceSpec::parse(device));
+    // Engine starts: construction (programs built, tuning looked up) + one small frame.
+    std::vector<double> start_tuned, start_default;
+    for (int i = 0; i < start_cost; ++i) {
+      features::EngineTuning plain;
+      plain.fixed = features::Tuning{};
+      for (int which = 0; which < 2; ++which) {
+        util::Stopwatch c;
+        features::Extractor e(params, spec, which == 0 ? engine_tuning : plain);
+        e.extract(make_frame(160, 120, 1));
+        (which == 0 ? start_tuned : start_default).push_back(c.ms());
+      }
+    }
+    features::Extractor ex(params, spec, engine_tuning);
     ex.extract(input[0]);
     std::vector<double> total, up, prep, hist, gabor, tex, down;
     const double cpu0 = cpu_ms();
@@ -136,7 +187,7 @@ int main(int argc, char** argv) {
     const double scalar_ms = util::median(scalar), cv_ms = util::median(cvt);
 
     nlohmann::json j = {
-        {"size", size}, {"device", ex.device_name()}, {"frames", frames},
+        {"size", size}, {"device", ex.device_name()}, {"tuning", ex.tuning_source()}, {"frames", frames},
         {"scalar_ms", scalar_ms}, {"opencl_ms", opencl_ms}, {"opencl_single_frame_ms", util::median(total)},
         {"opencl_batch_ms_per_frame", batch_ms}, {"opencv_filter2d_ms", cv_ms},
         {"speedup_vs_scalar", scalar_frames ? scalar_ms / opencl_ms : 0.0},
@@ -144,11 +195,17 @@ int main(int argc, char** argv) {
         {"gabor_gflop_per_frame", opencl_gabor_flops(params.gabor(), w, h) / 1e9},
         {"stages_ms", {{"upload", util::median(up)}, {"prepare", util::median(prep)}, {"histograms", util::median(hist)},
                        {"gabor", util::median(gabor)}, {"window_texture", util::median(tex)}, {"download", util::median(down)}}}};
+    if (start_cost > 0)
+      j["start_ms"] = {{"tuned", util::median(start_tuned)}, {"default", util::median(start_default)}, {"runs", start_cost}};
     if (json) {
       std::cout << j.dump() << "\n";
       return 0;
     }
-    std::printf("bench-features: %s frames, %s, Gabor set I, N=15 M=10, device %s\n", size.c_str(), "synthetic textured", ex.device_name().c_str());
+    std::printf("bench-features: %s frames, %s, Gabor set I, N=15 M=10, device %s, tuning %s\n", size.c_str(), "synthetic textured",
+                ex.device_name().c_str(), ex.tuning_source().c_str());
+    if (start_cost > 0)
+      std::printf("engine start (median of %d): %.1f ms with the tuning lookup, %.1f ms with the defaults\n", start_cost,
+                  util::median(start_tuned), util::median(start_default));
     std::printf("%-44s %10s\n", "path (median ms per frame)", "ms");
     std::printf("%-44s %10.1f   (%d frames)\n", "scalar path (full features, 1 thread)", scalar_ms, scalar_frames);
     std::printf("%-44s %10.1f   (%d frames)\n", "OpenCV filter2D, 80 masks only", cv_ms, cv_frames);

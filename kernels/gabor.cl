@@ -10,9 +10,10 @@
 
 // Tunables (-D, legal values in src/features/tuning.cpp): GABOR_VEC (4, 8, 16 pixels a
 // work-item), GABOR_ROWS_WG_X/Y and GABOR_COLS_WG_X/Y (work-group shapes; 0: the runtime
-// chooses), GABOR_BAND (rows of a band; the host runs each band's row pass, then its column pass).
+// chooses). The host runs the frame in bands of rows (tunable gabor_band): a band's row pass,
+// then its column pass; row0 / nrows / plane_rows below.
 #if !defined(GABOR_VEC) || !defined(GABOR_ROWS_WG_X) || !defined(GABOR_ROWS_WG_Y) || !defined(GABOR_COLS_WG_X) || \
-    !defined(GABOR_COLS_WG_Y) || !defined(GABOR_BAND)
+    !defined(GABOR_COLS_WG_Y)
 #error "a tunable is missing from the build options (src/features/tuning.hpp)"
 #endif
 #define VEC GABOR_VEC

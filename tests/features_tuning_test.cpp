@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <sstream>
 
 #include "features/extract.hpp"
 #include "features/tuning.hpp"
@@ -69,13 +70,20 @@ TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
     EXPECT_TRUE(std::binary_search(p.legal.begin(), p.legal.end(), Tuning{}.*p.field)) << p.name << ": the default is not legal";
   }
   EXPECT_EQ(names.size(), 15u);
-  // Every tunable reaches exactly one kernel file as a -D.
+  // Every tunable of a kernel reaches it as a -D with its value; the host-only one (the bands)
+  // reaches none.
+  Tuning t;
+  for (const auto& p : tunables()) t.*p.field = p.legal.back();
+  t.prepare_wg_y = 1, t.gabor_rows_wg_y = t.gabor_cols_wg_y = 1;  // legal shapes
   for (const auto& p : tunables()) {
     std::string up = p.name;
     for (auto& c : up) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    const bool f = tuning_defines(Tuning{}, "features.cl").find(" -D " + up + "=") != std::string::npos;
-    const bool g = tuning_defines(Tuning{}, "gabor.cl").find(" -D " + up + "=") != std::string::npos;
-    EXPECT_NE(f, g) << p.name;
+    std::istringstream kernels(p.kernel);
+    int n = 0;
+    for (std::string k; kernels >> k; ++n)
+      EXPECT_NE((tuning_defines(t, k) + " ").find(" -D " + up + "=" + std::to_string(t.*p.field) + " "), std::string::npos)
+          << p.name << " in " << k << ": " << tuning_defines(t, k);
+    if (n == 0) EXPECT_EQ(tuning_defines(t, "gabor_rows").find(up), std::string::npos) << p.name;
   }
 }
 
@@ -99,8 +107,11 @@ TEST(Tuning, SampleCoversEveryExtremeAndIsDeterministic) {
   for (const auto& p : tunables())
     for (int v : {p.legal.front(), p.legal.back()})
       EXPECT_TRUE(std::any_of(a.begin(), a.end(), [&](const Tuning& t) { return t.*p.field == v; })) << p.name << " = " << v;
-  for (const char* g : {"prepare", "hist", "gabor", "gabor_wg", "texture"})
-    for (const auto& t : tuning_candidates(g, Tuning{})) EXPECT_EQ(t.problem(), "") << g << ": " << t.str();
+  for (const auto& g : tuning_groups()) {
+    const auto cands = tuning_candidates(g, Tuning{});
+    EXPECT_EQ(cands.front(), Tuning{}) << g;
+    for (const auto& t : cands) EXPECT_EQ(t.problem(), "") << g << ": " << t.str();
+  }
 }
 
 TEST(Tuning, FileRoundTripAndLookup) {

@@ -181,13 +181,13 @@ struct OclEngine::Impl {
   TunedKernels build(const Tuning& t) {
     TunedKernels out;
     out.tuning = t;
-    const std::string fopts = common + tuning_defines(t, "features.cl");
     const auto& dev = ctx.device();
-    out.prepare = ocl::Kernel(ctx.kernel("features.cl", fopts, "prepare"));
-    out.hist = ocl::Kernel(ctx.kernel("features.cl", fopts, "hist_windows"));
-    out.column_sums = ocl::Kernel(ctx.kernel("features.cl", fopts, "window_column_sums"));
-    out.texture = ocl::Kernel(ctx.kernel("features.cl", fopts, "window_texture"));
-    if (segments) out.texture_masked = ocl::Kernel(ctx.kernel("features.cl", fopts, "window_texture_masked"));
+    auto features_kernel = [&](const char* name) { return ocl::Kernel(ctx.kernel("features.cl", common + tuning_defines(t, name), name)); };
+    out.prepare = features_kernel("prepare");
+    out.hist = features_kernel("hist_windows");
+    out.column_sums = features_kernel("window_column_sums");
+    out.texture = features_kernel("window_texture");
+    if (segments) out.texture_masked = features_kernel("window_texture_masked");
     const auto sizes = group_sizes(t);
     check_group(out.prepare, dev, "prepare", sizes[0].second);
     check_group(out.hist, dev, "hist_windows", sizes[1].second);
@@ -197,9 +197,9 @@ struct OclEngine::Impl {
     for (const auto& pass : passes) {
       const std::string opts = "-cl-mad-enable -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
                                std::to_string(2 * pass.radius + 1) + " -D NPAIR=" + std::to_string(has[2]) +
-                               " -D HAS0=" + std::to_string(has[0]) + " -D HAS90=" + std::to_string(has[1]) +
-                               tuning_defines(t, "gabor.cl");
-      out.gabor.emplace_back(ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_rows")), ocl::Kernel(ctx.kernel("gabor.cl", opts, "gabor_cols")));
+                               " -D HAS0=" + std::to_string(has[0]) + " -D HAS90=" + std::to_string(has[1]);
+      out.gabor.emplace_back(ocl::Kernel(ctx.kernel("gabor.cl", opts + tuning_defines(t, "gabor_rows"), "gabor_rows")),
+                             ocl::Kernel(ctx.kernel("gabor.cl", opts + tuning_defines(t, "gabor_cols"), "gabor_cols")));
       check_group(out.gabor.back().first, dev, "gabor_rows", sizes[2].second);
       check_group(out.gabor.back().second, dev, "gabor_cols", sizes[3].second);
     }

@@ -1,14 +1,17 @@
 // The tuner of the OpenCL feature engine (bench-features --tune).
 //
-// Search: coordinate-wise exhaustive over a pruned grid per kernel group (tuning_candidates):
-// the Gabor passes (vector width x band rows, then the work-group shapes), the histograms
-// (private lanes x group size, and the local-memory variant), the window texture, prepare.
-// Each group's candidates are tried with the other groups at their best so far and judged by
-// their own stage's time (median over timing_frames frames, each stage waited for); a candidate
-// must beat the group's best by 3% to replace it (the cores are shared: noise). Before it is
-// timed, every candidate's features on the check frame are compared with the scalar path's
-// (histograms identical, texture within 1e-5): a candidate that differs, or fails to build or
-// run, is discarded and logged. Finally the best and the defaults are timed interleaved on
+// Search: coordinate descent over a pruned grid (tuning_groups, tuning_candidates): one
+// coordinate at a time, in order, the Gabor vector width, band rows, row-pass and column-pass
+// work-group shapes, the histogram lanes, work-group and local-memory variant, the window
+// texture's vector width and work-groups, prepare's shape; every value of the coordinate's
+// grid is tried with the others at their best so far and judged by its own stage's time
+// (median over timing_frames frames, each stage waited for) against the best so far, measured
+// again at the start of the coordinate. A candidate must beat the best by 3% to replace it
+// (the cores may be shared: noise). Kernels whose tunables did not change
+// reuse their programs (the context's cache), so a candidate costs the builds of the kernels
+// it changes. Before it is timed, every candidate's features on the frame are compared with
+// the scalar path's (histograms identical, texture within 1e-5): a candidate that differs, or
+// fails to build or run, is discarded and logged. Finally the best and the defaults are timed interleaved on
 // whole frames; the defaults are kept unless the best is faster. The budget is checked before
 // each candidate.
 #pragma once
@@ -41,8 +44,8 @@ struct TuneResult {
   std::vector<std::string> log;  // one line per candidate (and the rejections with why)
 };
 
-// Tunes on timing_frame (its size fixes the size class) and checks every candidate on
-// check_frame against the scalar path; stores the best in options.file.
-TuneResult tune_engine(const TuneOptions& options, const cv::Mat& timing_frame, const cv::Mat& check_frame);
+// Tunes on frame (its size fixes the size class; every candidate is checked on it against the
+// scalar path first); stores the best in options.file.
+TuneResult tune_engine(const TuneOptions& options, const cv::Mat& frame);
 
 }  // namespace wmscene::features

@@ -23,49 +23,46 @@ const ocl::DeviceInfo& choose_device(const std::vector<ocl::DeviceInfo>& devs, i
   return devs.front();
 }
 
-// The kernel groups in search order and the stage that judges each.
-struct Group {
-  const char* name;
-  double StageTimes::*stage;
-};
-const Group kGroups[] = {{"gabor", &StageTimes::gabor_ms},
-                         {"gabor_wg", &StageTimes::gabor_ms},
-                         {"hist", &StageTimes::hist_ms},
-                         {"texture", &StageTimes::texture_ms},
-                         {"prepare", &StageTimes::prepare_ms}};
+// The stage that judges a coordinate of the search (tuning_groups()).
+double StageTimes::*judge(const std::string& group) {
+  if (group.rfind("gabor", 0) == 0) return &StageTimes::gabor_ms;
+  if (group.rfind("hist", 0) == 0) return &StageTimes::hist_ms;
+  if (group == "prepare") return &StageTimes::prepare_ms;
+  return &StageTimes::texture_ms;  // colsum, texture_wg
+}
 
 }  // namespace
 
-TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& timing_frame, const cv::Mat& check_frame) {
+TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
   util::Stopwatch clock;
   TuneResult res;
   const auto devs = ocl::list_devices();
   const ocl::DeviceInfo& dev = choose_device(devs, opt.device_index);
   auto ctx = std::make_shared<ocl::Context>(dev);
-  res.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, frame_size_class(timing_frame.cols, timing_frame.rows)};
-  const FeatureSet reference = extract_scalar(check_frame, opt.params).set;
+  res.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, frame_size_class(frame.cols, frame.rows)};
+  const FeatureSet reference = extract_scalar(frame, opt.params).set;
   auto note = [&](const std::string& line) {
     res.log.push_back(line);
     util::log().debug("tune: {}", line);
   };
 
-  // Verifies t on the check frame, then times it: the median of each stage over the timing
-  // frames. false (logged) when it fails to build, to run, or to agree with the scalar path.
+  // Verifies t on the frame (which also warms it up: work-group functions are compiled at
+  // their first run), then times it: the median of each stage over the timing frames. false
+  // (logged) when it fails to build, to run, or to agree with the scalar path.
   auto measure = [&](const Tuning& t, int frames, StageTimes& median) -> bool {
     ++res.tried;
     try {
       EngineTuning fixed;
       fixed.fixed = t;
       OclEngine engine(opt.params, ctx, fixed);
-      const std::string diff = features_difference(engine.extract(check_frame, nullptr).set, reference);
+      const std::string diff = features_difference(engine.extract(frame, nullptr).set, reference);
       if (!diff.empty()) {
         ++res.rejected;
         note("rejected (differs from the scalar path: " + diff + "): " + t.str());
         return false;
       }
-      engine.extract(timing_frame, nullptr);  // warm: the work-group functions are compiled at first run
       std::vector<StageTimes> runs(static_cast<size_t>(frames));
-      for (auto& r : runs) engine.extract(timing_frame, &r);
+      for (auto& r : runs) engine.extract(frame, &r);
       for (double StageTimes::*f : {&StageTimes::upload_ms, &StageTimes::prepare_ms, &StageTimes::hist_ms, &StageTimes::gabor_ms,
                                     &StageTimes::texture_ms, &StageTimes::download_ms, &StageTimes::total_ms}) {
         std::vector<double> v;
@@ -86,8 +83,14 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& timing_frame, cons
   if (!measure(best, opt.timing_frames, best_times))
     throw util::Error("tune: the default tuning fails on " + dev.device_name + ": " + res.log.back());
   note("defaults: " + std::to_string(best_times.total_ms) + " ms a frame");
-  for (const Group& g : kGroups) {
-    for (const Tuning& cand : tuning_candidates(g.name, best)) {
+  for (const std::string& g : tuning_groups()) {
+    const auto stage = judge(g);
+    // The best so far, measured again beside this coordinate's candidates (the load drifts).
+    if (StageTimes again; clock.seconds() <= opt.budget_s) {
+      if (measure(best, opt.timing_frames, again)) best_times = again;
+      --res.tried;  // not a new candidate
+    }
+    for (const Tuning& cand : tuning_candidates(g, best)) {
       if (cand == best) continue;
       if (clock.seconds() > opt.budget_s) {
         res.budget_exhausted = true;
@@ -95,12 +98,12 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& timing_frame, cons
       }
       StageTimes t;
       if (!measure(cand, opt.timing_frames, t)) continue;
-      const bool better = t.*g.stage < 0.97 * (best_times.*g.stage);
-      note(std::string(g.name) + " " + std::to_string(t.*g.stage) + " ms" + (better ? " (best so far)" : "") + ": " + cand.str());
+      const bool better = t.*stage < 0.97 * (best_times.*stage);
+      note(g + " " + std::to_string(t.*stage) + " ms" + (better ? " (best so far)" : "") + ": " + cand.str());
       if (better) best = cand, best_times = t;
     }
     if (res.budget_exhausted) {
-      note("budget of " + std::to_string(opt.budget_s) + " s spent during group " + g.name);
+      note("budget of " + std::to_string(opt.budget_s) + " s spent during " + g);
       break;
     }
   }
@@ -111,14 +114,14 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& timing_frame, cons
     a.fixed = best;
     b.fixed = Tuning{};
     OclEngine tuned(opt.params, ctx, a), plain(opt.params, ctx, b);
-    tuned.extract(timing_frame, nullptr);
-    plain.extract(timing_frame, nullptr);
+    tuned.extract(frame, nullptr);
+    plain.extract(frame, nullptr);
     for (int i = 0; i < opt.final_frames; ++i) {
       util::Stopwatch c;
-      tuned.extract(timing_frame, nullptr);
+      tuned.extract(frame, nullptr);
       tuned_ms.push_back(c.ms());
       c.restart();
-      plain.extract(timing_frame, nullptr);
+      plain.extract(frame, nullptr);
       default_ms.push_back(c.ms());
     }
   }

@@ -37,10 +37,12 @@ std::string upper(std::string s) {
   return s;
 }
 
-// Which kernel file a tunable's -D goes to (gabor.cl: the Gabor passes; features.cl: the rest).
-bool in_file(const TunableParam& p, const std::string& file) {
-  const bool gabor = std::string(p.name).rfind("gabor_", 0) == 0;
-  return gabor == (file == "gabor.cl");
+// Whether a tunable shapes a kernel (its kernel list names it).
+bool shapes(const TunableParam& p, const std::string& kernel) {
+  std::istringstream names(p.kernel);
+  for (std::string k; names >> k;)
+    if (k == kernel) return true;
+  return false;
 }
 
 }  // namespace
@@ -54,7 +56,7 @@ const std::vector<TunableParam>& tunables() {
       {"hist_wg", "hist_windows", &Tuning::hist_wg, {0, 4, 8, 16, 32, 64, 128, 256}, "private: work-group size (0: the runtime's choice)"},
       {"hist_local_wg", "hist_windows", &Tuning::hist_local_wg, {16, 32, 64, 128, 256}, "local: work-items sorting one window"},
       {"gabor_vec", "gabor_rows gabor_cols", &Tuning::gabor_vec, {4, 8, 16}, "pixels of a row a work-item computes (floatN)"},
-      {"gabor_band", "gabor_rows gabor_cols (host)", &Tuning::gabor_band, {0, 16, 32, 64, 128}, "output rows per row/column band: the row pass of a band, then its column pass, so the row planes stay in cache (0: one band)"},
+      {"gabor_band", "", &Tuning::gabor_band, {0, 16, 32, 64, 128}, "output rows per row/column band: the row pass of a band, then its column pass, so the row planes stay in cache (0: one band)"},
       {"gabor_rows_wg_x", "gabor_rows", &Tuning::gabor_rows_wg_x, {0, 1, 2, 4, 8, 16, 32, 64}, "work-group width in work-items (0: the runtime's choice)"},
       {"gabor_rows_wg_y", "gabor_rows", &Tuning::gabor_rows_wg_y, {1, 2, 4, 8, 16}, "work-group height in rows (> 1 only with a width)"},
       {"gabor_cols_wg_x", "gabor_cols", &Tuning::gabor_cols_wg_x, {0, 1, 2, 4, 8, 16, 32, 64}, "work-group width in work-items (0: the runtime's choice)"},
@@ -96,10 +98,13 @@ std::string Tuning::str() const {
   return s;
 }
 
-std::string tuning_defines(const Tuning& t, const std::string& kernel_file) {
+std::string tuning_defines(const Tuning& t, const std::string& kernel) {
+  const bool gabor_file = kernel.rfind("gabor_", 0) == 0;
   std::string s;
-  for (const auto& p : tunables())
-    if (in_file(p, kernel_file)) s += " -D " + upper(p.name) + "=" + std::to_string(t.*p.field);
+  for (const auto& p : tunables()) {
+    if (*p.kernel == '\0' || (std::string(p.name).rfind("gabor_", 0) == 0) != gabor_file) continue;  // host-only, or the other file
+    s += " -D " + upper(p.name) + "=" + std::to_string(shapes(p, kernel) ? t.*p.field : Tuning{}.*p.field);
+  }
   return s;
 }
 
@@ -260,61 +265,58 @@ TuningLookup lookup_tuning(const DeviceKey& key, const std::string& path) {
   return out;
 }
 
+const std::vector<std::string>& tuning_groups() {
+  static const std::vector<std::string> groups = {"gabor_vec", "gabor_band", "gabor_rows_wg", "gabor_cols_wg", "hist_lanes",
+                                                  "hist_wg", "hist_local", "colsum", "texture_wg", "prepare"};
+  return groups;
+}
+
 std::vector<Tuning> tuning_candidates(const std::string& group, const Tuning& base) {
   std::vector<Tuning> out;
   auto add = [&](const Tuning& t) {
     if (t.problem().empty() && std::find(out.begin(), out.end(), t) == out.end()) out.push_back(t);
   };
-  add(base);
-  // Shapes (x, y) a pruned grid offers: the runtime's choice, rows of x, and a few 2-D tiles.
-  const std::vector<std::pair<int, int>> shapes = {{0, 1}, {4, 1}, {8, 1}, {16, 1}, {32, 1}, {64, 1}, {4, 4}, {8, 4}, {16, 4}, {8, 8}, {16, 16}};
-  if (group == "prepare") {
-    for (auto [x, y] : shapes) {
+  auto vary = [&](int Tuning::*f, std::initializer_list<int> values) {
+    for (int v : values) {
       Tuning t = base;
-      t.prepare_wg_x = x, t.prepare_wg_y = y;
+      t.*f = v;
       add(t);
     }
-  } else if (group == "hist") {
-    for (int lanes : {16, 8, 4, 2, 1})
-      for (int wg : {0, 4, 16, 64}) {
-        Tuning t = base;
-        t.hist_mem = 0, t.hist_lanes = lanes, t.hist_wg = wg;
-        add(t);
-      }
-    for (int wg : {32, 64, 128, 256}) {
+  };
+  // Work-group shapes a pruned grid offers: the runtime's choice, rows of x, two 2-D tiles.
+  const std::vector<std::pair<int, int>> shapes = {{0, 1}, {4, 1}, {8, 1}, {16, 1}, {32, 1}, {8, 4}, {16, 4}};
+  auto vary_shape = [&](int Tuning::*fx, int Tuning::*fy, bool wide) {
+    for (auto [x, y] : shapes) {
+      Tuning t = base;
+      t.*fx = x > 0 && wide ? 2 * x : x, t.*fy = y;
+      add(t);
+    }
+  };
+  add(base);
+  if (group == "gabor_vec") vary(&Tuning::gabor_vec, {16, 8, 4});
+  else if (group == "gabor_band") vary(&Tuning::gabor_band, {0, 32, 64, 128});
+  else if (group == "gabor_rows_wg") vary_shape(&Tuning::gabor_rows_wg_x, &Tuning::gabor_rows_wg_y, false);
+  else if (group == "gabor_cols_wg") vary_shape(&Tuning::gabor_cols_wg_x, &Tuning::gabor_cols_wg_y, false);
+  else if (group == "hist_lanes") {
+    for (int lanes : {16, 8, 4, 2}) {
+      Tuning t = base;
+      t.hist_mem = 0, t.hist_lanes = lanes;
+      add(t);
+    }
+  } else if (group == "hist_wg") {
+    if (base.hist_mem == 0) vary(&Tuning::hist_wg, {0, 4, 16, 64});
+  } else if (group == "hist_local") {
+    for (int wg : {64, 256}) {
       Tuning t = base;
       t.hist_mem = 1, t.hist_local_wg = wg;
       add(t);
     }
-  } else if (group == "gabor") {
-    for (int vec : {16, 8, 4})
-      for (int band : {0, 32, 64, 128}) {
-        Tuning t = base;
-        t.gabor_vec = vec, t.gabor_band = band;
-        add(t);
-      }
-  } else if (group == "gabor_wg") {
-    for (auto [x, y] : shapes) {
-      Tuning t = base;
-      t.gabor_rows_wg_x = t.gabor_cols_wg_x = x;
-      t.gabor_rows_wg_y = t.gabor_cols_wg_y = y;
-      add(t);
-    }
-  } else if (group == "texture") {
-    for (int vec : {16, 8, 4})
-      for (int wg : {0, 8, 32}) {
-        Tuning t = base;
-        t.colsum_vec = vec, t.colsum_wg_x = wg;
-        add(t);
-      }
-    for (int wg : {16, 64, 256}) {
-      Tuning t = base;
-      t.texture_wg = wg;
-      add(t);
-    }
-  } else {
-    throw util::Error("tuning_candidates: unknown group '" + group + "'");
-  }
+  } else if (group == "colsum") {
+    vary(&Tuning::colsum_vec, {16, 8, 4});
+    vary(&Tuning::colsum_wg_x, {0, 8, 32});
+  } else if (group == "texture_wg") vary(&Tuning::texture_wg, {0, 16, 64, 256});
+  else if (group == "prepare") vary_shape(&Tuning::prepare_wg_x, &Tuning::prepare_wg_y, true);
+  else throw util::Error("tuning_candidates: unknown group '" + group + "'");
   return out;
 }
 

@@ -48,7 +48,7 @@ constexpr int kMaxTunedGroup = 256;
 
 struct TunableParam {
   const char* name;    // the field, the JSON key and (upper-cased) the -D name
-  const char* kernel;  // which kernel(s) it shapes
+  const char* kernel;  // the kernel(s) it shapes, space-separated; "" for the host (how the passes are run)
   int Tuning::*field;
   std::vector<int> legal;  // ascending; the default is one of them
   const char* what;
@@ -57,9 +57,12 @@ struct TunableParam {
 // Every tunable, once (legal values, kernel, meaning). Defaults are Tuning{}'s.
 const std::vector<TunableParam>& tunables();
 
-// " -D PREPARE_WG_X=0 -D PREPARE_WG_Y=1 ..." for the tunables of one kernel file
-// ("features.cl" or "gabor.cl").
-std::string tuning_defines(const Tuning& t, const std::string& kernel_file);
+// " -D PREPARE_WG_X=0 -D PREPARE_WG_Y=1 ..." for building one kernel ("hist_windows",
+// "gabor_rows", ...): every tunable of its file, with t's value where the tunable shapes
+// this kernel and the default elsewhere, so kernels whose tunables are at their defaults
+// share one program (the default tuning builds one program a file, as before). Host-only
+// tunables (gabor_band) are not defines.
+std::string tuning_defines(const Tuning& t, const std::string& kernel);
 
 // The key a tuning is stored under. size_class: frame_size_class(w, h).
 struct DeviceKey {
@@ -117,8 +120,11 @@ struct EngineTuning {
   std::string file = default_tuning_path();
 };
 
-// The tuner's search space for one group of kernels, as whole Tunings derived from base:
-// group "prepare", "hist", "gabor", "texture". Every candidate passes problem().
+// The tuner's coordinates, in search order: gabor_vec, gabor_band, gabor_rows_wg,
+// gabor_cols_wg, hist_lanes, hist_wg, hist_local, colsum, texture_wg, prepare.
+const std::vector<std::string>& tuning_groups();
+// The pruned grid of one coordinate as whole Tunings derived from base (base first). Every
+// candidate passes problem().
 std::vector<Tuning> tuning_candidates(const std::string& group, const Tuning& base);
 // A deterministic sample of the whole space (seeded), first every parameter at its smallest
 // and largest legal value (the rest default), then random legal combinations, n in all.
