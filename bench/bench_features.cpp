@@ -86,8 +86,8 @@ int main(int argc, char** argv) {
                  "path first) and store the best in the user's tuning file ($XDG_CACHE_HOME/wmscene/feature-tuning.json)");
     app.add_option("--tune-budget", tune_budget, "--tune: wall-clock budget in seconds")->check(CLI::Range(1.0, 3600.0));
     app.add_option("--tune-file", tune_file, "--tune: the tuning file to write; without --tune: the one to read");
-    app.add_option("--start-cost", start_cost, "also time R engine starts (construction + first 160x120 frame) with the "
-                   "tuning file's entry and with the defaults")->check(CLI::Range(0, 100));
+    app.add_option("--start-cost", start_cost, "also time R engine starts (construction + the first frame of --size) with "
+                   "the tuning file's entry and with the defaults")->check(CLI::Range(0, 100));
     features::FeatureParams params;
     features::add_segment_options(app, params);  // segment-aware windows: the segmentation counts in the upload stage
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-features", rc)) return rc;
@@ -151,16 +151,17 @@ int main(int argc, char** argv) {
       cvt.push_back(c.ms());
     }
     // OpenCL path: warm-up (program build), per-stage times, then batch throughput.
-    // Engine starts: construction (programs built, tuning looked up) + one small frame.
-    std::vector<double> start_tuned, start_default;
+    // Engine starts: construction (tuning looked up, programs built) + the first frame.
+    std::vector<double> start_ms[2], construct_ms[2];  // [0] tuned (the file's entry), [1] the defaults
     for (int i = 0; i < start_cost; ++i) {
       features::EngineTuning plain;
       plain.fixed = features::Tuning{};
       for (int which = 0; which < 2; ++which) {
         util::Stopwatch c;
         features::Extractor e(params, spec, which == 0 ? engine_tuning : plain);
-        e.extract(make_frame(160, 120, 1));
-        (which == 0 ? start_tuned : start_default).push_back(c.ms());
+        construct_ms[which].push_back(c.ms());
+        e.extract(input[0]);
+        start_ms[which].push_back(c.ms());
       }
     }
     features::Extractor ex(params, spec, engine_tuning);
@@ -196,7 +197,9 @@ int main(int argc, char** argv) {
         {"stages_ms", {{"upload", util::median(up)}, {"prepare", util::median(prep)}, {"histograms", util::median(hist)},
                        {"gabor", util::median(gabor)}, {"window_texture", util::median(tex)}, {"download", util::median(down)}}}};
     if (start_cost > 0)
-      j["start_ms"] = {{"tuned", util::median(start_tuned)}, {"default", util::median(start_default)}, {"runs", start_cost}};
+      j["start_ms"] = {{"tuned", util::median(start_ms[0])}, {"default", util::median(start_ms[1])},
+                       {"construct_tuned", util::median(construct_ms[0])}, {"construct_default", util::median(construct_ms[1])},
+                       {"runs", start_cost}};
     if (json) {
       std::cout << j.dump() << "\n";
       return 0;
@@ -204,8 +207,9 @@ int main(int argc, char** argv) {
     std::printf("bench-features: %s frames, %s, Gabor set I, N=15 M=10, device %s, tuning %s\n", size.c_str(), "synthetic textured",
                 ex.device_name().c_str(), ex.tuning_source().c_str());
     if (start_cost > 0)
-      std::printf("engine start (median of %d): %.1f ms with the tuning lookup, %.1f ms with the defaults\n", start_cost,
-                  util::median(start_tuned), util::median(start_default));
+      std::printf("engine start, construction + first frame (median of %d): %.1f ms with the tuning lookup, %.1f ms with the "
+                  "defaults (construction alone %.1f / %.1f ms)\n", start_cost, util::median(start_ms[0]), util::median(start_ms[1]),
+                  util::median(construct_ms[0]), util::median(construct_ms[1]));
     std::printf("%-44s %10s\n", "path (median ms per frame)", "ms");
     std::printf("%-44s %10.1f   (%d frames)\n", "scalar path (full features, 1 thread)", scalar_ms, scalar_frames);
     std::printf("%-44s %10.1f   (%d frames)\n", "OpenCV filter2D, 80 masks only", cv_ms, cv_frames);

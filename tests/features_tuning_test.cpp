@@ -81,8 +81,9 @@ TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
     std::istringstream kernels(p.kernel);
     int n = 0;
     for (std::string k; kernels >> k; ++n)
-      EXPECT_NE((tuning_defines(t, k) + " ").find(" -D " + up + "=" + std::to_string(t.*p.field) + " "), std::string::npos)
-          << p.name << " in " << k << ": " << tuning_defines(t, k);
+      for (bool isolate : {false, true})
+        EXPECT_NE((tuning_defines(t, k, isolate) + " ").find(" -D " + up + "=" + std::to_string(t.*p.field) + " "), std::string::npos)
+            << p.name << " in " << k << ": " << tuning_defines(t, k, isolate);
     if (n == 0) EXPECT_EQ(tuning_defines(t, "gabor_rows").find(up), std::string::npos) << p.name;
   }
 }
@@ -214,9 +215,11 @@ const ocl::DeviceInfo& first_device() {
   return devs.front();
 }
 
-EngineTuning fixed(const Tuning& t) {
+// isolate: a program a kernel, as the tuner builds them; else a program a file, as the engine.
+EngineTuning fixed(const Tuning& t, bool isolate = false) {
   EngineTuning e;
   e.fixed = t;
+  e.program_per_kernel = isolate;
   return e;
 }
 
@@ -225,6 +228,7 @@ EngineTuning fixed(const Tuning& t) {
 // Every candidate of a deterministic sample (each parameter's extremes, then seeded random
 // combinations) on frames whose widths are no multiple of any vector width or band, with
 // and without segment-aware windows: exactly the scalar path's histograms, texture within 1e-5.
+// Built as the tuner builds them (a program a kernel) and, with segments, as the engine does.
 TEST(TuningOpenCL, EverySampledCandidateGivesTheScalarResult) {
   if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
   const auto sample = tuning_sample(24, 20261217);
@@ -235,7 +239,7 @@ TEST(TuningOpenCL, EverySampledCandidateGivesTheScalarResult) {
   seg.segments = "graph";
   const FeatureSet ref_plain = extract_scalar(frame, plain).set, ref_seg = extract_scalar(frame, seg).set;
   for (size_t i = 0; i < sample.size(); ++i) {
-    OclEngine engine(plain, ctx, fixed(sample[i]));
+    OclEngine engine(plain, ctx, fixed(sample[i], true));
     EXPECT_EQ(features_difference(engine.extract(frame, nullptr).set, ref_plain), "") << sample[i].str();
     if (i % 3 == 0 || sample[i].hist_mem == 1) {  // segments: the masked kernels and the local sort's kept prefix
       OclEngine masked(seg, ctx, fixed(sample[i]));

@@ -182,7 +182,7 @@ struct OclEngine::Impl {
     TunedKernels out;
     out.tuning = t;
     const auto& dev = ctx.device();
-    auto features_kernel = [&](const char* name) { return ocl::Kernel(ctx.kernel("features.cl", common + tuning_defines(t, name), name)); };
+    auto features_kernel = [&](const char* name) { return ocl::Kernel(ctx.kernel("features.cl", common + tuning_defines(t, name, request.program_per_kernel), name)); };
     out.prepare = features_kernel("prepare");
     out.hist = features_kernel("hist_windows");
     out.column_sums = features_kernel("window_column_sums");
@@ -198,8 +198,8 @@ struct OclEngine::Impl {
       const std::string opts = "-cl-mad-enable -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
                                std::to_string(2 * pass.radius + 1) + " -D NPAIR=" + std::to_string(has[2]) +
                                " -D HAS0=" + std::to_string(has[0]) + " -D HAS90=" + std::to_string(has[1]);
-      out.gabor.emplace_back(ocl::Kernel(ctx.kernel("gabor.cl", opts + tuning_defines(t, "gabor_rows"), "gabor_rows")),
-                             ocl::Kernel(ctx.kernel("gabor.cl", opts + tuning_defines(t, "gabor_cols"), "gabor_cols")));
+      out.gabor.emplace_back(ocl::Kernel(ctx.kernel("gabor.cl", opts + tuning_defines(t, "gabor_rows", request.program_per_kernel), "gabor_rows")),
+                             ocl::Kernel(ctx.kernel("gabor.cl", opts + tuning_defines(t, "gabor_cols", request.program_per_kernel), "gabor_cols")));
       check_group(out.gabor.back().first, dev, "gabor_rows", sizes[2].second);
       check_group(out.gabor.back().second, dev, "gabor_cols", sizes[3].second);
     }

@@ -54,6 +54,7 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
     try {
       EngineTuning fixed;
       fixed.fixed = t;
+      fixed.program_per_kernel = true;
       OclEngine engine(opt.params, ctx, fixed);
       const std::string diff = features_difference(engine.extract(frame, nullptr).set, reference);
       if (!diff.empty()) {

@@ -98,12 +98,12 @@ std::string Tuning::str() const {
   return s;
 }
 
-std::string tuning_defines(const Tuning& t, const std::string& kernel) {
+std::string tuning_defines(const Tuning& t, const std::string& kernel, bool isolate) {
   const bool gabor_file = kernel.rfind("gabor_", 0) == 0;
   std::string s;
   for (const auto& p : tunables()) {
     if (*p.kernel == '\0' || (std::string(p.name).rfind("gabor_", 0) == 0) != gabor_file) continue;  // host-only, or the other file
-    s += " -D " + upper(p.name) + "=" + std::to_string(shapes(p, kernel) ? t.*p.field : Tuning{}.*p.field);
+    s += " -D " + upper(p.name) + "=" + std::to_string(!isolate || shapes(p, kernel) ? t.*p.field : Tuning{}.*p.field);
   }
   return s;
 }

@@ -58,11 +58,13 @@ struct TunableParam {
 const std::vector<TunableParam>& tunables();
 
 // " -D PREPARE_WG_X=0 -D PREPARE_WG_Y=1 ..." for building one kernel ("hist_windows",
-// "gabor_rows", ...): every tunable of its file, with t's value where the tunable shapes
-// this kernel and the default elsewhere, so kernels whose tunables are at their defaults
-// share one program (the default tuning builds one program a file, as before). Host-only
-// tunables (gabor_band) are not defines.
-std::string tuning_defines(const Tuning& t, const std::string& kernel);
+// "gabor_rows", ...): every tunable of its file (features.cl or gabor.cl) with t's value.
+// isolate: t's value only where the tunable shapes this kernel, the default elsewhere, so
+// kernels whose tunables are at their defaults share a program and a tuner's candidate
+// rebuilds only the kernels it changes (the engine, not isolated, builds one program a file
+// and wavelength for any tuning, so a tuned start builds as many programs as a default one).
+// Host-only tunables (gabor_band) are no defines.
+std::string tuning_defines(const Tuning& t, const std::string& kernel, bool isolate = false);
 
 // The key a tuning is stored under. size_class: frame_size_class(w, h).
 struct DeviceKey {
@@ -118,6 +120,8 @@ struct EngineTuning {
   // Else the entry of the device and frame size class in this file (default_tuning_path()),
   // then the shipped table, then the defaults (lookup_tuning).
   std::string file = default_tuning_path();
+  // A program a kernel (tuning_defines' isolate): the tuner, on a shared context.
+  bool program_per_kernel = false;
 };
 
 // The tuner's coordinates, in search order: gabor_vec, gabor_band, gabor_rows_wg,
