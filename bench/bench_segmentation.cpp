@@ -3,13 +3,17 @@
 // rules that ask for it), percepts with each rule, the search tree of the labelled database,
 // then every window of the test frames labelled through the tree (the model's single descent,
 // as pipeline::Perceiver does). A window's ground-truth class is the majority class of its
-// mask pixels. Per class: the best percept's purity (share of its test windows of that class)
+// mask pixels that its features describe: every pixel of the window; with --segments graph
+// those of its centre's segment; with --segment-pool segment those of every window pooled into
+// its segment (counted as often as the pooled histogram counts them). Per class: the best percept's purity (share of its test windows of that class)
 // and coverage (share of the class's test windows it holds); the goal (issue 4) is purity >=
-// 0.8 and coverage >= 0.6 for each of the paper's six classes. Optionally (--real DIR) the same
+// 0.8 and coverage >= 0.6 for each of the paper's six classes. With --segment-pool segment the
+// MST and the cut run over one row per segment, as build-model does (features::group_equal_rows). Optionally (--real DIR) the same
 // rules on unlabelled real frames: unassigned share, percept sizes, frames they recur in.
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <array>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -19,6 +23,7 @@
 #include "features/cli_options.hpp"
 #include "features/coarsen.hpp"
 #include "features/extract.hpp"
+#include "features/segment.hpp"
 #include "index/nearest.hpp"
 #include "index/search_tree.hpp"
 #include "io/image.hpp"
@@ -58,13 +63,37 @@ Frames load(const std::string& dir, bool masks, features::Extractor& ex, const f
       const cv::Mat mask = cv::imread(mp.string(), cv::IMREAD_UNCHANGED);
       util::require(!mask.empty() && mask.type() == CV_8UC1 && mask.size() == img.size(), mp.string(),
                     "missing or not an 8-bit mask of the frame's size");
+      // The class counts of the pixels each window describes.
+      const features::FeatureParams& fp = ex.params();
+      const bool masked = fp.segments != "none", pooled = masked && fp.segment.pool == "segment";
+      cv::Mat seg;
+      if (masked) seg = features::segment_graph(features::normalise_colour(features::to_bgr8(img, files[i]), fp), fp.segment);
+      const int n = f.grid.window;
+      std::vector<std::array<int, 256>> count(static_cast<size_t>(f.grid.count()));
       for (int w = 0; w < f.grid.count(); ++w) {
-        int count[256] = {0};
-        for (int y = f.grid.y(w); y < f.grid.y(w) + f.grid.window; ++y)
-          for (int x = f.grid.x(w); x < f.grid.x(w) + f.grid.window; ++x) ++count[mask.at<uint8_t>(y, x)];
-        const int* top = std::max_element(count, count + 256);
-        out.truth.push_back(static_cast<int>(top - count));
-        out.share.push_back(static_cast<float>(*top) / float(f.grid.window * f.grid.window));
+        auto& c = count[static_cast<size_t>(w)];
+        c.fill(0);
+        const int centre = masked ? seg.at<int32_t>(f.grid.y(w) + n / 2, f.grid.x(w) + n / 2) : 0;
+        for (int y = f.grid.y(w); y < f.grid.y(w) + n; ++y)
+          for (int x = f.grid.x(w); x < f.grid.x(w) + n; ++x)
+            if (!masked || seg.at<int32_t>(y, x) == centre) ++c[mask.at<uint8_t>(y, x)];
+      }
+      if (pooled) {  // every window of a segment describes the pooled pixels
+        std::map<int32_t, std::array<int, 256>> per_segment;
+        for (int w = 0; w < f.grid.count(); ++w) {
+          auto [it, fresh] = per_segment.try_emplace(seg.at<int32_t>(f.grid.y(w) + n / 2, f.grid.x(w) + n / 2));
+          if (fresh) it->second.fill(0);
+          for (int k = 0; k < 256; ++k) it->second[static_cast<size_t>(k)] += count[static_cast<size_t>(w)][static_cast<size_t>(k)];
+        }
+        for (int w = 0; w < f.grid.count(); ++w)
+          count[static_cast<size_t>(w)] = per_segment[seg.at<int32_t>(f.grid.y(w) + n / 2, f.grid.x(w) + n / 2)];
+      }
+      for (const auto& c : count) {
+        const auto top = std::max_element(c.begin(), c.end());
+        int total = 0;
+        for (int v : c) total += v;
+        out.truth.push_back(static_cast<int>(top - c.begin()));
+        out.share.push_back(static_cast<float>(*top) / float(std::max(1, total)));
       }
     }
   }
@@ -195,6 +224,32 @@ int main(int argc, char** argv) {
       std::printf("\n");
     }
     if (nn_sample > 0) nn_ceiling(tr, te, static_cast<size_t>(nn_sample), threads);
+    // --segment-pool segment: the MST and the cut over one row per segment, every window then
+    // taking its segment's label (as pipeline::learn_percepts does).
+    const bool pooled = ex.params().segments != "none" && ex.params().segment.pool == "segment";
+    struct Units {
+      features::RowGroups groups;
+      features::FeatureSet set;
+    };
+    auto units_of = [&](const features::FeatureSet& set) {
+      Units u;
+      if (!pooled) return u;
+      u.groups = features::group_equal_rows(set);
+      u.set = set.subset(u.groups.first);
+      std::printf("segment pooling: %zu segment vectors from %zu windows\n", u.set.rows(), set.rows());
+      return u;
+    };
+    auto cluster = [&](const features::FeatureSet& set, const Units& u, const percepts::Mst& tree,
+                       const percepts::ClusterOptions& options) {
+      percepts::Clustering cl = percepts::cluster_percepts(pooled ? u.set : set, tree, options);
+      if (pooled) {
+        std::vector<int> per_window(set.rows());
+        for (size_t r = 0; r < per_window.size(); ++r) per_window[r] = cl.labels[u.groups.of[r]];
+        cl.labels = std::move(per_window);
+      }
+      return cl;
+    };
+    const Units tr_units = units_of(tr.set);
     std::map<bool, percepts::Mst> trees;
     auto tree_of = [&](const features::FeatureSet& set, bool mutual) {
       percepts::MstOptions mo;
@@ -215,8 +270,8 @@ int main(int argc, char** argv) {
     std::printf("---|\n");
     std::vector<std::string> details, clean_rows;
     for (const Rule& r : rules) {
-      if (!trees.count(r.mutual)) trees[r.mutual] = tree_of(tr.set, r.mutual);
-      const percepts::Clustering cl = percepts::cluster_percepts(tr.set, trees[r.mutual], r.options);
+      if (!trees.count(r.mutual)) trees[r.mutual] = tree_of(pooled ? tr_units.set : tr.set, r.mutual);
+      const percepts::Clustering cl = cluster(tr.set, tr_units, trees[r.mutual], r.options);
       index::SearchTree st(db, cl.labels, index::SearchTreeOptions{});
       const int P = cl.clusters;
       // Counts over every test window, and over the clean ones (majority class >= 80% of the
@@ -284,11 +339,12 @@ int main(int argc, char** argv) {
     Frames re = load(real, false, ex, co);
     std::printf("\nreal frames %s: %zu rows, %zu frames\n", real.c_str(), re.set.rows(), re.frames);
     trees.clear();
+    const Units re_units = units_of(re.set);
     std::printf("| rule | P | unassigned %% | largest %% | percepts: %% of rows / frames |\n|---|---|---|---|---|\n");
     for (const Rule& r : rules) {
       if (r.options.rule == "longest-edges" && r.options.clusters != 12) continue;
-      if (!trees.count(r.mutual)) trees[r.mutual] = tree_of(re.set, r.mutual);
-      const percepts::Clustering cl = percepts::cluster_percepts(re.set, trees[r.mutual], r.options);
+      if (!trees.count(r.mutual)) trees[r.mutual] = tree_of(pooled ? re_units.set : re.set, r.mutual);
+      const percepts::Clustering cl = cluster(re.set, re_units, trees[r.mutual], r.options);
       const auto table = percepts::percept_table(re.set, cl.labels, re.frame_of, {});
       size_t un = std::count(cl.labels.begin(), cl.labels.end(), 0), largest = 0;
       std::string s;
