@@ -27,6 +27,9 @@ int main(int argc, char** argv) {
     pipeline::BuildOptions o;
     std::string cut = "condensed", on_bad = "fail", log_level = "info";
     app.add_option("--images", o.images, "training images: a folder or a manifest CSV");
+    app.add_option("--keyframes", o.keyframes,
+                   "which training images learn the percepts: all, every:K (every K-th) or change:T (a frame whose "
+                   "grey thumbnail differs from the last kept one's by a mean of >= T of the grey range)");
     app.add_option("--out", o.out, "the model file to write (HDF5)");
     pipeline::add_percept_options(app, o, cut);
     app.add_option("--preview", o.preview_dir, "write each training image beside its segmentation here (PNG)");

@@ -1,4 +1,5 @@
 #include "pipeline/builder.hpp"
+#include "pipeline/keyframes.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -65,6 +66,7 @@ void BuildOptions::Check() const {
   classifiers.Check();
   perceive.Check();
   util::require(max_df > 0.0 && max_df <= 1.0, "--max-df", "must be a share in (0, 1]");
+  KeyframeSpec::parse(keyframes);  // InputError naming --keyframes
 }
 
 std::vector<std::string> resolve_images(const std::string& spec) {
@@ -354,7 +356,8 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
 model::Model build_model(const BuildOptions& o, BuildReport* report) {
   o.Check();
   util::Stopwatch stage;
-  const auto files = resolve_images(o.images);
+  const auto files = select_keyframes(resolve_images(o.images), KeyframeSpec::parse(o.keyframes), o.on_bad_image);
+  if (files.size() < 1) throw InputError("--keyframes " + o.keyframes + ": no frame was kept");
   // Refuse to overwrite a folder, and check the output folder before the long work.
   if (fs::is_directory(o.out)) throw InputError("--out: '" + o.out + "' is a folder");
   const fs::path out_parent = fs::path(o.out).parent_path();

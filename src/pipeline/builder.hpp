@@ -49,6 +49,7 @@ struct ClassifierOptions {
 
 struct BuildOptions {
   std::string images;          // DIR or MANIFEST.csv of training images
+  std::string keyframes = "all";  // --keyframes: which of them train the percepts (pipeline/keyframes.hpp)
   std::string out;             // MODEL.h5
   std::string device = "auto";
   uint64_t seed = 1;
