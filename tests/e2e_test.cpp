@@ -48,6 +48,17 @@ fs::path EndToEnd::dir_;
 model::Model* EndToEnd::model_ = nullptr;
 pipeline::BuildReport EndToEnd::report_;
 
+// The runtime over the model's first training frame: how many of its windows get the label the
+// model stored for them, of how many.
+std::pair<size_t, size_t> first_frame_labels_agree(const model::Model& m) {
+  pipeline::Runtime rt(m, pipeline::RuntimeOptions{});
+  const pipeline::FrameResult r = rt.process(io::load_image(m.provenance.files[0]), "train0");
+  size_t same = 0;
+  const size_t n = r.perception.labels.labels.size();
+  for (size_t w = 0; w < n; ++w) same += r.perception.labels.labels[w] == m.labels[w];
+  return {same, n};
+}
+
 }  // namespace
 
 TEST_F(EndToEnd, BuildWritesAValidModelWithPercepts) {
@@ -104,11 +115,7 @@ TEST_F(EndToEnd, CoarseAchromaticBinsTravelThroughTheModel) {
   EXPECT_EQ(m.params.hist_bins(), 250);
   EXPECT_EQ(m.database->hist_bins, 250);
   EXPECT_GT(m.percepts.size(), 1u);
-  pipeline::Runtime rt(m, pipeline::RuntimeOptions{});
-  const pipeline::FrameResult r = rt.process(io::load_image(m.provenance.files[0]), "train0");
-  size_t same = 0;
-  const size_t n = r.perception.labels.labels.size();
-  for (size_t w = 0; w < n; ++w) same += r.perception.labels.labels[w] == m.labels[w];
+  const auto [same, n] = first_frame_labels_agree(m);
   EXPECT_GE(same, static_cast<size_t>(0.98 * n));
 }
 
@@ -132,11 +139,7 @@ TEST_F(EndToEnd, PooledSegmentsAreClusteredAsOneVectorEach) {
   for (size_t r = 0; r < m.labels.size(); ++r)
     ASSERT_EQ(m.labels[r], m.labels[g.first[g.of[r]]]) << "row " << r << " has another label than its segment";
   EXPECT_GT(m.percepts.size(), 1u);
-  pipeline::Runtime rt(m, pipeline::RuntimeOptions{});
-  const pipeline::FrameResult r = rt.process(io::load_image(m.provenance.files[0]), "train0");
-  size_t same = 0;
-  const size_t n = r.perception.labels.labels.size();
-  for (size_t w = 0; w < n; ++w) same += r.perception.labels.labels[w] == m.labels[w];
+  const auto [same, n] = first_frame_labels_agree(m);
   EXPECT_EQ(same, n) << "a training frame's segments are in the database";
 }
 
