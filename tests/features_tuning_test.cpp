@@ -17,7 +17,6 @@
 #include "ocl/ocl.hpp"
 #endif
 #include "util/error.hpp"
-#include "util/rng.hpp"
 
 using namespace wmscene;
 using namespace wmscene::features;
@@ -25,18 +24,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-cv::Mat random_frame(int w, int h, uint64_t seed) {
-  util::Rng rng(seed);
-  cv::Mat m(h, w, CV_8UC3);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      for (int c = 0; c < 3; ++c) m.at<cv::Vec3b>(y, x)[c] = static_cast<uint8_t>(rng.below(256));
-  return m;
-}
-
 // Flat patches, stripes and noise: runs of equal bins (the run-length code) and texture.
 cv::Mat patch_frame(int w, int h, uint64_t seed) {
-  cv::Mat m = random_frame(w, h, seed);
+  cv::Mat m(h, w, CV_8UC3);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
       if ((x / 23 + y / 17) % 2 == 0) m.at<cv::Vec3b>(y, x) = cv::Vec3b(40, static_cast<uint8_t>(100 + (x % 7) * 20), 200);
@@ -203,6 +195,14 @@ TEST(Tuning, CachePathFollowsXdg) {
   else ::unsetenv("XDG_CACHE_HOME");
 }
 
+TEST(Tuning, ShippedTableIsLegalAndHasOneEntryAKey) {
+  std::set<std::string> keys;
+  for (const auto& e : shipped_tunings()) {
+    EXPECT_EQ(e.tuning.problem(), "") << e.key.str();
+    EXPECT_TRUE(keys.insert(e.key.str()).second) << e.key.str();
+  }
+}
+
 #ifdef WMSCENE_HAVE_OPENCL
 namespace {
 
@@ -276,22 +276,26 @@ TEST(TuningOpenCL, EngineLoadsItsEntryAndFallsBackWithAWarning) {
   const std::string path = (dir.path / "tuning.json").string();
   EngineTuning from_file;
   from_file.file = path;
-  {  // missing file: defaults, no warning
-    OclEngine e(p, dev, from_file);
-    EXPECT_EQ(e.tuning().source, "default");
-    EXPECT_EQ(e.tuning().warning, "");
-  }
   TuningEntry entry;
   entry.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, "medium"};
-  entry.tuning.hist_lanes = 8;
+  // Without a usable file: the shipped table's entry for this device where there is one, else the defaults.
+  const TuningLookup fallback = lookup_tuning(entry.key, "");
+  EXPECT_EQ(fallback.source == "default", fallback.tuning == Tuning{});
+  {  // missing file: the fallback, no warning
+    OclEngine e(p, dev, from_file);
+    EXPECT_EQ(e.tuning().source, fallback.source);
+    EXPECT_EQ(e.tuning().tuning, fallback.tuning);
+    EXPECT_EQ(e.tuning().warning, "");
+  }
+  entry.tuning.hist_lanes = 8, entry.tuning.gabor_vec = 4;
   TuningEntry elsewhere = entry;
   elsewhere.key.device = "a device that is not this one";
   elsewhere.tuning.hist_lanes = 4;
   write_tuning_file(path, {elsewhere});
-  {  // another device's entry only: defaults
+  {  // another device's entry only: the fallback
     OclEngine e(p, dev, from_file);
-    EXPECT_EQ(e.tuning().source, "default");
-    EXPECT_EQ(e.tuning().tuning, Tuning{});
+    EXPECT_EQ(e.tuning().source, fallback.source);
+    EXPECT_EQ(e.tuning().tuning, fallback.tuning);
   }
   write_tuning_file(path, {elsewhere, entry});
   {  // this device's entry
@@ -302,14 +306,16 @@ TEST(TuningOpenCL, EngineLoadsItsEntryAndFallsBackWithAWarning) {
     EXPECT_EQ(features_difference(e.extract(frame, nullptr).set, extract_scalar(frame, p).set), "");
   }
   dir.write("tuning.json", "{\"format\":\"wmscene-tuning\",\"format_version\":1,\"entries\":[{\"platform\":");
-  {  // malformed: defaults and the warning
+  {  // malformed: the fallback and the warning
     OclEngine e(p, dev, from_file);
-    EXPECT_EQ(e.tuning().source, "default");
-    EXPECT_NE(e.tuning().warning.find("defaults used"), std::string::npos) << e.tuning().warning;
+    EXPECT_EQ(e.tuning().source, fallback.source);
+    EXPECT_EQ(e.tuning().tuning, fallback.tuning);
+    EXPECT_NE(e.tuning().warning.find("tuning file ignored"), std::string::npos) << e.tuning().warning;
+    EXPECT_NE(e.tuning().warning.find(path), std::string::npos) << e.tuning().warning;
   }
   {  // the Extractor reports the same
     Extractor ex(p, DeviceSpec::parse("opencl"), from_file);
-    EXPECT_EQ(ex.tuning_source(), "default");
+    EXPECT_EQ(ex.tuning_source(), fallback.source);
   }
 }
 #endif

@@ -253,15 +253,17 @@ TuningLookup lookup_tuning(const DeviceKey& key, const std::string& path) {
           return out;
         }
     } catch (const std::exception& err) {
-      out.warning = std::string("tuning file ignored, defaults used: ") + err.what();
+      out.warning = err.what();
     }
   }
   for (const auto& e : shipped_tunings())
     if (key_matches(e.key, key, true) && e.tuning.problem().empty()) {
       out.tuning = e.tuning;
       out.source = "shipped table";
-      return out;
+      break;
     }
+  if (!out.warning.empty())
+    out.warning = std::string("tuning file ignored, ") + (out.tuned() ? "the shipped table's tuning" : "defaults") + " used: " + out.warning;
   return out;
 }
 

@@ -8,6 +8,20 @@ namespace wmscene::features {
 const std::vector<TuningEntry>& shipped_tunings() {
   static const std::vector<TuningEntry> table = [] {
     std::vector<TuningEntry> t;
+    // PoCL on the 2-core AMD EPYC with AVX2 and FMA but no AVX-512 (2026-12-17): float8 Gabor
+    // columns (the column pass keeps 16 accumulators, 4 a theta pair and 2 each for theta 0 and
+    // pi/2: at float16 that is 32 AVX2 registers of the 16 there are, at float8 16) and bands
+    // of 64 rows (a band's row planes, 9 x 736 x (64 + 44) floats = 2.9 MB instead of 13.9 MB
+    // for a whole 720x480 frame, stay in cache between the row and the column pass, for 44 / 64
+    // more row-pass rows). Each beat the default in its stage in all three bench-features
+    // --tune runs (the last: Gabor 118 ms at float8, 73 ms with bands of 64; load average 6);
+    // the work-group sizes the search kept at that load changed from run to run (noise) and
+    // are left at the runtime's choice.
+    TuningEntry epyc_avx2;
+    epyc_avx2.key = DeviceKey{"Portable Computing Language", "pthread-haswell-AMD EPYC", "", "medium"};
+    Tuning& e = epyc_avx2.tuning;
+    e.gabor_vec = 8, e.gabor_band = 64;
+    t.push_back(epyc_avx2);
     return t;
   }();
   return table;
