@@ -583,34 +583,25 @@ struct VotingArgs {
   double alpha = 0.1;
 };
 
-int run_voting(const VotingArgs& a) {
-  util::make_dirs(a.images);
-  util::make_dirs(a.work);
-  pipeline::BuildReport rep;
-  util::Stopwatch build_sw;
-  model::Model m;
-  if (!a.model.empty() && fs::exists(a.model)) {
-    m = model::load_model(a.model);
-  } else {
-    const std::string out = a.model.empty() ? a.work + "/percepts-model.h5" : a.model;
-    m = build(a.train, out, features::FeatureParams{}, a.device, &rep);
-  }
-  const double build_s = build_sw.seconds();
-  const PerceptNames names = name_percepts(m);
-  const auto vocab = m.percept_names();
-  pipeline::PerceiveOptions po;
-  po.device = a.device;
-  pipeline::Perceiver perceiver(m, po);
+// The exploration rates of Table 6.
+constexpr double kEps[2] = {0.0, 0.05};
 
-  struct Exp {
-    std::string name;
-    Perceived data;
-  };
-  std::vector<Exp> exps = {{"Experiment 2", perceive_dir(perceiver, a.exp2)},
-                           {"Experiment 3", perceive_dir(perceiver, a.exp3)},
-                           {"Experiment 4", perceive_dir(perceiver, a.exp4)}};
+// One perceived image set of the voting task (exp2, exp3, exp4).
+struct VotingSet {
+  std::string name;
+  Perceived data;
+};
 
-  std::ostringstream md;
+// The runs behind Tables 6-10 and the figures, per set: the WM for W = 1..3 and each kEps
+// ([set][(W-1)*2 + eps index]) and the baselines (perceptron frozen and learning, SVM).
+struct VotingRuns {
+  std::vector<std::vector<RunStats>> wm;
+  std::vector<baselines::BaselineResult> pct, svm, pct_learn;
+};
+
+// The heading and the percept table.
+void write_percepts(std::ostringstream& md, const VotingArgs& a, const model::Model& m,
+                    const pipeline::BuildReport& rep, double build_s, const PerceptNames& names) {
   md << "## " << a.title << "\n\n"
      << "One model learned from `percepts/train` (" << m.params.describe() << ", " << m.percepts.size()
      << " percepts; " << (rep.stages.empty() ? "loaded" : "built") << " in " << fmt("%.1f", build_s)
@@ -619,8 +610,10 @@ int run_voting(const VotingArgs& a) {
         "training windows (the paper's symbols beside):\n\n"
      << "| percept | named | paper | training windows | purity |\n|---|---|---|---|---|\n";
   for (auto& r : names.rows) md << r << "\n";
+}
 
-  // Chunks per image.
+// Chunks per image.
+void write_chunks_per_image(std::ostringstream& md, const std::vector<VotingSet>& exps, const PerceptNames& names) {
   md << "\n### Chunks per image\n\n| set | images | chunks per image: median (min-max) | distinct percepts per image: median |"
         " percepts present in >= 90% of targets | ... of non-targets |\n|---|---|---|---|---|---|\n";
   for (auto& e : exps) {
@@ -644,16 +637,17 @@ int run_voting(const VotingArgs& a) {
        << fmt("%.0f", *std::min_element(nc.begin(), nc.end())) << "-" << fmt("%.0f", *std::max_element(nc.begin(), nc.end()))
        << ") | " << fmt("%.0f", util::median(nd)) << " | " << common(in_t, nt) << " | " << common(in_n, nn) << " |\n";
   }
+}
 
-  // Table 6 and the baselines.
-  const double eps[2] = {0.0, 0.05};
+// Table 6's WM runs and the baselines of Table 10.
+VotingRuns run_tables(const std::vector<VotingSet>& exps, const std::vector<std::string>& vocab, const VotingArgs& a) {
   std::vector<std::vector<RunStats>> runs(exps.size());  // [exp][ (W-1)*2 + e ]
   std::vector<baselines::BaselineResult> pct(exps.size()), svm(exps.size()), pct_learn(exps.size());
   for (size_t e = 0; e < exps.size(); ++e) {
     for (int W = 1; W <= 3; ++W)
       for (int k = 0; k < 2; ++k) {
-        util::log().info("{}: W={} eps={}", exps[e].name, W, eps[k]);
-        runs[e].push_back(run_wm(exps[e].data.images, vocab, W, eps[k], a.alpha, a.seeds));
+        util::log().info("{}: W={} eps={}", exps[e].name, W, kEps[k]);
+        runs[e].push_back(run_wm(exps[e].data.images, vocab, W, kEps[k], a.alpha, a.seeds));
       }
     auto vo = voting_options(vocab, 1, 0, a.alpha, 1);
     vo.learn_during_test = false;
@@ -662,6 +656,12 @@ int run_voting(const VotingArgs& a) {
     vo.learn_during_test = true;
     pct_learn[e] = baselines::run_perceptron_experiment(exps[e].data.images, vo);
   }
+  return {std::move(runs), std::move(pct), std::move(svm), std::move(pct_learn)};
+}
+
+// Table 6: the WM against the toolkit and the paper.
+void write_table6(std::ostringstream& md, const VotingArgs& a, const VotingRuns& r) {
+  const auto& runs = r.wm;
   ToolkitRef ref;
   md << "\n### Table 6: correct of 5000 test trials\n\n"
      << "80 training trials alternating target / non-target, then 5000 test trials on images drawn "
@@ -673,7 +673,7 @@ int run_voting(const VotingArgs& a) {
      << "|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (int W = 1; W <= 3; ++W)
     for (int k = 0; k < 2; ++k) {
-      md << "| " << W << " | " << fmt("%.2f", eps[k]);
+      md << "| " << W << " | " << fmt("%.2f", kEps[k]);
       for (size_t e = 0; e < 3; ++e) {
         std::string tk = ref.cells[W - 1][e];
         tk = k == 0 ? tk.substr(0, tk.find(" /")) : tk.substr(tk.find("/ ") + 2);
@@ -681,7 +681,11 @@ int run_voting(const VotingArgs& a) {
       }
       md << " |\n";
     }
+}
 
+// Table 10: the baselines (Experiment 5).
+void write_table10(std::ostringstream& md, const VotingRuns& r) {
+  const auto &pct = r.pct, &svm = r.svm, &pct_learn = r.pct_learn;
   md << "\n### Table 10: the baselines (Experiment 5), correct of 5000\n\n"
      << "Same training trials and test draws (seed 1). Perceptron: eqs. 7-9, alpha 0.1, weights 0 at "
         "the start; frozen after training (WM-SPEC.md's comparison) and, beside it, learning on "
@@ -693,8 +697,12 @@ int run_voting(const VotingArgs& a) {
      << " | - | " << pct_learn[2].test_total << " | - |\n"
      << "| toolkit study (WM-SPEC.md) | 5000 | 5000 | 4990 | 5000 | 4796 | 5000 |\n"
      << "| paper | 4907 | 5000 | 4919 | 5000 | 4943 | 5000 |\n";
+}
 
-  // Tables 7-9.
+// Tables 7-9: the largest learned conjunctive weights per set.
+void write_tables7to9(std::ostringstream& md, const std::vector<VotingSet>& exps, const VotingRuns& r,
+                      const PerceptNames& names) {
+  const auto& runs = r.wm;
   for (size_t e = 0; e < exps.size(); ++e) {
     md << "\n### Table " << 7 + e << ": largest learned conjunctive weights, " << exps[e].name << " (seed 1)\n\n"
        << "Slots in order (slot 0 first); `_L` votes target, `_NL` non-target; the three largest "
@@ -703,14 +711,19 @@ int run_voting(const VotingArgs& a) {
     for (int W = 1; W <= 3; ++W)
       for (int k = 0; k < 2; ++k) {
         const auto& codes = runs[e][size_t((W - 1) * 2 + k)].first.top_codes;
-        md << "| " << W << " | " << fmt("%.2f", eps[k]);
+        md << "| " << W << " | " << fmt("%.2f", kEps[k]);
         for (size_t c = 0; c < 3; ++c)
           md << " | " << (c < codes.size() ? code_text(codes[c], names) + fmt(" (%.3f)", codes[c].weight) : std::string("-"));
         md << " |\n";
       }
   }
+}
 
-  // Figures 12-18: per experiment, WM weights (W=1..3, eps 0), learning curves, baselines.
+// Figures 12-18: per experiment, WM weights (W=1..3, eps 0), learning curves, baselines.
+void write_figures(std::ostringstream& md, const VotingArgs& a, const std::vector<VotingSet>& exps,
+                   const std::vector<std::string>& vocab, const VotingRuns& r) {
+  const auto& runs = r.wm;
+  const auto &pct = r.pct, &pct_learn = r.pct_learn;
   md << "\n### Learning curves and weight distributions (Figs. 12-18)\n\n"
      << "Per experiment (seed 1, eps 0): top row, the conjunctive weights of W = 1, 2, 3 in unit order "
         "(the paper's upper plots; most units never change from 0.25); bottom row, the learning "
@@ -787,165 +800,171 @@ int run_voting(const VotingArgs& a) {
     plot::write_png(a.images + "/" + file, plot::tile(panels, 3));
     md << "![" << exps[e].name << "](images/" << file << ")\n\n";
   }
+}
 
-  // Exp 3 with the distractor share varied.
-  if (a.variants) {
-    md << "### Experiment 3 with the distractor share varied\n\n"
-       << "The exp3 plan (seed " << a.exp3_seed << ") re-rendered in memory with the green ball in the "
-          "given share of the targets / non-targets (a ball is placed 1.7-4.5 m in front of the camera, "
-          "checked to cover >= 0.2% of the frame and to keep the label; the poses, lighting and noise "
-          "are the preset's). 80/20 is the preset itself. Correct of 5000, mean (min-max) over seeds 1-"
-       << a.seeds << "; GreenBall = share of images with a GreenBall chunk (targets / non-targets). "
-          "The rows marked `gt` use ground-truth chunks of the same frames (the control below).\n\n"
-       << "| ball in targets / non-targets | GreenBall chunks T / NT | W=1 eps 0 | W=2 eps 0 | W=3 eps 0 | W=1 eps 0.05 | W=2 eps 0.05 | W=3 eps 0.05 | perceptron | SVM |\n"
-       << "|---|---|---|---|---|---|---|---|---|---|\n";
-    const std::pair<double, double> shares[] = {{0.5, 0.5}, {0.8, 0.2}, {1.0, 0.0}};
-    std::vector<std::vector<wm::VotingImage>> variant_gt;
-    for (auto [st, sn] : shares) {
-      Perceived d;
-      std::vector<wm::VotingImage> gt;
-      if (st == 0.8 && sn == 0.2) {
-        d = exps[1].data;
-        gt = ground_truth_images(a.exp3, po.blobs);
-      } else {
-        std::vector<bool> ts, bs;
-        std::vector<cv::Mat> masks;
-        const auto frames = render_exp3_variant(a.exp3_seed, st, sn, &ts, &bs, &masks);
-        d = perceive_frames(perceiver, frames, ts, bs);
-        gt = ground_truth_chunks(masks, ts, po.blobs);
-      }
-      variant_gt.push_back(gt);
-      int bt = 0, bn = 0, nt = 0, nn = 0;
-      for (auto& img : d.images) {
-        bool has = false;
-        for (auto& p : img.percepts) has |= names.by_model_name.at(p).rfind("GreenBall", 0) == 0;
-        (img.target ? nt : nn)++;
-        (img.target ? bt : bn) += has;
-      }
-      md << "| " << fmt("%.0f", 100 * st) << "/" << fmt("%.0f", 100 * sn) << " | " << fmt("%.0f%%", 100.0 * bt / nt)
-         << " / " << fmt("%.0f%%", 100.0 * bn / nn);
-      for (int k = 0; k < 2; ++k)
-        for (int W = 1; W <= 3; ++W) md << " | " << run_wm(d.images, vocab, W, eps[k], a.alpha, a.seeds).cell();
-      auto vo = voting_options(vocab, 1, 0, a.alpha, 1);
-      vo.learn_during_test = false;
-      md << " | " << baselines::run_perceptron_experiment(d.images, vo).test_total << " | "
-         << baselines::run_svm_experiment(d.images, vo).test_total << " |\n";
+// Exp 3 with the distractor share varied (re-rendered in memory), on percepts and on
+// ground-truth chunks.
+void write_distractor_variants(std::ostringstream& md, const VotingArgs& a, const std::vector<VotingSet>& exps,
+                               const std::vector<std::string>& vocab, const PerceptNames& names,
+                               pipeline::Perceiver& perceiver, const pipeline::PerceiveOptions& po) {
+  md << "### Experiment 3 with the distractor share varied\n\n"
+     << "The exp3 plan (seed " << a.exp3_seed << ") re-rendered in memory with the green ball in the "
+        "given share of the targets / non-targets (a ball is placed 1.7-4.5 m in front of the camera, "
+        "checked to cover >= 0.2% of the frame and to keep the label; the poses, lighting and noise "
+        "are the preset's). 80/20 is the preset itself. Correct of 5000, mean (min-max) over seeds 1-"
+     << a.seeds << "; GreenBall = share of images with a GreenBall chunk (targets / non-targets). "
+        "The rows marked `gt` use ground-truth chunks of the same frames (the control below).\n\n"
+     << "| ball in targets / non-targets | GreenBall chunks T / NT | W=1 eps 0 | W=2 eps 0 | W=3 eps 0 | W=1 eps 0.05 | W=2 eps 0.05 | W=3 eps 0.05 | perceptron | SVM |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|\n";
+  const std::pair<double, double> shares[] = {{0.5, 0.5}, {0.8, 0.2}, {1.0, 0.0}};
+  std::vector<std::vector<wm::VotingImage>> variant_gt;
+  for (auto [st, sn] : shares) {
+    Perceived d;
+    std::vector<wm::VotingImage> gt;
+    if (st == 0.8 && sn == 0.2) {
+      d = exps[1].data;
+      gt = ground_truth_images(a.exp3, po.blobs);
+    } else {
+      std::vector<bool> ts, bs;
+      std::vector<cv::Mat> masks;
+      const auto frames = render_exp3_variant(a.exp3_seed, st, sn, &ts, &bs, &masks);
+      d = perceive_frames(perceiver, frames, ts, bs);
+      gt = ground_truth_chunks(masks, ts, po.blobs);
     }
-    const auto gvocab = ground_truth_vocab();
-    for (size_t v = 0; v < variant_gt.size(); ++v) {
-      const auto& gt = variant_gt[v];
-      int bt = 0, bn = 0, nt = 0, nn = 0;
-      for (auto& img : gt) {
-        const bool has = std::find(img.percepts.begin(), img.percepts.end(), "GreenBall") != img.percepts.end();
-        (img.target ? nt : nn)++;
-        (img.target ? bt : bn) += has;
-      }
-      md << "| gt " << fmt("%.0f", 100 * shares[v].first) << "/" << fmt("%.0f", 100 * shares[v].second) << " | "
-         << fmt("%.0f%%", 100.0 * bt / nt) << " / " << fmt("%.0f%%", 100.0 * bn / nn);
-      for (int k = 0; k < 2; ++k)
-        for (int W = 1; W <= 3; ++W) md << " | " << run_wm(gt, gvocab, W, eps[k], a.alpha, a.seeds).cell();
-      auto vo = voting_options(gvocab, 1, 0, a.alpha, 1);
-      vo.learn_during_test = false;
-      md << " | " << baselines::run_perceptron_experiment(gt, vo).test_total << " | "
-         << baselines::run_svm_experiment(gt, vo).test_total << " |\n";
+    variant_gt.push_back(gt);
+    int bt = 0, bn = 0, nt = 0, nn = 0;
+    for (auto& img : d.images) {
+      bool has = false;
+      for (auto& p : img.percepts) has |= names.by_model_name.at(p).rfind("GreenBall", 0) == 0;
+      (img.target ? nt : nn)++;
+      (img.target ? bt : bn) += has;
     }
-    md << "\n";
+    md << "| " << fmt("%.0f", 100 * st) << "/" << fmt("%.0f", 100 * sn) << " | " << fmt("%.0f%%", 100.0 * bt / nt)
+       << " / " << fmt("%.0f%%", 100.0 * bn / nn);
+    for (int k = 0; k < 2; ++k)
+      for (int W = 1; W <= 3; ++W) md << " | " << run_wm(d.images, vocab, W, kEps[k], a.alpha, a.seeds).cell();
+    auto vo = voting_options(vocab, 1, 0, a.alpha, 1);
+    vo.learn_during_test = false;
+    md << " | " << baselines::run_perceptron_experiment(d.images, vo).test_total << " | "
+       << baselines::run_svm_experiment(d.images, vo).test_total << " |\n";
   }
-
-  // Control: the voting task on ground-truth chunks (does not depend on the model).
-  if (a.ground_truth_control) {
-    const auto gvocab = ground_truth_vocab();
-    PerceptNames ident;
-    for (auto& n : gvocab) ident.by_model_name[n] = n;
-    const std::string dirs[3] = {a.exp2, a.exp3, a.exp4};
-    md << "### Control: the same task on ground-truth chunks\n\n"
-       << "The chunks taken from the masks instead of the percepts (each window's majority class, "
-          "4-connected blobs of equal class on the same 15/10 grid, one chunk per blob named by its "
-          "class, classes 1-9), so the working memory and the baselines are measured on chunk sets "
-          "like the paper's (and like WM-SPEC.md's synthetic ones). Same protocol and settings as "
-          "Table 6; mean (min-max) over seeds 1-" << a.seeds << ".\n\n"
-       << "| | Exp 2 | Exp 3 | Exp 4 |\n|---|---|---|---|\n";
-    std::vector<std::vector<wm::VotingImage>> gimgs;
-    for (auto& d : dirs) gimgs.push_back(ground_truth_images(d, po.blobs));
-    md << "| chunks per image, median |";
-    for (auto& g : gimgs) {
-      std::vector<double> n;
-      for (auto& img : g) n.push_back(double(img.percepts.size()));
-      md << " " << fmt("%.0f", util::median(n)) << " |";
+  const auto gvocab = ground_truth_vocab();
+  for (size_t v = 0; v < variant_gt.size(); ++v) {
+    const auto& gt = variant_gt[v];
+    int bt = 0, bn = 0, nt = 0, nn = 0;
+    for (auto& img : gt) {
+      const bool has = std::find(img.percepts.begin(), img.percepts.end(), "GreenBall") != img.percepts.end();
+      (img.target ? nt : nn)++;
+      (img.target ? bt : bn) += has;
     }
-    md << "\n";
-    std::vector<std::vector<RunStats>> grun(3);
-    for (int W = 1; W <= 3; ++W)
-      for (int k = 0; k < 2; ++k) {
-        md << "| WM W=" << W << " eps " << fmt("%.2f", eps[k]) << " |";
-        for (size_t e = 0; e < 3; ++e) {
-          grun[e].push_back(run_wm(gimgs[e], gvocab, W, eps[k], a.alpha, a.seeds));
-          md << " " << grun[e].back().cell() << " |";
-        }
-        md << "\n";
-      }
-    md << "| WM W=1 / 2 / 3, eps 0, alpha 1e-4 |";
-    for (size_t e = 0; e < 3; ++e) {
-      md << " ";
-      for (int W = 1; W <= 3; ++W)
-        md << (W > 1 ? " / " : "") << fmt("%.0f", run_wm(gimgs[e], gvocab, W, 0.0, 1e-4, a.seeds).mean());
-      md << " |";
-    }
-    md << "\n";
+    md << "| gt " << fmt("%.0f", 100 * shares[v].first) << "/" << fmt("%.0f", 100 * shares[v].second) << " | "
+       << fmt("%.0f%%", 100.0 * bt / nt) << " / " << fmt("%.0f%%", 100.0 * bn / nn);
+    for (int k = 0; k < 2; ++k)
+      for (int W = 1; W <= 3; ++W) md << " | " << run_wm(gt, gvocab, W, kEps[k], a.alpha, a.seeds).cell();
     auto vo = voting_options(gvocab, 1, 0, a.alpha, 1);
     vo.learn_during_test = false;
-    md << "| perceptron (frozen) |";
-    for (auto& g : gimgs) md << " " << baselines::run_perceptron_experiment(g, vo).test_total << " |";
-    md << "\n| SVM |";
-    for (auto& g : gimgs) md << " " << baselines::run_svm_experiment(g, vo).test_total << " |";
-    md << "\n\nLargest learned weights on ground-truth chunks (seed 1, eps 0):\n\n| exp | W | peak 1 | peak 2 | peak 3 |\n|---|---|---|---|---|\n";
-    for (size_t e = 0; e < 3; ++e)
-      for (int W = 1; W <= 3; ++W) {
-        const auto& codes = grun[e][size_t((W - 1) * 2)].first.top_codes;
-        md << "| " << e + 2 << " | " << W;
-        for (size_t c = 0; c < 3; ++c)
-          md << " | " << (c < codes.size() ? code_text(codes[c], ident) + fmt(" (%.3f)", codes[c].weight) : std::string("-"));
-        md << " |\n";
-      }
-    // Learning curves on ground-truth chunks.
-    std::vector<cv::Mat> panels;
-    for (size_t e = 0; e < 3; ++e) {
-      plot::PlotOptions p = panel("Exp " + std::to_string(e + 2) + ", ground-truth chunks: learning curves", "training trial", "share correct (window 25)");
-      p.ymin = 0, p.ymax = 1.05;
-      p.legend_bottom = true;
-      std::vector<plot::Series> ss;
-      for (int W = 1; W <= 3; ++W) {
-        plot::Series sr;
-        sr.label = "WM W=" + std::to_string(W);
-        sr.y = grun[e][size_t((W - 1) * 2)].first.train_curve;
-        sr.colour = plot::palette(size_t(W - 1));
-        ss.push_back(sr);
-      }
-      auto vo1 = voting_options(gvocab, 1, 0, a.alpha, 1);
-      plot::Series sp;
-      sp.label = "perceptron";
-      sp.y = baselines::run_perceptron_experiment(gimgs[e], vo1).train_curve;
-      sp.colour = plot::palette(3);
-      ss.push_back(sp);
-      plot::Series sv;
-      sv.label = "SVM";
-      sv.y = wm::sliding_mean(svm_online_correct(gimgs[e], vo1), 25);
-      sv.colour = plot::palette(4);
-      ss.push_back(sv);
-      panels.push_back(plot::line_plot(p, ss));
-    }
-    for (size_t e = 0; e < 3; ++e) {
-      plot::PlotOptions p = panel("Exp " + std::to_string(e + 2) + ", ground-truth chunks: WM weights, W = 2", "conjunctive unit", "weight");
-      plot::Series sr;
-      sr.y = grun[e][2].conj_weights;
-      sr.thickness = 1;
-      panels.push_back(plot::line_plot(p, {sr}));
-    }
-    plot::write_png(a.images + "/" + a.image_prefix + "ground-truth.png", plot::tile(panels, 3));
-    md << "\n![ground-truth chunks](images/" << a.image_prefix << "ground-truth.png)\n\n";
+    md << " | " << baselines::run_perceptron_experiment(gt, vo).test_total << " | "
+       << baselines::run_svm_experiment(gt, vo).test_total << " |\n";
   }
+  md << "\n";
+}
 
-  // Alpha = toolkit default, for the comparison with WM-SPEC.md's second block.
+// Control: the voting task on ground-truth chunks (does not depend on the model).
+void write_ground_truth_control(std::ostringstream& md, const VotingArgs& a, const pipeline::PerceiveOptions& po) {
+  const auto gvocab = ground_truth_vocab();
+  PerceptNames ident;
+  for (auto& n : gvocab) ident.by_model_name[n] = n;
+  const std::string dirs[3] = {a.exp2, a.exp3, a.exp4};
+  md << "### Control: the same task on ground-truth chunks\n\n"
+     << "The chunks taken from the masks instead of the percepts (each window's majority class, "
+        "4-connected blobs of equal class on the same 15/10 grid, one chunk per blob named by its "
+        "class, classes 1-9), so the working memory and the baselines are measured on chunk sets "
+        "like the paper's (and like WM-SPEC.md's synthetic ones). Same protocol and settings as "
+        "Table 6; mean (min-max) over seeds 1-" << a.seeds << ".\n\n"
+     << "| | Exp 2 | Exp 3 | Exp 4 |\n|---|---|---|---|\n";
+  std::vector<std::vector<wm::VotingImage>> gimgs;
+  for (auto& d : dirs) gimgs.push_back(ground_truth_images(d, po.blobs));
+  md << "| chunks per image, median |";
+  for (auto& g : gimgs) {
+    std::vector<double> n;
+    for (auto& img : g) n.push_back(double(img.percepts.size()));
+    md << " " << fmt("%.0f", util::median(n)) << " |";
+  }
+  md << "\n";
+  std::vector<std::vector<RunStats>> grun(3);
+  for (int W = 1; W <= 3; ++W)
+    for (int k = 0; k < 2; ++k) {
+      md << "| WM W=" << W << " eps " << fmt("%.2f", kEps[k]) << " |";
+      for (size_t e = 0; e < 3; ++e) {
+        grun[e].push_back(run_wm(gimgs[e], gvocab, W, kEps[k], a.alpha, a.seeds));
+        md << " " << grun[e].back().cell() << " |";
+      }
+      md << "\n";
+    }
+  md << "| WM W=1 / 2 / 3, eps 0, alpha 1e-4 |";
+  for (size_t e = 0; e < 3; ++e) {
+    md << " ";
+    for (int W = 1; W <= 3; ++W)
+      md << (W > 1 ? " / " : "") << fmt("%.0f", run_wm(gimgs[e], gvocab, W, 0.0, 1e-4, a.seeds).mean());
+    md << " |";
+  }
+  md << "\n";
+  auto vo = voting_options(gvocab, 1, 0, a.alpha, 1);
+  vo.learn_during_test = false;
+  md << "| perceptron (frozen) |";
+  for (auto& g : gimgs) md << " " << baselines::run_perceptron_experiment(g, vo).test_total << " |";
+  md << "\n| SVM |";
+  for (auto& g : gimgs) md << " " << baselines::run_svm_experiment(g, vo).test_total << " |";
+  md << "\n\nLargest learned weights on ground-truth chunks (seed 1, eps 0):\n\n| exp | W | peak 1 | peak 2 | peak 3 |\n|---|---|---|---|---|\n";
+  for (size_t e = 0; e < 3; ++e)
+    for (int W = 1; W <= 3; ++W) {
+      const auto& codes = grun[e][size_t((W - 1) * 2)].first.top_codes;
+      md << "| " << e + 2 << " | " << W;
+      for (size_t c = 0; c < 3; ++c)
+        md << " | " << (c < codes.size() ? code_text(codes[c], ident) + fmt(" (%.3f)", codes[c].weight) : std::string("-"));
+      md << " |\n";
+    }
+  // Learning curves on ground-truth chunks.
+  std::vector<cv::Mat> panels;
+  for (size_t e = 0; e < 3; ++e) {
+    plot::PlotOptions p = panel("Exp " + std::to_string(e + 2) + ", ground-truth chunks: learning curves", "training trial", "share correct (window 25)");
+    p.ymin = 0, p.ymax = 1.05;
+    p.legend_bottom = true;
+    std::vector<plot::Series> ss;
+    for (int W = 1; W <= 3; ++W) {
+      plot::Series sr;
+      sr.label = "WM W=" + std::to_string(W);
+      sr.y = grun[e][size_t((W - 1) * 2)].first.train_curve;
+      sr.colour = plot::palette(size_t(W - 1));
+      ss.push_back(sr);
+    }
+    auto vo1 = voting_options(gvocab, 1, 0, a.alpha, 1);
+    plot::Series sp;
+    sp.label = "perceptron";
+    sp.y = baselines::run_perceptron_experiment(gimgs[e], vo1).train_curve;
+    sp.colour = plot::palette(3);
+    ss.push_back(sp);
+    plot::Series sv;
+    sv.label = "SVM";
+    sv.y = wm::sliding_mean(svm_online_correct(gimgs[e], vo1), 25);
+    sv.colour = plot::palette(4);
+    ss.push_back(sv);
+    panels.push_back(plot::line_plot(p, ss));
+  }
+  for (size_t e = 0; e < 3; ++e) {
+    plot::PlotOptions p = panel("Exp " + std::to_string(e + 2) + ", ground-truth chunks: WM weights, W = 2", "conjunctive unit", "weight");
+    plot::Series sr;
+    sr.y = grun[e][2].conj_weights;
+    sr.thickness = 1;
+    panels.push_back(plot::line_plot(p, {sr}));
+  }
+  plot::write_png(a.images + "/" + a.image_prefix + "ground-truth.png", plot::tile(panels, 3));
+  md << "\n![ground-truth chunks](images/" << a.image_prefix << "ground-truth.png)\n\n";
+}
+
+// Alpha = toolkit default, for the comparison with WM-SPEC.md's second block.
+void write_toolkit_alpha(std::ostringstream& md, const VotingArgs& a, const std::vector<VotingSet>& exps,
+                         const std::vector<std::string>& vocab) {
   md << "### The toolkit's learning rate (alpha 1e-4), eps 0 / 0.05, mean of seeds 1-" << a.seeds << "\n\n"
      << "| W | Exp 2 ours | Exp 2 toolkit | Exp 3 ours | Exp 3 toolkit | Exp 4 ours | Exp 4 toolkit |\n|---|---|---|---|---|---|---|\n";
   const char* tk4[3][3] = {{"4970 / 4845", "4700 / 4400", "3712 / 3679"},
@@ -958,8 +977,13 @@ int run_voting(const VotingArgs& a) {
          << fmt("%.0f", run_wm(exps[e].data.images, vocab, W, 0.05, 1e-4, a.seeds).mean()) << " | " << tk4[W - 1][e];
     md << " |\n";
   }
+}
 
-  // Section 4.3.
+// Section 4.3: run time per frame (and the model build when it was built here).
+void write_run_time(std::ostringstream& md, const VotingArgs& a, const std::vector<VotingSet>& exps,
+                    const std::vector<std::string>& vocab, const VotingRuns& r, pipeline::Perceiver& perceiver,
+                    const pipeline::BuildReport& rep) {
+  const auto& runs = r.wm;
   Perceived all;
   for (auto& e : exps) {
     auto& d = e.data;
@@ -1008,6 +1032,42 @@ int run_voting(const VotingArgs& a) {
       md << (i ? ", " : "") << rep.stages[i].name << " " << fmt("%.1f s", rep.stages[i].seconds);
     md << " (" << rep.vectors << " vectors, " << rep.unassigned << " unassigned, tree depth " << rep.tree_depth << ").\n";
   }
+}
+
+int run_voting(const VotingArgs& a) {
+  util::make_dirs(a.images);
+  util::make_dirs(a.work);
+  pipeline::BuildReport rep;
+  util::Stopwatch build_sw;
+  model::Model m;
+  if (!a.model.empty() && fs::exists(a.model)) {
+    m = model::load_model(a.model);
+  } else {
+    const std::string out = a.model.empty() ? a.work + "/percepts-model.h5" : a.model;
+    m = build(a.train, out, features::FeatureParams{}, a.device, &rep);
+  }
+  const double build_s = build_sw.seconds();
+  const PerceptNames names = name_percepts(m);
+  const auto vocab = m.percept_names();
+  pipeline::PerceiveOptions po;
+  po.device = a.device;
+  pipeline::Perceiver perceiver(m, po);
+  std::vector<VotingSet> exps = {{"Experiment 2", perceive_dir(perceiver, a.exp2)},
+                                {"Experiment 3", perceive_dir(perceiver, a.exp3)},
+                                {"Experiment 4", perceive_dir(perceiver, a.exp4)}};
+
+  std::ostringstream md;
+  write_percepts(md, a, m, rep, build_s, names);
+  write_chunks_per_image(md, exps, names);
+  const VotingRuns runs = run_tables(exps, vocab, a);
+  write_table6(md, a, runs);
+  write_table10(md, runs);
+  write_tables7to9(md, exps, runs, names);
+  write_figures(md, a, exps, vocab, runs);
+  if (a.variants) write_distractor_variants(md, a, exps, vocab, names, perceiver, po);
+  if (a.ground_truth_control) write_ground_truth_control(md, a, po);
+  write_toolkit_alpha(md, a, exps, vocab);
+  write_run_time(md, a, exps, vocab, runs, perceiver, rep);
   write_text(a.md, md.str());
   return 0;
 }
