@@ -15,6 +15,7 @@
 #include "eval/evaluate.hpp"
 #include "io/labels.hpp"
 #include "sim/presets.hpp"
+#include "util/error.hpp"
 
 using namespace wmscene;
 namespace fs = std::filesystem;
@@ -95,6 +96,28 @@ std::vector<std::string> Evaluate::places_;
 
 }  // namespace
 
+TEST(LandmarkPercept, TheLargestPresenceGapOnHandMadeImages) {
+  // Three target images, three others. "door" is in every image, "sign" in the targets and one
+  // other, "bin" in two targets and no other: gaps door 0, sign 2/3, bin 2/3 (tie: the first name).
+  const std::vector<std::vector<std::string>> chunks{{"door", "sign", "bin"}, {"door", "sign", "sign"}, {"door", "sign", "bin"},
+                                                     {"door"}, {"door", "sign"}, {"door", "wall"}};
+  const std::vector<bool> target{true, true, true, false, false, false};
+  double a = -1, b = -1;
+  EXPECT_EQ(eval::landmark_percept(chunks, target, &a, &b), "bin");
+  EXPECT_DOUBLE_EQ(a, 2.0 / 3.0);
+  EXPECT_DOUBLE_EQ(b, 0.0);
+  const std::vector<std::vector<std::string>> more{{"door", "sign"}, {"door", "sign"}, {"door", "sign", "bin"}, {"door"}, {"door"}, {"wall"}};
+  EXPECT_EQ(eval::landmark_percept(more, target, &a, &b), "sign");  // gap 1 - 0
+  EXPECT_DOUBLE_EQ(a, 1.0);
+  EXPECT_EQ(eval::landmark_percept({{}, {}}, {true, false}), "");
+  EXPECT_THROW(eval::landmark_percept({{}}, {true, false}), util::Error);
+  eval::LandmarkPercept lm;
+  lm.test_targets = 4, lm.test_targets_with = 3, lm.test_others = 10, lm.test_others_with = 2;
+  EXPECT_TRUE(lm.meets_goal());
+  lm.test_others_with = 3;
+  EXPECT_FALSE(lm.meets_goal());
+}
+
 TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
   ASSERT_GE(places_.size(), 2u) << "the revisit preset has two or more place columns";
   const fs::path report = dir_ / "report";
@@ -131,6 +154,16 @@ TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
       for (const auto& m : metrics) EXPECT_TRUE(tj.at("peers").at(name).contains(m)) << name << " " << m;
     }
     EXPECT_TRUE(tj.contains("unassigned"));
+    const auto& lm = tj.at("landmark_percept");
+    ASSERT_EQ(lm.at("percepts").size(), 1u) << "one split, one landmark percept";
+    for (const char* k : {"train_target_presence", "train_other_presence", "test_target_presence", "test_other_presence"}) {
+      EXPECT_GE(lm.at(k).get<double>(), 0.0) << k;
+      EXPECT_LE(lm.at(k).get<double>(), 1.0) << k;
+    }
+    EXPECT_GE(lm.at("train_target_presence").get<double>(), lm.at("train_other_presence").get<double>())
+        << "chosen for its gap on the training frames";
+    EXPECT_EQ(lm.at("meets_goal").get<bool>(), lm.at("test_target_presence").get<double>() >= 0.75 &&
+                                                    lm.at("test_other_presence").get<double>() <= 0.2);
     // Both classes are present in the scored frames, so balanced accuracy is defined.
     EXPECT_TRUE(tj.at("classifiers").at("svm").at("balanced_accuracy").is_number());
   }

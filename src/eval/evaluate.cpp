@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <set>
@@ -361,6 +362,8 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   double percept_s = 0, perceive_s = 0, classify_s = 0, peer_s = 0;
   std::vector<double> percept_counts;
 
+  std::vector<LandmarkPercept> landmarks(T);
+
   // ---- the splits ----
   std::optional<model::Model> shared;
   if (loaded) shared = std::move(loaded);
@@ -443,6 +446,26 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     }
     perceive_s += clock.seconds();
     clock.restart();
+
+    // The landmark percept of each target in this split (chosen on its training frames).
+    for (size_t t = 0; t < T; ++t) {
+      std::vector<std::vector<std::string>> train_chunks;
+      std::vector<bool> train_target;
+      for (size_t j : sp.train) {
+        train_chunks.push_back(seen.at(train_frames[j].corpus).chunks);
+        train_target.push_back(train_frames[j].label[t]);
+      }
+      double a = 0, b = 0;
+      LandmarkPercept& lm = landmarks[t];
+      lm.names.push_back(landmark_percept(train_chunks, train_target, &a, &b));
+      lm.train_target += a, lm.train_other += b;
+      for (size_t k : sp.test) {
+        const auto& ch = seen.at(test_frames[k].corpus).chunks;
+        const bool with = !lm.names.back().empty() && std::find(ch.begin(), ch.end(), lm.names.back()) != ch.end();
+        if (test_frames[k].label[t]) ++lm.test_targets, lm.test_targets_with += with;
+        else ++lm.test_others, lm.test_others_with += with;
+      }
+    }
 
     // Classifiers, per target.
     const std::vector<std::string> vocab = m.percept_names();
@@ -624,6 +647,11 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   for (size_t t = 0; t < T; ++t) {
     TargetResult tr;
     tr.column = o.targets[t];
+    tr.landmark = landmarks[t];
+    if (!splits.empty()) {
+      tr.landmark.train_target /= double(splits.size());
+      tr.landmark.train_other /= double(splits.size());
+    }
     for (const auto& l : test_frames) tr.truth.push_back(l.label[t]);
     for (const auto& l : train_frames) (l.label[t] ? tr.train_targets : tr.train_others)++;
     for (const auto& n : classifier_names) {
@@ -635,6 +663,35 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   }
   res.seconds = total.seconds();
   return res;
+}
+
+std::string landmark_percept(const std::vector<std::vector<std::string>>& chunks, const std::vector<bool>& target,
+                             double* target_rate, double* other_rate) {
+  util::require(chunks.size() == target.size(), "landmark_percept", "one target flag per image");
+  std::map<std::string, std::pair<size_t, size_t>> with;  // name -> (target images, other images) holding it
+  size_t targets = 0, others = 0;
+  for (size_t i = 0; i < chunks.size(); ++i) {
+    (target[i] ? targets : others)++;
+    for (const auto& n : std::set<std::string>(chunks[i].begin(), chunks[i].end()))
+      (target[i] ? with[n].first : with[n].second)++;
+  }
+  // The gap c_t / targets - c_o / others compared exactly, as c_t * others - c_o * targets (with
+  // an empty class counting as rate 0).
+  const int64_t nt = static_cast<int64_t>(std::max<size_t>(targets, 1)), no = static_cast<int64_t>(std::max<size_t>(others, 1));
+  std::string best;
+  int64_t gap = std::numeric_limits<int64_t>::min();
+  double a_best = 0, b_best = 0;
+  for (const auto& [name, c] : with) {
+    const int64_t g = static_cast<int64_t>(c.first) * no - static_cast<int64_t>(c.second) * nt;
+    if (g > gap) {
+      gap = g, best = name;
+      a_best = targets ? double(c.first) / double(targets) : 0.0;
+      b_best = others ? double(c.second) / double(others) : 0.0;
+    }
+  }
+  if (target_rate) *target_rate = a_best;
+  if (other_rate) *other_rate = b_best;
+  return best;
 }
 
 // ---- output ----
@@ -689,6 +746,13 @@ nlohmann::json EvaluationResult::to_json() const {
     for (const auto& m : t.learned) l[m.name] = method_json(m);
     for (const auto& m : t.peers) p[m.name] = method_json(m);
     tj["classifiers"] = c;
+    const LandmarkPercept& lm = t.landmark;
+    tj["landmark_percept"] = {{"percepts", lm.names},
+                              {"train_target_presence", lm.train_target},
+                              {"train_other_presence", lm.train_other},
+                              {"test_target_presence", lm.test_target()},
+                              {"test_other_presence", lm.test_other()},
+                              {"meets_goal", lm.meets_goal()}};
     if (!t.learned.empty()) tj["learn"] = l;
     tj["peers"] = p;
     targets_j[t.column] = tj;
@@ -724,6 +788,10 @@ std::string EvaluationResult::table() const {
   for (const auto& t : targets) {
     s << "\n" << t.column << ": " << std::count(t.truth.begin(), t.truth.end(), true) << " of " << t.truth.size()
       << " scored frames are targets\n";
+    s << "  landmark percept: in " << fmt("%.0f%%", 100 * t.landmark.test_target()) << " of the test targets, "
+      << fmt("%.0f%%", 100 * t.landmark.test_other()) << " of the others (goal >= 75% / <= 20%: "
+      << (t.landmark.meets_goal() ? "met" : "not met") << "); training " << fmt("%.0f%%", 100 * t.landmark.train_target)
+      << " / " << fmt("%.0f%%", 100 * t.landmark.train_other) << "\n";
     rows("classifier (frozen)", t.classifiers);
     rows("classifier (--learn)", t.learned);
     rows("peer", t.peers);

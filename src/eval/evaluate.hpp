@@ -63,8 +63,29 @@ struct MethodResult {
   PrCurve curve;                     // of values
 };
 
+// The landmark percept of a target (issue 12's goal: a percept present in >= 75% of the
+// target's frames and <= 20% of the others). Per split, the percept whose presence (at least
+// one chunk of it in the frame) separates the split's training frames best (presence in the
+// target frames minus presence in the others; ties: the first name); its presence is then
+// counted on the split's test frames, over every split.
+struct LandmarkPercept {
+  std::vector<std::string> names;           // per split (models differ per fold: names are per model)
+  double train_target = 0, train_other = 0;  // presence in the training frames, mean over splits
+  size_t test_targets = 0, test_targets_with = 0, test_others = 0, test_others_with = 0;
+  double test_target() const { return test_targets ? double(test_targets_with) / double(test_targets) : 0.0; }
+  double test_other() const { return test_others ? double(test_others_with) / double(test_others) : 0.0; }
+  bool meets_goal() const { return test_targets > 0 && test_target() >= 0.75 && test_other() <= 0.2; }
+};
+
+// Picks the landmark percept of one split from its training images' chunks (percept names)
+// and target flags: the name with the largest presence gap (ties: the first name); "" when no
+// training image has a chunk. *target_rate / *other_rate get its training presence.
+std::string landmark_percept(const std::vector<std::vector<std::string>>& chunks, const std::vector<bool>& target,
+                             double* target_rate = nullptr, double* other_rate = nullptr);
+
 struct TargetResult {
   std::string column;
+  LandmarkPercept landmark;
   std::vector<bool> truth;               // per scored frame
   size_t train_targets = 0, train_others = 0;  // labelled training frames (two passes; per fold in LOO: all but one)
   std::vector<MethodResult> classifiers; // frozen

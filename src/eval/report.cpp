@@ -126,6 +126,12 @@ void write_report(const EvaluationResult& r, const std::string& dir, const std::
        << std::count(t.truth.begin(), t.truth.end(), true) << " of " << t.truth.size()
        << " scored frames are targets; trained on " << t.train_targets << " target and " << t.train_others
        << " other frames" << (r.protocol.rfind("leave", 0) == 0 ? " (less the held-out one)" : "") << ".\n\n";
+    const LandmarkPercept& lm = t.landmark;
+    md << "Landmark percept (the percept whose presence best separates each split's training targets from the other "
+          "training frames): present in "
+       << f2(100 * lm.test_target()) << "% of the scored targets and " << f2(100 * lm.test_other())
+       << "% of the other scored frames (goal >= 75% / <= 20%: " << (lm.meets_goal() ? "met" : "not met")
+       << "); in training " << f2(100 * lm.train_target) << "% / " << f2(100 * lm.train_other) << "%.\n\n";
     method_rows(md, "classifier (frozen)", t.classifiers);
     method_rows(md, "classifier (learning online, --learn)", t.learned);
     method_rows(md, "peer", t.peers);
