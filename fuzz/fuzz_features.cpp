@@ -1,5 +1,6 @@
 // libFuzzer target: features::read_features_file (the isolated reader) on arbitrary bytes; as
 // fuzz_model.cpp.
+#include "features/distance.hpp"
 #include "features/features_file.hpp"
 #include "fuzz/fuzz_common.hpp"
 #include "util/error.hpp"

@@ -16,6 +16,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "features/distance.hpp"
 #include "features/features_file.hpp"
 #include "model/model.hpp"
 #include "pipeline/runtime.hpp"

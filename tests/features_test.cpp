@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "features/coarsen.hpp"
+#include "features/distance.hpp"
 #include "features/extract.hpp"
 #include "features/gabor.hpp"
 #include "features/hsv.hpp"
@@ -84,6 +85,40 @@ TEST(Hsv, HandComputedPixels) {
   EXPECT_EQ(hsv_bin(200, 205, 210, 100, 10, 10, true), 8);
   EXPECT_EQ(hsv_bin(180, 195, 210, 100, 10, 10, true), bin(180, 195, 210));  // S = 30/210 -> sb 1
   EXPECT_EQ(hsv_bin(180, 195, 210, 100, 10, 10, true) / 100, 8);
+}
+
+// The distance's terms by hand (features/distance.hpp). Two windows of N = 3 (9 pixels), counts
+// a = {bin 3: 5, bin 7: 2, bin 8: 2}, b = {bin 3: 1, bin 8: 2, bin 9: 4}: squared count
+// difference (5-1)^2 + 2^2 + 0^2 + 4^2 = 36, so the histogram term is sqrt(36) / 9 = 2/3, the
+// Euclidean distance of the values count / 9. Texture (0.5, 0.25, 0.25) against
+// (0.25, 0.25, 0.5): L1 0.5. The scatter of either row gives the merge's squared difference.
+TEST(Distance, HistogramAndTextureTermsByHand) {
+  features::FeatureSet s;
+  s.hist_bins = 10;
+  s.texture_dims = 3;
+  s.window_pixels = 9;
+  s.hist_indptr = {0, 3, 6};
+  s.hist_indices = {3, 7, 8, 3, 8, 9};
+  s.hist_counts = {5, 2, 2, 1, 2, 4};
+  s.texture = {0.5f, 0.25f, 0.25f, 0.25f, 0.25f, 0.5f};
+  EXPECT_EQ(features::hist_sq_norm(s, 0), 33);
+  EXPECT_EQ(features::hist_sq_norm(s, 1), 21);
+  EXPECT_EQ(features::hist_sq_diff(s, 0, s, 1), 36);
+  EXPECT_EQ(features::hist_sq_diff(s, 1, s, 0), 36);
+  EXPECT_EQ(features::hist_sq_diff(s, 0, s, 0), 0);
+  EXPECT_DOUBLE_EQ(features::hist_term(36, 9), 2.0 / 3.0);
+  EXPECT_NEAR(features::hist_term(36, 9), std::sqrt(16.0 / 81 + 4.0 / 81 + 0.0 + 16.0 / 81), 1e-15);
+  EXPECT_EQ(features::texture_l1(s.texture_row(0), s.texture_row(1), 3), 0.5);
+  EXPECT_DOUBLE_EQ(features::distance(s, 0, s, 1), 2.0 / 3.0 + 0.5);
+  EXPECT_EQ(features::distance(s, 1, s, 0), features::distance(s, 0, s, 1));
+  EXPECT_EQ(features::distance(s, 0, s, 0), 0.0);
+  features::HistScatter h;
+  h.load(s, 0);
+  EXPECT_EQ(h.sq_norm(), 33);
+  EXPECT_EQ(h.sq_diff(s, 1, 21), 36);
+  h.load(s, 1);  // clears row 0's bins
+  EXPECT_EQ(h.sq_diff(s, 0, 33), 36);
+  EXPECT_EQ(h.sq_diff(s, 1, 21), 0);
 }
 
 TEST(WindowGrid, CountsForDesignAndTable2) {

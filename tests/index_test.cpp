@@ -5,6 +5,7 @@
 #include <cmath>
 #include <memory>
 
+#include "features/distance.hpp"
 #include "features/feature_set.hpp"
 #include "index/flann_baseline.hpp"
 #include "index/nearest.hpp"

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "features/coarsen.hpp"
+#include "features/distance.hpp"
 #include "percepts/cluster.hpp"
 #include "percepts/mst.hpp"
 #include "percepts/synthetic.hpp"

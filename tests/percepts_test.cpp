@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "features/extract.hpp"
+#include "features/distance.hpp"
 #include "features/feature_set.hpp"
 #include "percepts/bounds.hpp"
 #include "percepts/cluster.hpp"

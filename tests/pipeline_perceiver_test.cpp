@@ -7,6 +7,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "features/distance.hpp"
 #include "features/extract.hpp"
 #include "index/search_tree.hpp"
 #include "model/model.hpp"

@@ -107,46 +107,4 @@ void FeatureSet::Check(const std::string& where) const {
     if (!std::isfinite(t) || t < 0.0f) bad("texture", "holds a negative, NaN or infinite value");
 }
 
-double texture_l1(const float* a, const float* b, int T) {
-  typedef float F8 __attribute__((vector_size(32)));
-  typedef double D8 __attribute__((vector_size(64)));
-  D8 acc = {};
-  int k = 0;
-  for (; k + 8 <= T; k += 8) {
-    F8 x, y;
-    __builtin_memcpy(&x, a + k, sizeof x);
-    __builtin_memcpy(&y, b + k, sizeof y);
-    const D8 d = __builtin_convertvector(x, D8) - __builtin_convertvector(y, D8);
-    acc += d < 0 ? -d : d;
-  }
-  double t = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
-  for (; k < T; ++k) t += std::fabs(double(a[k]) - double(b[k]));
-  return t;
-}
-
-double distance(const FeatureSet& a, size_t ra, const FeatureSet& b, size_t rb) {
-  int64_t ia = a.hist_indptr[ra], ea = a.hist_indptr[ra + 1];
-  int64_t ib = b.hist_indptr[rb], eb = b.hist_indptr[rb + 1];
-  int64_t sq = 0;  // exact: squared count differences
-  while (ia < ea || ib < eb) {
-    if (ib >= eb || (ia < ea && a.hist_indices[ia] < b.hist_indices[ib])) {
-      sq += int64_t(a.hist_counts[ia]) * a.hist_counts[ia];
-      ++ia;
-    } else if (ia >= ea || b.hist_indices[ib] < a.hist_indices[ia]) {
-      sq += int64_t(b.hist_counts[ib]) * b.hist_counts[ib];
-      ++ib;
-    } else {
-      const int64_t d = int64_t(a.hist_counts[ia]) - b.hist_counts[ib];
-      sq += d * d;
-      ++ia;
-      ++ib;
-    }
-  }
-  double t = 0.0;
-  const float* ta = a.texture_row(ra);
-  const float* tb = b.texture_row(rb);
-  for (int k = 0; k < a.texture_dims; ++k) t += std::fabs(double(ta[k]) - double(tb[k]));
-  return std::sqrt(static_cast<double>(sq)) / a.window_pixels + t;
-}
-
 }  // namespace wmscene::features

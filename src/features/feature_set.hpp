@@ -43,13 +43,6 @@ struct RowGroups {
 };
 RowGroups group_equal_rows(const FeatureSet& s);
 
-// sum_k |a[k] - b[k]| over T floats in double, in eight lanes with a fixed reduction order
-// (the same result on every target); the fast paths' texture term.
-double texture_l1(const float* a, const float* b, int T);
-
-// DESIGN.md distance: ||hx - hy||_2 (on count / N^2 values) + ||tx - ty||_1, in double.
-double distance(const FeatureSet& a, size_t ra, const FeatureSet& b, size_t rb);
-
 // Features of one frame: the grid and one row per window in grid order.
 struct FrameFeatures {
   FeatureParams params;

@@ -12,10 +12,8 @@ namespace {
 // Per-thread scatter of the loaded query row.
 // (Copies of the touched bins and the texture row: no pointer to the query outlives load.)
 struct Scatter {
-  std::vector<int32_t> dense;
-  std::vector<int32_t> touched;
+  features::HistScatter hist;
   std::vector<float> texture;
-  int64_t sq = 0;
 };
 thread_local Scatter tls;
 }  // namespace
@@ -35,8 +33,8 @@ PackedRows PackedRows::of(const features::FeatureSet& db, const std::vector<int6
       for (int64_t k = db.hist_indptr[r]; k < db.hist_indptr[r + 1]; ++k) {
         p.bins.push_back(db.hist_indices[k]);
         p.counts.push_back(db.hist_counts[k]);
-        sq += int64_t(db.hist_counts[k]) * db.hist_counts[k];
       }
+      sq = features::hist_sq_norm(db, r);
       std::copy(db.texture_row(r), db.texture_row(r) + T, p.texture.begin() + i * T);
     }
     p.sq.push_back(sq);
@@ -46,9 +44,7 @@ PackedRows PackedRows::of(const features::FeatureSet& db, const std::vector<int6
 }
 
 QueryDistance::QueryDistance(const features::FeatureSet& db) : db_(db), sq_norm_(db.rows(), 0) {
-  for (size_t r = 0; r < db.rows(); ++r)
-    for (int64_t k = db.hist_indptr[r]; k < db.hist_indptr[r + 1]; ++k)
-      sq_norm_[r] += int64_t(db.hist_counts[k]) * db.hist_counts[k];
+  for (size_t r = 0; r < db.rows(); ++r) sq_norm_[r] = features::hist_sq_norm(db, r);
 }
 
 void QueryDistance::check_layout(const features::FeatureSet& q) const {
@@ -60,36 +56,22 @@ void QueryDistance::check_layout(const features::FeatureSet& q) const {
 
 void QueryDistance::load(const features::FeatureSet& q, size_t row) const {
   Scatter& s = tls;
-  if (s.dense.size() < static_cast<size_t>(db_.hist_bins)) s.dense.assign(db_.hist_bins, 0);
-  for (int32_t b : s.touched) s.dense[b] = 0;
-  s.touched.clear();
-  s.sq = 0;
-  for (int64_t k = q.hist_indptr[row]; k < q.hist_indptr[row + 1]; ++k) {
-    s.dense[q.hist_indices[k]] = q.hist_counts[k];
-    s.touched.push_back(q.hist_indices[k]);
-    s.sq += int64_t(q.hist_counts[k]) * q.hist_counts[k];
-  }
+  s.hist.load(q, row);
   s.texture.assign(q.texture_row(row), q.texture_row(row) + q.texture_dims);
 }
 
 double QueryDistance::operator()(size_t r) const {
   const Scatter& s = tls;
-  int64_t dot = 0;
-  for (int64_t k = db_.hist_indptr[r]; k < db_.hist_indptr[r + 1]; ++k)
-    dot += int64_t(s.dense[db_.hist_indices[k]]) * db_.hist_counts[k];
-  const int64_t sq = s.sq + sq_norm_[r] - 2 * dot;
-  const double t = texture_l1(s.texture.data(), db_.texture_row(r), db_.texture_dims);
-  return std::sqrt(static_cast<double>(sq)) / db_.window_pixels + t;
+  return features::hist_term(s.hist.sq_diff(db_, r, sq_norm_[r]), db_.window_pixels) +
+         texture_l1(s.texture.data(), db_.texture_row(r), db_.texture_dims);
 }
 
 double QueryDistance::operator()(const PackedRows& p, size_t i) const {
   const Scatter& s = tls;
-  const int32_t* dense = s.dense.data();
-  int64_t dot = 0;
-  for (int64_t k = p.begin[i]; k < p.begin[i + 1]; ++k) dot += int64_t(dense[p.bins[k]]) * p.counts[k];
-  const int64_t sq = s.sq + p.sq[i] - 2 * dot;
-  const double t = texture_l1(s.texture.data(), p.texture.data() + i * p.texture_dims, p.texture_dims);
-  return std::sqrt(static_cast<double>(sq)) / db_.window_pixels + t;
+  const int64_t b = p.begin[i];
+  return features::hist_term(s.hist.sq_diff(p.bins.data() + b, p.counts.data() + b, p.begin[i + 1] - b, p.sq[i]),
+                             db_.window_pixels) +
+         texture_l1(s.texture.data(), p.texture.data() + i * p.texture_dims, p.texture_dims);
 }
 
 BruteForce::BruteForce(std::shared_ptr<const features::FeatureSet> db, std::vector<int> labels)

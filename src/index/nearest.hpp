@@ -6,6 +6,7 @@
 #include <memory>
 #include <vector>
 
+#include "features/distance.hpp"
 #include "features/feature_set.hpp"
 
 namespace wmscene::index {
@@ -25,7 +26,7 @@ class NearestNeighbour {
   virtual Neighbour search(const features::FeatureSet& query, size_t row) const = 0;
 };
 
-using features::texture_l1;  // the texture term (features/feature_set.hpp)
+using features::texture_l1;  // the texture term (features/distance.hpp)
 
 // A copy of chosen database rows laid out one after another (for sequential distance loops):
 // position p holds database row row[p]; its bins and counts are bins/counts[begin[p] ..
@@ -44,9 +45,9 @@ struct PackedRows {
   size_t size() const { return row.size(); }
 };
 
-// Exact distances from one query row to database rows: the query's counts are scattered into
-// a dense per-thread array, database squared norms are precomputed; integer histogram terms,
-// texture L1 in double (equal to features::distance up to rounding of the final sum).
+// Exact distances (features/distance.hpp) from one query row to database rows: the query's
+// counts in a per-thread features::HistScatter, the database's squared norms precomputed
+// (equal to features::distance bit for bit).
 class QueryDistance {
  public:
   explicit QueryDistance(const features::FeatureSet& db);

@@ -46,26 +46,16 @@ BoundSummaries summarise(const features::FeatureSet& set, int hist_groups, int t
 }
 
 ExactDistance::ExactDistance(const features::FeatureSet& set, const std::vector<int64_t>& sq_norm)
-    : set_(set), sq_norm_(sq_norm), dense_(set.hist_bins, 0) {}
+    : set_(set), sq_norm_(sq_norm) {}
 
 void ExactDistance::load(size_t row) {
-  if (row_ != static_cast<size_t>(-1))
-    for (int64_t k = set_.hist_indptr[row_]; k < set_.hist_indptr[row_ + 1]; ++k) dense_[set_.hist_indices[k]] = 0;
   row_ = row;
-  for (int64_t k = set_.hist_indptr[row]; k < set_.hist_indptr[row + 1]; ++k)
-    dense_[set_.hist_indices[k]] = set_.hist_counts[k];
+  scatter_.load(set_, row);
 }
 
-int64_t ExactDistance::hist_sq(size_t other) const {
-  int64_t dot = 0;
-  for (int64_t k = set_.hist_indptr[other]; k < set_.hist_indptr[other + 1]; ++k)
-    dot += static_cast<int64_t>(dense_[set_.hist_indices[k]]) * set_.hist_counts[k];
-  return sq_norm_[row_] + sq_norm_[other] - 2 * dot;
-}
+int64_t ExactDistance::hist_sq(size_t other) const { return scatter_.sq_diff(set_, other, sq_norm_[other]); }
 
-double ExactDistance::hist(size_t other) const {
-  return std::sqrt(static_cast<double>(hist_sq(other))) / set_.window_pixels;
-}
+double ExactDistance::hist(size_t other) const { return features::hist_term(hist_sq(other), set_.window_pixels); }
 
 double ExactDistance::texture(size_t other) const {
   return features::texture_l1(set_.texture_row(row_), set_.texture_row(other), set_.texture_dims);

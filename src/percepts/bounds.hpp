@@ -17,6 +17,7 @@
 #include <immintrin.h>
 #endif
 
+#include "features/distance.hpp"
 #include "features/feature_set.hpp"
 
 namespace wmscene::percepts {
@@ -40,10 +41,9 @@ BoundSummaries summarise(const features::FeatureSet& set, int hist_groups, int t
 constexpr float kBoundRelSlack = 1e-5f;
 constexpr float kBoundAbsSlack = 1e-5f;
 
-// Exact distance from one loaded row to other rows of the same set. The loaded row's counts
-// are scattered into a dense array, so a histogram term costs one gather over the other row's
-// non-zeros; squared count differences are exact integers, the texture L1 is in double.
-// One per thread.
+// Exact distance (features/distance.hpp) from one loaded row to other rows of the same set:
+// the loaded row's counts in a features::HistScatter, the other rows' squared norms from
+// sq_norm (BoundSummaries::sq_norm). One per thread.
 class ExactDistance {
  public:
   ExactDistance(const features::FeatureSet& set, const std::vector<int64_t>& sq_norm);
@@ -58,7 +58,7 @@ class ExactDistance {
  private:
   const features::FeatureSet& set_;
   const std::vector<int64_t>& sq_norm_;
-  std::vector<int32_t> dense_;
+  features::HistScatter scatter_;
   size_t row_ = static_cast<size_t>(-1);
 };
 
