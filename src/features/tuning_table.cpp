@@ -17,11 +17,12 @@ const std::vector<TuningEntry>& shipped_tunings() {
     // --tune runs (the last: Gabor 118 ms at float8, 73 ms with bands of 64; load average 6);
     // the work-group sizes the search kept at that load changed from run to run (noise) and
     // are left at the runtime's choice.
-    TuningEntry epyc_avx2;
-    epyc_avx2.key = DeviceKey{"Portable Computing Language", "pthread-haswell-AMD EPYC", "", "medium"};
-    Tuning& e = epyc_avx2.tuning;
-    e.gabor_vec = 8, e.gabor_band = 64;
-    t.push_back(epyc_avx2);
+    // Not shipped (yet): the candidate above (gabor_vec 8, gabor_band 64) won its stage, but on
+    // whole frames it measured equal to the defaults under load (median 197.7 against 196.0 ms
+    // a 720x480 frame, three alternating runs each, load 6.6-7.5) and slower in a run at lower
+    // load (154 against 111-115 ms, load 3.5-4.3). A default changes when a whole-frame
+    // measurement on quiet cores says it is better: `bench-features --tune` writes it to the
+    // user's tuning file meanwhile.
     return t;
   }();
   return table;
