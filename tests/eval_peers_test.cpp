@@ -191,7 +191,42 @@ TEST_P(PixelPeers, SimilaritiesBeforeTrainAreErrors) {
   EXPECT_THROW(peer->train({nullptr}), util::InputError);
 }
 
-INSTANTIATE_TEST_SUITE_P(Peers, PixelPeers, ::testing::Values("orb", "orb_bow", "hsv"));
+INSTANTIATE_TEST_SUITE_P(Peers, PixelPeers, ::testing::Values("orb", "orb_bow", "dense_orb", "hsv"));
+
+TEST(DenseOrbPeer, VotesEqualBruteForceOverTheConcatenatedTrainingDescriptors) {
+  // Each query descriptor's 2-NN over every training frame's dense descriptors at once
+  // (cv::BFMatcher), ratio 0.75; the peer's similarity of frame t = its votes / query rows.
+  std::vector<FrameDescriptors> frames;
+  for (uint64_t s = 0; s < 3; ++s) frames.push_back(eval::describe_frame(synthetic_frame(70 + s), PeerOptions()));
+  const FrameDescriptors q = eval::describe_frame(shifted_brighter(synthetic_frame(71), 4, -6, 15), PeerOptions());
+  ASSERT_GT(q.dense_orb.rows, 10);
+  cv::Mat all;
+  std::vector<size_t> frame_of;
+  for (size_t t = 0; t < frames.size(); ++t) {
+    ASSERT_EQ(frames[t].dense_orb.cols, 32);
+    all.push_back(frames[t].dense_orb);
+    frame_of.insert(frame_of.end(), static_cast<size_t>(frames[t].dense_orb.rows), t);
+  }
+  auto peer = eval::make_peer("dense_orb", PeerOptions());
+  peer->train(pointers(frames));
+  const std::vector<double> s = peer->similarities(q);
+  std::vector<std::vector<cv::DMatch>> knn;
+  cv::BFMatcher(cv::NORM_HAMMING).knnMatch(q.dense_orb, all, knn, 2);
+  std::vector<int> votes(frames.size(), 0);
+  for (const auto& m : knn)
+    if (m.size() == 2 && m[0].distance < 0.75 * m[1].distance) ++votes[frame_of[static_cast<size_t>(m[0].trainIdx)]];
+  for (size_t t = 0; t < frames.size(); ++t) EXPECT_DOUBLE_EQ(s[t], double(votes[t]) / q.dense_orb.rows) << t;
+  EXPECT_EQ(argmax(s), 1u);
+  // The grid: every dense_step pixels, dense_size from the border.
+  PeerOptions o;
+  o.dense_step = 20;
+  const cv::Mat f = synthetic_frame(70);
+  const int per_row = (f.cols - 2 * o.dense_size + o.dense_step - 1) / o.dense_step;
+  const int rows = (f.rows - 2 * o.dense_size + o.dense_step - 1) / o.dense_step;
+  EXPECT_EQ(eval::describe_frame(f, o).dense_orb.rows, per_row * rows);
+  o.dense_step = 0;
+  EXPECT_THROW(o.Check(), util::InputError);
+}
 
 TEST(OrbPeer, SimilarityIsTheNumberOfRatioTestMatches) {
   const FrameDescriptors a = eval::describe_frame(synthetic_frame(7), PeerOptions());
@@ -506,7 +541,7 @@ TEST(MakePeer, UnknownNameListsTheValidNames) {
     EXPECT_NE(what.find("nope"), std::string::npos) << what;
     for (const std::string& name : eval::peer_names()) EXPECT_NE(what.find(name), std::string::npos) << what;
   }
-  EXPECT_EQ(eval::peer_names(), (std::vector<std::string>{"orb", "orb_bow", "hsv", "percepts_tfidf", "window_nn"}));
+  EXPECT_EQ(eval::peer_names(), (std::vector<std::string>{"orb", "orb_bow", "dense_orb", "hsv", "percepts_tfidf", "window_nn"}));
   for (const std::string& name : eval::peer_names()) EXPECT_EQ(eval::make_peer(name, PeerOptions())->name(), name);
 }
 

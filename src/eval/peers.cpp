@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <mutex>
 
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -57,6 +58,8 @@ void PeerOptions::Check() const {
   require(hsv_h >= 1 && hsv_h <= 180, "PeerOptions.hsv_h", "must be in [1, 180], got " + std::to_string(hsv_h));
   require(hsv_s >= 1 && hsv_s <= 256, "PeerOptions.hsv_s", "must be in [1, 256], got " + std::to_string(hsv_s));
   require(hsv_v >= 1 && hsv_v <= 256, "PeerOptions.hsv_v", "must be in [1, 256], got " + std::to_string(hsv_v));
+  require(dense_step >= 1 && dense_step <= 1024, "PeerOptions.dense_step", "must be in [1, 1024], got " + std::to_string(dense_step));
+  require(dense_size >= 8 && dense_size <= 255, "PeerOptions.dense_size", "must be in [8, 255], got " + std::to_string(dense_size));
 }
 
 void VocabularyOptions::Check() const {
@@ -84,6 +87,16 @@ FrameDescriptors describe_frame(const cv::Mat& bgr, const PeerOptions& options) 
   cv::Ptr<cv::ORB> orb = cv::ORB::create(options.orb_features);
   orb->detectAndCompute(grey, cv::noArray(), keypoints, out.orb);
   if (out.orb.empty()) out.orb = cv::Mat(0, kDescriptorBytes, CV_8UC1);
+  {  // the dense grid: ORB's binary tests at fixed points, one octave, upright
+    const int size = options.dense_size;
+    std::vector<cv::KeyPoint> grid;
+    for (int y = size; y < grey.rows - size; y += options.dense_step)
+      for (int x = size; x < grey.cols - size; x += options.dense_step)
+        grid.emplace_back(static_cast<float>(x), static_cast<float>(y), static_cast<float>(size), 0.0f);
+    cv::Ptr<cv::ORB> dense = cv::ORB::create(1, 1.2f, 1, size, 0, 2, cv::ORB::HARRIS_SCORE, size);
+    if (!grid.empty()) dense->compute(grey, grid, out.dense_orb);
+    if (out.dense_orb.empty()) out.dense_orb = cv::Mat(0, kDescriptorBytes, CV_8UC1);
+  }
 
   // OpenCV's 8-bit HSV: H in [0, 180), S and V in [0, 256).
   cv::Mat hsv;
@@ -491,6 +504,73 @@ class OrbPeer : public RetrievalPeer {
   bool trained_ = false;
 };
 
+// Dense ORB: every query descriptor's nearest training descriptor over all training frames
+// votes for its frame when it passes the ratio test against the second nearest (exhaustive,
+// as cv::BFMatcher(NORM_HAMMING).knnMatch(k = 2) over the concatenated training descriptors);
+// similarity = votes / query descriptors. Votes are integers summed per thread, so the result
+// does not depend on the threads.
+class DenseOrbPeer : public RetrievalPeer {
+ public:
+  explicit DenseOrbPeer(const PeerOptions& o) : options_(o) {}
+  std::string name() const override { return "dense_orb"; }
+
+  void train(const std::vector<const FrameDescriptors*>& frames) override {
+    check_frames(frames, name());
+    train_.clear();
+    frame_of_.clear();
+    for (size_t i = 0; i < frames.size(); ++i) {
+      const cv::Mat& m = frames[i]->dense_orb;
+      check_descriptors(m, "dense_orb peer: training frame " + std::to_string(i));
+      for (int r = 0; r < (m.empty() ? 0 : m.rows); ++r) {
+        train_.push_back(load_bits(m.ptr<uint8_t>(r)));
+        frame_of_.push_back(static_cast<uint32_t>(i));
+      }
+    }
+    frames_ = frames.size();
+    trained_ = true;
+  }
+
+  std::vector<double> similarities(const FrameDescriptors& query) const override {
+    require_trained(trained_, name());
+    check_descriptors(query.dense_orb, "dense_orb peer: query");
+    std::vector<double> out(frames_, 0.0);
+    const int n = query.dense_orb.empty() ? 0 : query.dense_orb.rows;
+    if (n == 0 || train_.size() < 2) return out;
+    std::vector<int64_t> votes(frames_, 0);
+    std::mutex merge;
+    cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+      std::vector<int64_t> local(frames_, 0);
+      for (int q = range.start; q < range.end; ++q) {
+        const Bits x = load_bits(query.dense_orb.ptr<uint8_t>(q));
+        int d1 = std::numeric_limits<int>::max(), d2 = d1;
+        size_t best = 0;
+        for (size_t t = 0; t < train_.size(); ++t) {
+          const int d = hamming(x, train_[t]);
+          if (d < d2) {
+            if (d < d1) {
+              d2 = d1, d1 = d, best = t;
+            } else {
+              d2 = d;
+            }
+          }
+        }
+        if (d1 < options_.ratio * d2) ++local[frame_of_[best]];
+      }
+      std::lock_guard<std::mutex> lock(merge);
+      for (size_t f = 0; f < frames_; ++f) votes[f] += local[f];
+    });
+    for (size_t f = 0; f < frames_; ++f) out[f] = double(votes[f]) / double(n);
+    return out;
+  }
+
+ private:
+  PeerOptions options_;
+  std::vector<Bits> train_;
+  std::vector<uint32_t> frame_of_;
+  size_t frames_ = 0;
+  bool trained_ = false;
+};
+
 // Bag of ORB words, scored the way DBoW2 scores (see TfidfScore::L1).
 // What this does of DBoW2: a vocabulary tree by hierarchical k-majority on binary descriptors
 // (k-means++ seeding, Hamming distance, bitwise-majority centres), leaves as words, a
@@ -664,7 +744,7 @@ class WindowNnPeer : public RetrievalPeer {
 }  // namespace
 
 const std::vector<std::string>& peer_names() {
-  static const std::vector<std::string> names{"orb", "orb_bow", "hsv", "percepts_tfidf", "window_nn"};
+  static const std::vector<std::string> names{"orb", "orb_bow", "dense_orb", "hsv", "percepts_tfidf", "window_nn"};
   return names;
 }
 
@@ -672,6 +752,7 @@ std::unique_ptr<RetrievalPeer> make_peer(const std::string& name, const PeerOpti
   options.Check();
   if (name == "orb") return std::make_unique<OrbPeer>(options);
   if (name == "orb_bow") return std::make_unique<OrbBowPeer>(options);
+  if (name == "dense_orb") return std::make_unique<DenseOrbPeer>(options);
   if (name == "hsv") return std::make_unique<HsvPeer>();
   if (name == "percepts_tfidf") return std::make_unique<PerceptsTfidfPeer>();
   if (name == "window_nn") return std::make_unique<WindowNnPeer>();

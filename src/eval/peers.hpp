@@ -6,6 +6,12 @@
 //   orb_bow         bag of ORB words through a vocabulary tree (hierarchical k-majority),
 //                   TF-IDF, L1-normalised vectors, L1 score (the scoring DBoW2 uses)
 //   hsv             whole-frame HSV histogram; similarity = 1 - 0.5 * L1 distance
+//   dense_orb       ORB descriptors at a fixed grid (every dense_step pixels, patch dense_size),
+//                   not at detected corners: each query descriptor's nearest training
+//                   descriptor over all training frames (Hamming, Lowe ratio against the
+//                   second nearest) votes for its frame; similarity = share of the votes. A
+//                   window-grid descriptor of gradient geometry (the binary tests of ORB),
+//                   beside the colour histogram and Gabor energy of the window features
 //   window_nn       each window votes for the training frame of its nearest database row (the
 //                   model's search): whether the window features carry the place before the
 //                   percepts quantise them
@@ -34,6 +40,8 @@ struct PeerOptions {
   int hsv_s = 4;                   // hsv: saturation bins
   int hsv_v = 4;                   // hsv: value bins
   uint64_t seed = 1;               // orb_bow: k-means++ seeding (same inputs + seed = same tree)
+  int dense_step = 10;             // dense_orb: grid step in pixels (the windows' shift M)
+  int dense_size = 31;             // dense_orb: ORB patch side; grid points keep that far from the border
   // Throws util::InputError naming the first field out of range.
   void Check() const;
 };
@@ -41,6 +49,7 @@ struct PeerOptions {
 // What every peer needs of one frame, computed once.
 struct FrameDescriptors {
   cv::Mat orb;                // N x 32 CV_8U ORB descriptors (N may be 0: an empty Mat)
+  cv::Mat dense_orb;          // M x 32 CV_8U ORB descriptors at the dense grid (dense_orb)
   std::vector<float> hsv;     // hsv_h * hsv_s * hsv_v bins, index (h * hsv_s + s) * hsv_v + v,
                               // summing to 1
   std::vector<int> tokens;    // percepts_tfidf: the percept id of every assigned window, >= 0;
