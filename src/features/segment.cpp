@@ -216,10 +216,7 @@ void pool_segments(FrameFeatures& f, const cv::Mat& labels) {
       pooled.texture.push_back(static_cast<float>(total > 0 ? mean / total : mean));
     }
   }
-  // Every window takes its group's row.
-  std::vector<size_t> rows(static_cast<size_t>(nwin));
-  for (int w = 0; w < nwin; ++w) rows[static_cast<size_t>(w)] = group[static_cast<size_t>(w)];
-  f.set = pooled.subset(rows);
+  f.set = pooled.subset(group);  // every window takes its group's row
 }
 
 }  // namespace wmscene::features
