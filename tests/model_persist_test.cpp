@@ -98,6 +98,26 @@ void replace_attr(hid_t g, const char* name, double v) {
   H5Adelete(g, name);
   util::h5::write_attr(g, name, v);
 }
+// Applies corrupt to the group "voter" of the file at path, then expects load_voter to fail
+// naming field.
+template <class F>
+void expect_voter_refused(const std::string& path, F corrupt, const std::string& field) {
+  {
+    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
+    corrupt(g);
+    H5Gclose(g);
+    H5Fclose(f);
+  }
+  auto ff = util::h5::open_file(path);
+  auto gg = util::h5::open_group(ff.id(), "voter", "voter");
+  try {
+    model::load_voter(gg.id(), "voter");
+    ADD_FAILURE() << "loaded a voter with corrupted " << field;
+  } catch (const util::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+  }
+}
 }  // namespace
 
 TEST(WmSave, CorruptedFieldsAreRefusedByName) {
@@ -204,22 +224,7 @@ TEST(WmLearning, SaveKeepsTheChangesAndTheirState) {
   check(model::read_voter(r, "voter.bin"));
   r.finish();
   // Corrupted counts are refused by name.
-  {
-    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
-    H5Ldelete(g, "visit_counts", H5P_DEFAULT);
-    util::h5::write(g, "visit_counts", std::vector<double>{-1.0});
-    H5Gclose(g);
-    H5Fclose(f);
-    auto ff = util::h5::open_file(path);
-    auto gg = util::h5::open_group(ff.id(), "voter", "voter");
-    try {
-      model::load_voter(gg.id(), "voter");
-      ADD_FAILURE() << "loaded corrupted visit counts";
-    } catch (const util::InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("visit_counts"), std::string::npos) << e.what();
-    }
-  }
+  expect_voter_refused(path, [](hid_t g) { replace_ds(g, "visit_counts", {-1.0}); }, "visit_counts");
   std::remove(path.c_str());
   // Faithful: version 1, as before the changes.
   wm::Voter fv({"A"}, Options{});
@@ -272,22 +277,11 @@ TEST(WmAreaLevels, LevelsSurviveSaveAndLoad) {
   util::wire::Reader r(bytes, "voter", "voter.bin");
   same(model::read_voter(r, "voter.bin"));
   r.finish();
-  {  // Descending cuts are refused, naming them.
-    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
+  // Descending cuts are refused, naming them.
+  expect_voter_refused(path, [](hid_t g) {
     H5Ldelete(g, "area_cuts", H5P_DEFAULT);
     util::h5::write(g, "area_cuts", std::vector<double>{0.5, 0.1, 0.3, 0.6}, {2, 2});
-    H5Gclose(g);
-    H5Fclose(f);
-    auto ff = util::h5::open_file(path);
-    auto gg = util::h5::open_group(ff.id(), "voter", "voter");
-    try {
-      model::load_voter(gg.id(), "voter");
-      ADD_FAILURE() << "loaded descending cuts";
-    } catch (const util::InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("area cuts"), std::string::npos) << e.what();
-    }
-  }
+  }, "area cuts");
   std::remove(path.c_str());
 }
 
