@@ -84,10 +84,16 @@ features::FeatureParams feature_params(features::FeatureParams p, const py::kwar
     else if (k == "segment_scale") p.segment.scale = v.cast<int>();
     else if (k == "segment_pool") p.segment.pool = v.cast<std::string>();
     else if (k == "gabor_set") p.gabor_set = v.cast<int>();
+    else if (k == "gradient") p.gradient.kind = v.cast<std::string>();
+    else if (k == "gradient_cells") p.gradient.cells = v.cast<int>();
+    else if (k == "gradient_bins") p.gradient.bins = v.cast<int>();
+    else if (k == "gradient_patch") p.gradient.patch = v.cast<int>();
+    else if (k == "gradient_weight") p.gradient.weight = v.cast<double>();
+    else if (k == "gradient_floor") p.gradient.floor = v.cast<double>();
     else if (k == "device" && device) *device = v.cast<std::string>();
     else known = false;
     if (known && used) used->push_back(k);
-    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (window, shift, bins, achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, device)");
+    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (window, shift, bins, achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, gradient, gradient_cells, gradient_bins, gradient_patch, gradient_weight, gradient_floor, device)");
   }
   p.Check();
   return p;
@@ -158,6 +164,10 @@ py::dict params_dict(const features::FeatureParams& p) {
   if (p.segments != "none")
     d["segment_k"] = p.segment.k, d["segment_sigma"] = p.segment.sigma, d["segment_min"] = p.segment.min_size,
     d["segment_scale"] = p.segment.scale, d["segment_pool"] = p.segment.pool;
+  d["gradient"] = p.gradient.kind;
+  if (p.gradient.kind != "none")
+    d["gradient_cells"] = p.gradient.cells, d["gradient_bins"] = p.gradient.bins, d["gradient_patch"] = p.gradient.patch,
+    d["gradient_weight"] = p.gradient.weight, d["gradient_floor"] = p.gradient.floor;
   d["radius_rule"] = p.radius_rule, d["border"] = p.border, d["texture_norm"] = p.texture_norm;
   d["texture_dims"] = p.texture_dims(), d["dims"] = p.dims();
   return d;
@@ -233,7 +243,7 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("frame"),
       "Features of a BGR uint8 frame: ((indptr, indices, values), texture), the colour histograms as CSR "
       "(one row per window in grid order; values = count / N^2) and the texture as windows x T. Keywords: "
-      "window, shift, bins ('100x10x10'), achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, device (auto|opencl|opencl:N|scalar).");
+      "window, shift, bins ('100x10x10'), achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, gradient (none|hog), gradient_cells, gradient_bins, gradient_patch, gradient_weight, gradient_floor, device (auto|opencl|opencl:N|scalar).");
 
   mod.def(
       "read_features",

@@ -386,6 +386,19 @@ TEST(OpenCL, MatchesScalarWithSegmentAwareWindows) {
   expect_paths_agree(pattern_frame(160, 120), pooled, "segments pooled, pattern 160x120");
 }
 
+TEST(OpenCL, MatchesScalarWithTheGradientBlock) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  FeatureParams p;
+  p.gradient.kind = "hog";
+  expect_paths_agree(random_frame(97, 61, 13), p, "gradient, random 97x61");
+  p.gradient.patch = 31, p.gradient.cells = 3, p.gradient.bins = 6;
+  expect_paths_agree(pattern_frame(160, 120), p, "gradient 3x3x6 patch 31, pattern 160x120");
+  p.gabor_set = 0;
+  expect_paths_agree(pattern_frame(64, 48), p, "gradient without Gabor");
+  p.segments = "graph", p.segment.pool = "segment";
+  expect_paths_agree(pattern_frame(160, 120), p, "gradient, segments pooled");
+}
+
 TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
   if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
   const cv::Mat frame = pattern_frame(120, 90);

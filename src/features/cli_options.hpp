@@ -1,4 +1,4 @@
-// Command-line options of the colour histogram (--bins, --achromatic, --colour-norm, --segments), shared by build-model
+// Command-line options of the window features (--bins, --achromatic, --colour-norm, --segments, --gradient), shared by build-model
 // and the benchmarks that build models. Header-only: the executables link CLI11, the library
 // does not.
 #pragma once
@@ -23,6 +23,17 @@ inline void add_segment_options(CLI::App& app, FeatureParams& p) {
                  "segment, pooled over the segment's windows (segment: percepts of segments)");
 }
 
+// The gradient-geometry block (docs/features.md "Gradient geometry"): --gradient and its settings.
+inline void add_gradient_options(CLI::App& app, FeatureParams& p) {
+  app.add_option("--gradient", p.gradient.kind,
+                 "gradient geometry per window: none (the paper) or hog (orientation histograms of C x C cells)");
+  app.add_option("--gradient-cells", p.gradient.cells, "gradient: C, the patch split into C x C cells");
+  app.add_option("--gradient-bins", p.gradient.bins, "gradient: unsigned orientation bins over [0, pi)");
+  app.add_option("--gradient-patch", p.gradient.patch, "gradient: patch side in pixels, centred on the window (0: the window)");
+  app.add_option("--gradient-weight", p.gradient.weight, "gradient: the block's sum (the Gabor block sums to 1)");
+  app.add_option("--gradient-floor", p.gradient.floor, "gradient: mean magnitude below which a patch counts as flat");
+}
+
 inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
   app.add_option_function<std::string>(
       "--bins", [&p](const std::string& v) { parse_bins(v, p); },
@@ -32,6 +43,7 @@ inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
   app.add_option("--colour-norm", p.colour_norm,
                  "frame colour normalisation before the features: none (the paper) or grey-world (channel means to 128)");
   add_segment_options(app, p);
+  add_gradient_options(app, p);
 }
 
 }  // namespace wmscene::features

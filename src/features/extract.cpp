@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "features/gabor.hpp"
+#include "features/gradient.hpp"
 #include "features/hsv.hpp"
 #include "features/segment.hpp"
 #include "util/error.hpp"
@@ -61,7 +62,7 @@ void hsv_bins_and_grey(const cv::Mat& bgr, const FeatureParams& p, cv::Mat& bins
     auto* g = grey.ptr<double>(y);
     for (int x = 0; x < bgr.cols; ++x, px += 3) {
       b[x] = static_cast<uint16_t>(hsv_bin(px[0], px[1], px[2], p.h_bins, p.s_bins, p.v_bins, p.achromatic));
-      g[x] = (0.299 * px[2] + 0.587 * px[1] + 0.114 * px[0]) / 255.0;
+      g[x] = grey_value(px[0], px[1], px[2]);
     }
   }
 }
@@ -102,7 +103,7 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) 
   const int n = params.window, nwin = grid.count();
   FeatureSet& fs = out.set;
   fs.hist_bins = params.hist_bins();
-  fs.texture_dims = params.texture_dims();
+  fs.texture_dims = params.gabor_dims();  // the gradient block is appended at the end
   fs.window_pixels = n * n;
 
   cv::Mat bins, grey;
@@ -195,6 +196,7 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) 
       }
     }
   }
+  append_gradient(out, bgr);
   if (masked && params.segment.pool == "segment") pool_segments(out, labels);
   return out;
 }

@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "features/gabor.hpp"
+#include "features/gradient.hpp"
 #include "features/ocl_engine.hpp"
 #include "features/segment.hpp"
 #include "util/log.hpp"
@@ -275,7 +276,7 @@ struct OclEngine::Impl {
     d_hist_counts = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, grid.count() * nn * sizeof(uint16_t));
     d_hist_len = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, grid.count() * sizeof(int32_t));
     d_labels = ocl::Buffer(ctx, CL_MEM_READ_ONLY, (segments ? px : 1) * sizeof(int32_t));
-    const int t = params.texture_dims();
+    const int t = params.gabor_dims();
     if (t > 0) {
       int max_planes = 0, max_r = 0;
       for (const auto& p : passes) max_planes = std::max(max_planes, p.planes), max_r = std::max(max_r, p.radius);
@@ -345,7 +346,7 @@ struct OclEngine::Impl {
     else  // hist_lanes windows a work-item
       run(k.hist, {static_cast<size_t>((nwin + tn.hist_lanes - 1) / tn.hist_lanes)}, {size_t(tn.hist_wg)});
     mark(&StageTimes::hist_ms);
-    const int t = params.texture_dims();
+    const int t = params.gabor_dims();
     if (t > 0) {
       const int band = band_rows(h);
       for (size_t l = 0; l < passes.size(); ++l) {
@@ -402,7 +403,7 @@ struct OclEngine::Impl {
     out.grid = st.grid;
     FeatureSet& fs = out.set;
     fs.hist_bins = params.hist_bins();
-    fs.texture_dims = params.texture_dims();
+    fs.texture_dims = params.gabor_dims();
     fs.window_pixels = params.window * params.window;
     const size_t nn = static_cast<size_t>(fs.window_pixels);
     const int nwin = st.grid.count();
@@ -427,6 +428,7 @@ struct OclEngine::Impl {
       fs.hist_indptr[w + 1] = static_cast<int64_t>(k);
     }
     fs.texture = std::move(st.tex);
+    append_gradient(out, st.host);  // on the host: the scalar path's function
     if (segments && params.segment.pool == "segment") pool_segments(out, st.labels);
     return out;
   }

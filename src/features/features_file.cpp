@@ -29,6 +29,14 @@ void write_params(hid_t obj, const FeatureParams& p) {
   h5::write_attr(obj, "radius_rule", p.radius_rule);
   h5::write_attr(obj, "border", p.border);
   h5::write_attr(obj, "texture_norm", p.texture_norm);
+  if (p.gradient.kind != "none") {  // absent: none
+    h5::write_attr(obj, "gradient", p.gradient.kind);
+    h5::write_attr(obj, "gradient_cells", int64_t(p.gradient.cells));
+    h5::write_attr(obj, "gradient_bins", int64_t(p.gradient.bins));
+    h5::write_attr(obj, "gradient_patch", int64_t(p.gradient.patch));
+    h5::write_attr(obj, "gradient_weight", p.gradient.weight);
+    h5::write_attr(obj, "gradient_floor", p.gradient.floor);
+  }
   h5::write_attr(obj, "texture_dims", int64_t(p.texture_dims()));
 }
 
@@ -62,9 +70,17 @@ FeatureParams read_params(hid_t obj, const std::string& where) {
   p.radius_rule = h5::read_attr_string(obj, "radius_rule", where);
   p.border = h5::read_attr_string(obj, "border", where);
   p.texture_norm = h5::read_attr_string(obj, "texture_norm", where);
+  if (h5::has_attr(obj, "gradient")) {  // absent in files written before it existed: none
+    p.gradient.kind = h5::read_attr_string(obj, "gradient", where);
+    p.gradient.cells = small_int("gradient_cells");
+    p.gradient.bins = small_int("gradient_bins");
+    p.gradient.patch = small_int("gradient_patch");
+    p.gradient.weight = h5::read_attr_double(obj, "gradient_weight", where);
+    p.gradient.floor = h5::read_attr_double(obj, "gradient_floor", where);
+  }
   validate_params(p, where);
   if (small_int("texture_dims") != p.texture_dims())
-    throw util::InputError(where + ": attribute 'texture_dims' does not match gabor_set");
+    throw util::InputError(where + ": attribute 'texture_dims' does not match gabor_set and gradient");
   return p;
 }
 
@@ -106,11 +122,14 @@ namespace {
 
 // A layout change of these structs must reach wire_fields / wire_set_fields (features_file.hpp)
 // and frame_fields below; these sizes are here to say so when it happens.
-static_assert(sizeof(FeatureParams) == 8 * sizeof(int) + 5 * sizeof(std::string) + sizeof(SegmentParams),  // 6 ints, a bool, padding
+static_assert(sizeof(FeatureParams) == 8 * sizeof(int) + 5 * sizeof(std::string) + sizeof(SegmentParams) + sizeof(GradientParams),  // 6 ints, a bool, padding
               "FeatureParams changed: carry the new field in wire_fields (features_file.hpp), "
               "write_params and read_params, then update this check");
 static_assert(sizeof(SegmentParams) == 2 * sizeof(double) + 2 * sizeof(int) + sizeof(std::string),
               "SegmentParams changed: carry the new field in wire_fields (features_file.hpp), "
+              "write_params and read_params, then update this check");
+static_assert(sizeof(GradientParams) == 4 * sizeof(int) + 2 * sizeof(double) + sizeof(std::string),  // 3 ints, padding
+              "GradientParams changed: carry the new field in wire_fields (features_file.hpp), "
               "write_params and read_params, then update this check");
 static_assert(sizeof(FeatureSet) == 4 * sizeof(int) + 4 * sizeof(std::vector<int>),
               "FeatureSet changed: carry the new field in wire_set_fields (features_file.hpp), "

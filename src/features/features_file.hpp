@@ -39,6 +39,12 @@ void wire_fields(IO& io, P& p) {
   io(p.radius_rule);
   io(p.border);
   io(p.texture_norm);
+  io(p.gradient.kind);
+  io(p.gradient.cells);
+  io(p.gradient.bins);
+  io(p.gradient.patch);
+  io(p.gradient.weight);
+  io(p.gradient.floor);
 }
 template <class IO, class S>
 void wire_set_fields(IO& io, S& s) {

@@ -32,4 +32,8 @@ inline int hsv_bin(int b, int g, int r, int h_bins, int s_bins, int v_bins, bool
   return (hb * s_bins + sb) * v_bins + vb;
 }
 
+// The grey value in [0, 1] of an 8-bit pixel (ITU-R BT.601 weights): what the Gabor filters and
+// the gradient block see.
+inline double grey_value(int b, int g, int r) { return (0.299 * r + 0.587 * g + 0.114 * b) / 255.0; }
+
 }  // namespace wmscene::features

@@ -45,6 +45,17 @@ void SegmentParams::Check() const {
   require(pool == "window" || pool == "segment", "segment_pool", "must be window or segment, got '" + pool + "'");
 }
 
+void GradientParams::Check() const {
+  require(kind == "none" || kind == "hog", "gradient", "must be none or hog, got '" + kind + "'");
+  if (kind == "none") return;
+  require(cells >= 1 && cells <= 8, "gradient_cells", "must be in 1..8, got " + std::to_string(cells));
+  require(bins >= 2 && bins <= 32, "gradient_bins", "must be in 2..32, got " + std::to_string(bins));
+  require(patch == 0 || (patch >= cells && patch <= 255), "gradient_patch",
+          "must be 0 (the window) or in cells..255, got " + std::to_string(patch));
+  require(std::isfinite(weight) && weight > 0 && weight <= 100, "gradient_weight", "must be in (0, 100], got " + std::to_string(weight));
+  require(std::isfinite(floor) && floor > 0 && floor <= 1, "gradient_floor", "must be in (0, 1], got " + std::to_string(floor));
+}
+
 void FeatureParams::Check() const {
   require(window >= 1 && window <= 255, "window", "must be in 1..255, got " + std::to_string(window));
   require(shift >= 1 && shift <= 4096, "shift", "must be in 1..4096, got " + std::to_string(shift));
@@ -64,6 +75,9 @@ void FeatureParams::Check() const {
   require(segments == "none" || segments == "graph", "segments", "must be none or graph, got '" + segments + "'");
   if (segments != "none") segment.Check();
   require(texture_norm == "sum", "texture_norm", "only 'sum' is supported, got '" + texture_norm + "'");
+  gradient.Check();
+  require(gradient.kind == "none" || gradient.patch != 0 || window >= gradient.cells, "gradient_cells",
+          "must be at most the window side when gradient_patch is 0");
 }
 
 void parse_bins(const std::string& text, FeatureParams& p) {
@@ -94,7 +108,7 @@ bool FeatureParams::operator==(const FeatureParams& o) const {
   return window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
          v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm &&
          segments == o.segments && (segments == "none" || segment == o.segment) && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
-         border == o.border && texture_norm == o.texture_norm;
+         border == o.border && texture_norm == o.texture_norm && gradient == o.gradient;
 }
 
 std::string FeatureParams::describe() const {
@@ -106,6 +120,10 @@ std::string FeatureParams::describe() const {
     s << " segments=" << segments << "(k=" << segment.k << " sigma=" << segment.sigma << " min=" << segment.min_size
       << " scale=" << segment.scale << (segment.pool != "window" ? " pool=" + segment.pool : "") << ")";
   s << " gabor=" << (gabor_set >= 0 && gabor_set <= 3 ? names[gabor_set] : "?");
+  if (gradient.kind != "none")
+    s << " gradient=" << gradient.kind << "(" << gradient.cells << "x" << gradient.cells << "x" << gradient.bins
+      << " patch=" << (gradient.patch == 0 ? window : gradient.patch) << " weight=" << gradient.weight
+      << " floor=" << gradient.floor << ")";
   return s.str();
 }
 

@@ -41,6 +41,24 @@ struct SegmentParams {
   }
 };
 
+// The gradient-geometry block of a window (features/gradient.hpp defines it): a histogram of
+// gradient orientations per cell of a patch centred on the window, magnitude-weighted and
+// L1-normalised, appended to the texture values so the distance's city-block term covers it.
+struct GradientParams {
+  std::string kind = "none";  // none (the paper) or hog
+  int cells = 2;              // C: the patch is split into C x C cells
+  int bins = 8;               // B: unsigned orientation bins over [0, pi), linearly interpolated
+  int patch = 0;              // P: side of the patch in pixels (0: the window side N); clipped at the frame border
+  double weight = 1.0;        // the block sums to weight (the Gabor block sums to 1)
+  double floor = 0.02;        // a patch whose mean gradient magnitude is below floor is scaled as if it were floor
+  int dims() const { return kind == "none" ? 0 : cells * cells * bins; }
+  void Check() const;  // InputError naming the field (gradient, gradient_cells, gradient_bins, ...)
+  bool operator==(const GradientParams& o) const {
+    return kind == o.kind && (kind == "none" || (cells == o.cells && bins == o.bins && patch == o.patch &&
+                                                  weight == o.weight && floor == o.floor));
+  }
+};
+
 struct FeatureParams {
   int window = 15;  // N: window side in pixels
   int shift = 10;   // M: step between windows in pixels
@@ -61,12 +79,16 @@ struct FeatureParams {
   int gabor_set = 1;     // 1..3, or 0 for colour only (no texture values)
   std::string radius_rule = "ceil3sigma";
   std::string border = "reflect101";
-  std::string texture_norm = "sum";  // divide the T values of a window by their sum
+  std::string texture_norm = "sum";  // divide the Gabor values of a window by their sum
+  // Gradient geometry (docs/features.md "Gradient geometry"): off in the paper.
+  GradientParams gradient;
 
   // Throws InputError naming the field when a value cannot be honoured.
   void Check() const;
   int hist_bins() const { return h_bins * s_bins * v_bins; }
-  int texture_dims() const { return gabor_set == 0 ? 0 : GaborSet::paper(gabor_set).filters(); }
+  // The texture values of a window: the Gabor block, then the gradient block.
+  int gabor_dims() const { return gabor_set == 0 ? 0 : GaborSet::paper(gabor_set).filters(); }
+  int texture_dims() const { return gabor_dims() + gradient.dims(); }
   int dims() const { return hist_bins() + texture_dims(); }
   GaborSet gabor() const { return GaborSet::paper(gabor_set); }
   bool operator==(const FeatureParams& o) const;

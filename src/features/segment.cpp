@@ -182,7 +182,8 @@ void pool_segments(FrameFeatures& f, const cv::Mat& labels) {
   pooled.hist_bins = in.hist_bins;
   pooled.texture_dims = in.texture_dims;
   pooled.window_pixels = in.window_pixels;
-  const int t = in.texture_dims;
+  const int t = in.texture_dims, gabor = f.params.gabor_dims();
+  util::require(t == f.params.texture_dims(), "pool_segments", "needs the features of its parameters");
   std::vector<uint64_t> dense(static_cast<size_t>(in.hist_bins), 0), sums, shares;
   std::vector<int32_t> touched;
   std::vector<double> tex(static_cast<size_t>(t));
@@ -209,11 +210,11 @@ void pool_segments(FrameFeatures& f, const cv::Mat& labels) {
         pooled.hist_counts.push_back(static_cast<uint16_t>(shares[i]));
       }
     pooled.hist_indptr.push_back(static_cast<int64_t>(pooled.hist_indices.size()));
-    double total = 0;
-    for (double v : tex) total += v / static_cast<double>(m.size());
-    for (double v : tex) {
-      const double mean = v / static_cast<double>(m.size());
-      pooled.texture.push_back(static_cast<float>(total > 0 ? mean / total : mean));
+    double total = 0;  // of the Gabor block's means (the gradient block's mean keeps its own scale)
+    for (int j = 0; j < gabor; ++j) total += tex[static_cast<size_t>(j)] / static_cast<double>(m.size());
+    for (int j = 0; j < t; ++j) {
+      const double mean = tex[static_cast<size_t>(j)] / static_cast<double>(m.size());
+      pooled.texture.push_back(static_cast<float>(j < gabor && total > 0 ? mean / total : mean));
     }
   }
   f.set = pooled.subset(group);  // every window takes its group's row

@@ -34,7 +34,9 @@ cv::Mat segment_graph(const cv::Mat& bgr8, const SegmentParams& params);
 // same label describes that segment by one pooled row, the same for all of them:
 //  * histogram: the sum of those windows' counts, scaled to N^2 by the largest-remainder rule
 //    (apportion; bins that round to 0 dropped);
-//  * texture: the mean of their texture rows (double, in window order), divided by its sum.
+//  * texture: the mean of their texture rows (double, in window order), the Gabor block
+//    divided by its sum; the gradient block (if any) is the plain mean (each row's sums to at
+//    most gradient.weight, so the mean does too).
 // Windows are visited in grid order, so both paths give the same rows from the same input.
 // labels: CV_32S, the frame's size (segment_graph's).
 void pool_segments(FrameFeatures& f, const cv::Mat& labels);
