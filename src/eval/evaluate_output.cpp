@@ -1,0 +1,189 @@
+// The results of an evaluation: a method's scores from its accumulator, the settings line, and
+// EvaluationResult as JSON and as a readable table.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "eval/evaluate_internal.hpp"
+
+namespace wmscene::eval {
+
+namespace {
+
+double mean_defined(const std::vector<double>& v) {
+  double s = 0;
+  int n = 0;
+  for (double x : v)
+    if (!std::isnan(x)) s += x, ++n;
+  return n ? s / n : NAN;
+}
+
+std::string fmt(const char* f, double v) {
+  if (std::isnan(v)) return "-";
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+nlohmann::json num(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
+
+nlohmann::json method_json(const MethodResult& m) {
+  nlohmann::json j = {{"balanced_accuracy", num(m.scores.balanced_accuracy)},
+                      {"precision", num(m.scores.precision)},
+                      {"recall", num(m.scores.recall)},
+                      {"f1", num(m.scores.f1)},
+                      {"pr_auc", num(m.scores.pr_auc)}};
+  if (m.seeds > 1) {
+    j["seeds"] = m.seeds;
+    j["balanced_accuracy_min"] = num(m.balanced_accuracy_min);
+    j["balanced_accuracy_max"] = num(m.balanced_accuracy_max);
+  }
+  const Confusion& c = m.scores.confusion;
+  j["confusion"] = {{"tp", c.tp}, {"fp", c.fp}, {"tn", c.tn}, {"fn", c.fn}};
+  return j;
+}
+
+}  // namespace
+
+namespace detail {
+
+MethodResult method_result(const std::string& name, const Accumulator& a, const std::vector<bool>& truth) {
+  MethodResult r;
+  r.name = name;
+  r.seeds = static_cast<int>(a.decisions.size());
+  std::vector<double> ba, pr, re, f1, ap;
+  for (size_t s = 0; s < a.decisions.size(); ++s) {
+    const Scores sc = score(a.decisions[s], a.values[s], truth);
+    if (s == 0) r.scores = sc;
+    ba.push_back(sc.balanced_accuracy), pr.push_back(sc.precision), re.push_back(sc.recall);
+    f1.push_back(sc.f1), ap.push_back(sc.pr_auc);
+  }
+  r.scores.balanced_accuracy = mean_defined(ba);
+  r.scores.precision = mean_defined(pr);
+  r.scores.recall = mean_defined(re);
+  r.scores.f1 = mean_defined(f1);
+  r.scores.pr_auc = mean_defined(ap);
+  r.balanced_accuracy_min = *std::min_element(ba.begin(), ba.end());
+  r.balanced_accuracy_max = *std::max_element(ba.begin(), ba.end());
+  r.decisions = a.decisions.front();
+  r.values = a.values.front();
+  r.curve = precision_recall(r.values, truth);
+  return r;
+}
+
+std::string describe_settings(const EvaluateOptions& o, const features::FeatureParams& params) {
+  std::ostringstream s;
+  s << params.describe();
+  if (!o.model.empty()) s << ", percepts of " << o.model;
+  else {
+    s << ", cut " << o.build.cluster.rule;
+    if (o.build.cluster.rule == "condensed") {
+      s << " min cluster size " << o.build.cluster.min_cluster_size << " join " << o.build.cluster.join;
+      if (o.build.cluster.join == "gate") s << " unassigned " << o.build.cluster.unassigned;
+      if (o.build.cluster.epsilon > 0) s << " epsilon " << o.build.cluster.epsilon;
+    }
+    else s << " K " << o.build.cluster.clusters;
+    if (o.build.max_df < 1.0) s << ", max df " << o.build.max_df;
+    if (o.build.core_k > 0) s << ", core k " << o.build.core_k;
+    if (o.build.mst != "exact") s << ", mst " << o.build.mst << " k " << o.build.mst_k;
+  }
+  s << "; WM " << o.classifier.wm_mode << " alpha " << o.classifier.alpha << " epsilon " << o.classifier.epsilon << " init " << o.classifier.init_mean
+    << " trials " << o.classifier.train_trials << (o.classifier.separate_start_unit ? " separate start unit" : "")
+    << (o.classifier.wm_area_levels > 1 ? " area levels " + std::to_string(o.classifier.wm_area_levels) : "")
+    ;
+  if (!std::isnan(o.classifier.wm_test_prior)) s << " test prior " << o.classifier.wm_test_prior;
+  if (o.classifier.wm_or_code != "none") s << " OR code " << o.classifier.wm_or_code;
+  s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
+  if (o.build.perceive.max_chunks > 0) s << ", max chunks " << o.build.perceive.max_chunks;
+  if (o.build.perceive.blobs.merge_percepts) s << ", chunks percepts";
+  if (o.build.perceive.blobs.min_blob_size > 1) s << ", min blob " << o.build.perceive.blobs.min_blob_size;
+  return s.str();
+}
+
+}  // namespace detail
+
+nlohmann::json EvaluationResult::to_json() const {
+  nlohmann::json j;
+  j["protocol"] = protocol;
+  j["settings"] = settings;
+  j["scored_frames"] = scored_files.size();
+  j["margin_frames"] = margin_files.size();
+  j["models"] = models;
+  j["percepts"] = percepts;
+  j["percepts_mean"] = percepts_mean;
+  j["unassigned"] = unassigned;
+  j["chunks_per_frame"] = {{"median", chunks_median}, {"mean", chunks_mean}};
+  j["ms_per_frame"] = {{"features", features_ms}, {"labels", labels_ms}, {"blobs", blobs_ms}, {"vote", vote_ms},
+                       {"total", ms_per_frame}};
+  j["seconds"] = seconds;
+  nlohmann::json st = nlohmann::json::object();
+  for (const auto& s : stages) st[s.name] = s.seconds;
+  j["stages"] = st;
+  j["notes"] = notes;
+  nlohmann::json targets_j = nlohmann::json::object();
+  for (const auto& t : targets) {
+    nlohmann::json tj;
+    tj["frames"] = t.truth.size();
+    tj["targets"] = std::count(t.truth.begin(), t.truth.end(), true);
+    tj["unassigned"] = unassigned;
+    tj["chunks_per_frame"] = chunks_median;
+    nlohmann::json c = nlohmann::json::object(), l = nlohmann::json::object(), p = nlohmann::json::object();
+    for (const auto& m : t.classifiers) c[m.name] = method_json(m);
+    for (const auto& m : t.learned) l[m.name] = method_json(m);
+    for (const auto& m : t.peers) p[m.name] = method_json(m);
+    tj["classifiers"] = c;
+    const LandmarkPercept& lm = t.landmark;
+    tj["landmark_percept"] = {{"percepts", lm.names},
+                              {"train_target_presence", lm.train_target},
+                              {"train_other_presence", lm.train_other},
+                              {"test_target_presence", lm.test_target()},
+                              {"test_other_presence", lm.test_other()},
+                              {"meets_goal", lm.meets_goal()}};
+    if (!t.learned.empty()) tj["learn"] = l;
+    tj["peers"] = p;
+    targets_j[t.column] = tj;
+  }
+  j["targets"] = targets_j;
+  return j;
+}
+
+std::string EvaluationResult::table() const {
+  std::ostringstream s;
+  s << "evaluate: " << protocol << ", " << scored_files.size() << " scored frames";
+  if (!margin_files.empty()) s << " (" << margin_files.size() << " margin frames not scored)";
+  s << "\n  " << settings << "\n  percepts " << percepts;
+  if (models > 1) s << " (mean " << fmt("%.1f", percepts_mean) << " over " << models << " models)";
+  s << ", unassigned windows " << fmt("%.0f%%", 100 * unassigned) << ", chunks a frame median " << fmt("%.0f", chunks_median)
+    << ", " << fmt("%.1f", ms_per_frame) << " ms a frame, run " << fmt("%.1f", seconds) << " s\n";
+  for (const auto& n : notes) s << "  note: " << n << "\n";
+  auto rows = [&](const std::string& head, const std::vector<MethodResult>& ms) {
+    if (ms.empty()) return;
+    char line[200];
+    std::snprintf(line, sizeof line, "  %-22s %-17s %9s %7s %6s %7s\n", head.c_str(), "balanced acc", "precision", "recall",
+                  "F1", "PR AUC");
+    s << line;
+    for (const auto& m : ms) {
+      std::string ba = fmt("%.2f", m.scores.balanced_accuracy);
+      if (m.seeds > 1) ba += " (" + fmt("%.2f", m.balanced_accuracy_min) + "-" + fmt("%.2f", m.balanced_accuracy_max) + ")";
+      std::snprintf(line, sizeof line, "  %-22s %-17s %9s %7s %6s %7s\n", m.name.c_str(), ba.c_str(),
+                    fmt("%.2f", m.scores.precision).c_str(), fmt("%.2f", m.scores.recall).c_str(),
+                    fmt("%.2f", m.scores.f1).c_str(), fmt("%.2f", m.scores.pr_auc).c_str());
+      s << line;
+    }
+  };
+  for (const auto& t : targets) {
+    s << "\n" << t.column << ": " << std::count(t.truth.begin(), t.truth.end(), true) << " of " << t.truth.size()
+      << " scored frames are targets\n";
+    s << "  landmark percept: in " << fmt("%.0f%%", 100 * t.landmark.test_target()) << " of the test targets, "
+      << fmt("%.0f%%", 100 * t.landmark.test_other()) << " of the others (goal >= 75% / <= 20%: "
+      << (t.landmark.meets_goal() ? "met" : "not met") << "); training " << fmt("%.0f%%", 100 * t.landmark.train_target)
+      << " / " << fmt("%.0f%%", 100 * t.landmark.train_other) << "\n";
+    rows("classifier (frozen)", t.classifiers);
+    rows("classifier (--learn)", t.learned);
+    rows("peer", t.peers);
+  }
+  return s.str();
+}
+
+}  // namespace wmscene::eval
