@@ -90,6 +90,7 @@ int main(int argc, char** argv) {
                    "the tuning file's entry and with the defaults")->check(CLI::Range(0, 100));
     features::FeatureParams params;
     features::add_segment_options(app, params);  // segment-aware windows: the segmentation counts in the upload stage
+    features::add_gradient_options(app, params);  // the gradient block: on the host, in the total
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-features", rc)) return rc;
     int w = 0, h = 0;
     if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 15 || h < 15 || w > 8192 || h > 8192)

@@ -1,6 +1,6 @@
 // Retrieval peers of `evaluate`: methods that, for a test frame, give a similarity to every
 // training frame (the evaluator takes the best training frame's label and scores the
-// similarities itself). Four peers share one interface:
+// similarities itself). Six peers share one interface:
 //   orb             ORB descriptors, brute-force Hamming 2-NN, Lowe ratio test; similarity =
 //                   number of good matches
 //   orb_bow         bag of ORB words through a vocabulary tree (hierarchical k-majority),
@@ -68,7 +68,7 @@ FrameDescriptors describe_frame(const cv::Mat& bgr, const PeerOptions& options);
 class RetrievalPeer {
  public:
   virtual ~RetrievalPeer() = default;
-  // "orb", "orb_bow", "hsv" or "percepts_tfidf".
+  // "orb", "orb_bow", "hsv", "dense_orb", "window_nn" or "percepts_tfidf".
   virtual std::string name() const = 0;
   // Learns from frames.size() >= 1 training frames (non-null; they must outlive the peer or
   // the next train()). Replaces what an earlier train() learned. Throws util::InputError for
