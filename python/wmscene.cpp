@@ -333,6 +333,7 @@ PYBIND11_MODULE(wmscene, mod) {
           if (std::find(used.begin(), used.end(), k) != used.end()) continue;
           if (k == "seed") o.seed = v.cast<uint64_t>();
           else if (k == "keyframes") o.keyframes = v.cast<std::string>();
+          else if (k == "features_cache") o.features_cache = v.cast<std::string>();
           else if (k == "threads") o.threads = v.cast<int>();
           else if (k == "clusters") o.cluster.clusters = v.cast<int>();
           else if (k == "min_cluster_size") o.cluster.min_cluster_size = v.cast<double>();

@@ -339,3 +339,16 @@ TEST_F(UtilFs, Hdf5MemoryFileImageIsAnOrdinaryFile) {
 }
 
 }  // namespace
+
+TEST_F(UtilFs, FingerprintsOfAFileAndOfItsBytesAgree) {
+  // FNV-1a 64 with the project's offset basis (util/fs.hpp): the empty input is the basis,
+  // "a" is (basis ^ 0x61) * 1099511628211 mod 2^64.
+  EXPECT_EQ(util::text_fingerprint(""), "14650fb0739d0383");
+  EXPECT_EQ(util::text_fingerprint("a"), "44bd8ad473cd9906");
+  std::string big(200000, 'x');  // more than one 64 KiB read
+  for (size_t i = 0; i < big.size(); i += 7) big[i] = static_cast<char>(i % 251);
+  write_plain(path("f.bin"), big);
+  EXPECT_EQ(util::file_fingerprint(path("f.bin")), util::text_fingerprint(big));
+  EXPECT_NE(util::text_fingerprint(big), util::text_fingerprint(big.substr(1)));
+  EXPECT_EQ(util::file_fingerprint(path("missing.bin")), "");
+}

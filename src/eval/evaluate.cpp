@@ -94,7 +94,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   // ---- features and peer descriptors, once ----
   check_stop();
   const pipeline::FeatureCorpus corpus =
-      pipeline::extract_corpus(files, params, o.build.device, io::OnBadImage::Fail, false);
+      pipeline::extract_corpus(files, params, o.build.device, io::OnBadImage::Fail, false, o.build.features_cache);
   end_stage("features (" + std::to_string(files.size()) + " frames on " + corpus.device + ")");
   std::vector<std::string> pixel_peers;
   for (const auto& p : o.peers)

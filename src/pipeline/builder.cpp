@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -18,6 +19,7 @@
 #include "percepts/approx_mst.hpp"
 #include "percepts/mst.hpp"
 #include "percepts/table.hpp"
+#include "pipeline/feature_cache.hpp"
 #include "util/error.hpp"
 #include "util/fs.hpp"
 #include "util/log.hpp"
@@ -142,13 +144,29 @@ cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const feat
 }
 
 FeatureCorpus extract_corpus(const std::vector<std::string>& files, const features::FeatureParams& params,
-                             const std::string& device, io::OnBadImage on_bad_image, bool keep_images) {
-  features::Extractor ex(params, features::DeviceSpec::parse(device));
-  util::log().info("features of {} images on {} ({})", files.size(), ex.device_name(), params.describe());
+                             const std::string& device, io::OnBadImage on_bad_image, bool keep_images,
+                             const std::string& cache_dir) {
   FeatureCorpus c;
-  c.device = ex.device_name();
+  std::vector<std::string> prints(files.size());
+  for (size_t i = 0; i < files.size(); ++i) prints[i] = util::file_fingerprint(files[i]);
+  // Cached frames first: the reads fork (util/isolate.hpp), so they run before the extractor
+  // (OpenCL starts threads) exists.
+  std::optional<FeatureCache> cache;
+  std::vector<std::optional<features::FrameFeatures>> cached(files.size());
+  std::vector<double> cached_ms(files.size(), 0.0);
+  if (!cache_dir.empty()) {
+    cache.emplace(cache_dir, params);
+    for (size_t i = 0; i < files.size(); ++i) {
+      check_stop();
+      util::Stopwatch clock;
+      cached[i] = cache->load(prints[i], files[i]);
+      cached_ms[i] = clock.ms();
+    }
+  }
+  std::optional<features::Extractor> ex;  // made for the first frame the cache does not hold
   util::Progress progress("features", files.size());
-  for (const auto& file : files) {
+  for (size_t i = 0; i < files.size(); ++i) {
+    const std::string& file = files[i];
     check_stop();
     cv::Mat bgr;
     try {
@@ -159,16 +177,34 @@ FeatureCorpus extract_corpus(const std::vector<std::string>& files, const featur
       util::log().warn("skipping {}", e.what());
       continue;
     }
-    util::Stopwatch clock;
-    c.frames.push_back(ex.extract(bgr, file));
-    c.extract_ms.push_back(clock.ms());
+    const features::WindowGrid grid = features::WindowGrid::of(bgr.cols, bgr.rows, params);
+    if (cached[i] && cached[i]->grid.cols == grid.cols && cached[i]->grid.rows == grid.rows) {
+      c.frames.push_back(std::move(*cached[i]));
+      c.extract_ms.push_back(cached_ms[i]);
+      ++c.cached;
+    } else {
+      if (cached[i]) util::log().warn("features cache: {} was cached for another frame size; extracting it again", file);
+      if (!ex) {
+        ex.emplace(params, features::DeviceSpec::parse(device));
+        util::log().info("features of {} images on {} ({})", files.size(), ex->device_name(), params.describe());
+        c.device = ex->device_name();
+      }
+      util::Stopwatch clock;
+      c.frames.push_back(ex->extract(bgr, file));
+      c.extract_ms.push_back(clock.ms());
+      if (cache) cache->store(prints[i], c.frames.back(), file);
+    }
     c.means.push_back(window_means(bgr, c.frames.back().grid));
     c.files.push_back(file);
-    c.hashes.push_back(util::file_fingerprint(file));
+    c.hashes.push_back(prints[i]);
     if (keep_images) c.images.push_back(bgr);
     progress.step();
   }
   progress.done();
+  if (cache) {
+    util::log().info("features: {} of {} frames from the cache {}", c.cached, c.frames.size(), cache->dir());
+    if (!ex) c.device = "cache";
+  }
   return c;
 }
 
@@ -365,7 +401,8 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
     throw InputError("--out: folder '" + out_parent.string() + "' does not exist");
 
   // 1. Features.
-  const FeatureCorpus corpus = extract_corpus(files, o.params, o.device, o.on_bad_image, !o.preview_dir.empty());
+  const FeatureCorpus corpus =
+      extract_corpus(files, o.params, o.device, o.on_bad_image, !o.preview_dir.empty(), o.features_cache);
   BuildReport rep;
   rep.stages.push_back({"features", stage.seconds(), util::peak_rss_mib()});
   util::log().info("features: {:.2f} s", stage.seconds());

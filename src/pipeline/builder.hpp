@@ -52,6 +52,7 @@ struct BuildOptions {
   std::string keyframes = "all";  // --keyframes: which of them train the percepts (pipeline/keyframes.hpp)
   std::string out;             // MODEL.h5
   std::string device = "auto";
+  std::string features_cache;  // --features-cache DIR: per-frame features read and written there (empty: off)
   uint64_t seed = 1;
   int threads = 2;
   features::FeatureParams params;
@@ -97,14 +98,18 @@ struct FeatureCorpus {
   std::vector<std::vector<std::array<float, 3>>> means;    // per file, per window: mean BGR
   std::vector<cv::Mat> images;                             // per file when kept (previews), else empty
   std::vector<double> extract_ms;                          // per file: feature extraction time
-  std::string device;                                      // the extractor's device
+  std::string device;                                      // the extractor's device ("cache": none was needed)
+  size_t cached = 0;                                       // frames read from the features cache
 };
 
 // Extracts the features of files (8-bit BGR, the grid of params). Unreadable images stop the
 // run (InputError naming the file) or, with OnBadImage::Skip, are left out with a warning.
-// keep_images keeps the decoded frames (for previews).
+// keep_images keeps the decoded frames (for previews). cache_dir (optional, --features-cache):
+// frames found there are read instead of extracted (their extract_ms is the read time), the
+// others are extracted and written there (pipeline/feature_cache.hpp).
 FeatureCorpus extract_corpus(const std::vector<std::string>& files, const features::FeatureParams& params,
-                             const std::string& device, io::OnBadImage on_bad_image, bool keep_images = false);
+                             const std::string& device, io::OnBadImage on_bad_image, bool keep_images = false,
+                             const std::string& cache_dir = "");
 
 // Percepts of the corpus frames listed in use (indices into corpus.frames, in that order):
 // exact MST, the clustering cut and the search tree of options (images, out, classifiers and

@@ -35,6 +35,9 @@ inline void add_chunk_options(CLI::App& app, scene::BlobOptions& b) {
 // sets o.cluster.rule from it: "longest-edges" when --clusters is given).
 inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut) {
   app.add_option("--device", o.device, "auto|opencl|opencl:N|scalar");
+  app.add_option("--features-cache", o.features_cache,
+                 "folder of per-frame features: frames found there are not extracted again, the others are written "
+                 "there (an interrupted run resumes; docs/performance.md)");
   app.add_option("--seed", o.seed, "seed of every random choice");
   app.add_option("--threads", o.threads, "threads for the MST and the searches");
   app.add_option("--cut", cut, "percepts from the MST: condensed (default) or longest-edges");

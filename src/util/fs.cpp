@@ -168,22 +168,36 @@ std::string special_file_kind(const std::string& path) {
   return "not a regular file";
 }
 
-std::string file_fingerprint(const std::string& path) {
-  if (!special_file_kind(path).empty()) return "";  // a FIFO would block, a device never end
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return "";
-  uint64_t h = 1469598103934665603ULL;
-  char buf[1 << 16];
-  while (in) {
-    in.read(buf, sizeof buf);
-    for (std::streamsize i = 0; i < in.gcount(); ++i) {
-      h ^= static_cast<unsigned char>(buf[i]);
-      h *= 1099511628211ULL;
-    }
-  }
+namespace {
+
+constexpr uint64_t kFnvOffset = 1469598103934665603ULL, kFnvPrime = 1099511628211ULL;
+
+uint64_t fnv1a(uint64_t h, const char* data, size_t n) {
+  for (size_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(data[i])) * kFnvPrime;
+  return h;
+}
+
+std::string hex16(uint64_t h) {
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
   return hex;
 }
+
+}  // namespace
+
+std::string file_fingerprint(const std::string& path) {
+  if (!special_file_kind(path).empty()) return "";  // a FIFO would block, a device never end
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return "";
+  uint64_t h = kFnvOffset;
+  char buf[1 << 16];
+  while (in) {
+    in.read(buf, sizeof buf);
+    h = fnv1a(h, buf, static_cast<size_t>(in.gcount()));
+  }
+  return hex16(h);
+}
+
+std::string text_fingerprint(const std::string& bytes) { return hex16(fnv1a(kFnvOffset, bytes.data(), bytes.size())); }
 
 }  // namespace wmscene::util

@@ -68,8 +68,12 @@ void make_dirs(const std::string& dir);
 // appears, a device could be read forever.
 std::string special_file_kind(const std::string& path);
 
-// SHA-256-free content fingerprint (FNV-1a 64 of the bytes) as 16 hex digits; empty string
-// when the file cannot be read or is not a regular file.
+// SHA-256-free content fingerprint (FNV-1a 64 of the bytes: the FNV prime, and the offset
+// basis 1469598103934665603, which is not the published one but is what every model's
+// provenance has recorded, so it stays) as 16 hex digits; empty string when the file cannot be
+// read or is not a regular file.
 std::string file_fingerprint(const std::string& path);
+// The same fingerprint of a string's bytes (what file_fingerprint gives for a file holding them).
+std::string text_fingerprint(const std::string& bytes);
 
 }  // namespace wmscene::util

@@ -139,6 +139,19 @@ class ModuleTest(unittest.TestCase):
         np.testing.assert_array_equal(values, [1.0, 1.0, 1.0, 1.0])
         np.testing.assert_array_equal(texture.sum(axis=1) <= 1.0 + 1e-5, [True] * 4)
 
+    def test_the_gradient_block_follows_the_gabor_values(self):
+        # A vertical step edge: intensity changes along x, so the gradient's orientation is 0,
+        # shared half and half between the first and the last of the 8 bins (docs/features.md).
+        frame = np.full((15, 15, 3), 50, dtype=np.uint8)
+        frame[:, 7:, :] = 200
+        _, plain = wmscene.extract_features(frame, device="scalar")
+        _, texture = wmscene.extract_features(frame, gradient="hog", gradient_cells=1, device="scalar")
+        self.assertEqual(texture.shape, (1, plain.shape[1] + 8))
+        np.testing.assert_array_equal(texture[:, :plain.shape[1]], plain)
+        np.testing.assert_allclose(texture[0, plain.shape[1]:], [0.5, 0, 0, 0, 0, 0, 0, 0.5], atol=1e-6)
+        with self.assertRaisesRegex(ValueError, "gradient_bins"):
+            wmscene.extract_features(frame, gradient="hog", gradient_bins=1)
+
     # ---- the runtime -----------------------------------------------------------------------
 
     def runtime_rows(self, *extra):
