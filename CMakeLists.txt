@@ -47,7 +47,7 @@ set(WMSCENE_MODULE_DEPS
   "wm:util"
   "baselines:wm,util"
   "sim:features,util"
-  "model:features,index,wm,baselines,util"
+  "model:percepts,features,index,wm,baselines,util"
   "pipeline:model,io,scene,features,index,wm,baselines,percepts,util"
   "eval:pipeline,model,io,util")
 # Test and benchmark support, built as wmscene_sim and not part of wmscene: the hallway

@@ -349,9 +349,9 @@ int main(int argc, char** argv) {
       size_t un = std::count(cl.labels.begin(), cl.labels.end(), 0), largest = 0;
       std::string s;
       for (const auto& t : table) {
-        largest = std::max(largest, t.size);
+        largest = std::max(largest, static_cast<size_t>(t.size));
         char b[48];
-        std::snprintf(b, sizeof b, " %.1f/%zu", 100.0 * t.size / re.set.rows(), t.frames.size());
+        std::snprintf(b, sizeof b, " %.1f/%zu", 100.0 * static_cast<double>(t.size) / re.set.rows(), t.frames.size());
         s += b;
       }
       std::printf("| %s | %d | %s | %.1f |%s |\n", r.name.c_str(), cl.clusters, pct(double(un) / re.set.rows()).c_str(),

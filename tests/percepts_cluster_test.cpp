@@ -43,6 +43,28 @@ std::set<uint32_t> range(uint32_t a, uint32_t b) {
   return s;
 }
 
+// Synthetic windows in 4 clusters with 30% noise, their exact MST, and the condensed cut's cores
+// (min_cluster_size 0.02, no join yet).
+struct Cores {
+  features::FeatureSet set;
+  percepts::ClusterOptions options;
+  percepts::Clustering cores;
+};
+Cores synthetic_cores(size_t rows, uint64_t seed) {
+  percepts::SyntheticOptions so;
+  so.rows = rows;
+  so.clusters = 4;
+  so.noise_share = 0.3;
+  so.seed = seed;
+  Cores c;
+  c.set = percepts::synthetic_windows(so);
+  const percepts::Mst mst = percepts::minimum_spanning_tree(c.set);
+  c.options.min_cluster_size = 0.02;
+  c.options.join = "none";
+  c.cores = percepts::cut_tree(c.set.rows(), mst.edges, c.options);
+  return c;
+}
+
 }  // namespace
 
 TEST(ClusterEom, ParentKeptWhenMoreStableThanItsChildren) {
@@ -102,17 +124,10 @@ TEST(ClusterEpsilon, MergesLeavesBornBelowEpsilonIntoTheirAncestor) {
 // row (features::distance over all core rows), except the `unassigned` share of all rows that
 // are farthest; the gate is the largest assigned distance.
 TEST(ClusterGate, AssignsNearestCoreExceptTheFarthestShare) {
-  percepts::SyntheticOptions so;
-  so.rows = 600;
-  so.clusters = 4;
-  so.noise_share = 0.3;
-  so.seed = 5;
-  const features::FeatureSet s = percepts::synthetic_windows(so);
-  const percepts::Mst mst = percepts::minimum_spanning_tree(s);
-  percepts::ClusterOptions o;
-  o.min_cluster_size = 0.02;  // 8 cores, 216 rows outside them
-  o.join = "none";
-  const percepts::Clustering cores = percepts::cut_tree(s.rows(), mst.edges, o);
+  const Cores c = synthetic_cores(600, 5);  // 8 cores, 216 rows outside them
+  const features::FeatureSet& s = c.set;
+  const percepts::Clustering& cores = c.cores;
+  percepts::ClusterOptions o = c.options;
   ASSERT_GE(cores.clusters, 2);
   std::vector<double> nearest(s.rows(), 0.0);
   std::vector<int> expect = cores.labels;
@@ -242,4 +257,44 @@ TEST(Coarsen, MatchesDenseBruteForce) {
   bad.v_merge = 1;
   bad.soft_axes = "vv";
   EXPECT_THROW(features::coarsen(s, p, bad), util::InputError);
+}
+
+TEST(ClusterJoin, TheTreeSearchAgreesWithTheExactJoin) {
+  const Cores c = synthetic_cores(2400, 5);
+  const features::FeatureSet& s = c.set;
+  const percepts::Clustering& cores = c.cores;
+  percepts::ClusterOptions o = c.options;
+  ASSERT_GE(cores.clusters, 2);
+  size_t outside = 0;
+  for (int l : cores.labels) outside += l == 0;
+  ASSERT_GT(outside, 300u);
+  for (const std::string join : {"nearest-core", "gate"}) {
+    o.join = join;
+    auto joined = [&](const std::string& search, int checks) {
+      percepts::ClusterOptions q = o;
+      q.join_search = search;
+      q.join_checks = checks;
+      percepts::Clustering cl = cores;
+      percepts::join_cores(s, cl, q);
+      return cl;
+    };
+    const percepts::Clustering exact = joined("exact", 1), automatic = joined("auto", 1);
+    EXPECT_EQ(automatic.labels, exact.labels) << join << ": auto is exact at this size";
+    // Every leaf searched: the tree's nearest core row is the exact one.
+    const percepts::Clustering all = joined("tree", 100000);
+    EXPECT_EQ(all.labels, exact.labels) << join;
+    EXPECT_EQ(all.joined, exact.joined) << join;
+    // The default budget: nearly the same labels (the nearest row of the leaves reached).
+    const percepts::Clustering fast = joined("tree", 8);
+    size_t same = 0;
+    for (size_t r = 0; r < s.rows(); ++r) same += fast.labels[r] == exact.labels[r];
+    EXPECT_GE(double(same), 0.97 * double(s.rows())) << join << ": " << same << " of " << s.rows();
+    EXPECT_GT(percepts::adjusted_rand_index(fast.labels, exact.labels), 0.9) << join;
+  }
+  percepts::ClusterOptions bad = o;
+  bad.join_search = "fast";
+  EXPECT_THROW(bad.Check(), util::InputError);
+  bad = o;
+  bad.join_checks = 0;
+  EXPECT_THROW(bad.Check(), util::InputError);
 }

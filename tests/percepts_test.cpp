@@ -452,11 +452,13 @@ TEST(Table, SizesFramesColoursAndExemplar) {
     double b = 0;
     for (size_t r = 0; r < s.rows(); ++r)
       if (cl.labels[r] == p.id) ++size, frames.insert(frame[r]), b += bgr[r][0];
-    EXPECT_EQ(p.size, size);
-    EXPECT_EQ(p.frames, std::vector<int>(frames.begin(), frames.end()));
-    EXPECT_NEAR(p.mean_bgr[0], b / size, 1e-9);
-    EXPECT_NEAR(p.mean_bgr[2], 100.0, 1e-9);
-    EXPECT_EQ(cl.labels[p.exemplar], p.id);
+    EXPECT_EQ(p.size, static_cast<int64_t>(size));
+    EXPECT_EQ(p.frames, std::vector<int32_t>(frames.begin(), frames.end()));
+    EXPECT_EQ(p.bgr[0], static_cast<uint8_t>(std::lround(b / size)));
+    EXPECT_EQ(p.bgr[2], 100);
+    EXPECT_EQ(p.name, percepts::default_percept_name(p.id));
+    ASSERT_GE(p.exemplar, 0);
+    EXPECT_EQ(cl.labels[static_cast<size_t>(p.exemplar)], p.id);
   }
   EXPECT_THROW(percepts::percept_table(s, std::vector<int>(3, 0), frame, bgr), util::InputError);
 }

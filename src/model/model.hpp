@@ -17,6 +17,7 @@
 #include "features/feature_set.hpp"
 #include "features/params.hpp"
 #include "index/search_tree.hpp"
+#include "percepts/table.hpp"
 #include "util/isolate.hpp"
 #include "wm/voting.hpp"
 
@@ -27,14 +28,7 @@ namespace wmscene::model {
 constexpr int kModelFormatVersion = 2;
 constexpr int kOldestModelFormatVersion = 1;
 
-struct Percept {
-  int id = 0;                       // 1..P (the label in the database)
-  std::string name;                 // percept_01, ... (renameable)
-  std::array<uint8_t, 3> bgr{128, 128, 128};  // display colour: mean colour of its windows
-  int64_t size = 0;                 // database rows with this label
-  std::vector<int32_t> frames;      // training frames it appears in (indices into provenance.files)
-  int64_t exemplar = -1;            // database row of an exemplar window
-};
+using Percept = percepts::Percept;  // percepts/table.hpp: id, name, display colour, size, frames, exemplar
 
 struct Provenance {
   std::vector<std::string> files;   // training images as given

@@ -3,13 +3,17 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <thread>
 
+#include "index/search_tree.hpp"
 #include "percepts/bounds.hpp"
 #include "percepts/union_find.hpp"
 #include "util/error.hpp"
+#include "util/signals.hpp"
 
 namespace wmscene::percepts {
 
@@ -34,6 +38,9 @@ void ClusterOptions::Check() const {
     util::require(rule == "condensed" && select == "leaf", "ClusterOptions.epsilon", "applies to the condensed cut with leaf selection");
   util::require(std::isfinite(join_factor) && join_factor > 0.0, "ClusterOptions.join_factor", "must be positive");
   util::require(threads >= 1 && threads <= 256, "ClusterOptions.threads", "must be in 1..256");
+  util::require(join_search == "exact" || join_search == "tree" || join_search == "auto", "ClusterOptions.join_search",
+                "must be 'exact', 'tree' or 'auto', not '" + join_search + "'");
+  util::require(join_checks >= 1 && join_checks <= 100000, "ClusterOptions.join_checks", "must be in 1..100000");
 }
 
 namespace {
@@ -244,38 +251,44 @@ Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOp
   return out;
 }
 
-void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOptions& options) {
-  options.Check();
-  const size_t n = set.rows();
-  util::require(cl.labels.size() == n, "join_cores", "labels do not match the feature rows");
-  if (cl.clusters == 0) return;
-  std::vector<uint32_t> core_rows, outside;
-  for (uint32_t r = 0; r < n; ++r) (cl.labels[r] > 0 ? core_rows : outside).push_back(r);
-  if (outside.empty()) return;
+namespace {
+
+// Runs work on min(threads, items / 64) threads (at least one, this one among them).
+template <class F>
+void run_threads(F& work, int threads, size_t items) {
+  const int T = std::max(1, std::min<int>(threads, static_cast<int>(items / 64)));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < T; ++t) pool.emplace_back(std::ref(work));
+  work();
+  for (auto& th : pool) th.join();
+}
+
+struct NearCore {
+  double distance = std::numeric_limits<double>::infinity();
+  int label = 0;  // 0: no core row within the search's reach
+};
+
+// Per outside row, its nearest core row within max_dist (exact: every core row, bound-filtered;
+// ties to the first core row).
+std::vector<NearCore> nearest_core_exact(const features::FeatureSet& set, const std::vector<int>& labels,
+                                         const std::vector<uint32_t>& core_rows, const std::vector<uint32_t>& outside,
+                                         double max_dist, int threads) {
   const BoundSummaries s = summarise(set, 32, 16);
   Columns cols;
   cols.fill(s, core_rows, nullptr);
   const int G = s.hist_groups, Gt = s.texture_groups;
   const float inv_pixels = 1.0f / static_cast<float>(set.window_pixels);
-  const bool gate = options.join == "gate";
-  std::vector<double> limit(cl.clusters);
-  double max_limit = 0.0;
-  for (int k = 0; k < cl.clusters; ++k) {
-    limit[k] = gate ? std::numeric_limits<double>::infinity() : options.join_factor * cl.core_scale[k];
-    max_limit = std::max(max_limit, limit[k]);
-  }
-  std::vector<int> joined(outside.size(), 0);
-  std::vector<double> nearest(outside.size(), std::numeric_limits<double>::infinity());
+  std::vector<NearCore> out(outside.size());
   std::atomic<size_t> next{0};
   auto work = [&]() {
     ExactDistance ex(set, s.sq_norm);
     float lb[kLanes], tlb[kLanes];
     for (;;) {
       const size_t i = next.fetch_add(1);
-      if (i >= outside.size()) break;
+      if (i >= outside.size() || (i % 1024 == 0 && util::stop_requested())) break;  // the caller's check_stop reports a stop
       const size_t p = outside[i];
       ex.load(p);
-      double best = max_limit;
+      double best = max_dist;
       size_t best_lane = kNone;
       for (size_t base = 0; base < core_rows.size(); base += kLanes) {
         lane_bounds(cols.block(base), &s.hist_norm[p * G], &s.texture_sum[p * Gt], G, Gt, inv_pixels, lb, tlb);
@@ -292,18 +305,67 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
           }
         }
       }
-      if (best_lane != kNone) {
-        const int label = cl.labels[core_rows[best_lane]];
-        nearest[i] = best;
-        if (best <= limit[label - 1]) joined[i] = label;
-      }
+      if (best_lane != kNone) out[i] = {best, labels[core_rows[best_lane]]};
     }
   };
-  const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(outside.size() / 64)));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < T; ++t) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
+  run_threads(work, threads, outside.size());
+  return out;
+}
+
+// The same through a search tree over the core rows (index/search_tree.hpp): join_checks
+// leaves a query, every reached leaf searched, so the distance is exact to the nearest core row
+// of those leaves (approximate overall; exact when join_checks reaches every leaf).
+std::vector<NearCore> nearest_core_by_tree(const features::FeatureSet& set, const std::vector<int>& labels,
+                                           const std::vector<uint32_t>& core_rows, const std::vector<uint32_t>& outside,
+                                           const ClusterOptions& options) {
+  std::vector<size_t> rows(core_rows.begin(), core_rows.end());
+  std::vector<int> core_labels(rows.size());
+  for (size_t k = 0; k < rows.size(); ++k) core_labels[k] = labels[rows[k]];
+  index::SearchTreeOptions to;
+  to.checks = options.join_checks;
+  const index::SearchTree tree(std::make_shared<features::FeatureSet>(set.subset(rows)), core_labels, to);
+  std::vector<NearCore> out(outside.size());
+  std::atomic<size_t> next{0};
+  auto work = [&]() {
+    for (;;) {
+      const size_t i = next.fetch_add(1);
+      if (i >= outside.size() || (i % 1024 == 0 && util::stop_requested())) break;  // the caller's check_stop reports a stop
+      const index::Neighbour nb = tree.search(set, outside[i], options.join_checks, 0.0);
+      if (nb.index >= 0) out[i] = {nb.distance, core_labels[static_cast<size_t>(nb.index)]};
+    }
+  };
+  run_threads(work, options.threads, outside.size());
+  return out;
+}
+
+}  // namespace
+
+void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOptions& options) {
+  options.Check();
+  const size_t n = set.rows();
+  util::require(cl.labels.size() == n, "join_cores", "labels do not match the feature rows");
+  if (cl.clusters == 0) return;
+  std::vector<uint32_t> core_rows, outside;
+  for (uint32_t r = 0; r < n; ++r) (cl.labels[r] > 0 ? core_rows : outside).push_back(r);
+  if (outside.empty()) return;
+  const bool gate = options.join == "gate";
+  std::vector<double> limit(cl.clusters);
+  double max_limit = 0.0;
+  for (int k = 0; k < cl.clusters; ++k) {
+    limit[k] = gate ? std::numeric_limits<double>::infinity() : options.join_factor * cl.core_scale[k];
+    max_limit = std::max(max_limit, limit[k]);
+  }
+  const bool tree = options.join_search == "tree" ||
+                    (options.join_search == "auto" && double(outside.size()) * double(core_rows.size()) > kJoinExactPairs);
+  std::vector<int> joined(outside.size(), 0);
+  std::vector<double> nearest(outside.size(), std::numeric_limits<double>::infinity());
+  const auto near = tree ? nearest_core_by_tree(set, cl.labels, core_rows, outside, options)
+                         : nearest_core_exact(set, cl.labels, core_rows, outside, max_limit, options.threads);
+  for (size_t i = 0; i < outside.size(); ++i)
+    if (near[i].label > 0) {
+      nearest[i] = near[i].distance;
+      if (near[i].distance <= limit[near[i].label - 1]) joined[i] = near[i].label;
+    }
   if (gate) {
     // Leave the `unassigned` share of all rows farthest from the cores (whole ties: a row is
     // refused only with every row at its distance, so the gate is a distance, not a count).

@@ -34,6 +34,10 @@
 
 namespace wmscene::percepts {
 
+// join_search auto: the exact nearest-core join up to this many (outside row, core row) pairs
+// (about 100 s on 2 cores; 77 700 real windows are about 1e9 pairs, 1M drive windows 1.6e11).
+constexpr double kJoinExactPairs = 1e10;
+
 struct ClusterOptions {
   std::string rule = "condensed";     // "condensed" | "longest-edges"
   double min_cluster_size = 0.01;     // condensed: smallest cluster, a fraction of the rows in (0, 0.5]
@@ -45,6 +49,11 @@ struct ClusterOptions {
   double unassigned = 0.05;           // gate: share of all rows left unassigned, in [0, 1)
   double epsilon = 0.0;               // condensed, leaf: merge clusters born below this distance (0: off)
   int threads = 2;                    // threads for the join's nearest-core search
+  // The join's nearest core row: exact (every core row, bound-filtered), tree (a search tree
+  // over the core rows, join_checks leaves a query, best-bin-first: approximate) or auto
+  // (exact up to kJoinExactPairs outside x core rows, the tree above).
+  std::string join_search = "auto";
+  int join_checks = 8;
   // Throws InputError naming the field.
   void Check() const;
 };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 
@@ -9,9 +10,14 @@
 
 namespace wmscene::percepts {
 
-std::vector<PerceptInfo> percept_table(const features::FeatureSet& set, const std::vector<int>& labels,
-                                       const std::vector<int>& frame_of,
-                                       const std::vector<std::array<float, 3>>& bgr_mean) {
+std::string default_percept_name(int id) {
+  char name[32];
+  std::snprintf(name, sizeof name, "percept_%02d", id);
+  return name;
+}
+
+std::vector<Percept> percept_table(const features::FeatureSet& set, const std::vector<int>& labels,
+                                   const std::vector<int>& frame_of, const std::vector<std::array<float, 3>>& bgr_mean) {
   const size_t n = set.rows();
   util::require(labels.size() == n, "percept_table: labels", "length " + std::to_string(labels.size()) +
                                                                   " differs from the rows (" + std::to_string(n) + ")");
@@ -22,25 +28,29 @@ std::vector<PerceptInfo> percept_table(const features::FeatureSet& set, const st
     util::require(l >= 0, "percept_table: labels", "negative label");
     P = std::max(P, l);
   }
-  std::vector<PerceptInfo> table(P);
+  std::vector<Percept> table(P);
   std::vector<std::vector<size_t>> members(P);
   for (size_t r = 0; r < n; ++r)
     if (labels[r] > 0) members[labels[r] - 1].push_back(r);
   const int T = set.texture_dims;
   std::vector<double> mean_hist(set.hist_bins), mean_tex(T);
   for (int k = 0; k < P; ++k) {
-    PerceptInfo& info = table[k];
+    Percept& info = table[k];
     info.id = k + 1;
-    info.size = members[k].size();
+    info.name = default_percept_name(info.id);
+    info.size = static_cast<int64_t>(members[k].size());
     if (members[k].empty()) continue;
+    double mean_bgr[3] = {0, 0, 0};
     for (size_t r : members[k]) {
       if (!frame_of.empty()) info.frames.push_back(frame_of[r]);
       if (!bgr_mean.empty())
-        for (int c = 0; c < 3; ++c) info.mean_bgr[c] += bgr_mean[r][c];
+        for (int c = 0; c < 3; ++c) mean_bgr[c] += bgr_mean[r][c];
     }
     std::sort(info.frames.begin(), info.frames.end());
     info.frames.erase(std::unique(info.frames.begin(), info.frames.end()), info.frames.end());
-    for (int c = 0; c < 3; ++c) info.mean_bgr[c] /= static_cast<double>(info.size);
+    if (!bgr_mean.empty())
+      for (int c = 0; c < 3; ++c)
+        info.bgr[c] = static_cast<uint8_t>(std::lround(std::clamp(mean_bgr[c] / static_cast<double>(info.size), 0.0, 255.0)));
 
     // Mean vector (histogram in count units), then the member nearest to it.
     std::fill(mean_hist.begin(), mean_hist.end(), 0.0);
@@ -69,7 +79,7 @@ std::vector<PerceptInfo> percept_table(const features::FeatureSet& set, const st
       const double dist = std::sqrt(std::max(0.0, sq)) / set.window_pixels + tl1;
       if (dist < best) {
         best = dist;
-        info.exemplar = r;
+        info.exemplar = static_cast<int64_t>(r);
       }
     }
   }

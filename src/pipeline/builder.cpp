@@ -345,6 +345,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   percepts::ClusterOptions co = o.cluster;
   co.threads = o.threads;
   percepts::Clustering cl = percepts::cluster_percepts(*units, mst, co);
+  check_stop();  // the join stops early on a stop request, leaving rows unjoined
   if (pooled) {  // every window takes its segment's label
     std::vector<int> per_window(db->rows());
     for (size_t r = 0; r < per_window.size(); ++r) per_window[r] = cl.labels[groups.of[r]];
@@ -352,19 +353,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
                      cl.labels.size());
     cl.labels = std::move(per_window);
   }
-  const auto table = percepts::percept_table(*db, cl.labels, m.frame_of, means);
-  for (const auto& info : table) {
-    model::Percept p;
-    p.id = info.id;
-    char name[32];
-    std::snprintf(name, sizeof name, "percept_%02d", info.id);
-    p.name = name;
-    for (int c = 0; c < 3; ++c) p.bgr[static_cast<size_t>(c)] = static_cast<uint8_t>(std::lround(std::clamp(info.mean_bgr[static_cast<size_t>(c)], 0.0, 255.0)));
-    p.size = static_cast<int64_t>(info.size);
-    p.frames.assign(info.frames.begin(), info.frames.end());
-    p.exemplar = static_cast<int64_t>(info.exemplar);
-    m.percepts.push_back(p);
-  }
+  m.percepts = percepts::percept_table(*db, cl.labels, m.frame_of, means);
   m.labels.assign(cl.labels.begin(), cl.labels.end());
   m.assignment.gate_distance = cl.gate;
   m.assignment.max_df = o.max_df;

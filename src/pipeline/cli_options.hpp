@@ -49,6 +49,10 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--epsilon-merge", o.cluster.epsilon, "condensed: merge percepts born below this distance (0: off)");
   app.add_option("--max-df", o.max_df, "percepts in more than this share of the training frames give no chunk");
   app.add_option("--join-factor", o.cluster.join_factor, "nearest-core: multiple of a core's longest internal MST edge");
+  app.add_option("--join-search", o.cluster.join_search,
+                 "the join's nearest core row: exact, tree (a search tree over the cores, approximate) or auto "
+                 "(exact up to 1e10 row pairs)");
+  app.add_option("--join-checks", o.cluster.join_checks, "--join-search tree: leaves searched a row");
   app.add_option("--core-k", o.core_k, "mutual-reachability MST with this k (0: plain distance)");
   app.add_option("--mst", o.mst,
                  "exact (default), approx (kNN graph + Kruskal, pieces joined exactly) or auto (exact up to " +
