@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <csignal>
 #include <cmath>
 #include <set>
 #include <tuple>
@@ -15,6 +16,7 @@
 #include "percepts/synthetic.hpp"
 #include "percepts/union_find.hpp"
 #include "util/error.hpp"
+#include "util/signals.hpp"
 #include "util/rng.hpp"
 
 using namespace wmscene;
@@ -195,4 +197,40 @@ TEST(AdjustedRandIndex, KnownValues) {
   EXPECT_DOUBLE_EQ(percepts::adjusted_rand_index({3, 3, 3}, {1, 1, 1}), 1.0);
   EXPECT_LT(percepts::adjusted_rand_index({1, 1, 2, 2}, {1, 2, 1, 2}), 0.0);  // worse than chance
   EXPECT_THROW(percepts::adjusted_rand_index({1, 2}, {1}), util::InputError);
+}
+
+TEST(ApproxMst, AStopRequestEndsTheTreeAndTheJoinWithInterrupted) {
+  percepts::SyntheticOptions so;
+  so.rows = 2400;
+  so.clusters = 4;
+  so.noise_share = 0.3;
+  so.seed = 5;
+  const FeatureSet s = percepts::synthetic_windows(so);
+  percepts::ClusterOptions co;
+  co.min_cluster_size = 0.02;
+  co.join = "none";
+  percepts::Clustering cores = percepts::cut_tree(s.rows(), percepts::minimum_spanning_tree(s).edges, co);
+  co.join = "nearest-core";
+  ASSERT_GT(std::count(cores.labels.begin(), cores.labels.end(), 0), 100) << "rows outside the cores to join";
+  util::install_stop_handlers();
+  std::raise(SIGINT);  // Ctrl-C before the long loops: the flag is set
+  auto interrupted = [](auto&& call, const char* what) {
+    try {
+      call();
+      ADD_FAILURE() << what << ": no error";
+    } catch (const util::Interrupted& e) {
+      EXPECT_EQ(e.signal(), SIGINT) << what;
+      EXPECT_EQ(util::exit_code_for(e), 130) << what;
+    }
+  };
+  interrupted([&] { percepts::approximate_spanning_tree(s); }, "approximate MST");
+  for (const char* search : {"exact", "tree"}) {
+    co.join_search = search;
+    percepts::Clustering cl = cores;
+    interrupted([&] { percepts::join_cores(s, cl, co); }, search);
+  }
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  util::clear_stop();
+  EXPECT_NO_THROW(percepts::approximate_spanning_tree(s)) << "a cleared stop lets it run";
 }

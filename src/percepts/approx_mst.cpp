@@ -12,6 +12,7 @@
 #include "percepts/bounds.hpp"
 #include "percepts/union_find.hpp"
 #include "util/error.hpp"
+#include "util/signals.hpp"
 #include "util/timer.hpp"
 
 namespace wmscene::percepts {
@@ -100,7 +101,7 @@ struct KnnLists {
 };
 
 // Rows split among threads in chunks (each row written by one thread only: the result does not
-// depend on the number of threads). make() gives each thread its worker (with its own scratch
+// depend on the number of threads). A stop request (util/signals.hpp) ends it with Interrupted. make() gives each thread its worker (with its own scratch
 // state), called as work(first, last) on a chunk; returns the sum of the workers' counts.
 template <class Make>
 uint64_t parallel_rows(size_t n, int threads, Make make) {
@@ -111,7 +112,7 @@ uint64_t parallel_rows(size_t n, int threads, Make make) {
     auto work = make();
     for (;;) {
       const size_t first = next.fetch_add(64);
-      if (first >= n) break;
+      if (first >= n || util::stop_requested()) break;
       counts[t] += work(first, std::min(n, first + 64));
     }
   };
@@ -119,6 +120,8 @@ uint64_t parallel_rows(size_t n, int threads, Make make) {
   for (int t = 1; t < T; ++t) pool.emplace_back(run, t);
   run(0);
   for (auto& p : pool) p.join();
+  if (util::stop_requested())  // a stop request ends the kNN rounds within 64 rows a thread
+    throw util::Interrupted("approximate MST: stopped by a signal; no tree was built", util::stop_signal());
   return std::accumulate(counts.begin(), counts.end(), uint64_t{0});
 }
 

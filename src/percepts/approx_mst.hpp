@@ -43,7 +43,8 @@ struct ApproxMstOptions {
 
 // The approximate tree (edges, total weight, stats as the exact one; the kNN stage in
 // stats.knn_*). options: threads and bound groups as for the exact tree; core_k must be 0 and
-// forced unset (InputError otherwise: mutual reachability needs exact core distances).
+// forced unset (InputError otherwise: mutual reachability needs exact core distances). A stop
+// request (SIGINT / SIGTERM, util/signals.hpp) ends the kNN stage with util::Interrupted.
 Mst approximate_spanning_tree(const features::FeatureSet& set, const MstOptions& options = {},
                               const ApproxMstOptions& approx = {});
 

@@ -285,7 +285,7 @@ std::vector<NearCore> nearest_core_exact(const features::FeatureSet& set, const 
     float lb[kLanes], tlb[kLanes];
     for (;;) {
       const size_t i = next.fetch_add(1);
-      if (i >= outside.size() || (i % 1024 == 0 && util::stop_requested())) break;  // the caller's check_stop reports a stop
+      if (i >= outside.size() || (i % 1024 == 0 && util::stop_requested())) break;  // join_cores throws
       const size_t p = outside[i];
       ex.load(p);
       double best = max_dist;
@@ -312,6 +312,11 @@ std::vector<NearCore> nearest_core_exact(const features::FeatureSet& set, const 
   return out;
 }
 
+void throw_if_stopped() {
+  if (util::stop_requested())
+    throw util::Interrupted("percepts: the join stopped by a signal; no percepts were made", util::stop_signal());
+}
+
 // The same through a search tree over the core rows (index/search_tree.hpp): join_checks
 // leaves a query, every reached leaf searched, so the distance is exact to the nearest core row
 // of those leaves (approximate overall; exact when join_checks reaches every leaf).
@@ -329,7 +334,7 @@ std::vector<NearCore> nearest_core_by_tree(const features::FeatureSet& set, cons
   auto work = [&]() {
     for (;;) {
       const size_t i = next.fetch_add(1);
-      if (i >= outside.size() || (i % 1024 == 0 && util::stop_requested())) break;  // the caller's check_stop reports a stop
+      if (i >= outside.size() || (i % 1024 == 0 && util::stop_requested())) break;  // join_cores throws
       const index::Neighbour nb = tree.search(set, outside[i], options.join_checks, 0.0);
       if (nb.index >= 0) out[i] = {nb.distance, core_labels[static_cast<size_t>(nb.index)]};
     }
@@ -361,6 +366,7 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
   std::vector<double> nearest(outside.size(), std::numeric_limits<double>::infinity());
   const auto near = tree ? nearest_core_by_tree(set, cl.labels, core_rows, outside, options)
                          : nearest_core_exact(set, cl.labels, core_rows, outside, max_limit, options.threads);
+  throw_if_stopped();
   for (size_t i = 0; i < outside.size(); ++i)
     if (near[i].label > 0) {
       nearest[i] = near[i].distance;

@@ -76,6 +76,7 @@ struct Clustering {
 Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOptions& options);
 
 // Applies the join rule to a condensed clustering (changes labels of unassigned rows).
+// A stop request (SIGINT / SIGTERM) ends the search with util::Interrupted.
 void join_cores(const features::FeatureSet& set, Clustering& clustering, const ClusterOptions& options);
 
 // cut_tree, then join_cores when the rule is condensed and join is nearest-core.

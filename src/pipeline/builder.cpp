@@ -345,7 +345,6 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   percepts::ClusterOptions co = o.cluster;
   co.threads = o.threads;
   percepts::Clustering cl = percepts::cluster_percepts(*units, mst, co);
-  check_stop();  // the join stops early on a stop request, leaving rows unjoined
   if (pooled) {  // every window takes its segment's label
     std::vector<int> per_window(db->rows());
     for (size_t r = 0; r < per_window.size(); ++r) per_window[r] = cl.labels[groups.of[r]];
