@@ -1,9 +1,15 @@
 // build-model: binds the command line onto pipeline::BuildOptions and calls the library.
 //   build-model --images DIR|MANIFEST.csv --out MODEL.h5 [options]
 //   build-model features --image IMG --out FEATURES.h5 [--device D]
+// Built with WMSCENE_MPI and started by mpiexec with several ranks, the ranks split the features
+// stage through --features-cache and rank 0 builds the model (docs/scale.md).
 #include <CLI/CLI.hpp>
+#ifdef WMSCENE_HAVE_MPI
+#include <mpi.h>
+#endif
 
 #include "util/cli.hpp"
+#include <cstdlib>
 #include <iostream>
 #include <optional>
 
@@ -19,7 +25,66 @@
 
 using namespace wmscene;
 
+namespace {
+
+#ifdef WMSCENE_HAVE_MPI
+// MPI for the life of main when mpiexec started this process (its environment says so): MPI_Init,
+// the rank and size, MPI_Finalize on every way out. Started otherwise, build-model does not
+// touch MPI at all (no singleton start, no MPI signal handlers): one process, as without MPI.
+struct Mpi {
+  int rank = 0, size = 1;
+  bool active = false;
+  Mpi(int* argc, char*** argv) {
+    active = std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE") || std::getenv("PMIX_RANK");
+    if (!active) return;
+    MPI_Init(argc, argv);
+    MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &size);
+  }
+  ~Mpi() {
+    if (active) MPI_Finalize();
+  }
+  // Every rank's share of the features into the cache; true on the rank that goes on to build
+  // (rank 0) once all shares are written. A rank that fails stops them all: its error on its
+  // own stderr, "another rank failed" on the others'.
+  bool features(const pipeline::BuildOptions& o) {
+    if (size == 1) return true;
+    if (o.features_cache.empty())
+      throw util::InputError("--features-cache: required with " + std::to_string(size) +
+                             " MPI ranks (they share the features through it: a folder every rank can see)");
+    int ok = 1;
+    std::string error;
+    try {
+      util::Stopwatch clock;
+      const size_t n = pipeline::cache_feature_share(o, rank, size);
+      util::log().info("rank {} of {}: {} frames extracted into {} in {:.2f} s", rank, size, n, o.features_cache,
+                       clock.seconds());
+    } catch (const std::exception& e) {
+      ok = 0;
+      error = e.what();
+    }
+    int all = 0;
+    MPI_Allreduce(&ok, &all, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
+    // Done with MPI: finalizing now lets the other ranks end at once instead of polling a core
+    // while rank 0 builds.
+    MPI_Finalize();
+    active = false;
+    if (!ok) throw util::Error("rank " + std::to_string(rank) + ": " + error);
+    if (!all) throw util::Error("rank " + std::to_string(rank) + ": another rank failed in the features stage");
+    return rank == 0;
+  }
+};
+#else
+struct Mpi {
+  Mpi(int*, char***) {}
+  bool features(const pipeline::BuildOptions&) { return true; }
+};
+#endif
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  Mpi mpi(&argc, &argv);
   return util::run_main("build-model", [&]() -> int {
     util::install_stop_handlers();
     CLI::App app{"Learns the percepts of a training image set and writes an HDF5 model"};
@@ -71,6 +136,7 @@ int main(int argc, char** argv) {
     pipeline::BuildReport report;
     std::optional<model::Model> built;
     try {
+      if (!mpi.features(o)) return 0;  // an MPI rank other than 0: its share is written
       built.emplace(pipeline::build_model(o, &report));
     } catch (const util::Error& e) {
       if (!util::stop_requested()) throw;

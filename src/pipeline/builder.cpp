@@ -377,11 +377,38 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   return m;
 }
 
+std::vector<std::string> training_files(const BuildOptions& o) {
+  const auto files = select_keyframes(resolve_images(o.images), KeyframeSpec::parse(o.keyframes), o.on_bad_image);
+  if (files.size() < 1) throw InputError("--keyframes " + o.keyframes + ": no frame was kept");
+  return files;
+}
+
+size_t cache_feature_share(const BuildOptions& o, int part, int parts) {
+  o.Check();
+  util::require(!o.features_cache.empty(), "--features-cache", "is required to split the features over processes");
+  util::require(parts >= 1 && part >= 0 && part < parts, "cache_feature_share", "needs 0 <= part < parts");
+  const auto files = training_files(o);
+  // The share's frames without an entry yet (an entry is checked when the build reads it).
+  const FeatureCache cache(o.features_cache, o.params);
+  std::vector<std::string> share;
+  for (size_t i = static_cast<size_t>(part); i < files.size(); i += static_cast<size_t>(parts)) {
+    const std::string print = util::file_fingerprint(files[i]);
+    if (print.empty() || !fs::exists(cache.path_for(print))) share.push_back(files[i]);
+  }
+  size_t extracted = 0;
+  for (size_t at = 0; at < share.size(); at += 32) {  // a bounded batch of frames in memory
+    const std::vector<std::string> batch(share.begin() + static_cast<std::ptrdiff_t>(at),
+                                         share.begin() + static_cast<std::ptrdiff_t>(std::min(share.size(), at + 32)));
+    const FeatureCorpus c = extract_corpus(batch, o.params, o.device, o.on_bad_image, false, o.features_cache);
+    extracted += c.frames.size() - c.cached;
+  }
+  return extracted;
+}
+
 model::Model build_model(const BuildOptions& o, BuildReport* report) {
   o.Check();
   util::Stopwatch stage;
-  const auto files = select_keyframes(resolve_images(o.images), KeyframeSpec::parse(o.keyframes), o.on_bad_image);
-  if (files.size() < 1) throw InputError("--keyframes " + o.keyframes + ": no frame was kept");
+  const auto files = training_files(o);
   // Refuse to overwrite a folder, and check the output folder before the long work.
   if (fs::is_directory(o.out)) throw InputError("--out: '" + o.out + "' is a folder");
   const fs::path out_parent = fs::path(o.out).parent_path();

@@ -89,6 +89,16 @@ struct BuildReport {
 
 model::Model build_model(const BuildOptions& options, BuildReport* report = nullptr);
 
+// The training frames of options (--images, then --keyframes), as build_model reads them.
+std::vector<std::string> training_files(const BuildOptions& options);
+
+// One share of the features stage of a build split over `parts` processes (build-model's MPI
+// ranks, docs/scale.md): the training frames i with i % parts == part that
+// options.features_cache (required) has no entry for yet are extracted and written there, 32 at
+// a time. Returns how many it extracted. A build_model with the same options then reads every
+// frame from the cache, so the model is the single-process one.
+size_t cache_feature_share(const BuildOptions& options, int part, int parts);
+
 // The features of a set of frames, extracted once and shared by several models (the folds of
 // a leave-one-out evaluation build their percepts from subsets of the same corpus).
 struct FeatureCorpus {
