@@ -362,16 +362,15 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
   }
   const bool tree = options.join_search == "tree" ||
                     (options.join_search == "auto" && double(outside.size()) * double(core_rows.size()) > kJoinExactPairs);
-  std::vector<int> joined(outside.size(), 0);
-  std::vector<double> nearest(outside.size(), std::numeric_limits<double>::infinity());
   const auto near = tree ? nearest_core_by_tree(set, cl.labels, core_rows, outside, options)
                          : nearest_core_exact(set, cl.labels, core_rows, outside, max_limit, options.threads);
   throw_if_stopped();
-  for (size_t i = 0; i < outside.size(); ++i)
-    if (near[i].label > 0) {
-      nearest[i] = near[i].distance;
-      if (near[i].distance <= limit[near[i].label - 1]) joined[i] = near[i].label;
-    }
+  std::vector<int> joined(outside.size(), 0);
+  std::vector<double> nearest(outside.size());  // infinity where no core row was within reach
+  for (size_t i = 0; i < outside.size(); ++i) {
+    nearest[i] = near[i].distance;
+    if (near[i].label > 0 && near[i].distance <= limit[near[i].label - 1]) joined[i] = near[i].label;
+  }
   if (gate) {
     // Leave the `unassigned` share of all rows farthest from the cores (whole ties: a row is
     // refused only with every row at its distance, so the gate is a distance, not a count).
