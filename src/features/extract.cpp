@@ -196,7 +196,7 @@ FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) 
       }
     }
   }
-  append_gradient(out, bgr);
+  append_gradient(out, grey);  // the grey image the Gabor filters saw
   if (masked && params.segment.pool == "segment") pool_segments(out, labels);
   return out;
 }

@@ -428,7 +428,7 @@ struct OclEngine::Impl {
       fs.hist_indptr[w + 1] = static_cast<int64_t>(k);
     }
     fs.texture = std::move(st.tex);
-    append_gradient(out, st.host);  // on the host: the scalar path's function
+    if (params.gradient.kind != "none") append_gradient(out, grey_of(st.host));  // on the host: the scalar path's function
     if (segments && params.segment.pool == "segment") pool_segments(out, st.labels);
     return out;
   }

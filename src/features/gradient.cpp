@@ -120,7 +120,7 @@ std::vector<double> gradient_reference(const cv::Mat& grey, const WindowGrid& gr
   return v;
 }
 
-void append_gradient(FrameFeatures& f, const cv::Mat& bgr8) {
+void append_gradient(FrameFeatures& f, const cv::Mat& grey) {
   const FeatureParams& p = f.params;
   if (p.gradient.kind == "none") return;
   FeatureSet& s = f.set;
@@ -129,7 +129,7 @@ void append_gradient(FrameFeatures& f, const cv::Mat& bgr8) {
                 "needs the Gabor rows of one frame");
   std::vector<float> wide(s.rows() * static_cast<size_t>(t), 0.0f);
   for (size_t r = 0; r < s.rows(); ++r) std::copy_n(s.texture.data() + r * g, g, wide.data() + r * t);
-  gradient_block(grey_of(bgr8), f.grid, p.gradient, p.window, wide.data(), t, g);
+  gradient_block(grey, f.grid, p.gradient, p.window, wide.data(), t, g);
   s.texture = std::move(wide);
   s.texture_dims = t;
 }

@@ -42,8 +42,8 @@ std::vector<double> gradient_reference(const cv::Mat& grey, const WindowGrid& gr
 cv::Mat grey_of(const cv::Mat& bgr8);
 
 // f's texture rows (the Gabor block of f.params.gabor_dims() values) widened to
-// f.params.texture_dims() with the gradient block of the frame bgr8 the features describe.
-// No-op when the gradient is off.
-void append_gradient(FrameFeatures& f, const cv::Mat& bgr8);
+// f.params.texture_dims() with the gradient block of grey (grey_of the frame the features
+// describe; the scalar path passes the grey image it already has). No-op when the gradient is off.
+void append_gradient(FrameFeatures& f, const cv::Mat& grey);
 
 }  // namespace wmscene::features

@@ -366,26 +366,24 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
                          : nearest_core_exact(set, cl.labels, core_rows, outside, max_limit, options.threads);
   throw_if_stopped();
   std::vector<int> joined(outside.size(), 0);
-  std::vector<double> nearest(outside.size());  // infinity where no core row was within reach
-  for (size_t i = 0; i < outside.size(); ++i) {
-    nearest[i] = near[i].distance;
+  for (size_t i = 0; i < outside.size(); ++i)
     if (near[i].label > 0 && near[i].distance <= limit[near[i].label - 1]) joined[i] = near[i].label;
-  }
   if (gate) {
     // Leave the `unassigned` share of all rows farthest from the cores (whole ties: a row is
     // refused only with every row at its distance, so the gate is a distance, not a count).
     const size_t refuse = std::min(outside.size(), static_cast<size_t>(std::floor(options.unassigned * double(n))));
     cl.gate = std::numeric_limits<double>::infinity();
     if (refuse > 0) {
-      std::vector<double> d = nearest;
+      std::vector<double> d(outside.size());  // infinity where no core row was within reach
+      for (size_t i = 0; i < outside.size(); ++i) d[i] = near[i].distance;
       std::nth_element(d.begin(), d.end() - static_cast<std::ptrdiff_t>(refuse), d.end());
       const double first_refused = *(d.end() - static_cast<std::ptrdiff_t>(refuse));
       double bound = -1.0;  // the largest distance below first_refused
-      for (double x : nearest)
-        if (x < first_refused) bound = std::max(bound, x);
+      for (const NearCore& x : near)
+        if (x.distance < first_refused) bound = std::max(bound, x.distance);
       cl.gate = std::max(bound, 0.0);
       for (size_t i = 0; i < outside.size(); ++i)
-        if (!(nearest[i] <= cl.gate)) joined[i] = 0;
+        if (!(near[i].distance <= cl.gate)) joined[i] = 0;
     }
   }
   for (size_t i = 0; i < outside.size(); ++i)

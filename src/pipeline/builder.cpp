@@ -169,15 +169,15 @@ FeatureCorpus extract_corpus(const std::vector<std::string>& files, const featur
     const std::string& file = files[i];
     check_stop();
     cv::Mat bgr;
+    features::WindowGrid grid;
     try {
       bgr = features::to_bgr8(io::load_image(file), file);
-      features::WindowGrid::of(bgr.cols, bgr.rows, params);
+      grid = features::WindowGrid::of(bgr.cols, bgr.rows, params);
     } catch (const InputError& e) {
       if (on_bad_image == io::OnBadImage::Fail) throw;
       util::log().warn("skipping {}", e.what());
       continue;
     }
-    const features::WindowGrid grid = features::WindowGrid::of(bgr.cols, bgr.rows, params);
     if (cached[i] && cached[i]->grid.cols == grid.cols && cached[i]->grid.rows == grid.rows) {
       c.frames.push_back(std::move(*cached[i]));
       c.extract_ms.push_back(cached_ms[i]);
