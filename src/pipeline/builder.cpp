@@ -68,6 +68,9 @@ void BuildOptions::Check() const {
   classifiers.Check();
   perceive.Check();
   util::require(max_df > 0.0 && max_df <= 1.0, "--max-df", "must be a share in (0, 1]");
+  util::require(percept_rows == "all" || percept_rows == "distinct", "--percept-rows",
+                "must be all or distinct, not '" + percept_rows + "'");
+  distinct.Check();
   KeyframeSpec::parse(keyframes);  // InputError naming --keyframes
 }
 
@@ -284,9 +287,30 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
     util::require(units->rows() >= 2, "--segment-pool", "fewer than two segments in the training images");
   }
 
+  // --percept-rows distinct: the MST and the cut run over the distinctive units only; the
+  // others stay unassigned (percepts/distinct.hpp).
+  std::vector<size_t> kept;
+  std::shared_ptr<const features::FeatureSet> clustered = units;
+  if (o.percept_rows == "distinct") {
+    check_stop();
+    util::require(base == nullptr, "learn_percepts", "a base MST is over every vector, not the distinctive ones");
+    std::vector<int32_t> unit_frame(units->rows());
+    for (size_t u = 0; u < unit_frame.size(); ++u) unit_frame[u] = m.frame_of[pooled ? groups.first[u] : u];
+    percepts::DistinctOptions dopt = o.distinct;
+    dopt.threads = o.threads;
+    const std::vector<int32_t> counts = percepts::matching_frames(*units, unit_frame, dopt);
+    kept = percepts::distinct_rows(counts, use.size(), dopt.max_df);
+    util::require(kept.size() >= 2, "--percept-rows distinct",
+                  "fewer than two distinctive vectors in the training images (raise --distinct-df or --distinct-ratio)");
+    clustered = std::make_shared<features::FeatureSet>(units->subset(kept));
+    util::log().info("distinct: {} of {} vectors matched by at most {} other frames (ratio {:.3g})", kept.size(),
+                     units->rows(), percepts::distinct_limit(use.size(), dopt.max_df), dopt.ratio);
+    end_stage("distinct");
+  }
+
   // MST (around base's edges between kept rows when given).
   check_stop();
-  percepts::MstOptions mo = mst_options(o, *units);
+  percepts::MstOptions mo = mst_options(o, *clustered);
   std::vector<percepts::MstEdge> forest;
   if (base) {
     util::require(o.core_k == 0, "--core-k", "a shared MST for folds needs the plain distance (core k 0)");
@@ -309,7 +333,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
     mo.forced = &forest;
   }
   // --mst: the approximate tree for large sets (a base is the exact tree's: evaluate gives none then).
-  const bool approx = uses_approx_mst(o, units->rows());
+  const bool approx = uses_approx_mst(o, clustered->rows());
   if (approx) {
     util::require(o.core_k == 0, "--mst", "approx (auto above " + std::to_string(percepts::kAutoExactRows) +
                                               " vectors) needs the plain distance (--core-k 0)");
@@ -321,9 +345,9 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   // The windows above and below a window are candidate neighbours when the frames share a grid.
   ao.grid_cols = corpus.frames[use.front()].grid.cols;
   for (size_t i : use)
-    if (corpus.frames[i].grid.cols != ao.grid_cols || pooled) ao.grid_cols = 0;
-  const percepts::Mst mst =
-      approx ? percepts::approximate_spanning_tree(*units, mo, ao) : percepts::minimum_spanning_tree(*units, mo);
+    if (corpus.frames[i].grid.cols != ao.grid_cols || pooled || !kept.empty()) ao.grid_cols = 0;
+  const percepts::Mst mst = approx ? percepts::approximate_spanning_tree(*clustered, mo, ao)
+                                   : percepts::minimum_spanning_tree(*clustered, mo);
   if (approx)
     util::log().info("mst: approximate (--mst {}, k {}): kNN graph {:.2f} s, {} pieces joined exactly, total weight {:.6g}",
                      o.mst, ao.k, mst.stats.knn_seconds, mst.stats.knn_pieces, mst.total_weight);
@@ -344,7 +368,12 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   check_stop();
   percepts::ClusterOptions co = o.cluster;
   co.threads = o.threads;
-  percepts::Clustering cl = percepts::cluster_percepts(*units, mst, co);
+  percepts::Clustering cl = percepts::cluster_percepts(*clustered, mst, co);
+  if (!kept.empty()) {  // the units left out of the clustering stay unassigned
+    std::vector<int> per_unit(units->rows(), 0);
+    for (size_t i = 0; i < kept.size(); ++i) per_unit[kept[i]] = cl.labels[i];
+    cl.labels = std::move(per_unit);
+  }
   if (pooled) {  // every window takes its segment's label
     std::vector<int> per_window(db->rows());
     for (size_t r = 0; r < per_window.size(); ++r) per_window[r] = cl.labels[groups.of[r]];
@@ -445,7 +474,8 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
                          {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"clusters", co.clusters},
                          {"join", co.join}, {"join_factor", co.join_factor}, {"unassigned", co.unassigned},
-                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"core_k", o.core_k}, {"mst", o.mst},
+                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"percept_rows", o.percept_rows},
+                         {"distinct_ratio", o.distinct.ratio}, {"distinct_df", o.distinct.max_df}, {"core_k", o.core_k}, {"mst", o.mst},
                          {"mst_k", o.mst_k}, {"mst_used", uses_approx_mst(o, rep.vectors) ? "approx" : "exact"},
                          {"branching", o.tree.branching}, {"leaf_size", o.tree.leaf_size}};
 

@@ -13,6 +13,7 @@
 #include "model/model.hpp"
 #include "percepts/approx_mst.hpp"
 #include "percepts/cluster.hpp"
+#include "percepts/distinct.hpp"
 #include "percepts/mst.hpp"
 #include "pipeline/perceiver.hpp"
 #include "wm/voting.hpp"
@@ -64,6 +65,11 @@ struct BuildOptions {
   int mst_k = 10;
   index::SearchTreeOptions tree;
   double max_df = 1.0;         // --max-df: percepts in more of the training frames give no chunk
+  // --percept-rows: all (every training vector is clustered, the paper) or distinct (only the
+  // vectors whose best matches lie in few other training frames, percepts/distinct.hpp; the
+  // others stay unassigned). --distinct-ratio, --distinct-df: the test's two settings.
+  std::string percept_rows = "all";
+  percepts::DistinctOptions distinct;
   std::string preview_dir;     // --preview DIR: each image beside its segmentation
   std::string names_csv;       // --names CSV: lines "percept_NN,new_name" renaming percepts
   io::OnBadImage on_bad_image = io::OnBadImage::Fail;

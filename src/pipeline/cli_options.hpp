@@ -48,6 +48,13 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
                  "gate: share of the training vectors left unassigned (the gate's distance leaves it)");
   app.add_option("--epsilon-merge", o.cluster.epsilon, "condensed: merge percepts born below this distance (0: off)");
   app.add_option("--max-df", o.max_df, "percepts in more than this share of the training frames give no chunk");
+  app.add_option("--percept-rows", o.percept_rows,
+                 "vectors the percepts are learned from: all (the paper) or distinct (those whose best matches lie "
+                 "in few other training frames; the others unassigned)");
+  app.add_option("--distinct-ratio", o.distinct.ratio,
+                 "distinct: a frame matches a vector within this multiple of its nearest other-frame vector");
+  app.add_option("--distinct-df", o.distinct.max_df,
+                 "distinct: the largest share of the other training frames matching a distinctive vector");
   app.add_option("--join-factor", o.cluster.join_factor, "nearest-core: multiple of a core's longest internal MST edge");
   app.add_option("--join-search", o.cluster.join_search,
                  "the join's nearest core row: exact, tree (a search tree over the cores, approximate) or auto "

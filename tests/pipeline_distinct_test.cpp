@@ -1,0 +1,73 @@
+// build-model's --percept-rows distinct (pipeline::learn_percepts with percepts/distinct.hpp):
+// on frames of one noisy wall where two frames also see a red board, the percepts label only
+// distinctive rows, the board gets a percept, the wall none; with "all" the wall has one.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "percepts/distinct.hpp"
+#include "pipeline/builder.hpp"
+
+using namespace wmscene;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<std::string> write_frames(const fs::path& dir) {
+  std::vector<std::string> files;
+  cv::RNG rng(5);
+  for (int i = 0; i < 8; ++i) {
+    cv::Mat m(90, 120, CV_8UC3, cv::Scalar(150, 160, 170));  // the wall every frame sees
+    cv::Mat noise(m.size(), CV_8UC3);
+    rng.fill(noise, cv::RNG::UNIFORM, cv::Scalar::all(0), cv::Scalar::all(40));
+    m += noise;
+    if (i == 2 || i == 3) cv::rectangle(m, cv::Rect(30 + 5 * i, 20, 50, 45), cv::Scalar(30, 30, 200), cv::FILLED);
+    files.push_back((dir / ("f" + std::to_string(i) + ".png")).string());
+    cv::imwrite(files.back(), m);
+  }
+  return files;
+}
+
+}  // namespace
+
+TEST(PerceptRowsDistinct, OnlyDistinctiveRowsGetPerceptsAndTheBoardIsOne) {
+  const fs::path dir = fs::temp_directory_path() / ("wmscene_distinct_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const auto files = write_frames(dir);
+  pipeline::BuildOptions o;
+  o.params.window = 15;
+  o.params.shift = 10;
+  o.params.gabor_set = 0;
+  o.cluster.min_cluster_size = 0.02;
+  o.threads = 2;
+  const pipeline::FeatureCorpus corpus = pipeline::extract_corpus(files, o.params, "scalar", io::OnBadImage::Fail);
+  std::vector<size_t> use(files.size());
+  for (size_t i = 0; i < use.size(); ++i) use[i] = i;
+
+  const model::Model all = pipeline::learn_percepts(corpus, use, o);
+  o.percept_rows = "distinct";
+  const model::Model dis = pipeline::learn_percepts(corpus, use, o);
+  ASSERT_EQ(dis.labels.size(), all.labels.size());
+
+  const auto counts = percepts::matching_frames(*dis.database, dis.frame_of, o.distinct);
+  const int32_t limit = percepts::distinct_limit(files.size(), o.distinct.max_df);
+  size_t labelled_board = 0, labelled_elsewhere = 0, wall_labelled_all = 0;
+  for (size_t r = 0; r < dis.labels.size(); ++r) {
+    if (dis.labels[r] > 0) {
+      EXPECT_GE(counts[r], 1) << r;
+      EXPECT_LE(counts[r], limit) << r;
+    }
+    const bool board_frame = dis.frame_of[r] == 2 || dis.frame_of[r] == 3;
+    if (dis.labels[r] > 0) ++(board_frame ? labelled_board : labelled_elsewhere);
+    if (!board_frame && all.labels[r] > 0) ++wall_labelled_all;
+  }
+  EXPECT_GT(dis.percepts.size(), 0u);
+  EXPECT_GT(labelled_board, 10u);       // the board's windows (about 12 a frame) have a percept
+  EXPECT_EQ(labelled_elsewhere, 0u);    // the noisy wall: matched by every frame about equally
+  EXPECT_GT(wall_labelled_all, 100u);   // with every row clustered the wall is a percept
+  fs::remove_all(dir);
+}
