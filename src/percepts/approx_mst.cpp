@@ -10,6 +10,7 @@
 
 #include "index/search_tree.hpp"
 #include "percepts/bounds.hpp"
+#include "percepts/parallel_rows.hpp"
 #include "percepts/union_find.hpp"
 #include "util/error.hpp"
 #include "util/signals.hpp"
@@ -100,29 +101,10 @@ struct KnnLists {
   }
 };
 
-// Rows split among threads in chunks (each row written by one thread only: the result does not
-// depend on the number of threads). A stop request (util/signals.hpp) ends it with Interrupted. make() gives each thread its worker (with its own scratch
-// state), called as work(first, last) on a chunk; returns the sum of the workers' counts.
+// The kNN rounds' row-parallel scans (parallel_rows.hpp), with the stop message of this stage.
 template <class Make>
 uint64_t parallel_rows(size_t n, int threads, Make make) {
-  const int T = std::max(1, std::min<int>(threads, static_cast<int>(n / 64)));
-  std::vector<uint64_t> counts(T, 0);
-  std::atomic<size_t> next{0};
-  auto run = [&](int t) {
-    auto work = make();
-    for (;;) {
-      const size_t first = next.fetch_add(64);
-      if (first >= n || util::stop_requested()) break;
-      counts[t] += work(first, std::min(n, first + 64));
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < T; ++t) pool.emplace_back(run, t);
-  run(0);
-  for (auto& p : pool) p.join();
-  if (util::stop_requested())  // a stop request ends the kNN rounds within 64 rows a thread
-    throw util::Interrupted("approximate MST: stopped by a signal; no tree was built", util::stop_signal());
-  return std::accumulate(counts.begin(), counts.end(), uint64_t{0});
+  return detail::parallel_rows(n, threads, make, "approximate MST", "no tree was built");
 }
 
 // First lists from the search tree: each row's own leaf, then best-bin-first (as

@@ -1,15 +1,13 @@
 #include "percepts/distinct.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
-#include <thread>
 
 #include "percepts/bounds.hpp"
+#include "percepts/parallel_rows.hpp"
 #include "util/log.hpp"
 #include "util/error.hpp"
-#include "util/signals.hpp"
 
 namespace wmscene::percepts {
 
@@ -54,62 +52,53 @@ std::vector<int32_t> matching_frames(const features::FeatureSet& set, const std:
   const float inv_pixels = 1.0f / float(set.window_pixels);
   const int G = sum.hist_groups, Gt = sum.texture_groups;
   std::vector<int32_t> counts(n, 0);
-  std::atomic<uint64_t> exact{0};
-  const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(n / 64)));
-  std::atomic<size_t> next{0};
-  auto run = [&]() {
-    std::vector<double> nearest(static_cast<size_t>(frames));
-    ExactDistance dist(set, sum.sq_norm);
-    float lb[detail::kLanes], tlb[detail::kLanes];
-    uint64_t computed = 0;
-    for (;;) {
-      const size_t first = next.fetch_add(64);
-      if (first >= n || util::stop_requested()) break;
-      for (size_t r = first; r < std::min(n, first + 64); ++r) {
-        std::fill(nearest.begin(), nearest.end(), std::numeric_limits<double>::infinity());
-        const int32_t own = frame_of[r];
-        dist.load(r);
-        const float* uh = &sum.hist_norm[r * static_cast<size_t>(G)];
-        const float* ut = &sum.texture_sum[r * static_cast<size_t>(Gt)];
-        double d1 = std::numeric_limits<double>::infinity();
-        for (int32_t step = 1; step < frames; ++step)
-          for (const int32_t g : {own - step, own + step}) {
-            if (g < 0 || g >= frames) continue;
-            double& m = nearest[static_cast<size_t>(g)];
-            const std::vector<uint32_t>& rows = rows_of[static_cast<size_t>(g)];
-            const detail::Columns& c = cols[static_cast<size_t>(g)];
+  const uint64_t exact = detail::parallel_rows(
+      n, options.threads,
+      [&] {
+        return [&, nearest = std::vector<double>(static_cast<size_t>(frames)),
+                dist = ExactDistance(set, sum.sq_norm)](size_t first, size_t last) mutable {
+          uint64_t computed = 0;
+          float lb[detail::kLanes], tlb[detail::kLanes];
+          // m: the frame's nearest distance so far; d1: the nearest of every frame so far.
+          auto scan_frame = [&](size_t r, size_t g, double& d1) {
+            double& m = nearest[g];
+            const std::vector<uint32_t>& rows = rows_of[g];
+            const float* uh = &sum.hist_norm[r * static_cast<size_t>(G)];
+            const float* ut = &sum.texture_sum[r * static_cast<size_t>(Gt)];
             for (size_t base = 0; base < rows.size(); base += detail::kLanes) {
               // An exact distance only where the bound is below both limits (rounded up: a
               // few more exact distances, never a missed one).
               const float thr = detail::float_above(std::min(m, options.ratio * d1));
-              detail::lane_bounds(c.block(base), uh, ut, G, Gt, inv_pixels, lb, tlb);
+              detail::lane_bounds(cols[g].block(base), uh, ut, G, Gt, inv_pixels, lb, tlb);
               const size_t lanes = std::min<size_t>(detail::kLanes, rows.size() - base);
               for (size_t l = 0; l < lanes; ++l) {
                 if (!(lb[l] < thr)) continue;
                 const double d = dist.distance(rows[base + l]);
                 ++computed;
-                if (d < m) m = d;
-                if (d < d1) d1 = d;
+                m = std::min(m, d);
+                d1 = std::min(d1, d);
               }
             }
+          };
+          for (size_t r = first; r < last; ++r) {
+            std::fill(nearest.begin(), nearest.end(), std::numeric_limits<double>::infinity());
+            dist.load(r);
+            const int32_t own = frame_of[r];
+            double d1 = std::numeric_limits<double>::infinity();
+            for (int32_t step = 1; step < frames; ++step)
+              for (const int32_t g : {own - step, own + step})
+                if (g >= 0 && g < frames) scan_frame(r, static_cast<size_t>(g), d1);
+            if (!std::isfinite(d1)) continue;  // no other frame
+            int32_t c = 0;
+            for (double d : nearest) c += d <= options.ratio * d1;
+            counts[r] = c;
           }
-        if (!std::isfinite(d1)) continue;  // no other frame
-        const double bound = options.ratio * d1;
-        int32_t c = 0;
-        for (double d : nearest) c += d <= bound;
-        counts[r] = c;
-      }
-    }
-    exact += computed;
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < T; ++t) pool.emplace_back(run);
-  run();
-  for (auto& p : pool) p.join();
-  if (util::stop_requested())
-    throw util::Interrupted("distinct rows: stopped by a signal; no percepts were made", util::stop_signal());
-  util::log().debug("distinct: {} exact distances for {} rows ({:.1f}% of the pairs)", exact.load(), n,
-                    100.0 * double(exact.load()) / std::max(1.0, double(n) * double(n)));
+          return computed;
+        };
+      },
+      "distinct rows", "no percepts were made");
+  util::log().debug("distinct: {} exact distances for {} rows ({:.1f}% of the pairs)", exact, n,
+                    100.0 * double(exact) / std::max(1.0, double(n) * double(n)));
   return counts;
 }
 
