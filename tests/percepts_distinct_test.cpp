@@ -1,11 +1,12 @@
 // Distinctive rows (percepts/distinct.hpp): the pruned count against a brute force of the
 // definition over every pair, hand-made rows with known counts, the limit, the same result for
-// any number of threads, bad input refused by name; and build-model's --percept-rows distinct
+// any number of threads, bad input refused by name, a stop request ending the count; and build-model's --percept-rows distinct
 // leaving exactly the rows that are not distinctive unassigned.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <limits>
 
 #include "features/distance.hpp"
@@ -14,6 +15,7 @@
 #include "percepts/synthetic.hpp"
 #include "util/error.hpp"
 #include "util/rng.hpp"
+#include "util/signals.hpp"
 
 using namespace wmscene;
 using features::FeatureSet;
@@ -132,4 +134,25 @@ TEST(Distinct, BadInputIsNamed) {
   bad = o;
   bad.ratio = std::numeric_limits<double>::quiet_NaN();
   EXPECT_NE(message(std::vector<int32_t>(100, 0), bad).find("--distinct-ratio"), std::string::npos);
+}
+
+TEST(Distinct, AStopRequestEndsTheCountWithInterrupted) {
+  const FeatureSet set = windows(600, 6);
+  std::vector<int32_t> frame_of(set.rows());
+  for (size_t r = 0; r < set.rows(); ++r) frame_of[r] = static_cast<int32_t>(r / 50);
+  util::install_stop_handlers();
+  std::raise(SIGINT);  // Ctrl-C before the scan: the flag is set
+  std::string message = "no error";
+  int signal = 0;
+  try {
+    percepts::matching_frames(set, frame_of, percepts::DistinctOptions{});
+  } catch (const util::Interrupted& e) {
+    message = e.what();
+    signal = e.signal();
+  }
+  util::clear_stop();
+  EXPECT_NE(message.find("distinct rows: stopped by a signal"), std::string::npos) << message;
+  EXPECT_EQ(signal, SIGINT);
+  // Once the request is forgotten the count runs again.
+  EXPECT_EQ(percepts::matching_frames(set, frame_of, percepts::DistinctOptions{}), brute_force(set, frame_of, 1.25));
 }
