@@ -698,3 +698,78 @@ TEST_F(SimRevisit, ContactSheetShowsBothPasses) {
   EXPECT_LT(tile_diff(3, "/pass2/pass2_0039.jpg"), 1.0);
   EXPECT_GT(tile_diff(3, "/pass1/pass1_0000.jpg"), 5.0);
 }
+
+// ---- the revisit preset's second pass, one change at a time (--revisit-changes) ----------
+namespace {
+// Pass 2 of the revisit plan (120x80: planning only, nothing rendered).
+std::pair<std::vector<sim::PresetFrame>, std::vector<sim::PresetFrame>> revisit_passes(
+    const std::string& changes) {
+  const auto plan = sim::plan_preset("revisit", 1, {120, 80},
+                                     sim::RevisitChanges::parse(changes, "--revisit-changes"));
+  EXPECT_EQ(plan.sets.size(), 2u);
+  return {plan.sets.at(0).frames, plan.sets.at(1).frames};
+}
+bool changed_light(const sim::PresetFrame& f) {
+  return f.gain < 0.85 && f.render && f.render->noise_sigma > 4.0 && f.render->tint[0] < 0.95;
+}
+bool changed_pose(const std::vector<sim::PresetFrame>& p1, const std::vector<sim::PresetFrame>& p2) {
+  int moved = 0;
+  for (size_t i = 0; i < p2.size(); ++i)
+    moved += std::fabs(p2[i].pose.y) >= 0.2 && std::fabs(p2[i].pose.x - p1[i].pose.x) >= 0.3;
+  return moved == int(p2.size());
+}
+}  // namespace
+
+TEST(SimRevisitChanges, EachChangeAloneChangesOnlyItsPart) {
+  for (const std::string c : {"all", "none", "light", "pose", "ball", "light,ball"}) {
+    SCOPED_TRACE(c);
+    const auto [p1, p2] = revisit_passes(c);
+    ASSERT_EQ(p1.size(), 40u);
+    ASSERT_EQ(p2.size(), 40u);
+    const bool light = c == "all" || c.find("light") != std::string::npos;
+    const bool pose = c == "all" || c.find("pose") != std::string::npos;
+    const bool ball = c == "all" || c.find("ball") != std::string::npos;
+    for (const auto& f : p1) EXPECT_FALSE(changed_light(f));
+    for (const auto& f : p2) EXPECT_EQ(changed_light(f), light) << f.stem;
+    EXPECT_EQ(changed_pose(p1, p2), pose);
+    if (!pose)
+      for (size_t i = 0; i < p2.size(); ++i) {
+        // Pass 1's rule: the same stations (+-0.15 m each), within 0.05 m of the centre line.
+        EXPECT_LE(std::fabs(p2[i].pose.x - p1[i].pose.x), 0.31) << i;
+        EXPECT_LE(std::fabs(p2[i].pose.y), 0.06) << i;
+      }
+    EXPECT_EQ(p1[0].ball.y * p2[0].ball.y < 0, ball);
+  }
+}
+
+TEST(SimRevisitChanges, DefaultIsEveryChangeAndOtherPresetsRefuseIt) {
+  const auto def = sim::plan_preset("revisit", 1, {120, 80});
+  const auto all = sim::plan_preset("revisit", 1, {120, 80}, sim::RevisitChanges::parse("all", "x"));
+  ASSERT_EQ(def.sets.size(), all.sets.size());
+  for (size_t s = 0; s < def.sets.size(); ++s)
+    for (size_t i = 0; i < def.sets[s].frames.size(); ++i) {
+      EXPECT_EQ(def.sets[s].frames[i].pose.x, all.sets[s].frames[i].pose.x);
+      EXPECT_EQ(def.sets[s].frames[i].seed, all.sets[s].frames[i].seed);
+    }
+  EXPECT_THROW(sim::plan_preset("exp2", 1, {120, 80}, sim::RevisitChanges::parse("none", "x")),
+               util::InputError);
+  EXPECT_NO_THROW(sim::plan_preset("exp2", 1, {120, 80}, sim::RevisitChanges{}));
+}
+
+TEST(SimRevisitChanges, ParseNamesWhatIsWrong) {
+  EXPECT_EQ(sim::RevisitChanges::parse("all", "w").str(), "all");
+  EXPECT_EQ(sim::RevisitChanges::parse("none", "w").str(), "none");
+  EXPECT_EQ(sim::RevisitChanges::parse("ball,light", "w").str(), "light,ball");
+  EXPECT_EQ(sim::RevisitChanges::parse("light,pose,ball", "w").str(), "all");
+  const auto p = sim::RevisitChanges::parse("pose", "w");
+  EXPECT_TRUE(p.pose);
+  EXPECT_FALSE(p.light || p.ball);
+  for (const char* bad : {"", "dark", "light,", ",light", "light,light", "Light"}) {
+    try {
+      sim::RevisitChanges::parse(bad, "--revisit-changes");
+      ADD_FAILURE() << "accepted '" << bad << "'";
+    } catch (const util::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--revisit-changes"), std::string::npos) << e.what();
+    }
+  }
+}

@@ -13,7 +13,7 @@ int main(int argc, char** argv) {
   return wmscene::util::run_main("make-hallway", [&]() -> int {
     namespace sim = wmscene::sim;
     std::string preset, out, size_text = "720x480", sheet, thumb_text = "180x120",
-                log_level = "info";
+                log_level = "info", changes_text = "all";
     uint64_t seed = 1;
     int threads = 0, sheet_frames = 12, sheet_columns = 6;
     std::string names;
@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
     app.add_option("--sheet-frames", sheet_frames, "frames on the contact sheet (default 12)");
     app.add_option("--sheet-columns", sheet_columns, "thumbnails per row (default 6)");
     app.add_option("--thumb", thumb_text, "thumbnail size WIDTHxHEIGHT (default 180x120)");
+    app.add_option("--revisit-changes", changes_text,
+                   "revisit: what pass 2 changes, all (default), none or a subset of light,pose,ball");
     app.add_option("--log-level", log_level, "quiet, info or debug");
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "make-hallway", rc)) return rc;
     wmscene::util::set_log_level(log_level);
@@ -39,7 +41,8 @@ int main(int argc, char** argv) {
     sheet_options.columns = sheet_columns;
     sheet_options.thumb = sim::parse_size(thumb_text, "--thumb");
     sheet_options.Check();
-    sim::write_preset(preset, out, seed, size);
+    const auto changes = sim::RevisitChanges::parse(changes_text, "--revisit-changes");
+    sim::write_preset(preset, out, seed, size, changes);
     if (!sheet.empty()) sim::write_contact_sheet(out, sheet, sheet_options);
     return 0;
   });

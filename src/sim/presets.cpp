@@ -295,14 +295,15 @@ void plan_drive(PresetPlan& plan, util::Rng& rng) {
 // Pass 1 drives within 0.05 m of the centre line in the default lighting, the ball by the left
 // wall. Pass 2 takes poses half a step further on (between pass 1's), keeps 0.25-0.35 m to the
 // robot's right, with more heading and pitch jitter, darker and warmer light, more falloff,
-// vignetting and noise, and the ball elsewhere by the right wall. A pass is drawn again (up to
-// kRevisitTries times) until every place has at least kRevisitMinFrames targets and scored
-// non-targets.
+// vignetting and noise, and the ball elsewhere by the right wall. Each of those three changes
+// (light, pose, ball) can be left out (RevisitChanges), pass 2 then following pass 1's rule for
+// it. A pass is drawn again (up to kRevisitTries times) until every place has at least
+// kRevisitMinFrames targets and scored non-targets.
 constexpr int kRevisitTries = 50;
 constexpr int kRevisitPerLeg = 20;
 constexpr size_t kRevisitMinFrames = 3;
 
-void plan_revisit(PresetPlan& plan, util::Rng& rng) {
+void plan_revisit(PresetPlan& plan, util::Rng& rng, const RevisitChanges& changes) {
   const Hallway& hw = plan.hallway;
   const double x0 = 1.5, x1 = hw.options().length - 2.0;
   plan.places = revisit_places();
@@ -319,9 +320,11 @@ void plan_revisit(PresetPlan& plan, util::Rng& rng) {
       double gain = 1.0, offset = 0.0;
       Ball ball;
       ball.present = true;
-      if (pass == 1) {
+      const bool c_light = pass == 2 && changes.light;
+      const bool c_pose = pass == 2 && changes.pose;
+      const bool c_ball = pass == 2 && changes.ball;
+      if (!c_light) {
         ro.gain_jitter = 0.06;
-        ball.x = rng.uniform(10.5, 12.5), ball.y = 0.95;
       } else {
         gain = rng.uniform(0.70, 0.82);
         ro.tint = {rng.uniform(0.86, 0.93), 1.0, rng.uniform(1.05, 1.12)};
@@ -329,25 +332,26 @@ void plan_revisit(PresetPlan& plan, util::Rng& rng) {
         ro.vignette = 0.35;
         ro.noise_sigma = rng.uniform(4.5, 5.5);
         ro.gain_jitter = 0.08;
-        ball.x = rng.uniform(17.0, 19.5), ball.y = -0.95;
-        offset = rng.uniform(0.25, 0.35);
       }
+      if (!c_ball) ball.x = rng.uniform(10.5, 12.5), ball.y = 0.95;
+      else ball.x = rng.uniform(17.0, 19.5), ball.y = -0.95;
+      if (c_pose) offset = rng.uniform(0.25, 0.35);
       const double ph0 = rng.uniform(0, 2 * kPi), ph1 = rng.uniform(0, 2 * kPi);
       const double ph2 = rng.uniform(0, 2 * kPi);
       for (int leg = 0; leg < 2; ++leg)
         for (int k = 0; k < kRevisitPerLeg; ++k) {
           const int i = leg * kRevisitPerLeg + k;
-          // Pass 2 lies half a step further along the drive than pass 1 (between its poses).
+          // With the pose change, pass 2 lies half a step further on (between pass 1's poses).
           const double step = (x1 - x0) / (kRevisitPerLeg - 1);
-          const double along = step * (k + (pass == 1 ? 0.0 : 0.5)) + rng.uniform(-0.15, 0.15);
+          const double along = step * (k + (!c_pose ? 0.0 : 0.5)) + rng.uniform(-0.15, 0.15);
           const double x = leg == 0 ? x0 + along : x1 - along;
           const double right = leg == 0 ? -1.0 : 1.0;  // the robot's right, as y
           const double y = right * offset + 0.05 * std::sin(2 * kPi * i / 11.0 + ph0);
-          const double jitter = pass == 1 ? 1.5 * std::sin(2 * kPi * i / 7.0 + ph1) + 0.3 * rng.normal()
+          const double jitter = !c_pose ? 1.5 * std::sin(2 * kPi * i / 7.0 + ph1) + 0.3 * rng.normal()
                                           : 2.0 * std::sin(2 * kPi * i / 7.0 + ph1) +
                                                 rng.uniform(-3.0, 3.0);
-          const double pitch = (pass == 1 ? -7.0 : -6.0) + 0.8 * std::sin(2 * kPi * i / 9.0 + ph2) +
-                               (pass == 1 ? 0.0 : rng.uniform(-1.0, 1.0));
+          const double pitch = (!c_pose ? -7.0 : -6.0) + 0.8 * std::sin(2 * kPi * i / 9.0 + ph2) +
+                               (!c_pose ? 0.0 : rng.uniform(-1.0, 1.0));
           PresetFrame f;
           f.pose = pose_at(x, y, (leg == 0 ? 0.0 : 180.0) + jitter, pitch);
           f.ball = ball;
@@ -459,12 +463,44 @@ PlaceLabels place_labels(const Hallway& hallway, const CameraPose& pose, const M
   return l;
 }
 
-PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size) {
+RevisitChanges RevisitChanges::parse(const std::string& text, const std::string& where) {
+  RevisitChanges c;
+  if (text == "all") return c;
+  c.light = c.pose = c.ball = false;
+  if (text == "none") return c;
+  std::stringstream in(text);
+  std::string item;
+  bool any = false;
+  while (std::getline(in, item, ',')) {
+    bool* flag = item == "light" ? &c.light : item == "pose" ? &c.pose : item == "ball" ? &c.ball : nullptr;
+    if (!flag)
+      throw util::InputError(where + ": unknown change '" + item +
+                             "' (valid: all, none, or a comma-separated subset of light, pose, ball)");
+    if (*flag) throw util::InputError(where + ": '" + item + "' given twice");
+    *flag = any = true;
+  }
+  if (!any || text.back() == ',')
+    throw util::InputError(where + ": '" + text + "' names no change (valid: all, none, light, pose, ball)");
+  return c;
+}
+
+std::string RevisitChanges::str() const {
+  if (all()) return "all";
+  std::string s;
+  if (light) s += "light";
+  if (pose) s += std::string(s.empty() ? "" : ",") + "pose";
+  if (ball) s += std::string(s.empty() ? "" : ",") + "ball";
+  return s.empty() ? "none" : s;
+}
+
+PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size, const RevisitChanges& changes) {
   if (std::find(preset_names().begin(), preset_names().end(), name) == preset_names().end()) {
     std::string list;
     for (const auto& n : preset_names()) list += (list.empty() ? "" : ", ") + n;
     throw util::InputError("--preset: unknown preset '" + name + "' (valid: " + list + ")");
   }
+  if (name != "revisit" && !changes.all())
+    throw util::InputError("--revisit-changes: only the revisit preset has a second pass (preset " + name + ")");
   PresetPlan plan{name, name == "revisit" ? revisit_hallway() : base_hallway(), RenderOptions{},
                   {}, name == "drive", {}};
   plan.render.size = size;
@@ -478,7 +514,7 @@ PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size) {
   else if (name == "exp3") plan_exp23(plan, rng, true);
   else if (name == "exp4") plan_exp4(plan, rng);
   else if (name == "drive") plan_drive(plan, rng);
-  else plan_revisit(plan, rng);
+  else plan_revisit(plan, rng, changes);
   for (auto& set : plan.sets)
     for (size_t i = 0; i < set.frames.size(); ++i) {
       auto& f = set.frames[i];
@@ -498,9 +534,9 @@ Frame render_planned(const PresetPlan& plan, const PresetFrame& frame) {
 }
 
 void write_preset(const std::string& name, const std::string& out_dir, uint64_t seed,
-                  cv::Size size) {
+                  cv::Size size, const RevisitChanges& changes) {
   util::Stopwatch clock;
-  const PresetPlan plan = plan_preset(name, seed, size);
+  const PresetPlan plan = plan_preset(name, seed, size, changes);
   util::log().info("make-hallway: preset {} planned in {:.2f} s", name, clock.seconds());
   size_t total = 0;
   for (const auto& set : plan.sets) total += set.frames.size();

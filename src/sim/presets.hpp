@@ -90,16 +90,32 @@ struct PresetPlan {
 // "percepts", "exp2", "exp3", "exp4", "drive", "revisit".
 const std::vector<std::string>& preset_names();
 
+// What the revisit preset's second pass changes against the first (docs/hallway.md), each on
+// by default; turning some off measures which change a method does not survive. Off, a change
+// gives pass 2 pass 1's rule for it (with its own random draws).
+struct RevisitChanges {
+  bool light = true;  // darker, warmer light, more falloff, vignetting and noise
+  bool pose = true;   // half a step on, 0.25-0.35 m to the right, more heading and pitch jitter
+  bool ball = true;   // the ball by the other wall, further on
+  bool all() const { return light && pose && ball; }
+  // "all", "none" or a comma-separated subset of light, pose, ball; InputError naming where.
+  static RevisitChanges parse(const std::string& text, const std::string& where);
+  std::string str() const;  // the form parse reads ("all", "none", "light,ball", ...)
+};
+
 // Chooses every pose of a preset (with mask checks, so the labels hold by construction).
 // Unknown name -> InputError naming --preset and listing the valid names.
-PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size = {720, 480});
+// changes: the revisit preset's second pass; anything but all for another preset is an
+// InputError naming --revisit-changes.
+PresetPlan plan_preset(const std::string& name, uint64_t seed, cv::Size size = {720, 480},
+                       const RevisitChanges& changes = {});
 
 // Renders one planned frame.
 Frame render_planned(const PresetPlan& plan, const PresetFrame& frame);
 
 // Writes a preset into out_dir (layout above); byte-identical for the same name, seed, size.
 void write_preset(const std::string& name, const std::string& out_dir, uint64_t seed,
-                  cv::Size size = {720, 480});
+                  cv::Size size = {720, 480}, const RevisitChanges& changes = {});
 
 struct ContactSheetOptions {
   int max_frames = 12;      // frames shown, chosen evenly over the preset's frames
