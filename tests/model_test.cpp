@@ -68,6 +68,7 @@ model::Model small_model() {
   m.target_column = "target";
   m.assignment.gate_distance = 0.75;
   m.assignment.max_df = 0.5;
+  m.assignment.min_persistence = 0.6;
   m.baseline_input = "area";
   m.chunks = {8, 3, true, 5};
   return m;
@@ -240,6 +241,7 @@ TEST_F(ModelTest, RoundTripKeepsEveryField) {
   EXPECT_EQ(b.target_column, "target");
   EXPECT_EQ(b.assignment.gate_distance, 0.75);
   EXPECT_EQ(b.assignment.max_df, 0.5);
+  EXPECT_EQ(b.assignment.min_persistence, 0.6);
   EXPECT_EQ(b.baseline_input, "area");
   EXPECT_EQ(b.chunks.connectivity, 8);
   EXPECT_EQ(b.chunks.min_blob_size, 3);
@@ -325,6 +327,15 @@ TEST_F(ModelTest, AssignmentAttributesAndTheVersionBeforeThem) {
   EXPECT_HAS(load_error(mutated("gatenan.h5", set("gate_distance", std::nan("")))), "gate_distance");
   EXPECT_HAS(load_error(mutated("df0.h5", set("max_df", 0.0))), "max_df");
   EXPECT_HAS(load_error(mutated("df2.h5", set("max_df", 1.5))), "max_df");
+  EXPECT_HAS(load_error(mutated("mp.h5", set("min_persistence", 1.5))), "min_persistence");
+  EXPECT_HAS(load_error(mutated("mpneg.h5", set("min_persistence", -0.1))), "min_persistence");
+  EXPECT_HAS(load_error(mutated("mpnan.h5", set("min_persistence", std::nan("")))), "min_persistence");
+  // A file without min_persistence (every file before the option) offers every percept.
+  const model::Model nomp = model::load_model(mutated("nomp.h5", [](hid_t r) {
+    h5::Handle g(H5Gopen2(r, "percepts", H5P_DEFAULT));
+    H5Adelete(g.id(), "min_persistence");
+  }));
+  EXPECT_EQ(nomp.assignment.min_persistence, 0.0);
   EXPECT_HAS(load_error(mutated("input.h5", [](hid_t r) {
                h5::Handle g(H5Gopen2(r, "classifiers", H5P_DEFAULT));
                h5::write_attr(g.id(), "baseline_input", std::string("counts"));
@@ -663,3 +674,35 @@ TEST_F(ModelTest, AChildReturningGarbageIsRefused) {
 }
 
 }  // namespace
+
+// Persistence: the share of a percept's training frames whose neighbour frame (before or after)
+// holds it too, hand-counted; offered() applies min_persistence beside max_df.
+TEST(ModelPersistence, HandCountedAndAppliedToChunks) {
+  model::Model m = small_model();
+  m.provenance.files = {"0.jpg", "1.jpg", "2.jpg", "3.jpg", "4.jpg", "5.jpg", "6.jpg", "7.jpg"};
+  m.assignment.max_df = 1.0;
+  m.percepts[0].frames = {0, 2, 4};     // scattered: no neighbour
+  m.percepts[1].frames = {0, 1, 5};     // a run of two and one alone: 2 of 3
+  m.percepts[2].frames = {3, 4, 5, 6};  // one run
+  EXPECT_DOUBLE_EQ(m.persistence(1), 0.0);
+  EXPECT_DOUBLE_EQ(m.persistence(2), 2.0 / 3.0);
+  EXPECT_DOUBLE_EQ(m.persistence(3), 1.0);
+  EXPECT_DOUBLE_EQ(m.persistence(0), 0.0);
+  EXPECT_THROW(m.persistence(4), util::InputError);
+  m.assignment.min_persistence = 0.0;  // off: every percept
+  EXPECT_TRUE(m.offered(1) && m.offered(2) && m.offered(3));
+  m.assignment.min_persistence = 0.6;
+  EXPECT_FALSE(m.offered(1));
+  EXPECT_TRUE(m.offered(2));
+  EXPECT_TRUE(m.offered(3));
+  m.assignment.min_persistence = 0.7;
+  EXPECT_FALSE(m.offered(2));
+  EXPECT_TRUE(m.offered(3));
+  m.assignment.max_df = 0.4;  // both rules: percept 3 is in half the frames
+  EXPECT_FALSE(m.offered(3));
+  m.percepts[2].frames.clear();
+  m.assignment.max_df = 1.0;
+  EXPECT_DOUBLE_EQ(m.persistence(3), 0.0);
+  EXPECT_FALSE(m.offered(3));
+  EXPECT_FALSE(m.offered(0));
+}

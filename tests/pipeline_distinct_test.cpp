@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "percepts/distinct.hpp"
 #include "pipeline/builder.hpp"
+#include "util/error.hpp"
 
 using namespace wmscene;
 namespace fs = std::filesystem;
@@ -70,4 +72,52 @@ TEST(PerceptRowsDistinct, OnlyDistinctiveRowsGetPerceptsAndTheBoardIsOne) {
   EXPECT_EQ(labelled_elsewhere, 0u);    // the noisy wall: matched by every frame about equally
   EXPECT_GT(wall_labelled_all, 100u);   // with every row clustered the wall is a percept
   fs::remove_all(dir);
+}
+
+// --min-persistence reaches the model: the board's percepts seen in both of its two consecutive
+// frames keep their chunks, those seen in one lose them; a value outside [0, 1] is refused by name.
+TEST(PerceptRowsDistinct, MinPersistenceReachesTheModelAndKeepsTheBoardsRun) {
+  const fs::path dir = fs::temp_directory_path() / ("wmscene_persist_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const auto files = write_frames(dir);
+  pipeline::BuildOptions o;
+  o.params.window = 15;
+  o.params.shift = 10;
+  o.params.gabor_set = 0;
+  o.cluster.min_cluster_size = 0.02;
+  o.threads = 2;
+  o.percept_rows = "distinct";
+  o.min_persistence = 0.9;
+  const pipeline::FeatureCorpus corpus = pipeline::extract_corpus(files, o.params, "scalar", io::OnBadImage::Fail);
+  std::vector<size_t> use(files.size());
+  for (size_t i = 0; i < use.size(); ++i) use[i] = i;
+  const model::Model m = pipeline::learn_percepts(corpus, use, o);
+  EXPECT_EQ(m.assignment.min_persistence, 0.9);
+  ASSERT_GT(m.percepts.size(), 0u);
+  // Every percept lies on the board's two frames; those in both form a run (persistence 1,
+  // offered), those in one of them have no neighbour (0, no chunk).
+  size_t both = 0, one = 0;
+  for (const auto& p : m.percepts) {
+    for (int32_t f : p.frames) EXPECT_TRUE(f == 2 || f == 3) << p.name;
+    const bool run = p.frames == std::vector<int32_t>{2, 3};
+    ++(run ? both : one);
+    EXPECT_DOUBLE_EQ(m.persistence(p.id), run ? 1.0 : 0.0) << p.name;
+    EXPECT_EQ(m.offered(p.id), run) << p.name;
+  }
+  EXPECT_GT(both, 0u);
+  EXPECT_GT(one, 0u);
+  fs::remove_all(dir);
+  o.images = "frames";
+  o.out = "model.h5";
+  EXPECT_NO_THROW(o.Check());
+  for (double bad : {-0.1, 1.5, std::nan("")}) {
+    o.min_persistence = bad;
+    try {
+      o.Check();
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const util::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--min-persistence"), std::string::npos) << e.what();
+    }
+  }
 }

@@ -85,6 +85,7 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
     }
     else s << " K " << o.build.cluster.clusters;
     if (o.build.max_df < 1.0) s << ", max df " << o.build.max_df;
+    if (o.build.min_persistence > 0) s << ", min persistence " << o.build.min_persistence;
     if (o.build.core_k > 0) s << ", core k " << o.build.core_k;
     if (o.build.mst != "exact") s << ", mst " << o.build.mst << " k " << o.build.mst_k;
   }

@@ -52,7 +52,21 @@ std::vector<double> Model::idf_weights() const {
   return w;
 }
 
-bool Model::offered(int label) const { return label > 0 && document_frequency(label) <= assignment.max_df; }
+double Model::persistence(int label) const {
+  percept_name(label);  // range check
+  if (label == 0) return 0.0;
+  const auto& f = percepts[static_cast<size_t>(label) - 1].frames;  // distinct, ascending
+  if (f.empty()) return 0.0;
+  size_t near = 0;
+  for (size_t i = 0; i < f.size(); ++i)
+    near += (i > 0 && f[i - 1] == f[i] - 1) || (i + 1 < f.size() && f[i + 1] == f[i] + 1);
+  return double(near) / double(f.size());
+}
+
+bool Model::offered(int label) const {
+  return label > 0 && document_frequency(label) <= assignment.max_df &&
+         (assignment.min_persistence <= 0.0 || persistence(label) >= assignment.min_persistence);
+}
 
 index::SearchTree Model::search_tree() const {
   std::vector<int> l(labels.begin(), labels.end());
@@ -105,6 +119,8 @@ void write_model_body(hid_t root, const Model& m) {
   h5::write(pg.id(), "frames", frames);
   h5::write_attr(pg.id(), "gate_distance", m.assignment.gate_distance);
   h5::write_attr(pg.id(), "max_df", m.assignment.max_df);
+  if (m.assignment.min_persistence > 0.0)  // absent: 0, so files without it stay as they were
+    h5::write_attr(pg.id(), "min_persistence", m.assignment.min_persistence);
 
   h5::Handle tg = h5::create_group(root, "tree");
   h5::write_attr(tg.id(), "branching", int64_t(m.tree.branching));
@@ -180,7 +196,7 @@ static_assert(sizeof(Model) ==
               "Model changed: carry the new field in model_fields (model.cpp), check it in "
               "validate_model, then update this check");
 static_assert(sizeof(ChunkSettings) == 4 * sizeof(int), "ChunkSettings changed: carry it in model_fields");
-static_assert(sizeof(Assignment) == 2 * sizeof(double),
+static_assert(sizeof(Assignment) == 3 * sizeof(double),
               "Assignment changed: carry the new field in model_fields and the HDF5 /percepts attributes");
 static_assert(sizeof(Percept) == 8 + sizeof(std::string) + 8 + 8 + sizeof(std::vector<int32_t>) + 8,
               "Percept changed: carry the new field in percept_fields (model.cpp), then update this check");
@@ -258,6 +274,7 @@ void model_fields(IO& io, M& m, const std::string& where) {
   io(m.tree_options.checks);
   io(m.assignment.gate_distance);
   io(m.assignment.max_df);
+  io(m.assignment.min_persistence);
   const std::string c = where + ":/classifiers";
   classifier_field(io, m.voter, c + "/wm", write_voter, read_voter);
   classifier_field(io, m.perceptron, c + "/perceptron", write_perceptron, read_perceptron);
@@ -353,6 +370,8 @@ Model read_model_hdf5(const std::string& path) {
     if (version >= 2) {  // version 1: Assignment's defaults (no gate, every percept offered)
       m.assignment.gate_distance = h5::read_attr_double(pg.id(), "gate_distance", w);
       m.assignment.max_df = h5::read_attr_double(pg.id(), "max_df", w);
+      if (h5::has_attr(pg.id(), "min_persistence"))
+        m.assignment.min_persistence = h5::read_attr_double(pg.id(), "min_persistence", w);
     }
   }
   {
@@ -455,6 +474,8 @@ void validate_model(const Model& m, const std::string& where) {
     const double gate = m.assignment.gate_distance, max_df = m.assignment.max_df;
     if (std::isnan(gate) || gate < 0.0) throw InputError(w + ": attribute 'gate_distance' must be a distance >= 0 or inf");
     if (!(max_df > 0.0 && max_df <= 1.0)) throw InputError(w + ": attribute 'max_df' must be in (0, 1]");
+    const double mp = m.assignment.min_persistence;
+    if (!(mp >= 0.0 && mp <= 1.0)) throw InputError(w + ": attribute 'min_persistence' must be in [0, 1]");
     // Each (percept, frame) pair has at least one database row of that percept in that frame.
     if (frames > db.rows()) throw InputError(w + ":frames: more entries than database rows");
     for (size_t i = 0; i < m.labels.size(); ++i)

@@ -48,6 +48,11 @@ struct Assignment {
   // Percepts present in more than this share of the training frames (walls, floor) label their
   // windows but give no chunk (1: every percept gives chunks).
   double max_df = 1.0;
+  // Percepts whose training frames have a neighbour frame (the one before or after it in the
+  // training order) holding the same percept in less than this share of them give no chunk:
+  // a landmark is seen in runs of consecutive frames, noise in scattered ones (0: every
+  // percept; attribute min_persistence, absent: 0).
+  double min_persistence = 0.0;
 };
 
 // How the classifiers' chunks were made from the window labels (build-model's --connectivity,
@@ -86,7 +91,11 @@ struct Model {
   // Per percept (index label - 1): log(training frames / frames it appears in), the inverse
   // document frequency of the baselines' tfidf code.
   std::vector<double> idf_weights() const;
-  // Whether percept label gives chunks (its document frequency is at most assignment.max_df).
+  // The share of the training frames holding percept label (1..P) whose neighbour frame in the
+  // training order (the one before or after) holds it too; 0 for a percept in no frame.
+  double persistence(int label) const;
+  // Whether percept label gives chunks (its document frequency is at most assignment.max_df and
+  // its persistence at least assignment.min_persistence).
   bool offered(int label) const;
   // The search tree over the database (built from the stored arrays, validated).
   index::SearchTree search_tree() const;

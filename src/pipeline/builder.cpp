@@ -68,6 +68,7 @@ void BuildOptions::Check() const {
   classifiers.Check();
   perceive.Check();
   util::require(max_df > 0.0 && max_df <= 1.0, "--max-df", "must be a share in (0, 1]");
+  util::require(min_persistence >= 0.0 && min_persistence <= 1.0, "--min-persistence", "must be a share in [0, 1]");
   util::require(percept_rows == "all" || percept_rows == "distinct", "--percept-rows",
                 "must be all or distinct, not '" + percept_rows + "'");
   distinct.Check();
@@ -385,6 +386,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   m.labels.assign(cl.labels.begin(), cl.labels.end());
   m.assignment.gate_distance = cl.gate;
   m.assignment.max_df = o.max_df;
+  m.assignment.min_persistence = o.min_persistence;
   for (int l : cl.labels) rep.unassigned += l == 0;
   util::log().info("percepts: {} percepts, {} of {} vectors unassigned, {} joined a core, gate {:.4g}", cl.clusters,
                    rep.unassigned, cl.labels.size(), cl.joined, cl.gate);
@@ -474,7 +476,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
                          {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"clusters", co.clusters},
                          {"join", co.join}, {"join_factor", co.join_factor}, {"unassigned", co.unassigned},
-                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"percept_rows", o.percept_rows},
+                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"min_persistence", o.min_persistence}, {"percept_rows", o.percept_rows},
                          {"distinct_ratio", o.distinct.ratio}, {"distinct_df", o.distinct.max_df}, {"core_k", o.core_k}, {"mst", o.mst},
                          {"mst_k", o.mst_k}, {"mst_used", uses_approx_mst(o, rep.vectors) ? "approx" : "exact"},
                          {"branching", o.tree.branching}, {"leaf_size", o.tree.leaf_size}};

@@ -65,6 +65,9 @@ struct BuildOptions {
   int mst_k = 10;
   index::SearchTreeOptions tree;
   double max_df = 1.0;         // --max-df: percepts in more of the training frames give no chunk
+  // --min-persistence: percepts whose frames have a neighbour training frame holding them in less
+  // than this share give no chunk (model::Assignment::min_persistence; 0: off, the paper).
+  double min_persistence = 0.0;
   // --percept-rows: all (every training vector is clustered, the paper) or distinct (only the
   // vectors whose best matches lie in few other training frames, percepts/distinct.hpp; the
   // others stay unassigned). --distinct-ratio, --distinct-df: the test's two settings.

@@ -48,6 +48,9 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
                  "gate: share of the training vectors left unassigned (the gate's distance leaves it)");
   app.add_option("--epsilon-merge", o.cluster.epsilon, "condensed: merge percepts born below this distance (0: off)");
   app.add_option("--max-df", o.max_df, "percepts in more than this share of the training frames give no chunk");
+  app.add_option("--min-persistence", o.min_persistence,
+                 "percepts whose frames have a neighbour training frame holding them in less than this share give no "
+                 "chunk (0: off)");
   app.add_option("--percept-rows", o.percept_rows,
                  "vectors the percepts are learned from: all (the paper) or distinct (those whose best matches lie "
                  "in few other training frames; the others unassigned)");
