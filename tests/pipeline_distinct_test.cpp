@@ -33,22 +33,38 @@ std::vector<std::string> write_frames(const fs::path& dir) {
   return files;
 }
 
+// The frames above in a fresh folder, their features (scalar) and the build options of both
+// tests; the folder is removed when the scene goes.
+struct BoardScene {
+  fs::path dir;
+  std::vector<std::string> files;
+  pipeline::BuildOptions o;
+  pipeline::FeatureCorpus corpus;
+  std::vector<size_t> use;
+  explicit BoardScene(const std::string& name)
+      : dir(fs::temp_directory_path() / ("wmscene_" + name + "_" + std::to_string(::getpid()))) {
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    files = write_frames(dir);
+    o.params.window = 15;
+    o.params.shift = 10;
+    o.params.gabor_set = 0;
+    o.cluster.min_cluster_size = 0.02;
+    o.threads = 2;
+    corpus = pipeline::extract_corpus(files, o.params, "scalar", io::OnBadImage::Fail);
+    for (size_t i = 0; i < files.size(); ++i) use.push_back(i);
+  }
+  ~BoardScene() { fs::remove_all(dir); }
+};
+
 }  // namespace
 
 TEST(PerceptRowsDistinct, OnlyDistinctiveRowsGetPerceptsAndTheBoardIsOne) {
-  const fs::path dir = fs::temp_directory_path() / ("wmscene_distinct_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  const auto files = write_frames(dir);
-  pipeline::BuildOptions o;
-  o.params.window = 15;
-  o.params.shift = 10;
-  o.params.gabor_set = 0;
-  o.cluster.min_cluster_size = 0.02;
-  o.threads = 2;
-  const pipeline::FeatureCorpus corpus = pipeline::extract_corpus(files, o.params, "scalar", io::OnBadImage::Fail);
-  std::vector<size_t> use(files.size());
-  for (size_t i = 0; i < use.size(); ++i) use[i] = i;
+  BoardScene sc("distinct");
+  auto& o = sc.o;
+  const auto& files = sc.files;
+  const auto& corpus = sc.corpus;
+  const auto& use = sc.use;
 
   const model::Model all = pipeline::learn_percepts(corpus, use, o);
   o.percept_rows = "distinct";
@@ -71,28 +87,16 @@ TEST(PerceptRowsDistinct, OnlyDistinctiveRowsGetPerceptsAndTheBoardIsOne) {
   EXPECT_GT(labelled_board, 10u);       // the board's windows (about 12 a frame) have a percept
   EXPECT_EQ(labelled_elsewhere, 0u);    // the noisy wall: matched by every frame about equally
   EXPECT_GT(wall_labelled_all, 100u);   // with every row clustered the wall is a percept
-  fs::remove_all(dir);
 }
 
 // --min-persistence reaches the model: the board's percepts seen in both of its two consecutive
 // frames keep their chunks, those seen in one lose them; a value outside [0, 1] is refused by name.
 TEST(PerceptRowsDistinct, MinPersistenceReachesTheModelAndKeepsTheBoardsRun) {
-  const fs::path dir = fs::temp_directory_path() / ("wmscene_persist_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  const auto files = write_frames(dir);
-  pipeline::BuildOptions o;
-  o.params.window = 15;
-  o.params.shift = 10;
-  o.params.gabor_set = 0;
-  o.cluster.min_cluster_size = 0.02;
-  o.threads = 2;
+  BoardScene sc("persist");
+  auto& o = sc.o;
   o.percept_rows = "distinct";
   o.min_persistence = 0.9;
-  const pipeline::FeatureCorpus corpus = pipeline::extract_corpus(files, o.params, "scalar", io::OnBadImage::Fail);
-  std::vector<size_t> use(files.size());
-  for (size_t i = 0; i < use.size(); ++i) use[i] = i;
-  const model::Model m = pipeline::learn_percepts(corpus, use, o);
+  const model::Model m = pipeline::learn_percepts(sc.corpus, sc.use, o);
   EXPECT_EQ(m.assignment.min_persistence, 0.9);
   ASSERT_GT(m.percepts.size(), 0u);
   // Every percept lies on the board's two frames; those in both form a run (persistence 1,
@@ -107,7 +111,6 @@ TEST(PerceptRowsDistinct, MinPersistenceReachesTheModelAndKeepsTheBoardsRun) {
   }
   EXPECT_GT(both, 0u);
   EXPECT_GT(one, 0u);
-  fs::remove_all(dir);
   o.images = "frames";
   o.out = "model.h5";
   EXPECT_NO_THROW(o.Check());
