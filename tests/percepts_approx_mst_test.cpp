@@ -234,3 +234,34 @@ TEST(ApproxMst, AStopRequestEndsTheTreeAndTheJoinWithInterrupted) {
   util::clear_stop();
   EXPECT_NO_THROW(percepts::approximate_spanning_tree(s)) << "a cleared stop lets it run";
 }
+
+// The exact Prim and its core distances stop on a stop request too: every thread leaves at the
+// same synchronised step (1 and 2 threads), with util::Interrupted; cleared, the tree is whole.
+TEST(ApproxMst, AStopRequestEndsTheExactTreeWithInterrupted) {
+  percepts::SyntheticOptions so;
+  so.rows = 1500;
+  so.clusters = 3;
+  so.seed = 9;
+  const FeatureSet s = percepts::synthetic_windows(so);
+  util::install_stop_handlers();
+  std::raise(SIGTERM);
+  for (int threads : {1, 2})
+    for (int core_k : {0, 4}) {
+      percepts::MstOptions o;
+      o.threads = threads;
+      o.core_k = core_k;
+      try {
+        percepts::minimum_spanning_tree(s, o);
+        ADD_FAILURE() << threads << " threads, core_k " << core_k << ": no error";
+      } catch (const util::Interrupted& e) {
+        EXPECT_EQ(e.signal(), SIGTERM);
+        EXPECT_EQ(util::exit_code_for(e), 143);
+        EXPECT_NE(std::string(e.what()).find(core_k ? "core distances" : "exact MST"), std::string::npos) << e.what();
+      }
+    }
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  util::clear_stop();
+  const percepts::Mst whole = percepts::minimum_spanning_tree(s);
+  EXPECT_EQ(whole.edges.size(), s.rows() - 1);
+}

@@ -9,6 +9,7 @@
 
 #include "percepts/bounds.hpp"
 #include "util/error.hpp"
+#include "util/signals.hpp"
 #include "util/timer.hpp"
 
 namespace wmscene::percepts {
@@ -121,7 +122,7 @@ std::vector<double> core_distances(const features::FeatureSet& set, int k, const
     Counters cnt;
     for (;;) {
       const size_t a = next.fetch_add(64);
-      if (a >= n) break;
+      if (a >= n || util::stop_requested()) break;
       for (size_t row0 = a; row0 < std::min(n, a + 64); row0 += kTile) {
         const size_t tile = std::min(kTile, n - row0);
         size_t lo[kTile], hi[kTile];
@@ -175,6 +176,8 @@ std::vector<double> core_distances(const features::FeatureSet& set, int k, const
   for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
   work(0);
   for (auto& th : pool) th.join();
+  if (util::stop_requested())
+    throw util::Interrupted("core distances: stopped by a signal; no tree was made", util::stop_signal());
   if (stats)
     for (const auto& c : counters) {
       stats->core_pairs += c.pairs;
@@ -272,6 +275,10 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
 
   SpinBarrier barrier(T);
   std::vector<Candidate> slots(2 * T);
+  // Per slot: the thread saw a stop request (util/signals.hpp). Every thread reads every slot
+  // after the same barrier, so all of them stop at the same step.
+  std::vector<uint8_t> stop_slots(2 * T, 0);
+  std::atomic<bool> stopped{false};
   std::vector<Counters> counters(T);
   out.edges.reserve(n - 1);
   const bool filter = options.lower_bound_filter;
@@ -385,9 +392,15 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
       }
       // Alternate the slot halves per synchronised step (forced steps do not synchronise), so a
       // thread writing the next step's slot never overwrites one another thread still reads.
-      Candidate* slot = &slots[(sync++ & 1) * T];
+      const size_t half = (sync++ & 1) * T;
+      Candidate* slot = &slots[half];
       slot[t] = mine;
+      stop_slots[half + t] = util::stop_requested() ? 1 : 0;
       barrier.arrive_and_wait();
+      if (std::any_of(stop_slots.begin() + half, stop_slots.begin() + half + T, [](uint8_t v) { return v != 0; })) {
+        stopped = true;
+        break;
+      }
       Candidate next;
       for (int k = 0; k < T; ++k)
         if (slot[k].better_than(next)) next = slot[k];
@@ -402,6 +415,10 @@ Mst minimum_spanning_tree(const features::FeatureSet& set, const MstOptions& opt
   for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
   work(0);
   for (auto& th : pool) th.join();
+  if (stopped)
+    throw util::Interrupted("exact MST: stopped by a signal after " + std::to_string(out.edges.size()) + " of " +
+                                std::to_string(n - 1) + " edges; no tree was made",
+                            util::stop_signal());
   for (const auto& e : out.edges) out.total_weight += e.weight;
   for (const auto& c : counters) {
     out.stats.pairs += c.pairs;
