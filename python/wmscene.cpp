@@ -344,6 +344,9 @@ PYBIND11_MODULE(wmscene, mod) {
           else if (k == "wm_mode") o.classifiers.wm_mode = v.cast<std::string>();
           else if (k == "min_blob_size") o.perceive.blobs.min_blob_size = v.cast<int>();
           else if (k == "max_chunks") o.perceive.max_chunks = v.cast<int>();
+          else if (k == "max_df") o.max_df = v.cast<double>();
+          else if (k == "min_persistence") o.min_persistence = v.cast<double>();
+          else if (k == "percept_rows") o.percept_rows = v.cast<std::string>();
           else if (k == "chunks") {
             const std::string c = v.cast<std::string>();
             util::require(c == "blobs" || c == "percepts", "chunks", "must be blobs or percepts, not '" + c + "'");
@@ -362,7 +365,7 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("images"), py::arg("out"),
       "build-model --images IMAGES --out OUT with options as keywords (window, shift, bins, achromatic, colour_norm, "
       "gabor_set, device, seed, threads, clusters, min_cluster_size, labels, target, wm_size, epsilon, wm_mode, "
-      "min_blob_size, max_chunks, chunks); returns the model it wrote.");
+      "min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); returns the model it wrote.");
 
   mod.def(
       "evaluate",

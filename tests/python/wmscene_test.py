@@ -234,6 +234,17 @@ class ModuleTest(unittest.TestCase):
         self.assertNotIn("\n", message)
         self.assertIn(message, r.stderr)
 
+    def test_build_model_takes_the_chunk_filters_and_refuses_bad_values(self):
+        m = wmscene.build_model(WORK + "/train.csv", WORK + "/persist.h5", device="scalar", seed=1,
+                                max_df=0.9, min_persistence=0.5)
+        self.assertTrue(os.path.getsize(WORK + "/persist.h5") > 0)
+        self.assertGreater(len(m.percepts), 0)
+        with self.assertRaisesRegex(ValueError, "--min-persistence"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", min_persistence=1.5)
+        with self.assertRaisesRegex(ValueError, "--percept-rows"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", percept_rows="some")
+        self.assertFalse(os.path.exists(WORK + "/bad.h5"))
+
     def test_a_missing_model_raises_value_error_naming_it(self):
         with self.assertRaisesRegex(ValueError, "no-such-model.h5"):
             wmscene.load_model(WORK + "/no-such-model.h5")
