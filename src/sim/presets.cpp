@@ -323,18 +323,18 @@ void plan_revisit(PresetPlan& plan, util::Rng& rng, const RevisitChanges& change
       const bool c_light = pass == 2 && changes.light;
       const bool c_pose = pass == 2 && changes.pose;
       const bool c_ball = pass == 2 && changes.ball;
-      if (!c_light) {
-        ro.gain_jitter = 0.06;
-      } else {
+      if (c_light) {
         gain = rng.uniform(0.70, 0.82);
         ro.tint = {rng.uniform(0.86, 0.93), 1.0, rng.uniform(1.05, 1.12)};
         ro.falloff = rng.uniform(0.035, 0.05);
         ro.vignette = 0.35;
         ro.noise_sigma = rng.uniform(4.5, 5.5);
         ro.gain_jitter = 0.08;
+      } else {
+        ro.gain_jitter = 0.06;
       }
-      if (!c_ball) ball.x = rng.uniform(10.5, 12.5), ball.y = 0.95;
-      else ball.x = rng.uniform(17.0, 19.5), ball.y = -0.95;
+      if (c_ball) ball.x = rng.uniform(17.0, 19.5), ball.y = -0.95;
+      else ball.x = rng.uniform(10.5, 12.5), ball.y = 0.95;
       if (c_pose) offset = rng.uniform(0.25, 0.35);
       const double ph0 = rng.uniform(0, 2 * kPi), ph1 = rng.uniform(0, 2 * kPi);
       const double ph2 = rng.uniform(0, 2 * kPi);
@@ -343,15 +343,14 @@ void plan_revisit(PresetPlan& plan, util::Rng& rng, const RevisitChanges& change
           const int i = leg * kRevisitPerLeg + k;
           // With the pose change, pass 2 lies half a step further on (between pass 1's poses).
           const double step = (x1 - x0) / (kRevisitPerLeg - 1);
-          const double along = step * (k + (!c_pose ? 0.0 : 0.5)) + rng.uniform(-0.15, 0.15);
+          const double along = step * (k + (c_pose ? 0.5 : 0.0)) + rng.uniform(-0.15, 0.15);
           const double x = leg == 0 ? x0 + along : x1 - along;
           const double right = leg == 0 ? -1.0 : 1.0;  // the robot's right, as y
           const double y = right * offset + 0.05 * std::sin(2 * kPi * i / 11.0 + ph0);
-          const double jitter = !c_pose ? 1.5 * std::sin(2 * kPi * i / 7.0 + ph1) + 0.3 * rng.normal()
-                                          : 2.0 * std::sin(2 * kPi * i / 7.0 + ph1) +
-                                                rng.uniform(-3.0, 3.0);
-          const double pitch = (!c_pose ? -7.0 : -6.0) + 0.8 * std::sin(2 * kPi * i / 9.0 + ph2) +
-                               (!c_pose ? 0.0 : rng.uniform(-1.0, 1.0));
+          const double jitter = c_pose ? 2.0 * std::sin(2 * kPi * i / 7.0 + ph1) + rng.uniform(-3.0, 3.0)
+                                       : 1.5 * std::sin(2 * kPi * i / 7.0 + ph1) + 0.3 * rng.normal();
+          const double pitch = (c_pose ? -6.0 : -7.0) + 0.8 * std::sin(2 * kPi * i / 9.0 + ph2) +
+                               (c_pose ? rng.uniform(-1.0, 1.0) : 0.0);
           PresetFrame f;
           f.pose = pose_at(x, y, (leg == 0 ? 0.0 : 180.0) + jitter, pitch);
           f.ball = ball;
