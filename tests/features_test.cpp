@@ -48,6 +48,21 @@ cv::Mat pattern_frame(int w, int h) {
   return m;
 }
 
+// Mean histogram intersection of the windows of two frames of one size (1: the same histograms).
+double window_overlap(const cv::Mat& x, const cv::Mat& y, const FeatureParams& q) {
+  const auto a = extract_scalar(x, q), b = extract_scalar(y, q);
+  double overlap = 0;
+  for (size_t r = 0; r < a.set.rows(); ++r) {
+    std::map<int32_t, int> ha;
+    for (auto k = a.set.hist_indptr[r]; k < a.set.hist_indptr[r + 1]; ++k) ha[a.set.hist_indices[k]] = a.set.hist_counts[k];
+    int inter = 0;
+    for (auto k = b.set.hist_indptr[r]; k < b.set.hist_indptr[r + 1]; ++k)
+      inter += std::min<int>(ha[b.set.hist_indices[k]], b.set.hist_counts[k]);
+    overlap += double(inter) / a.set.window_pixels;
+  }
+  return overlap / double(a.set.rows());
+}
+
 std::filesystem::path hallway_dir() {
   return std::filesystem::path(WMSCENE_SOURCE_DIR) / ".." / "shared" / "data" / "rtabmap-hallway";
 }
@@ -236,23 +251,57 @@ TEST(Scalar, GreyWorldCancelsAGainAndACast) {
   ch[1].convertTo(ch[1], CV_8U, 0.70);
   ch[2].convertTo(ch[2], CV_8U, 0.78);
   cv::merge(ch, dim);
-  auto same_windows = [&](const FeatureParams& q) {
-    const auto a = extract_scalar(frame, q), b = extract_scalar(dim, q);
-    double overlap = 0;  // mean histogram intersection over windows
-    for (size_t r = 0; r < a.set.rows(); ++r) {
-      std::map<int32_t, int> ha;
-      for (auto k = a.set.hist_indptr[r]; k < a.set.hist_indptr[r + 1]; ++k) ha[a.set.hist_indices[k]] = a.set.hist_counts[k];
-      int inter = 0;
-      for (auto k = b.set.hist_indptr[r]; k < b.set.hist_indptr[r + 1]; ++k)
-        inter += std::min<int>(ha[b.set.hist_indices[k]], b.set.hist_counts[k]);
-      overlap += double(inter) / a.set.window_pixels;
-    }
-    return overlap / double(a.set.rows());
-  };
   FeatureParams plain;
-  const double raw = same_windows(plain), norm = same_windows(p);
+  const double raw = window_overlap(frame, dim, plain), norm = window_overlap(frame, dim, p);
   EXPECT_GE(norm, 0.9) << "grey-world should undo a per-channel gain";
   EXPECT_GT(norm, raw + 0.2) << "raw " << raw;
+}
+
+// Local normalisation: hand-computed on a 1x3 frame (radius 1: each pixel over itself and its
+// neighbours); a light that falls off across the frame, with a colour cast, gives nearly the
+// histograms of the original, which grey-world (one gain a channel) cannot.
+TEST(Scalar, LocalNormCancelsLightThatFallsOff) {
+  cv::Mat three(1, 3, CV_8UC3);
+  three.at<cv::Vec3b>(0, 0) = {10, 100, 200};
+  three.at<cv::Vec3b>(0, 1) = {30, 100, 255};
+  three.at<cv::Vec3b>(0, 2) = {50, 100, 0};
+  FeatureParams p;
+  p.colour_norm = "local";
+  EXPECT_NO_THROW(p.Check());
+  FeatureParams bad;
+  bad.colour_norm = "retinex";
+  try {
+    bad.Check();
+    ADD_FAILURE() << "an unknown colour_norm passed Check()";
+  } catch (const util::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("none, grey-world or local"), std::string::npos) << e.what();
+  }
+  ASSERT_EQ(local_norm_radius(1, 3), 1);
+  const cv::Mat n = normalise_colour(three, p);
+  EXPECT_EQ(n.at<cv::Vec3b>(0, 0), cv::Vec3b(64, 128, 113));   // means 20, 100, 227.5
+  EXPECT_EQ(n.at<cv::Vec3b>(0, 1), cv::Vec3b(128, 128, 215));  // means 30, 100, 151.67
+  EXPECT_EQ(n.at<cv::Vec3b>(0, 2), cv::Vec3b(160, 128, 0));    // means 40, 100, 127.5
+  EXPECT_EQ(local_norm_radius(480, 720), 120);
+  cv::Mat black(4, 4, CV_8UC3, cv::Scalar(0, 0, 0));
+  EXPECT_EQ(cv::countNonZero(normalise_colour(black, p).reshape(1)), 0);  // mean 0: no division by 0
+
+  const cv::Mat frame = pattern_frame(160, 120);
+  cv::Mat lit(frame.size(), CV_8UC3);
+  const double cast[3] = {0.80, 0.90, 1.0};
+  for (int y = 0; y < frame.rows; ++y)
+    for (int x = 0; x < frame.cols; ++x) {
+      const double gain = 0.35 + 0.6 * x / (frame.cols - 1.0);  // dark on the left, full on the right
+      for (int c = 0; c < 3; ++c)
+        lit.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uint8_t>(frame.at<cv::Vec3b>(y, x)[c] * gain * cast[c]);
+    }
+  FeatureParams plain, grey = p;
+  grey.colour_norm = "grey-world";
+  const double raw = window_overlap(frame, lit, plain), gw = window_overlap(frame, lit, grey),
+               local = window_overlap(frame, lit, p);
+  // Measured 0.68 against grey-world's 0.20 and 0.01 raw (the paper's 100x10x10 bins; the
+  // ramp still changes by a fifth across one box).
+  EXPECT_GE(local, 0.6) << "raw " << raw << " grey-world " << gw;
+  EXPECT_GT(local, gw + 0.3) << "raw " << raw;
 }
 
 TEST(Gabor, ScalarMatchesFilter2DForEverySetIFilter) {
@@ -418,6 +467,9 @@ TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
   FeatureParams grey_world;
   grey_world.colour_norm = "grey-world";
   expect_paths_agree(frame, grey_world, "grey-world");
+  FeatureParams local = grey_world;
+  local.colour_norm = "local";
+  expect_paths_agree(frame, local, "local");
   const int n[] = {18, 21, 24}, m[] = {12, 14, 16};
   for (int i = 0; i < 3; ++i) {
     FeatureParams p;

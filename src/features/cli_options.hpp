@@ -41,7 +41,7 @@ inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
   app.add_flag("--achromatic", p.achromatic,
                "pixels of the lowest saturation bin go to hue bin 0 (their hue is noise); off in the paper");
   app.add_option("--colour-norm", p.colour_norm,
-                 "frame colour normalisation before the features: none (the paper) or grey-world (channel means to 128)");
+                 "frame colour normalisation before the features: none (the paper), grey-world (channel means to 128) or local (each pixel over its neighbourhood mean)");
   add_segment_options(app, p);
   add_gradient_options(app, p);
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 
@@ -32,8 +33,68 @@ cv::Mat to_bgr8(const cv::Mat& frame, const std::string& what) {
   return out;
 }
 
+namespace {
+// Local (spatially varying) normalisation, docs/features.md: each channel value times the
+// gain 128 count / max(box, count), box that channel's sum over the square of radius r around
+// the pixel (clipped at the frame's edges) and count its pixels, rounded half up (std::round
+// for these non-negative values; floor(x + 0.5) vectorises). The box sums are exact integers
+// (column sums over the rows of the square, then their prefix sums along the row); the gains
+// and products are in double.
+cv::Mat normalise_colour_local(const cv::Mat& bgr8) {
+  const int r = local_norm_radius(bgr8.rows, bgr8.cols);
+  const int W = bgr8.cols, H = bgr8.rows, n = 3 * W;
+  std::vector<int32_t> column(n, 0);     // sums over the rows [top, bottom) of the square
+  std::vector<int32_t> prefix(n + 3, 0);  // prefix[3 x + c]: column sums of the pixels before x
+  std::vector<double> gain(n);
+  cv::Mat out(bgr8.size(), CV_8UC3);
+  int top = 0, bottom = 0;
+  for (int y = 0; y < H; ++y) {
+    const int y0 = std::max(0, y - r), y1 = std::min(H, y + r + 1);
+    for (; bottom < y1; ++bottom) {
+      const uint8_t* s = bgr8.ptr<uint8_t>(bottom);
+      for (int i = 0; i < n; ++i) column[i] += s[i];
+    }
+    for (; top < y0; ++top) {
+      const uint8_t* s = bgr8.ptr<uint8_t>(top);
+      for (int i = 0; i < n; ++i) column[i] -= s[i];
+    }
+    int32_t sb = 0, sg = 0, sr = 0;  // the running sums in registers (a loop over prefix itself stalls)
+    for (int x = 0; x < W; ++x) {
+      prefix[3 * x + 3] = sb += column[3 * x];
+      prefix[3 * x + 4] = sg += column[3 * x + 1];
+      prefix[3 * x + 5] = sr += column[3 * x + 2];
+    }
+    const double rows = y1 - y0;
+    auto edge = [&](int x) {  // a pixel whose square is clipped on the left or the right
+      const int x0 = std::max(0, x - r), x1 = std::min(W, x + r + 1);
+      const double count = rows * (x1 - x0);
+      for (int c = 0; c < 3; ++c)
+        gain[3 * x + c] = 128.0 * count / std::max(double(prefix[3 * x1 + c] - prefix[3 * x0 + c]), count);
+    };
+    const int inner0 = std::min(W, r), inner1 = std::max(inner0, W - r - 1);  // x - r >= 0, x + r + 1 <= W
+    for (int x = 0; x < inner0; ++x) edge(x);
+    const double count = rows * (2 * r + 1);
+    const int32_t* hi = prefix.data() + 3 * (r + 1) + 3 * inner0;  // hi[j] - lo[j]: the box of 3 inner0 + j
+    const int32_t* lo = prefix.data() + 3 * (inner0 - r);
+    double* g = gain.data() + 3 * inner0;
+    const double scaled = 128.0 * count;
+    for (int j = 0; j < 3 * (inner1 - inner0); ++j) g[j] = scaled / std::max(double(hi[j] - lo[j]), count);
+    for (int x = inner1; x < W; ++x) edge(x);
+    const uint8_t* s = bgr8.ptr<uint8_t>(y);
+    uint8_t* d = out.ptr<uint8_t>(y);
+    for (int i = 0; i < n; ++i) d[i] = static_cast<uint8_t>(std::min(255.0, std::floor(s[i] * gain[i] + 0.5)));
+  }
+  return out;
+}
+}  // namespace
+
+int local_norm_radius(int rows, int cols) {
+  return std::max(1, static_cast<int>(std::lround(kLocalNormRadius * std::min(rows, cols))));
+}
+
 cv::Mat normalise_colour(const cv::Mat& bgr8, const FeatureParams& p) {
   if (p.colour_norm == "none") return bgr8;
+  if (p.colour_norm == "local") return normalise_colour_local(bgr8);
   const cv::Scalar mean = cv::mean(bgr8);
   uint8_t lut[3][256];
   for (int c = 0; c < 3; ++c) {

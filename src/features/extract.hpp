@@ -20,7 +20,14 @@ cv::Mat to_bgr8(const cv::Mat& frame, const std::string& what);
 // The frame the features describe: bgr8 itself for colour_norm none; for grey-world each
 // channel c mapped through v -> round(v * 128 / max(mean_c, 1)) saturated to 255 (the frame
 // means in double). Both paths describe this frame.
+// For local: each channel value v -> round(128 v / max(m, 1)) saturated to 255, m the mean of
+// that channel over the square of radius local_norm_radius around the pixel, clipped at the
+// edges (Retinex-style: light that falls off across the frame, vignetting, a global gain and
+// a colour cast cancel; docs/features.md).
 cv::Mat normalise_colour(const cv::Mat& bgr8, const FeatureParams& params);
+// The local normalisation's radius: kLocalNormRadius of the frame's shorter side, at least 1.
+constexpr double kLocalNormRadius = 0.25;
+int local_norm_radius(int rows, int cols);
 
 // Scalar reference path: plain single-threaded C++ of the definition, double precision.
 FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params);

@@ -70,8 +70,8 @@ void FeatureParams::Check() const {
           "must be 0 (colour only), 1, 2 or 3, got " + std::to_string(gabor_set));
   require(radius_rule == "ceil3sigma", "radius_rule", "only 'ceil3sigma' is supported, got '" + radius_rule + "'");
   require(border == "reflect101", "border", "only 'reflect101' is supported, got '" + border + "'");
-  require(colour_norm == "none" || colour_norm == "grey-world", "colour_norm",
-          "must be none or grey-world, got '" + colour_norm + "'");
+  require(colour_norm == "none" || colour_norm == "grey-world" || colour_norm == "local", "colour_norm",
+          "must be none, grey-world or local, got '" + colour_norm + "'");
   require(segments == "none" || segments == "graph", "segments", "must be none or graph, got '" + segments + "'");
   if (segments != "none") segment.Check();
   require(texture_norm == "sum", "texture_norm", "only 'sum' is supported, got '" + texture_norm + "'");

@@ -67,9 +67,10 @@ struct FeatureParams {
   // 1 / s_bins) go to hue bin 0, since their hue is mostly noise (white, grey and black
   // surfaces otherwise spread over every hue bin; docs/results/percepts.md).
   bool achromatic = false;
-  // Colour normalisation of the frame before any feature (normalise_colour): none (the paper)
-  // or grey-world (each channel scaled so its frame mean is 128: a global gain and a colour
-  // cast of the light cancel; docs/features.md).
+  // Colour normalisation of the frame before any feature (normalise_colour): none (the paper),
+  // grey-world (each channel scaled so its frame mean is 128: a global gain and a colour cast of
+  // the light cancel) or local (each channel over its mean around the pixel: light that falls
+  // off across the frame and vignetting cancel too; docs/features.md).
   std::string colour_norm = "none";
   // Window features over which pixels: none (every pixel of the window, the paper) or graph
   // (only the pixels of the window in the same graph segment as its centre pixel, the
