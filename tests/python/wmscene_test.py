@@ -152,6 +152,22 @@ class ModuleTest(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "gradient_bins"):
             wmscene.extract_features(frame, gradient="hog", gradient_bins=1)
 
+    def test_local_colour_norm_gives_a_dimmed_surface_the_histogram_of_the_lit_one(self):
+        # One flat surface, lit on the right and at half the light on the left (docs/features.md,
+        # "local"): the radius is round(0.25 * 15) = 4, so the boxes of the first window (x 0-14)
+        # and of the last (x 40-54) each lie within one half, where every pixel is its own mean.
+        frame = np.zeros((15, 60, 3), dtype=np.uint8)
+        frame[:, :30] = (20, 40, 80)
+        frame[:, 30:] = (40, 80, 160)
+        def first_and_last(**kw):
+            (indptr, indices, values), _ = wmscene.extract_features(frame, device="scalar", **kw)
+            return [indices[indptr[w]:indptr[w + 1]].tolist() for w in (0, len(indptr) - 2)]
+        plain, local = first_and_last(), first_and_last(colour_norm="local")
+        self.assertNotEqual(plain[0], plain[1])
+        self.assertEqual(local[0], local[1])
+        with self.assertRaisesRegex(ValueError, "colour_norm"):
+            wmscene.extract_features(frame, colour_norm="retinex")
+
     # ---- the runtime -----------------------------------------------------------------------
 
     def runtime_rows(self, *extra):
