@@ -304,6 +304,34 @@ TEST(Scalar, LocalNormCancelsLightThatFallsOff) {
   EXPECT_GT(local, gw + 0.3) << "raw " << raw;
 }
 
+// The running-sum path against the definition pixel by pixel: every box summed afresh (clipped
+// at the edges), v -> round(128 v / max(mean, 1)) saturated; frames wider and narrower than the
+// square, and one a single pixel high.
+TEST(Scalar, LocalNormEqualsTheDefinitionOnRandomFrames) {
+  FeatureParams p;
+  p.colour_norm = "local";
+  const int sizes[][2] = {{53, 37}, {17, 60}, {40, 1}, {2, 2}};
+  for (const auto& wh : sizes) {
+    const int w = wh[0], h = wh[1];
+    cv::Mat frame = random_frame(w, h, 11 + w);
+    frame(cv::Rect(0, 0, std::max(1, w / 3), h)).setTo(cv::Scalar(0, 0, 0));  // means below 1
+    const cv::Mat got = normalise_colour(frame, p);
+    const int r = local_norm_radius(h, w);
+    int wrong = 0;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        for (int c = 0; c < 3; ++c) {
+          double sum = 0, count = 0;
+          for (int yy = std::max(0, y - r); yy <= std::min(h - 1, y + r); ++yy)
+            for (int xx = std::max(0, x - r); xx <= std::min(w - 1, x + r); ++xx, ++count)
+              sum += frame.at<cv::Vec3b>(yy, xx)[c];
+          const double v = frame.at<cv::Vec3b>(y, x)[c] * 128.0 / std::max(sum / count, 1.0);
+          wrong += got.at<cv::Vec3b>(y, x)[c] != static_cast<uint8_t>(std::min(255.0, std::round(v)));
+        }
+    EXPECT_EQ(wrong, 0) << w << "x" << h << " radius " << r;
+  }
+}
+
 TEST(Gabor, ScalarMatchesFilter2DForEverySetIFilter) {
   const cv::Mat bgr = pattern_frame(64, 48);
   FeatureParams p;
