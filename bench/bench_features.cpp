@@ -91,8 +91,7 @@ int main(int argc, char** argv) {
     features::FeatureParams params;
     features::add_segment_options(app, params);  // segment-aware windows: the segmentation counts in the upload stage
     features::add_gradient_options(app, params);  // the gradient block: on the host, in the total
-    app.add_option("--colour-norm", params.colour_norm,
-                   "frame colour normalisation: none, grey-world or local (on the host: counts in the upload stage)");
+    features::add_colour_norm_option(app, params);  // on the host: counts in the upload stage
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-features", rc)) return rc;
     int w = 0, h = 0;
     if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 15 || h < 15 || w > 8192 || h > 8192)

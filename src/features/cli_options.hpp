@@ -34,14 +34,18 @@ inline void add_gradient_options(CLI::App& app, FeatureParams& p) {
   app.add_option("--gradient-floor", p.gradient.floor, "gradient: mean magnitude below which a patch counts as flat");
 }
 
+inline void add_colour_norm_option(CLI::App& app, FeatureParams& p) {
+  app.add_option("--colour-norm", p.colour_norm,
+                 "frame colour normalisation before the features: none (the paper), grey-world (channel means to 128) or local (each pixel over its neighbourhood mean)");
+}
+
 inline void add_histogram_options(CLI::App& app, FeatureParams& p) {
   app.add_option_function<std::string>(
       "--bins", [&p](const std::string& v) { parse_bins(v, p); },
       "colour histogram bins HxSxV (paper: 100x10x10; docs/results/percepts.md measures 10x5x5)");
   app.add_flag("--achromatic", p.achromatic,
                "pixels of the lowest saturation bin go to hue bin 0 (their hue is noise); off in the paper");
-  app.add_option("--colour-norm", p.colour_norm,
-                 "frame colour normalisation before the features: none (the paper), grey-world (channel means to 128) or local (each pixel over its neighbourhood mean)");
+  add_colour_norm_option(app, p);
   add_segment_options(app, p);
   add_gradient_options(app, p);
 }

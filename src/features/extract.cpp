@@ -65,11 +65,12 @@ cv::Mat normalise_colour_local(const cv::Mat& bgr8) {
       prefix[3 * x + 5] = sr += column[3 * x + 2];
     }
     const double rows = y1 - y0;
+    auto gain_of = [](double box, double count) { return 128.0 * count / std::max(box, count); };
     auto edge = [&](int x) {  // a pixel whose square is clipped on the left or the right
       const int x0 = std::max(0, x - r), x1 = std::min(W, x + r + 1);
       const double count = rows * (x1 - x0);
       for (int c = 0; c < 3; ++c)
-        gain[3 * x + c] = 128.0 * count / std::max(double(prefix[3 * x1 + c] - prefix[3 * x0 + c]), count);
+        gain[3 * x + c] = gain_of(prefix[3 * x1 + c] - prefix[3 * x0 + c], count);
     };
     const int inner0 = std::min(W, r), inner1 = std::max(inner0, W - r - 1);  // x - r >= 0, x + r + 1 <= W
     for (int x = 0; x < inner0; ++x) edge(x);
@@ -77,8 +78,7 @@ cv::Mat normalise_colour_local(const cv::Mat& bgr8) {
     const int32_t* hi = prefix.data() + 3 * (r + 1) + 3 * inner0;  // hi[j] - lo[j]: the box of 3 inner0 + j
     const int32_t* lo = prefix.data() + 3 * (inner0 - r);
     double* g = gain.data() + 3 * inner0;
-    const double scaled = 128.0 * count;
-    for (int j = 0; j < 3 * (inner1 - inner0); ++j) g[j] = scaled / std::max(double(hi[j] - lo[j]), count);
+    for (int j = 0; j < 3 * (inner1 - inner0); ++j) g[j] = gain_of(hi[j] - lo[j], count);
     for (int x = inner1; x < W; ++x) edge(x);
     const uint8_t* s = bgr8.ptr<uint8_t>(y);
     uint8_t* d = out.ptr<uint8_t>(y);

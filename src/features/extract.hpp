@@ -17,13 +17,12 @@ namespace wmscene::features {
 // 1/257, alpha dropped). what names the frame in errors (InputError for empty or odd types).
 cv::Mat to_bgr8(const cv::Mat& frame, const std::string& what);
 
-// The frame the features describe: bgr8 itself for colour_norm none; for grey-world each
-// channel c mapped through v -> round(v * 128 / max(mean_c, 1)) saturated to 255 (the frame
-// means in double). Both paths describe this frame.
-// For local: each channel value v -> round(128 v / max(m, 1)) saturated to 255, m the mean of
-// that channel over the square of radius local_norm_radius around the pixel, clipped at the
-// edges (Retinex-style: light that falls off across the frame, vignetting, a global gain and
-// a colour cast cancel; docs/features.md).
+// The frame the features describe (both paths describe this frame): bgr8 itself for
+// colour_norm none; otherwise each channel value v -> round(128 v / max(m, 1)) saturated to
+// 255, where m is, for grey-world, the frame's mean of that channel (in double), and for local
+// its mean over the square of radius local_norm_radius around the pixel, clipped at the edges
+// (Retinex-style: light that falls off across the frame and vignetting cancel too;
+// docs/features.md).
 cv::Mat normalise_colour(const cv::Mat& bgr8, const FeatureParams& params);
 // The local normalisation's radius: kLocalNormRadius of the frame's shorter side, at least 1.
 constexpr double kLocalNormRadius = 0.25;
