@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <filesystem>
@@ -523,47 +524,65 @@ TEST_F(IsolateTest, TwoThreadsLoadingAtOnceBothSucceed) {
   // Two threads call the loader at the same time, 8 times each; every child sleeps 30 ms, says
   // something on stderr and returns its own payload. Every call succeeds with its own bytes and
   // its own stderr, and the children never overlap in time (one call at a time).
+  //
+  // Outside its calls a worker neither allocates nor starts or ends (the results are kept
+  // mapped and read after both threads joined; both threads start and end together): a child
+  // forked while the other thread is inside the allocator inherits the allocator's lock. glibc's
+  // malloc resets its locks in the child, GCC 12's sanitizer allocator does not (LLVM added its
+  // fork handlers in release 18), and the child then hung until the 30 s timeout in a CI run
+  // under ASan. docs/reliability.md, "Fork caveats".
   struct Call {
-    std::string result, err, error;
+    util::IsolatedResult result;
+    std::string err, error;
   };
   std::vector<Call> calls(16);
+  std::vector<std::string> tags;
+  for (int t = 0; t < 2; ++t)
+    for (int i = 0; i < 8; ++i) tags.push_back(std::to_string(t) + ":" + std::to_string(i));
   const auto now_ns = [] {
     return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
   };
+  std::atomic<int> started{0}, finished{0};
+  const auto meet = [](std::atomic<int>& n) {
+    n.fetch_add(1);
+    while (n.load() < 2) std::this_thread::yield();
+  };
   const auto worker = [&](int t) {
+    meet(started);
     for (int i = 0; i < 8; ++i) {
       Call& c = calls[static_cast<size_t>(t * 8 + i)];
+      const std::string& tag = tags[static_cast<size_t>(t * 8 + i)];
       util::IsolateOptions o;
       o.child_stderr = &c.err;
       try {
-        const std::string tag = std::to_string(t) + ":" + std::to_string(i);
-        c.result = util::run_isolated("load " + tag, [&] {
+        c.result = util::run_isolated(tag, [&] {
           const long long start = now_ns();
           std::fprintf(stderr, "child %s\n", tag.c_str());
           std::this_thread::sleep_for(std::chrono::milliseconds(30));
           return tag + " " + std::to_string(start) + " " + std::to_string(now_ns()) + " " + std::string(100000, 'p');
-        }, o).str();
+        }, o);
       } catch (const std::exception& e) {
         c.error = e.what();
       }
     }
+    meet(finished);
   };
   std::thread a(worker, 0), b(worker, 1);
   a.join();
   b.join();
   std::vector<std::pair<long long, long long>> spans;
-  for (int t = 0; t < 2; ++t)
-    for (int i = 0; i < 8; ++i) {
-      const Call& c = calls[static_cast<size_t>(t * 8 + i)];
-      const std::string tag = std::to_string(t) + ":" + std::to_string(i);
-      EXPECT_EQ(c.error, "") << tag;
-      EXPECT_EQ(c.err, "child " + tag + "\n") << tag;
-      ASSERT_EQ(c.result.rfind(tag + " ", 0), 0u) << tag;
-      std::istringstream in(c.result.substr(tag.size()));
-      long long start = 0, end = 0;
-      in >> start >> end;
-      spans.emplace_back(start, end);
-    }
+  for (size_t k = 0; k < calls.size(); ++k) {
+    const Call& c = calls[k];
+    const std::string& tag = tags[k];
+    EXPECT_EQ(c.error, "") << tag;
+    EXPECT_EQ(c.err, "child " + tag + "\n") << tag;
+    const std::string result = c.result.str();
+    ASSERT_EQ(result.rfind(tag + " ", 0), 0u) << tag;
+    std::istringstream in(result.substr(tag.size()));
+    long long start = 0, end = 0;
+    in >> start >> end;
+    spans.emplace_back(start, end);
+  }
   std::sort(spans.begin(), spans.end());
   for (size_t i = 1; i < spans.size(); ++i) EXPECT_LE(spans[i - 1].second, spans[i].first) << "two children ran at once";
 }
