@@ -160,6 +160,15 @@ model::Model build(const std::string& images, const std::string& out, const feat
   return pipeline::build_model(bo, rep);
 }
 
+// The paper's chunk sets: every blob a chunk (pipeline's default offers the 3 of largest area x
+// idf, docs/percepts.md), so the experiments here stay the paper's protocol.
+pipeline::PerceiveOptions paper_perceive(const std::string& device) {
+  pipeline::PerceiveOptions po;
+  po.device = device;
+  po.max_chunks = 0;
+  return po;
+}
+
 double stage_seconds(const pipeline::BuildReport& r, const std::string& name) {
   for (const auto& s : r.stages)
     if (s.name == name) return s.seconds;
@@ -250,9 +259,7 @@ int run_exp1(const Exp1Args& a) {
       util::log().info("exp1: building {}", params.describe());
       pipeline::BuildReport rep;
       const model::Model m = build(a.train, out, params, a.device, &rep);
-      pipeline::PerceiveOptions po;
-      po.device = a.device;
-      pipeline::Perceiver perceiver(m, po);
+      pipeline::Perceiver perceiver(m, paper_perceive(a.device));
       device_name = perceiver.extractor().device_name();
       // counts[class][label]
       std::vector<std::map<int, int64_t>> counts(sim::kNumClasses);
@@ -1049,8 +1056,7 @@ int run_voting(const VotingArgs& a) {
   const double build_s = build_sw.seconds();
   const PerceptNames names = name_percepts(m);
   const auto vocab = m.percept_names();
-  pipeline::PerceiveOptions po;
-  po.device = a.device;
+  const pipeline::PerceiveOptions po = paper_perceive(a.device);
   pipeline::Perceiver perceiver(m, po);
   std::vector<VotingSet> exps = {{"Experiment 2", perceive_dir(perceiver, a.exp2)},
                                 {"Experiment 3", perceive_dir(perceiver, a.exp3)},
@@ -1109,8 +1115,7 @@ int run_real(const RealArgs& a) {
   const model::Model m = pipeline::build_model(bo, &rep);
   const double build_s = sw.seconds();
   const auto vocab = m.percept_names();
-  pipeline::PerceiveOptions po;
-  po.device = a.device;
+  const pipeline::PerceiveOptions po = paper_perceive(a.device);
   pipeline::Perceiver perceiver(m, po);
   std::vector<std::vector<std::string>> chunks;
   std::vector<double> nchunks;

@@ -144,10 +144,14 @@ TEST_F(EndToEnd, PooledSegmentsAreClusteredAsOneVectorEach) {
 }
 
 // The runtime makes its chunks as the model's classifiers were trained (model::ChunkSettings),
-// unless told otherwise: one chunk per percept here, every blob with chunks_from_model off.
+// unless told otherwise: one chunk per percept present here, every blob with chunks_from_model
+// off and the paper's chunk sets asked for; a model without classifiers takes the runtime's own
+// (the defaults build-model trains with: the 3 blobs of largest area x idf).
 TEST_F(EndToEnd, RuntimeMakesChunksAsTheModelWasTrained) {
   model::Model m = *model_;
+  ASSERT_TRUE(m.voter);
   m.chunks.merge_percepts = true;
+  m.chunks.max_chunks = 0;
   const cv::Mat img = io::load_image(m.provenance.files[0]);
   pipeline::Runtime rt(m, pipeline::RuntimeOptions{});
   const pipeline::FrameResult r = rt.process(img, "train0");
@@ -155,8 +159,26 @@ TEST_F(EndToEnd, RuntimeMakesChunksAsTheModelWasTrained) {
   for (const auto& c : r.perception.chunks) EXPECT_TRUE(seen.insert(c.percept).second) << "percept " << c.percept << " twice";
   pipeline::RuntimeOptions own;
   own.chunks_from_model = false;
+  own.perceive.max_chunks = 0;
   pipeline::Runtime blobs(m, own);
-  EXPECT_GT(blobs.process(img, "train0").perception.chunks.size(), r.perception.chunks.size());
+  const size_t every_blob = blobs.process(img, "train0").perception.chunks.size();
+  EXPECT_GT(every_blob, r.perception.chunks.size());
+  ASSERT_GT(every_blob, 3u);
+  // Without classifiers the model's (absent) chunk settings are not used: the defaults are.
+  m.voter.reset();
+  m.perceptron.reset();
+  m.svm.reset();
+  pipeline::Runtime untrained(m, pipeline::RuntimeOptions{});
+  const pipeline::FrameResult u = untrained.process(img, "train0");
+  pipeline::RuntimeOptions defaults;
+  defaults.chunks_from_model = false;
+  const pipeline::FrameResult d = pipeline::Runtime(m, defaults).process(img, "train0");
+  ASSERT_EQ(u.perception.chunks.size(), 3u);
+  ASSERT_EQ(d.perception.chunks.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(u.perception.chunks[i].percept, d.perception.chunks[i].percept);
+    EXPECT_EQ(u.perception.chunks[i].area, d.perception.chunks[i].area);
+  }
 }
 
 TEST_F(EndToEnd, OnlineLearningChangesTheMemoryAndSavesWhole) {

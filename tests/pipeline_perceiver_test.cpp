@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <set>
 
 #include <opencv2/core.hpp>
@@ -57,9 +58,13 @@ model::Model model_of(const features::FrameFeatures& f) {
   return m;
 }
 
+// The paper's chunks (every blob), which the cases below count; the defaults (the 3 blobs of
+// largest area x idf) are PerceiverDefaults.TheThreeBlobsOfLargestAreaTimesIdf's.
 pipeline::PerceiveOptions scalar() {
   pipeline::PerceiveOptions o;
   o.device = "scalar";
+  o.blobs.merge_percepts = false;
+  o.max_chunks = 0;
   return o;
 }
 
@@ -116,5 +121,42 @@ TEST(PerceiverDocumentFrequency, UbiquitousPerceptsLabelButGiveNoChunk) {
   for (size_t r = 0; r < m.labels.size(); ++r) {
     EXPECT_EQ(p.labels.labels[r], m.labels[r]);
     EXPECT_EQ(p.blob_ids[r] >= 0, m.labels[r] == 1) << "row " << r;
+  }
+}
+
+// The default chunks (docs/percepts.md "Document frequency"): the paper's blobs, only the
+// kDefaultMaxChunks of largest area x idf offered, against the brute force over every blob
+// (ties keep the earlier blob; the kept blobs stay in their order).
+TEST(PerceiverDefaults, TheThreeBlobsOfLargestAreaTimesIdf) {
+  const features::FrameFeatures train = features::extract_scalar(random_image(3), params());
+  const model::Model m = model_of(train);
+  pipeline::PerceiveOptions defaults;
+  EXPECT_FALSE(defaults.blobs.merge_percepts);
+  EXPECT_EQ(defaults.max_chunks, pipeline::kDefaultMaxChunks);
+  EXPECT_EQ(pipeline::kDefaultMaxChunks, 3);
+  defaults.device = "scalar";
+  const pipeline::Perception p = pipeline::Perceiver(m, defaults).perceive_features(train, "train");
+  const pipeline::Perception every = pipeline::Perceiver(m, scalar()).perceive_features(train, "train");
+  ASSERT_GT(every.chunks.size(), 3u);
+  const std::vector<double> idf = m.idf_weights();
+  std::vector<std::pair<double, size_t>> ranked;  // (-score, blob): ascending = best first, earlier blob on ties
+  for (size_t b = 0; b < every.chunks.size(); ++b)
+    ranked.emplace_back(-double(every.chunks[b].area) * idf[static_cast<size_t>(every.chunks[b].percept) - 1], b);
+  std::sort(ranked.begin(), ranked.end());
+  std::vector<size_t> kept{ranked[0].second, ranked[1].second, ranked[2].second};
+  std::sort(kept.begin(), kept.end());
+  ASSERT_EQ(p.chunks.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) {
+    const scene::Chunk& want = every.chunks[kept[i]];
+    EXPECT_EQ(p.chunks[i].percept, want.percept) << "chunk " << i;
+    EXPECT_EQ(p.chunks[i].area, want.area) << "chunk " << i;
+    EXPECT_EQ(p.chunks[i].blob, static_cast<int>(i));
+  }
+  EXPECT_EQ(p.chunks[0].percept, 1) << "the percept of nonzero idf comes first";
+  for (size_t r = 0; r < p.blob_ids.size(); ++r) {
+    const int32_t b = every.blob_ids[r];
+    const auto at = std::find(kept.begin(), kept.end(), static_cast<size_t>(b));
+    if (b >= 0 && at != kept.end()) EXPECT_EQ(p.blob_ids[r], at - kept.begin()) << "row " << r;
+    else EXPECT_EQ(p.blob_ids[r], -1) << "row " << r << " of a blob not kept";
   }
 }

@@ -200,8 +200,11 @@ class Reliability : public ::testing::Test {
 
   static std::vector<Writer> writers(const std::string& folder) {
     const std::string rt = bin_dir() + "/runtime", bm = bin_dir() + "/build-model";
+    // Every blob a chunk (the paper's chunks): the 6 frames' JSON Lines then hold 6-9 KiB, more
+    // than the 4 KiB a full disk leaves (two chunks a frame, the default, write about 4 KiB).
     const std::vector<std::string> run_frames = {rt, "--model", path("model.h5"), "--device", "scalar", "--log-level", "quiet",
-                                                 "--input", dir_ + "/h/train", "--max-frames", "6"};
+                                                 "--input", dir_ + "/h/train", "--max-frames", "6",
+                                                 "--chunks", "blobs", "--max-chunks", "0"};
     auto with = [](std::vector<std::string> v, std::initializer_list<std::string> more) {
       v.insert(v.end(), more);
       return v;

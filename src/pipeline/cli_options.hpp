@@ -72,7 +72,7 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--leaf-size", o.tree.leaf_size, "search tree: largest leaf");
   app.add_option("--min-blob-size", o.perceive.blobs.min_blob_size, "classifier chunks: smallest blob in windows");
   app.add_option("--max-chunks", o.perceive.max_chunks,
-                 "classifier chunks: offer only the K of largest area x idf (0: every chunk)");
+                 "classifier chunks: offer only the K of largest area x idf (default 3; 0: every chunk, the paper)");
   add_chunk_options(app, o.perceive.blobs);
   add_feature_options(app, o.params);
 }

@@ -14,12 +14,18 @@
 
 namespace wmscene::pipeline {
 
+// The classifiers' chunks by default (build-model, evaluate, the runtime of a model without
+// classifiers): the paper's blobs, only the kDefaultMaxChunks of largest area x idf offered
+// (--max-chunks). Measured better for the WM on held-out real frames and on the simulator's
+// second passes (docs/results/percepts.md, tenth round). The paper's chunk sets: --max-chunks 0.
+constexpr int kDefaultMaxChunks = 3;
+
 struct PerceiveOptions {
   std::string device = "auto";  // --device auto|opencl|opencl:N|scalar
-  scene::BlobOptions blobs;     // connectivity, minimum blob size
+  scene::BlobOptions blobs;     // connectivity, minimum blob size, blobs or percepts
   // > 0: only the max_chunks chunks of largest area x idf (the model's idf of their percept)
   // are offered: the frame's most distinctive percepts, a chunk set of the paper's size.
-  int max_chunks = 0;
+  int max_chunks = kDefaultMaxChunks;
   int threads = 2;              // threads for the window searches
   void Check() const;
 };

@@ -19,7 +19,9 @@ void RuntimeOptions::Check() const {
 
 Runtime::Runtime(model::Model model, const RuntimeOptions& options) : model_(std::move(model)), options_(options) {
   options_.Check();
-  if (options_.chunks_from_model) {
+  // A model without classifiers records no chunk settings (its ChunkSettings are the paper's
+  // blobs of an older file): perceive's own then, the defaults build-model would train with.
+  if (options_.chunks_from_model && (model_.voter || model_.perceptron || model_.svm)) {
     const model::ChunkSettings& c = model_.chunks;
     options_.perceive.blobs.connectivity = c.connectivity;
     options_.perceive.blobs.min_blob_size = c.min_blob_size;

@@ -23,8 +23,8 @@ struct RuntimeOptions {
   double alpha = 0.1;       // learning rate of a fresh WM
   uint64_t seed = 1;
   // true: perceive's chunk settings (connectivity, min_blob_size, merge_percepts, max_chunks)
-  // are taken from the model (model::ChunkSettings: how its classifiers were trained); false:
-  // perceive's own.
+  // are taken from the model (model::ChunkSettings: how its classifiers were trained; a model
+  // without classifiers has none, and perceive's own are used); false: perceive's own.
   bool chunks_from_model = true;
   void Check() const;
 };
