@@ -140,7 +140,7 @@ void write_model_body(hid_t root, const Model& m) {
   h5::write_strings(prov.id(), "hashes", m.provenance.hashes);
   h5::write_attr(prov.id(), "options", m.provenance.options.empty() ? std::string("{}") : m.provenance.options);
 
-  if (m.voter || m.perceptron || m.svm) {
+  if (m.has_classifiers()) {
     h5::Handle cg = h5::create_group(root, "classifiers");
     h5::write_attr(cg.id(), "target_column", m.target_column);
     h5::write_attr(cg.id(), "baseline_input", m.baseline_input);

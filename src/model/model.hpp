@@ -83,6 +83,8 @@ struct Model {
   ChunkSettings chunks;             // how the classifiers' chunks were made
   Provenance provenance;
 
+  // Whether any classifier was trained (the /classifiers group and its chunk settings exist).
+  bool has_classifiers() const { return voter || perceptron || svm; }
   // "unassigned" for 0, else the percept's name; InputError for an unknown label.
   const std::string& percept_name(int label) const;
   std::vector<std::string> percept_names() const;

@@ -21,7 +21,7 @@ Runtime::Runtime(model::Model model, const RuntimeOptions& options) : model_(std
   options_.Check();
   // A model without classifiers records no chunk settings (its ChunkSettings are the paper's
   // blobs of an older file): perceive's own then, the defaults build-model would train with.
-  if (options_.chunks_from_model && (model_.voter || model_.perceptron || model_.svm)) {
+  if (options_.chunks_from_model && model_.has_classifiers()) {
     const model::ChunkSettings& c = model_.chunks;
     options_.perceive.blobs.connectivity = c.connectivity;
     options_.perceive.blobs.min_blob_size = c.min_blob_size;
