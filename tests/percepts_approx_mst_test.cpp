@@ -199,7 +199,7 @@ TEST(AdjustedRandIndex, KnownValues) {
   EXPECT_THROW(percepts::adjusted_rand_index({1, 2}, {1}), util::InputError);
 }
 
-TEST(ApproxMst, AStopRequestEndsTheTreeAndTheJoinWithInterrupted) {
+TEST(ApproxMst, AStopRequestEndsTheTreeTheCutAndTheJoinWithInterrupted) {
   percepts::SyntheticOptions so;
   so.rows = 2400;
   so.clusters = 4;
@@ -209,7 +209,8 @@ TEST(ApproxMst, AStopRequestEndsTheTreeAndTheJoinWithInterrupted) {
   percepts::ClusterOptions co;
   co.min_cluster_size = 0.02;
   co.join = "none";
-  percepts::Clustering cores = percepts::cut_tree(s.rows(), percepts::minimum_spanning_tree(s).edges, co);
+  const percepts::Mst exact = percepts::minimum_spanning_tree(s);
+  percepts::Clustering cores = percepts::cut_tree(s.rows(), exact.edges, co);
   co.join = "nearest-core";
   ASSERT_GT(std::count(cores.labels.begin(), cores.labels.end(), 0), 100) << "rows outside the cores to join";
   util::install_stop_handlers();
@@ -224,6 +225,12 @@ TEST(ApproxMst, AStopRequestEndsTheTreeAndTheJoinWithInterrupted) {
     }
   };
   interrupted([&] { percepts::approximate_spanning_tree(s); }, "approximate MST");
+  for (const char* rule : {"condensed", "longest-edges"}) {
+    percepts::ClusterOptions cut = co;
+    cut.rule = rule;
+    cut.clusters = 4;
+    interrupted([&] { percepts::cut_tree(s.rows(), exact.edges, cut); }, rule);
+  }
   for (const char* search : {"exact", "tree"}) {
     co.join_search = search;
     percepts::Clustering cl = cores;
@@ -233,6 +240,7 @@ TEST(ApproxMst, AStopRequestEndsTheTreeAndTheJoinWithInterrupted) {
   std::signal(SIGTERM, SIG_DFL);
   util::clear_stop();
   EXPECT_NO_THROW(percepts::approximate_spanning_tree(s)) << "a cleared stop lets it run";
+  EXPECT_EQ(percepts::cut_tree(s.rows(), exact.edges, co).labels, cores.labels) << "a cleared stop lets the cut run";
 }
 
 // The exact Prim and its core distances stop on a stop request too: every thread leaves at the

@@ -80,9 +80,20 @@ void assign_labels(std::vector<std::vector<uint32_t>> groups, std::vector<double
 
 }  // namespace
 
+namespace {
+// Between the stages of the cut and the join (each is seconds at 1M rows, not minutes).
+void throw_if_stopped(const char* stage) {
+  if (util::stop_requested())
+    throw util::Interrupted(std::string("percepts: ") + stage + " stopped by a signal; no percepts were made",
+                            util::stop_signal());
+}
+}  // namespace
+
 Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOptions& options) {
   options.Check();
+  throw_if_stopped("the cut");
   const std::vector<MstEdge> e = sorted_edges(n, edges);
+  throw_if_stopped("the cut");
   Clustering out;
   out.labels.assign(n, 0);
   if (options.rule == "longest-edges") {
@@ -131,6 +142,7 @@ Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOp
       node_of[a] = x;
     }
   }
+  throw_if_stopped("the cut");
   const size_t m = std::max<size_t>(2, static_cast<size_t>(std::ceil(options.min_cluster_size * n)));
   out.min_size = m;
 
@@ -175,6 +187,7 @@ Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOp
       clusters[c].stability += double(size[x]) * gain;
     }
   }
+  throw_if_stopped("the cut");
   // Which clusters become percepts: the leaves, or the excess-of-mass choice (bottom-up, a
   // cluster is kept instead of its descendants when its stability is at least theirs; the root
   // and clusters above max_cluster_size are never kept).
@@ -312,10 +325,6 @@ std::vector<NearCore> nearest_core_exact(const features::FeatureSet& set, const 
   return out;
 }
 
-void throw_if_stopped() {
-  if (util::stop_requested())
-    throw util::Interrupted("percepts: the join stopped by a signal; no percepts were made", util::stop_signal());
-}
 
 // The same through a search tree over the core rows (index/search_tree.hpp): join_checks
 // leaves a query, every reached leaf searched, so the distance is exact to the nearest core row
@@ -364,7 +373,7 @@ void join_cores(const features::FeatureSet& set, Clustering& cl, const ClusterOp
                     (options.join_search == "auto" && double(outside.size()) * double(core_rows.size()) > kJoinExactPairs);
   const auto near = tree ? nearest_core_by_tree(set, cl.labels, core_rows, outside, options)
                          : nearest_core_exact(set, cl.labels, core_rows, outside, max_limit, options.threads);
-  throw_if_stopped();
+  throw_if_stopped("the join");
   std::vector<int> joined(outside.size(), 0);
   for (size_t i = 0; i < outside.size(); ++i)
     if (near[i].label > 0 && near[i].distance <= limit[near[i].label - 1]) joined[i] = near[i].label;

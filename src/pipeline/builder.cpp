@@ -149,10 +149,13 @@ cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const feat
 
 FeatureCorpus extract_corpus(const std::vector<std::string>& files, const features::FeatureParams& params,
                              const std::string& device, io::OnBadImage on_bad_image, bool keep_images,
-                             const std::string& cache_dir) {
+                             const std::string& cache_dir, std::vector<std::string> prints) {
   FeatureCorpus c;
-  std::vector<std::string> prints(files.size());
-  for (size_t i = 0; i < files.size(); ++i) prints[i] = util::file_fingerprint(files[i]);
+  if (prints.empty()) {
+    prints.resize(files.size());
+    for (size_t i = 0; i < files.size(); ++i) prints[i] = util::file_fingerprint(files[i]);
+  }
+  util::require(prints.size() == files.size(), "extract_corpus", "needs one fingerprint per file");
   // Cached frames first: the reads fork (util/isolate.hpp), so they run before the extractor
   // (OpenCL starts threads) exists.
   std::optional<FeatureCache> cache;
@@ -421,16 +424,20 @@ size_t cache_feature_share(const BuildOptions& o, int part, int parts) {
   const auto files = training_files(o);
   // The share's frames without an entry yet (an entry is checked when the build reads it).
   const FeatureCache cache(o.features_cache, o.params);
-  std::vector<std::string> share;
+  std::vector<std::string> share, share_prints;
   for (size_t i = static_cast<size_t>(part); i < files.size(); i += static_cast<size_t>(parts)) {
-    const std::string print = util::file_fingerprint(files[i]);
-    if (print.empty() || !fs::exists(cache.path_for(print))) share.push_back(files[i]);
+    std::string print = util::file_fingerprint(files[i]);
+    if (print.empty() || !fs::exists(cache.path_for(print))) {
+      share.push_back(files[i]);
+      share_prints.push_back(std::move(print));
+    }
   }
   size_t extracted = 0;
   for (size_t at = 0; at < share.size(); at += 32) {  // a bounded batch of frames in memory
-    const std::vector<std::string> batch(share.begin() + static_cast<std::ptrdiff_t>(at),
-                                         share.begin() + static_cast<std::ptrdiff_t>(std::min(share.size(), at + 32)));
-    const FeatureCorpus c = extract_corpus(batch, o.params, o.device, o.on_bad_image, false, o.features_cache);
+    const auto from = static_cast<std::ptrdiff_t>(at), to = static_cast<std::ptrdiff_t>(std::min(share.size(), at + 32));
+    const std::vector<std::string> batch(share.begin() + from, share.begin() + to);
+    const FeatureCorpus c = extract_corpus(batch, o.params, o.device, o.on_bad_image, false, o.features_cache,
+                                           {share_prints.begin() + from, share_prints.begin() + to});
     extracted += c.frames.size() - c.cached;
   }
   return extracted;

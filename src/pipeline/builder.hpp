@@ -125,10 +125,11 @@ struct FeatureCorpus {
 // run (InputError naming the file) or, with OnBadImage::Skip, are left out with a warning.
 // keep_images keeps the decoded frames (for previews). cache_dir (optional, --features-cache):
 // frames found there are read instead of extracted (their extract_ms is the read time), the
-// others are extracted and written there (pipeline/feature_cache.hpp).
+// others are extracted and written there (pipeline/feature_cache.hpp). prints (optional): the
+// files' util::file_fingerprint, when the caller has them already (one per file).
 FeatureCorpus extract_corpus(const std::vector<std::string>& files, const features::FeatureParams& params,
                              const std::string& device, io::OnBadImage on_bad_image, bool keep_images = false,
-                             const std::string& cache_dir = "");
+                             const std::string& cache_dir = "", std::vector<std::string> prints = {});
 
 // Percepts of the corpus frames listed in use (indices into corpus.frames, in that order):
 // exact MST, the clustering cut and the search tree of options (images, out, classifiers and
