@@ -2,13 +2,16 @@
 // Runtime::process, classifier training, online learning and the trained model round trip.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <limits>
 #include <set>
 
 #include "io/image.hpp"
 #include "io/labels.hpp"
 #include "model/model.hpp"
 #include "pipeline/builder.hpp"
+#include "pipeline/cli_options.hpp"
 #include "pipeline/runtime.hpp"
 #include "sim/presets.hpp"
 #include "util/error.hpp"
@@ -216,4 +219,60 @@ TEST_F(EndToEnd, SameSeedSameModel) {
 TEST_F(EndToEnd, FrameSmallerThanTheModelWindowIsAnInputError) {
   pipeline::Runtime rt(*model_, pipeline::RuntimeOptions{});
   EXPECT_THROW(rt.process(cv::Mat(10, 10, CV_8UC3, cv::Scalar(1, 2, 3)), "tiny"), util::InputError);
+}
+
+// The test prior is the reliable mode's default in build-model / evaluate / the runtime's models
+// and off in the faithful mode; "off" and a value parse, anything else is refused by name; the
+// trained memory is the rebased one (its untried contents start at the prior, no spread).
+TEST(ClassifierDefaults, TheReliableModeTrainsWithTheTestPriorTheFaithfulWithout) {
+  pipeline::ClassifierOptions o;
+  ASSERT_EQ(o.wm_mode, "reliable");
+  EXPECT_EQ(o.test_prior(), pipeline::kReliableTestPrior);
+  EXPECT_EQ(pipeline::voting_options({"a", "b"}, o, 1).test_prior, 0.5);
+  o.labels_csv = "labels.csv";  // Check() checks enabled options only
+  o.target_column = "target";
+  EXPECT_NO_THROW(o.Check());
+  pipeline::ClassifierOptions faithful = o;
+  faithful.wm_mode = "faithful";
+  EXPECT_NO_THROW(faithful.Check());
+  EXPECT_TRUE(std::isnan(faithful.test_prior()));
+  EXPECT_TRUE(std::isnan(pipeline::voting_options({"a", "b"}, faithful, 1).test_prior));
+  faithful.wm_test_prior = 0.5;
+  try {
+    faithful.Check();
+    ADD_FAILURE() << "a test prior with the faithful mode passed Check()";
+  } catch (const util::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--wm-test-prior"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(std::isnan(pipeline::parse_test_prior("off")));
+  EXPECT_EQ(pipeline::parse_test_prior("0.3"), 0.3);
+  for (const char* bad : {"", "x", "0.5x", "inf", "nan"}) {
+    try {
+      pipeline::parse_test_prior(bad);
+      ADD_FAILURE() << "'" << bad << "' parsed";
+    } catch (const util::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--wm-test-prior"), std::string::npos) << e.what();
+    }
+  }
+
+  std::vector<wm::VotingImage> images;
+  for (int i = 0; i < 8; ++i) images.push_back({{i % 2 ? "a" : "b", "c"}, i % 2 == 1, {}});
+  o.baseline_input = "presence";
+  o.wm_size = 2;
+  const auto trained = pipeline::train_voting_classifiers({"a", "b", "c", "d"}, images, o, 1);
+  EXPECT_EQ(trained.voter.wm().options().init_mean, 0.5);
+  EXPECT_EQ(trained.voter.wm().options().init_spread, 0.0);
+  o.wm_test_prior = std::numeric_limits<double>::quiet_NaN();  // --wm-test-prior off
+  const auto optimistic = pipeline::train_voting_classifiers({"a", "b", "c", "d"}, images, o, 1);
+  EXPECT_GT(optimistic.voter.wm().options().init_mean, 0.9) << "the reliable mode's optimistic start";
+  // A percept of the vocabulary no training image held: its contents were never tried, so
+  // rebased they are worth the prior exactly, and optimistic they keep the start near 1 and
+  // win the frame.
+  auto rebased = trained.voter, start = optimistic.voter;
+  rebased.set_learning(false);
+  start.set_learning(false);
+  const wm::Vote r = rebased.vote({"d"}), s0 = start.vote({"d"});
+  EXPECT_EQ(r.value, 0.5) << "every content of the frame is untried (the empty one too)";
+  EXPECT_GT(s0.value, 0.9);
+  EXPECT_FALSE(s0.selected.empty());
 }

@@ -270,6 +270,12 @@ TEST_F(Evaluate, BadOptionsAreRefusedNamingTheOption) {
   r = evaluate_cmd(two_pass_args() + " --peers orb,nope", dir_);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--peers"), std::string::npos) << r.err;
+  r = evaluate_cmd(two_pass_args() + " --wm-test-prior maybe", dir_);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--wm-test-prior"), std::string::npos) << r.err;
+  r = evaluate_cmd(two_pass_args() + " --wm-mode faithful --wm-test-prior 0.5", dir_);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--wm-test-prior"), std::string::npos) << r.err;
   r = evaluate_cmd("--leave-one-out --target " + places_.front(), dir_);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--labels"), std::string::npos) << r.err;

@@ -93,7 +93,7 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
     << " trials " << o.classifier.train_trials << (o.classifier.separate_start_unit ? " separate start unit" : "")
     << (o.classifier.wm_area_levels > 1 ? " area levels " + std::to_string(o.classifier.wm_area_levels) : "")
     ;
-  if (!std::isnan(o.classifier.wm_test_prior)) s << " test prior " << o.classifier.wm_test_prior;
+  if (!std::isnan(o.classifier.test_prior())) s << " test prior " << o.classifier.test_prior();
   if (o.classifier.wm_or_code != "none") s << " OR code " << o.classifier.wm_or_code;
   s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
   if (o.build.perceive.max_chunks > 0) s << ", max chunks " << o.build.perceive.max_chunks;

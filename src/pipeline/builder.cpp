@@ -44,8 +44,13 @@ void ClassifierOptions::Check() const {
   baselines::check_input(baseline_input, "--baseline-input");
   util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
   wm::or_code_from_string(wm_or_code, "--wm-or-code");
-  util::require(std::isnan(wm_test_prior) || (std::isfinite(wm_test_prior) && wm_mode == "reliable"),
-                "--wm-test-prior", "must be finite and needs --wm-mode reliable");
+  util::require(!wm_test_prior || std::isnan(*wm_test_prior) || (std::isfinite(*wm_test_prior) && wm_mode == "reliable"),
+                "--wm-test-prior", "must be finite (or off) and a value needs --wm-mode reliable");
+}
+
+double ClassifierOptions::test_prior() const {
+  if (wm_test_prior) return *wm_test_prior;
+  return wm_mode == "reliable" ? kReliableTestPrior : std::numeric_limits<double>::quiet_NaN();
 }
 
 void BuildOptions::CheckMst() const {
@@ -592,7 +597,7 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.percepts = percepts;
   vo.area_levels = o.wm_area_levels;
   vo.wm.or_code = wm::or_code_from_string(o.wm_or_code, "--wm-or-code");
-  if (!std::isnan(o.wm_test_prior)) vo.test_prior = o.wm_test_prior;
+  vo.test_prior = o.test_prior();
   return vo;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 #include <array>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,15 @@
 #include "wm/voting.hpp"
 
 namespace wmscene::pipeline {
+
+// The reliable mode's test prior in build-model, evaluate and the runtime's models: after training
+// every content's value is re-expressed with the prior 0.5 instead of the optimistic start, so a
+// content never tried in training (a new combination of percepts) no longer outranks the ones
+// with evidence. Measured on frames the model had not seen (docs/results/percepts.md, eleventh
+// round): the simulator's frozen drive 210 -> 250 of 300 (the SVM 255), held-out real frames
+// W = 2 0.77 -> 0.83, the simulator's second passes unchanged. bench-wm-tasks' reliable mode,
+// which tests on its training images, keeps it off (docs/results/wm-learning.md).
+constexpr double kReliableTestPrior = 0.5;
 
 struct ClassifierOptions {
   std::string labels_csv;      // label CSV of the training images for the classifiers
@@ -42,8 +52,11 @@ struct ClassifierOptions {
   // The WM critic's OR code over the occupied slots (wm::Options::or_code): none (the paper's
   // voting runs), max or noisy-or: a weight per chunk type shared by every content holding it.
   std::string wm_or_code = "none";
-  // The WM's test prior (wm::VotingOptions::test_prior; needs --wm-mode reliable). NaN: off.
-  double wm_test_prior = std::numeric_limits<double>::quiet_NaN();
+  // The WM's test prior (wm::VotingOptions::test_prior; a value needs --wm-mode reliable).
+  // Unset: the mode's default (reliable: kReliableTestPrior, faithful: off); NaN: off.
+  std::optional<double> wm_test_prior;
+  // The prior the training applies (NaN: none).
+  double test_prior() const;
   bool enabled() const { return !labels_csv.empty(); }
   void Check() const;
 };

@@ -82,6 +82,21 @@ inline void apply_cut(BuildOptions& o, const std::string& cut) {
   o.cluster.rule = o.cluster.clusters > 0 ? "longest-edges" : cut;
 }
 
+// --wm-test-prior: "off" (NaN) or a finite number (InputError naming the option otherwise).
+inline double parse_test_prior(const std::string& v) {
+  if (v == "off") return std::numeric_limits<double>::quiet_NaN();
+  size_t used = 0;
+  double p = 0;
+  try {
+    p = std::stod(v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != v.size() || v.empty() || !std::isfinite(p))
+    throw util::InputError("--wm-test-prior: '" + v + "' is neither a finite number nor off");
+  return p;
+}
+
 // The working memory and the training protocol (the capacity is the caller's: --wm-size or
 // --wm-sizes).
 inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
@@ -94,8 +109,9 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
                  "WM chunk types: percept x this many area levels (quantiles of the training chunks' areas); 1 = the paper");
   app.add_option("--wm-or-code", c.wm_or_code,
                  "WM critic's OR code: none (default), max or noisy-or (a weight per chunk type, shared by the contents holding it)");
-  app.add_option("--wm-test-prior", c.wm_test_prior,
-                 "WM: after training, contents re-expressed with this prior instead of the optimistic start (needs --wm-mode reliable)");
+  app.add_option_function<std::string>(
+      "--wm-test-prior", [&c](const std::string& v) { c.wm_test_prior = parse_test_prior(v); },
+      "WM: after training, contents re-expressed with this prior instead of the optimistic start: P or off (default 0.5 with --wm-mode reliable, off with faithful)");
   app.add_option("--baseline-input", c.baseline_input,
                  "perceptron / SVM input: tfidf (default: idf-weighted percept areas), area or presence (the paper)");
 }
