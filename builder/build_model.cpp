@@ -102,7 +102,7 @@ int main(int argc, char** argv) {
     app.add_option("--on-bad-image", on_bad, "skip or fail (default) on an unreadable image");
     app.add_option("--labels", o.classifiers.labels_csv, "label CSV: train the WM and baselines on these images");
     app.add_option("--target", o.classifiers.target_column, "the label column of --labels");
-    app.add_option("--wm-size", o.classifiers.wm_size, "working memory capacity W (1..6)");
+    app.add_option("--wm-size", o.classifiers.wm_size, "working memory capacity W (1..6; default 1, docs/wm.md; 2 or 3 for places told by a conjunction)");
     pipeline::add_classifier_options(app, o.classifiers);
     app.add_option("--log-level", log_level, "quiet, info or debug");
 

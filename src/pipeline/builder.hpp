@@ -29,12 +29,20 @@ namespace wmscene::pipeline {
 // W = 2 0.77 -> 0.83, the simulator's second passes unchanged. bench-wm-tasks' reliable mode,
 // which tests on its training images, keeps it off (docs/results/wm-learning.md).
 constexpr double kReliableTestPrior = 0.5;
+// The WM capacity of build-model (--wm-size) and the Python build_model: one chunk. With the
+// default three chunks a frame it decides held-out frames better than W = 2 or 3 on every place
+// benchmark (docs/results/percepts.md, eleventh round: real 7-fold 0.86 against 0.83, real
+// leave-one-out 0.81 against 0.68 / 0.71, the simulator's second passes 0.83 against 0.74, the
+// frozen drive 255 against 242 / 250 of 300). It cannot hold a conjunction (the paper's
+// Experiment 4, where no single chunk tells the place): --wm-size 2 or 3 for such tasks;
+// bench-paper's experiments set their capacities themselves.
+constexpr int kDefaultWmSize = 1;
 
 struct ClassifierOptions {
   std::string labels_csv;      // label CSV of the training images for the classifiers
   std::string target_column;   // its 0/1 column
   std::string images;          // images of the voting task (DIR or manifest); default: the CSV's files
-  int wm_size = 2;             // working memory capacity W
+  int wm_size = kDefaultWmSize;  // working memory capacity W
   double epsilon = 0.0;        // exploration probability while training
   double alpha = 0.1;          // TD learning rate
   double init_mean = 0.25;     // initial weight mean m (paper: 0.25)
