@@ -8,6 +8,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -21,6 +22,7 @@
 #include "io/image.hpp"
 #include "model/model.hpp"
 #include "pipeline/builder.hpp"
+#include "pipeline/cli_options.hpp"
 #include "pipeline/runtime.hpp"
 #include "util/error.hpp"
 #include "util/log.hpp"
@@ -342,6 +344,10 @@ PYBIND11_MODULE(wmscene, mod) {
           else if (k == "wm_size") o.classifiers.wm_size = v.cast<int>();
           else if (k == "epsilon") o.classifiers.epsilon = v.cast<double>();
           else if (k == "wm_mode") o.classifiers.wm_mode = v.cast<std::string>();
+          else if (k == "wm_test_prior")  // a number, or "off" / None
+            o.classifiers.wm_test_prior = v.is_none() ? std::numeric_limits<double>::quiet_NaN()
+                                          : py::isinstance<py::str>(v) ? pipeline::parse_test_prior(v.cast<std::string>())
+                                                                       : v.cast<double>();
           else if (k == "min_blob_size") o.perceive.blobs.min_blob_size = v.cast<int>();
           else if (k == "max_chunks") o.perceive.max_chunks = v.cast<int>();
           else if (k == "max_df") o.max_df = v.cast<double>();
@@ -365,7 +371,7 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("images"), py::arg("out"),
       "build-model --images IMAGES --out OUT with options as keywords (window, shift, bins, achromatic, colour_norm, "
       "gabor_set, device, seed, threads, clusters, min_cluster_size, labels, target, wm_size, epsilon, wm_mode, "
-      "min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); returns the model it wrote.");
+      "wm_test_prior, min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); returns the model it wrote.");
 
   mod.def(
       "evaluate",

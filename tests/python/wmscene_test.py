@@ -259,6 +259,11 @@ class ModuleTest(unittest.TestCase):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", min_persistence=1.5)
         with self.assertRaisesRegex(ValueError, "--percept-rows"):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", percept_rows="some")
+        with self.assertRaisesRegex(ValueError, "--wm-test-prior"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", wm_test_prior="maybe")
+        with self.assertRaisesRegex(ValueError, "--wm-test-prior"):  # a prior needs the reliable mode
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", labels=WORK + "/wm.csv",
+                                target="target", wm_mode="faithful", wm_test_prior=0.5)
         self.assertFalse(os.path.exists(WORK + "/bad.h5"))
 
     def test_a_missing_model_raises_value_error_naming_it(self):
