@@ -325,7 +325,6 @@ std::vector<NearCore> nearest_core_exact(const features::FeatureSet& set, const 
   return out;
 }
 
-
 // The same through a search tree over the core rows (index/search_tree.hpp): join_checks
 // leaves a query, every reached leaf searched, so the distance is exact to the nearest core row
 // of those leaves (approximate overall; exact when join_checks reaches every leaf).

@@ -25,8 +25,8 @@ namespace wmscene::pipeline {
 // every content's value is re-expressed with the prior 0.5 instead of the optimistic start, so a
 // content never tried in training (a new combination of percepts) no longer outranks the ones
 // with evidence. Measured on frames the model had not seen (docs/results/percepts.md, eleventh
-// round): the simulator's frozen drive 210 -> 250 of 300 (the SVM 255), held-out real frames
-// W = 2 0.77 -> 0.83, the simulator's second passes unchanged. bench-wm-tasks' reliable mode,
+// round): the simulator's frozen drive 210 -> 250 of 300 at W = 3 (the SVM 255), held-out real
+// frames and the simulator's second passes within a frame either way. bench-wm-tasks' reliable mode,
 // which tests on its training images, keeps it off (docs/results/wm-learning.md).
 constexpr double kReliableTestPrior = 0.5;
 // The WM capacity of build-model (--wm-size) and the Python build_model: one chunk. With the
