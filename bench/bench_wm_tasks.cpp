@@ -35,6 +35,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
+#include <optional>
 #include <sstream>
 
 #include "baselines/baselines.hpp"
@@ -138,15 +139,9 @@ wm::VotingOptions protocol(const Task& t, int W, uint64_t seed, int small_train,
 }
 
 double number(const std::string& v, const std::string& what) {
-  size_t used = 0;
-  double x = 0;
-  try {
-    x = std::stod(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != v.size() || v.empty()) throw util::InputError("--modes: '" + what + "' needs a number");
-  return x;
+  const std::optional<double> x = util::whole_number(v);
+  if (!x) throw util::InputError("--modes: '" + what + "' needs a number");
+  return *x;
 }
 
 // Applies a mode spec (see the file comment) to the protocol's options.

@@ -4,11 +4,15 @@
 #pragma once
 #include <CLI/CLI.hpp>
 
+#include <cmath>
+#include <limits>
+#include <optional>
 #include <string>
 
 #include "features/cli_options.hpp"
 #include "pipeline/builder.hpp"
 #include "scene/blobs.hpp"
+#include "util/cli.hpp"
 #include "util/error.hpp"
 
 namespace wmscene::pipeline {
@@ -85,16 +89,9 @@ inline void apply_cut(BuildOptions& o, const std::string& cut) {
 // --wm-test-prior: "off" (NaN) or a finite number (InputError naming the option otherwise).
 inline double parse_test_prior(const std::string& v) {
   if (v == "off") return std::numeric_limits<double>::quiet_NaN();
-  size_t used = 0;
-  double p = 0;
-  try {
-    p = std::stod(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != v.size() || v.empty() || !std::isfinite(p))
-    throw util::InputError("--wm-test-prior: '" + v + "' is neither a finite number nor off");
-  return p;
+  const std::optional<double> p = util::whole_number(v);
+  if (!p || !std::isfinite(*p)) throw util::InputError("--wm-test-prior: '" + v + "' is neither a finite number nor off");
+  return *p;
 }
 
 // The working memory and the training protocol (the capacity is the caller's: --wm-size or

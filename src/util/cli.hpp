@@ -2,6 +2,9 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <optional>
+#include <stdexcept>
+#include <string>
 
 namespace wmscene::util {
 
@@ -20,6 +23,20 @@ inline bool parse_command_line(CLI::App& app, int argc, char** argv, const char*
     }
     return false;
   }
+}
+
+// v as a number when the whole of v is one (std::stod's syntax, so "inf" and "nan" too); nullopt
+// otherwise. For option values that CLI11 reads as strings (a word or a number).
+inline std::optional<double> whole_number(const std::string& v) {
+  size_t used = 0;
+  double x = 0;
+  try {
+    x = std::stod(v, &used);
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+  if (used != v.size()) return std::nullopt;
+  return x;
 }
 
 }  // namespace wmscene::util
