@@ -2,13 +2,16 @@
 //   build-model --images DIR|MANIFEST.csv --out MODEL.h5 [options]
 //   build-model features --image IMG --out FEATURES.h5 [--device D]
 // Built with WMSCENE_MPI and started by mpiexec with several ranks, the ranks split the features
-// stage through --features-cache and rank 0 builds the model (docs/scale.md).
+// stage through --features-cache, then the approximate tree's kNN graph (--mst approx|auto),
+// and rank 0 builds the model (docs/scale.md).
 #include <CLI/CLI.hpp>
 #ifdef WMSCENE_HAVE_MPI
 #include <mpi.h>
 #endif
 
 #include "util/cli.hpp"
+#include <array>
+#include <climits>
 #include <cstdlib>
 #include <iostream>
 #include <optional>
@@ -34,6 +37,7 @@ namespace {
 struct Mpi {
   int rank = 0, size = 1;
   bool active = false;
+  percepts::KnnShare share;  // the ranks' split of the approximate tree's kNN graph
   Mpi(int* argc, char*** argv) {
     active = std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE") || std::getenv("PMIX_RANK");
     if (!active) return;
@@ -41,13 +45,18 @@ struct Mpi {
     MPI_Comm_rank(MPI_COMM_WORLD, &rank);
     MPI_Comm_size(MPI_COMM_WORLD, &size);
   }
-  ~Mpi() {
+  ~Mpi() { finalize(); }
+  // Done with MPI: finalizing as soon as the ranks need each other no more lets the others end
+  // at once instead of polling a core while rank 0 builds.
+  void finalize() {
     if (active) MPI_Finalize();
+    active = false;
   }
-  // Every rank's share of the features into the cache; true on the rank that goes on to build
-  // (rank 0) once all shares are written. A rank that fails stops them all: its error on its
-  // own stderr, "another rank failed" on the others'.
-  bool features(const pipeline::BuildOptions& o) {
+  // Every rank's share of the features into the cache; true on the ranks that go on to
+  // build_model once all shares are written: rank 0, and with --mst approx or auto every rank
+  // (o.knn_share set: the others compute their share of the kNN graph and stop). A rank that
+  // fails stops them all: its error on its own stderr, "another rank failed" on the others'.
+  bool features(pipeline::BuildOptions& o) {
     if (size == 1) return true;
     if (o.features_cache.empty())
       throw util::InputError("--features-cache: required with " + std::to_string(size) +
@@ -65,19 +74,57 @@ struct Mpi {
     }
     int all = 0;
     MPI_Allreduce(&ok, &all, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
-    // Done with MPI: finalizing now lets the other ranks end at once instead of polling a core
-    // while rank 0 builds.
-    MPI_Finalize();
-    active = false;
+    if (!ok || !all || o.mst == "exact") finalize();
     if (!ok) throw util::Error("rank " + std::to_string(rank) + ": " + error);
     if (!all) throw util::Error("rank " + std::to_string(rank) + ": another rank failed in the features stage");
-    return rank == 0;
+    if (o.mst == "exact") return rank == 0;
+    share.part = rank;
+    share.parts = size;
+    share.exchange = [this](std::vector<uint32_t>& nbr, std::vector<double>& dist, std::vector<uint8_t>& fresh, int k,
+                            std::array<uint64_t, 2>& sums) { exchange(nbr, dist, fresh, k, sums); };
+    share.release = [this] { finalize(); };
+    o.knn_share = &share;
+    if (rank > 0) util::set_log_level("quiet");  // rank 0 tells the build; a helper's warnings and errors still show
+    return true;
+  }
+  // KnnShare::exchange: every rank's block of rows gathered into every rank's lists (in place),
+  // and the counts summed.
+  void exchange(std::vector<uint32_t>& nbr, std::vector<double>& dist, std::vector<uint8_t>& fresh, int k,
+                std::array<uint64_t, 2>& sums) const {
+    const size_t n = nbr.size() / static_cast<size_t>(k);
+    std::vector<int> counts(static_cast<size_t>(size)), displs(static_cast<size_t>(size));
+    for (int p = 0; p < size; ++p) {
+      const auto [first, last] = percepts::share_rows(n, p, size);
+      const size_t c = (last - first) * static_cast<size_t>(k), d = first * static_cast<size_t>(k);
+      if (c > static_cast<size_t>(INT_MAX) || d > static_cast<size_t>(INT_MAX))
+        throw util::Error("MPI: a rank's share of the kNN graph (" + std::to_string(c) +
+                          " entries) exceeds an MPI count; use more ranks");
+      counts[static_cast<size_t>(p)] = static_cast<int>(c);
+      displs[static_cast<size_t>(p)] = static_cast<int>(d);
+    }
+    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, nbr.data(), counts.data(), displs.data(), MPI_UINT32_T,
+                   MPI_COMM_WORLD);
+    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, dist.data(), counts.data(), displs.data(), MPI_DOUBLE,
+                   MPI_COMM_WORLD);
+    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, fresh.data(), counts.data(), displs.data(), MPI_UINT8_T,
+                   MPI_COMM_WORLD);
+    MPI_Allreduce(MPI_IN_PLACE, sums.data(), 2, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
+  }
+  bool helper() const { return share.part > 0; }
+  // A failure while the ranks still need each other: the others would wait in the next
+  // exchange for this rank, so the whole run ends (the error is on this rank's stderr).
+  void fail(const char* what) {
+    if (!active || share.parts == 1) return;
+    std::fprintf(stderr, "build-model: rank %d of %d: %s; ending every rank\n", rank, size, what);
+    MPI_Abort(MPI_COMM_WORLD, util::stop_requested() ? util::stop_exit_code() : 1);
   }
 };
 #else
 struct Mpi {
   Mpi(int*, char***) {}
   bool features(const pipeline::BuildOptions&) { return true; }
+  bool helper() const { return false; }
+  void fail(const char*) {}
 };
 #endif
 
@@ -136,13 +183,19 @@ int main(int argc, char** argv) {
     pipeline::BuildReport report;
     std::optional<model::Model> built;
     try {
-      if (!mpi.features(o)) return 0;  // an MPI rank other than 0: its share is written
-      built.emplace(pipeline::build_model(o, &report));
+      try {
+        if (!mpi.features(o)) return 0;  // an MPI rank other than 0: its share is written
+        built.emplace(pipeline::build_model(o, &report));
+      } catch (const std::exception& e) {
+        mpi.fail(e.what());
+        throw;
+      }
     } catch (const util::Error& e) {
       if (!util::stop_requested()) throw;
       std::fprintf(stderr, "build-model: %s\n", e.what());  // "interrupted; no model was written"
       return util::stop_exit_code();
     }
+    if (mpi.helper()) return 0;  // an MPI rank other than 0: its share of the kNN graph is done
     const model::Model& m = *built;
     std::printf("%s", report.summary().c_str());
     std::printf("percepts: %zu\n", m.percepts.size());

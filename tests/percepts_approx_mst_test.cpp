@@ -4,9 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <condition_variable>
 #include <csignal>
 #include <cmath>
+#include <map>
+#include <mutex>
 #include <set>
+#include <thread>
 #include <tuple>
 
 #include "features/feature_set.hpp"
@@ -92,8 +97,9 @@ TEST(ApproxMst, EqualsExactWhenTheGraphIsComplete) {
     EXPECT_NEAR(approx.total_weight, exact.total_weight, 1e-9 * exact.total_weight) << "seed " << seed;
     EXPECT_EQ(sorted_weights(approx.edges), sorted_weights(exact.edges));
     const auto w = sorted_weights(exact.edges);
-    if (std::adjacent_find(w.begin(), w.end()) == w.end())  // no tied weights: one MST
+    if (std::adjacent_find(w.begin(), w.end()) == w.end()) {  // no tied weights: one MST
       EXPECT_EQ(pairs_of(approx.edges), pairs_of(exact.edges)) << "seed " << seed;
+    }
     EXPECT_EQ(approx.stats.knn_pieces, 1u);
   }
 }
@@ -152,6 +158,120 @@ TEST(ApproxMst, DeterministicForASeedWhateverTheThreads) {
   };
   EXPECT_EQ(listed(a), listed(b));
   EXPECT_EQ(a.total_weight, b.total_weight);
+}
+
+// An in-process stand-in for build-model's MPI exchange (KnnShare), one thread a part: each
+// part's block of rows is copied into every part's lists and the counts are summed, between two
+// barriers as MPI_Allgatherv would.
+class Board {
+ public:
+  explicit Board(int parts) : parts_(parts) {}
+  void exchange(int part, std::vector<uint32_t>& nbr, std::vector<double>& dist, std::vector<uint8_t>& fresh, int k,
+                std::array<uint64_t, 2>& sums) {
+    const size_t n = nbr.size() / static_cast<size_t>(k);
+    const auto [first, last] = percepts::share_rows(n, part, parts_);
+    const auto b = static_cast<std::ptrdiff_t>(first * k), e = static_cast<std::ptrdiff_t>(last * k);
+    std::unique_lock<std::mutex> lock(m_);
+    if (arrived_ == 0) nbr_.resize(nbr.size()), dist_.resize(dist.size()), fresh_.resize(fresh.size()), sums_ = {0, 0};
+    std::copy(nbr.begin() + b, nbr.begin() + e, nbr_.begin() + b);
+    std::copy(dist.begin() + b, dist.begin() + e, dist_.begin() + b);
+    std::copy(fresh.begin() + b, fresh.begin() + e, fresh_.begin() + b);
+    sums_[0] += sums[0], sums_[1] += sums[1];
+    wait_all(lock);
+    nbr = nbr_, dist = dist_, fresh = fresh_, sums = sums_;
+    ++exchanges_[part];
+    wait_all(lock);  // nobody writes the next round before every part has read this one
+  }
+  std::map<int, int> exchanges_;
+
+ private:
+  void wait_all(std::unique_lock<std::mutex>& lock) {
+    const uint64_t generation = generation_;
+    if (++arrived_ == parts_) {
+      arrived_ = 0;
+      ++generation_;
+      cv_.notify_all();
+    } else {
+      cv_.wait(lock, [&] { return generation_ != generation; });
+    }
+  }
+  int parts_, arrived_ = 0;
+  uint64_t generation_ = 0;
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::vector<uint32_t> nbr_;
+  std::vector<double> dist_;
+  std::vector<uint8_t> fresh_;
+  std::array<uint64_t, 2> sums_{};
+};
+
+TEST(ApproxMst, PartsSharingTheGraphGiveTheTreeOfOneProcess) {
+  const FeatureSet s = windows(3000, 8);
+  percepts::ApproxMstOptions plain;
+  plain.grid_cols = 40;
+  const auto one = percepts::approximate_spanning_tree(s, {}, plain);
+  ASSERT_TRUE(spans(s.rows(), one.edges));
+  for (int parts : {2, 3}) {
+    Board board(parts);
+    std::vector<percepts::KnnShare> shares(static_cast<size_t>(parts));
+    std::vector<percepts::Mst> trees(static_cast<size_t>(parts));
+    std::vector<int> released(static_cast<size_t>(parts), 0);
+    std::vector<std::thread> pool;
+    for (int p = 0; p < parts; ++p) {
+      auto& sh = shares[static_cast<size_t>(p)];
+      sh.part = p;
+      sh.parts = parts;
+      sh.exchange = [&board, p](auto& nbr, auto& dist, auto& fresh, int k, auto& sums) {
+        board.exchange(p, nbr, dist, fresh, k, sums);
+      };
+      sh.release = [&released, p] { ++released[static_cast<size_t>(p)]; };
+      pool.emplace_back([&, p] {
+        percepts::ApproxMstOptions a = plain;
+        a.share = &shares[static_cast<size_t>(p)];
+        percepts::MstOptions o;
+        o.threads = 1 + p % 2;  // neither the threads nor the parts change the graph
+        trees[static_cast<size_t>(p)] = percepts::approximate_spanning_tree(s, o, a);
+      });
+    }
+    for (auto& t : pool) t.join();
+    const auto& t0 = trees[0];
+    ASSERT_EQ(t0.edges.size(), one.edges.size()) << parts << " parts";
+    for (size_t i = 0; i < one.edges.size(); ++i) {
+      ASSERT_EQ(t0.edges[i].u, one.edges[i].u) << i;
+      ASSERT_EQ(t0.edges[i].v, one.edges[i].v) << i;
+      ASSERT_EQ(t0.edges[i].weight, one.edges[i].weight) << i;
+    }
+    EXPECT_EQ(t0.total_weight, one.total_weight);
+    EXPECT_EQ(t0.stats.knn_exact, one.stats.knn_exact) << "the parts' distances sum to one process's";
+    EXPECT_EQ(t0.stats.knn_pieces, one.stats.knn_pieces);
+    for (int p = 0; p < parts; ++p) {
+      EXPECT_EQ(released[static_cast<size_t>(p)], 1) << "part " << p;
+      EXPECT_GE(board.exchanges_[p], 2) << "the tree's lists and at least one NN-descent round";
+      EXPECT_EQ(board.exchanges_[p], board.exchanges_[0]) << "every part stops at the same round";
+      if (p > 0) {
+        EXPECT_TRUE(trees[static_cast<size_t>(p)].edges.empty()) << "a helper builds no tree";
+        EXPECT_EQ(trees[static_cast<size_t>(p)].stats.knn_exact, one.stats.knn_exact);
+      }
+    }
+  }
+  // The blocks cover every row once, in order, sizes within one.
+  for (size_t n : {0, 1, 7, 3000}) {
+    size_t next = 0;
+    for (int p = 0; p < 3; ++p) {
+      const auto [first, last] = percepts::share_rows(n, p, 3);
+      EXPECT_EQ(first, next);
+      EXPECT_LE(last - first, n / 3 + 1);
+      next = last;
+    }
+    EXPECT_EQ(next, n);
+  }
+  percepts::KnnShare bad;
+  bad.parts = 2;  // two parts and no exchange
+  percepts::ApproxMstOptions a;
+  a.share = &bad;
+  EXPECT_THROW(percepts::approximate_spanning_tree(s, {}, a), util::InputError);
+  bad.part = 2;
+  EXPECT_THROW(bad.Check(), util::InputError);
 }
 
 TEST(ApproxMst, TinySets) {

@@ -27,6 +27,18 @@ void ApproxMstOptions::Check() const {
   util::require(rounds >= 0 && rounds <= 100, "ApproxMstOptions.rounds", "must be in 0..100");
   util::require(random >= 0 && random <= 1000, "ApproxMstOptions.random", "must be in 0..1000");
   util::require(min_change >= 0.0 && min_change < 1.0, "ApproxMstOptions.min_change", "must be a share in [0, 1)");
+  if (share) share->Check();
+}
+
+void KnnShare::Check() const {
+  util::require(parts >= 1 && part >= 0 && part < parts, "KnnShare.part", "needs 0 <= part < parts");
+  util::require(parts == 1 || exchange, "KnnShare.exchange", "is required with more than one part");
+}
+
+std::pair<size_t, size_t> share_rows(size_t n, int part, int parts) {
+  util::require(parts >= 1 && part >= 0 && part < parts, "share_rows", "needs 0 <= part < parts");
+  const auto at = [&](int p) { return static_cast<size_t>((static_cast<unsigned __int128>(n) * p) / parts); };
+  return {at(part), at(part + 1)};
 }
 
 void check_mst_method(const std::string& method, const std::string& where) {
@@ -103,8 +115,8 @@ struct KnnLists {
 
 // The kNN rounds' row-parallel scans (parallel_rows.hpp), with the stop message of this stage.
 template <class Make>
-uint64_t parallel_rows(size_t n, int threads, Make make) {
-  return detail::parallel_rows(n, threads, make, "approximate MST", "no tree was built");
+uint64_t parallel_rows(size_t begin, size_t end, int threads, Make make) {
+  return detail::parallel_rows(begin, end, threads, make, "approximate MST", "no tree was built");
 }
 
 // First lists from the search tree: each row's own leaf, then best-bin-first (as
@@ -113,7 +125,7 @@ uint64_t parallel_rows(size_t n, int threads, Make make) {
 // centre is a row too, its exact distance is offered. Members of a leaf pass the lower-bound
 // filter before an exact distance. Returns the exact distances computed.
 uint64_t knn_from_tree(const features::FeatureSet& set, const index::TreeArrays& t, const BoundSummaries& s, int checks,
-                       int window, long grid_cols, int threads, KnnLists& out) {
+                       int window, long grid_cols, int threads, std::pair<size_t, size_t> rows, KnnLists& out) {
   const size_t n = set.rows();
   // Bound columns in leaf order: a leaf's members are consecutive lanes.
   std::vector<uint32_t> order(t.members.begin(), t.members.end());
@@ -131,7 +143,7 @@ uint64_t knn_from_tree(const features::FeatureSet& set, const index::TreeArrays&
   for (long d = 1; d <= window; ++d) offsets.insert(offsets.end(), {-d, d});
   if (grid_cols > 0)
     for (long d = -1; d <= 1; ++d) offsets.insert(offsets.end(), {-grid_cols + d, grid_cols + d});
-  return parallel_rows(n, threads, [&] {
+  return parallel_rows(rows.first, rows.second, threads, [&] {
     return [&, ex = ExactDistance(set, s.sq_norm), near = Nearest(out.k)](size_t first, size_t last) mutable {
     uint64_t cnt = 0;
     float lb[kLanes], tlb[kLanes];
@@ -208,11 +220,12 @@ uint64_t mix(uint64_t x) {
 // One round of NN-descent (Dong, Charikar & Li 2011) in its "pull" form: each row offers itself
 // the neighbours of its neighbours and of the rows that list it (reverse lists, at most k a row),
 // for the pairs where one of the two links is fresh (the others were tried in an earlier
-// round). Reads the lists of the last round and writes new ones, so the rounds do not depend on
-// the order of the rows or the threads. Returns the exact distances computed; *changed gets the
-// entries that came in.
+// round). Reads the lists of the last round and writes new ones for rows.first .. rows.second - 1,
+// so the rounds do not depend on the order of the rows, the threads or the parts. Returns the
+// exact distances computed; *changed gets the entries that came in.
 uint64_t descent_round(const features::FeatureSet& set, const BoundSummaries& s, int threads, int random,
-                       uint64_t seed, const KnnLists& in, KnnLists& out, uint64_t* changed) {
+                       uint64_t seed, std::pair<size_t, size_t> rows, const KnnLists& in, KnnLists& out,
+                       uint64_t* changed) {
   const size_t n = set.rows();
   const int k = in.k;
   // Reverse lists: the first k rows (in row order) that list each row.
@@ -228,7 +241,7 @@ uint64_t descent_round(const features::FeatureSet& set, const BoundSummaries& s,
     }
   const float inv_pixels = 1.0f / static_cast<float>(set.window_pixels);
   std::atomic<uint64_t> came_in{0};
-  const uint64_t exact = parallel_rows(n, threads, [&] {
+  const uint64_t exact = parallel_rows(rows.first, rows.second, threads, [&] {
     // seen[r] == q: r was offered to q already.
     return [&, ex = ExactDistance(set, s.sq_norm), near = Nearest(k), seen = std::vector<uint32_t>(n, kNone)](
                size_t first, size_t last) mutable {
@@ -286,7 +299,10 @@ Mst approximate_spanning_tree(const features::FeatureSet& set, const MstOptions&
   set.Check("approximate_spanning_tree");
   const size_t n = set.rows();
   util::require(n < kNone, "approximate_spanning_tree", "too many rows");
-  if (n <= 1) return minimum_spanning_tree(set, options);
+  if (n <= 1) {
+    if (approx.share && approx.share->release) approx.share->release();
+    return minimum_spanning_tree(set, options);
+  }
   util::Stopwatch clock;
   const int k = static_cast<int>(std::min<size_t>(static_cast<size_t>(approx.k), n - 1));
 
@@ -303,16 +319,37 @@ Mst approximate_spanning_tree(const features::FeatureSet& set, const MstOptions&
     tree = index::SearchTree(view, std::move(labels), to).arrays();
   }
   const BoundSummaries s = summarise(set, options.hist_groups, options.texture_groups);
+  // This process's rows (all of them without a share); exchange() completes the lists and sums
+  // the counts over the parts.
+  const KnnShare* share = approx.share && approx.share->parts > 1 ? approx.share : nullptr;
+  const auto rows = share ? share_rows(n, share->part, share->parts) : std::make_pair(size_t{0}, n);
+  auto exchange = [&](KnnLists& l, std::array<uint64_t, 2>& sums) {
+    if (share) share->exchange(l.nbr, l.dist, l.fresh, k, sums);
+  };
   KnnLists lists(n, k);
-  uint64_t knn_exact = knn_from_tree(set, tree, s, approx.checks, approx.window, approx.grid_cols, options.threads, lists);
+  std::array<uint64_t, 2> sums{
+      knn_from_tree(set, tree, s, approx.checks, approx.window, approx.grid_cols, options.threads, rows, lists), 0};
+  exchange(lists, sums);
+  uint64_t knn_exact = sums[0];
   tree = {};
   for (int round = 0; round < approx.rounds; ++round) {
     KnnLists next(n, k);
     uint64_t changed = 0;
-    knn_exact += descent_round(set, s, options.threads, approx.random, mix(approx.seed + 1000003ull * (round + 1)), lists,
-                               next, &changed);
+    sums = {descent_round(set, s, options.threads, approx.random, mix(approx.seed + 1000003ull * (round + 1)), rows,
+                          lists, next, &changed),
+            0};
+    sums[1] = changed;
+    exchange(next, sums);
+    knn_exact += sums[0];
     lists = std::move(next);
-    if (static_cast<double>(changed) <= approx.min_change * static_cast<double>(n) * k) break;
+    if (static_cast<double>(sums[1]) <= approx.min_change * static_cast<double>(n) * k) break;
+  }
+  if (approx.share && approx.share->release) approx.share->release();
+  if (share && share->part > 0) {  // a helper: its share of the graph is done
+    Mst helper;
+    helper.stats.knn_exact = knn_exact;
+    helper.stats.knn_seconds = clock.seconds();
+    return helper;
   }
   const std::vector<uint32_t>& nbr = lists.nbr;
   const std::vector<double>& dist = lists.dist;

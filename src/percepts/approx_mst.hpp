@@ -17,14 +17,42 @@
 // Deterministic for a seed (the tree's centre draws); the number of threads does not change it
 // (each round reads the last round's lists and writes new ones).
 #pragma once
+#include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "features/feature_set.hpp"
 #include "percepts/mst.hpp"
 
 namespace wmscene::percepts {
+
+// The kNN graph's rows split over cooperating processes (build-model's MPI ranks, docs/scale.md),
+// each holding the same rows and options: part p computes the lists of the rows
+// share_rows(n, p, parts) from the tree and in every NN-descent round, and exchange() then gives
+// every part every row's lists. The graph, and so the tree, is the one of a single process (each
+// round reads only the last round's lists). After the graph part 0 goes on alone (Kruskal, the
+// exact joins); the others return without a tree.
+struct KnnShare {
+  int part = 0;
+  int parts = 1;
+  // Collective, called by every part with the same k: nbr and dist (n x k each, row-major) and
+  // fresh (n x k) hold this part's rows on entry and every row on return; sums holds this part's
+  // counts on entry and their sums over the parts on return.
+  std::function<void(std::vector<uint32_t>& nbr, std::vector<double>& dist, std::vector<uint8_t>& fresh, int k,
+                     std::array<uint64_t, 2>& sums)>
+      exchange;
+  // Called once on every part after the graph's last exchange: the parts need each other no more.
+  std::function<void()> release;
+  // Throws InputError naming the field.
+  void Check() const;
+};
+
+// Rows first .. last - 1 of part p of n rows in `parts` contiguous blocks (sizes differ by 1 at most).
+std::pair<size_t, size_t> share_rows(size_t n, int part, int parts);
 
 struct ApproxMstOptions {
   int k = 10;          // neighbours per row in the graph (--mst-k)
@@ -37,6 +65,7 @@ struct ApproxMstOptions {
   int branching = 4;   // search tree: centres per node
   int leaf_size = 128; // search tree: largest leaf
   uint64_t seed = 1;   // search tree: seed of the centre draws
+  const KnnShare* share = nullptr;  // set: the graph's rows split over processes (KnnShare)
   // Throws InputError naming the field.
   void Check() const;
 };
@@ -44,7 +73,8 @@ struct ApproxMstOptions {
 // The approximate tree (edges, total weight, stats as the exact one; the kNN stage in
 // stats.knn_*). options: threads and bound groups as for the exact tree; core_k must be 0 and
 // forced unset (InputError otherwise: mutual reachability needs exact core distances). A stop
-// request (SIGINT / SIGTERM, util/signals.hpp) ends the kNN stage with util::Interrupted.
+// request (SIGINT / SIGTERM, util/signals.hpp) ends the kNN stage with util::Interrupted. With
+// approx.share, a part other than 0 returns no edges, only the kNN stage's stats.
 Mst approximate_spanning_tree(const features::FeatureSet& set, const MstOptions& options = {},
                               const ApproxMstOptions& approx = {});
 

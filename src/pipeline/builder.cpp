@@ -348,9 +348,18 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
                                               " vectors) needs the plain distance (--core-k 0)");
     util::require(base == nullptr, "learn_percepts", "a base MST goes with the exact tree");
   }
+  const bool helper = o.knn_share && o.knn_share->part > 0;  // an MPI rank's share of the kNN graph only
+  if (o.knn_share && !approx) {  // the exact tree is part 0's alone
+    if (o.knn_share->release) o.knn_share->release();
+    if (helper) {
+      if (report) *report = rep;
+      return m;
+    }
+  }
   percepts::ApproxMstOptions ao;
   ao.k = o.mst_k;
   ao.seed = o.seed;
+  ao.share = o.knn_share;
   // The windows above and below a window are candidate neighbours when the frames share a grid.
   ao.grid_cols = corpus.frames[use.front()].grid.cols;
   for (size_t i : use)
@@ -358,8 +367,12 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   const percepts::Mst mst = approx ? percepts::approximate_spanning_tree(*clustered, mo, ao)
                                    : percepts::minimum_spanning_tree(*clustered, mo);
   if (approx)
-    util::log().info("mst: approximate (--mst {}, k {}): kNN graph {:.2f} s, {} pieces joined exactly, total weight {:.6g}",
-                     o.mst, ao.k, mst.stats.knn_seconds, mst.stats.knn_pieces, mst.total_weight);
+    util::log().info("mst: approximate (--mst {}, k {}): kNN graph {:.2f} s{}, {} pieces joined exactly, total weight {:.6g}",
+                     o.mst, ao.k, mst.stats.knn_seconds,
+                     o.knn_share && o.knn_share->parts > 1
+                         ? " (its rows split over " + std::to_string(o.knn_share->parts) + " processes)"
+                         : std::string(),
+                     mst.stats.knn_pieces, mst.total_weight);
   else
     util::log().info("mst: exact (--mst {}), total weight {:.6g}", o.mst, mst.total_weight);
   if (!mst.edges.empty()) {  // the distances --epsilon-merge is chosen from
@@ -372,6 +385,10 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
                      w.back());
   }
   end_stage("mst");
+  if (helper) {
+    if (report) *report = rep;
+    return m;
+  }
 
   // Percepts.
   check_stop();
@@ -470,6 +487,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   for (size_t i = 0; i < all.size(); ++i) all[i] = i;
   BuildReport learned;
   model::Model m = learn_percepts(corpus, all, o, &learned);
+  if (o.knn_share && o.knn_share->part > 0) return m;  // a helper rank: no model of its own
   rep.images = learned.images;
   rep.vectors = learned.vectors;
   rep.unassigned = learned.unassigned;

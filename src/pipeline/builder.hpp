@@ -84,6 +84,10 @@ struct BuildOptions {
   // or auto (exact up to percepts::kAutoExactRows vectors); --mst-k: the kNN graph's k.
   std::string mst = "exact";
   int mst_k = 10;
+  // Set by build-model's MPI ranks (docs/scale.md): the approximate tree's kNN graph split over
+  // the processes. A part other than 0 is a helper: build_model and learn_percepts return after
+  // its share of the graph (before the MST when the tree is exact) and write nothing.
+  const percepts::KnnShare* knn_share = nullptr;
   index::SearchTreeOptions tree;
   double max_df = 1.0;         // --max-df: percepts in more of the training frames give no chunk
   // --min-persistence: percepts whose frames have a neighbour training frame holding them in less

@@ -40,29 +40,22 @@ std::string mpiexec() {
          std::string(WMSCENE_MPIEXEC) + " -n 2 ";
 }
 
-}  // namespace
-
-TEST(MpiBuild, TwoRanksWriteTheModelOfOneProcess) {
-  const fs::path dir = fs::temp_directory_path() / ("wmscene_mpi_build_" + std::to_string(::getpid()));
+// Seven random frames (an odd count: the ranks' shares differ) in dir/frames.
+void write_frames(const fs::path& dir) {
   fs::remove_all(dir);
   fs::create_directories(dir / "frames");
   cv::RNG rng(3);
-  for (int i = 0; i < 7; ++i) {  // an odd count: the ranks' shares differ
+  for (int i = 0; i < 7; ++i) {
     cv::Mat m(90, 120, CV_8UC3);
     rng.fill(m, cv::RNG::UNIFORM, cv::Scalar::all(0), cv::Scalar::all(256));
     cv::imwrite((dir / "frames" / ("f" + std::to_string(i) + ".png")).string(), m);
   }
-  const std::string common = " --images " + (dir / "frames").string() + " --device scalar --min-cluster-size 0.05 --log-level quiet";
-  std::string out;
-  ASSERT_EQ(run(bin("build-model") + common + " --out " + (dir / "one.h5").string(), &out), 0) << out;
-  ASSERT_EQ(run(mpiexec() + bin("build-model") + common + " --out " + (dir / "two.h5").string() +
-                    " --features-cache " + (dir / "cache").string(), &out), 0)
-      << out;
-  size_t entries = 0;
-  for (const auto& e : fs::directory_iterator(dir / "cache")) entries += e.path().extension() == ".h5";
-  EXPECT_EQ(entries, 7u) << "every frame's features written by one of the ranks";
-  const model::Model a = model::load_model((dir / "one.h5").string());
-  const model::Model b = model::load_model((dir / "two.h5").string());
+}
+
+// The model files a and b hold the same features, labels and percepts.
+void expect_same_model(const fs::path& a_file, const fs::path& b_file) {
+  const model::Model a = model::load_model(a_file.string());
+  const model::Model b = model::load_model(b_file.string());
   EXPECT_TRUE(a.params == b.params);
   EXPECT_EQ(a.labels, b.labels);
   EXPECT_EQ(a.frame_of, b.frame_of);
@@ -75,9 +68,45 @@ TEST(MpiBuild, TwoRanksWriteTheModelOfOneProcess) {
     EXPECT_EQ(a.percepts[i].frames, b.percepts[i].frames) << i;
     EXPECT_EQ(a.percepts[i].exemplar, b.percepts[i].exemplar) << i;
   }
+}
+
+}  // namespace
+
+TEST(MpiBuild, TwoRanksWriteTheModelOfOneProcess) {
+  const fs::path dir = fs::temp_directory_path() / ("wmscene_mpi_build_" + std::to_string(::getpid()));
+  write_frames(dir);
+  const std::string common = " --images " + (dir / "frames").string() + " --device scalar --min-cluster-size 0.05 --log-level quiet";
+  std::string out;
+  ASSERT_EQ(run(bin("build-model") + common + " --out " + (dir / "one.h5").string(), &out), 0) << out;
+  ASSERT_EQ(run(mpiexec() + bin("build-model") + common + " --out " + (dir / "two.h5").string() +
+                    " --features-cache " + (dir / "cache").string(), &out), 0)
+      << out;
+  size_t entries = 0;
+  for (const auto& e : fs::directory_iterator(dir / "cache")) entries += e.path().extension() == ".h5";
+  EXPECT_EQ(entries, 7u) << "every frame's features written by one of the ranks";
+  expect_same_model(dir / "one.h5", dir / "two.h5");
   // Without a shared folder the ranks refuse, naming the option.
   EXPECT_NE(run(mpiexec() + bin("build-model") + common + " --out " + (dir / "three.h5").string(), &out), 0);
   EXPECT_NE(out.find("--features-cache"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(dir / "three.h5"));
+  fs::remove_all(dir);
+}
+
+// --mst approx: the ranks also split the kNN graph's rows (percepts::KnnShare), rank 0 builds the
+// tree from the gathered graph: the model of one process, and only rank 0 writes it.
+TEST(MpiBuild, TwoRanksShareTheApproximateTreesGraphAndWriteTheModelOfOneProcess) {
+  const fs::path dir = fs::temp_directory_path() / ("wmscene_mpi_knn_" + std::to_string(::getpid()));
+  write_frames(dir);
+  const std::string common = " --images " + (dir / "frames").string() +
+                             " --device scalar --min-cluster-size 0.05 --mst approx --mst-k 5 --features-cache " +
+                             (dir / "cache").string();
+  std::string out;
+  ASSERT_EQ(run(bin("build-model") + common + " --out " + (dir / "one.h5").string(), &out), 0) << out;
+  ASSERT_NE(out.find("mst: approximate"), std::string::npos) << out;
+  ASSERT_EQ(run(mpiexec() + bin("build-model") + common + " --out " + (dir / "two.h5").string(), &out), 0) << out;
+  EXPECT_NE(out.find("its rows split over 2 processes"), std::string::npos) << out;
+  EXPECT_EQ(out.find("model written to", out.find("model written to") + 1), std::string::npos)
+      << "rank 0 alone writes the model:\n" << out;
+  expect_same_model(dir / "one.h5", dir / "two.h5");
   fs::remove_all(dir);
 }
