@@ -246,6 +246,10 @@ TEST(TuningOpenCL, EverySampledCandidateGivesTheScalarResult) {
       EXPECT_EQ(features_difference(masked.extract(frame, nullptr).set, ref_seg), "") << "segments: " << sample[i].str();
     }
   }
+  for (const auto& e : shipped_tunings()) {  // every shipped entry, on whatever device is here
+    OclEngine engine(plain, ctx, fixed(e.tuning, true));
+    EXPECT_EQ(features_difference(engine.extract(frame, nullptr).set, ref_plain), "") << "shipped " << e.key.str();
+  }
 }
 
 // The local-memory histograms for every group size, on window sizes whose sort slots (NP)

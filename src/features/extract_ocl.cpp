@@ -310,6 +310,10 @@ struct OclEngine::Impl {
     cv::Mat host;    // the frame being uploaded (normalise_colour's), alive until collected
     cv::Mat labels;  // its segment labels (segment-aware windows), alive until collected
   };
+  // The single-frame path's staging, kept across frames: its host vectors keep their capacity,
+  // so a frame's results are read into memory already mapped. A fresh staging a frame faulted
+  // in about 3.5 MB a 720x480 frame, 7-9 ms on the 2-core AVX-512 EPYC (docs/performance.md).
+  Staging single;
 
   // Queues the whole frame; results land in st when st.done completes. With times, waits
   // after each stage to time it.
@@ -427,7 +431,7 @@ struct OclEngine::Impl {
       if (segments) rescale_counts(fs.hist_counts.data() + first, k - first, static_cast<int>(nn));
       fs.hist_indptr[w + 1] = static_cast<int64_t>(k);
     }
-    fs.texture = std::move(st.tex);
+    fs.texture.assign(st.tex.begin(), st.tex.end());  // st.tex keeps its capacity for the next frame
     if (params.gradient.kind != "none") append_gradient(out, grey_of(st.host));  // on the host: the scalar path's function
     if (segments && params.segment.pool == "segment") pool_segments(out, st.labels);
     return out;
@@ -449,9 +453,8 @@ OclEngine::~OclEngine() = default;
 
 FrameFeatures OclEngine::extract(const cv::Mat& bgr8, StageTimes* times) {
   util::Stopwatch clock;
-  Impl::Staging st;
-  impl_->enqueue(bgr8, st, times);
-  FrameFeatures f = impl_->collect(st);
+  impl_->enqueue(bgr8, impl_->single, times);
+  FrameFeatures f = impl_->collect(impl_->single);
   if (times) times->total_ms = clock.ms();
   return f;
 }

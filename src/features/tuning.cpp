@@ -53,7 +53,7 @@ const std::vector<TunableParam>& tunables() {
       {"prepare_wg_y", "prepare", &Tuning::prepare_wg_y, {1, 2, 4, 8}, "work-group height (> 1 only with a width)"},
       {"hist_mem", "hist_windows", &Tuning::hist_mem, {0, 1}, "0: private-memory bitonic sort of LANES windows a work-item; 1: local memory, a work-group a window"},
       {"hist_lanes", "hist_windows", &Tuning::hist_lanes, {1, 2, 4, 8, 16}, "private: windows a work-item (ushortN lanes; NP * LANES * 2 bytes of private memory)"},
-      {"hist_wg", "hist_windows", &Tuning::hist_wg, {0, 4, 8, 16, 32, 64, 128, 256}, "private: work-group size (0: the runtime's choice)"},
+      {"hist_wg", "hist_windows", &Tuning::hist_wg, {0, 1, 2, 4, 8, 16, 32, 64, 128, 256}, "private: work-group size (0: the runtime's choice)"},
       {"hist_local_wg", "hist_windows", &Tuning::hist_local_wg, {16, 32, 64, 128, 256}, "local: work-items sorting one window"},
       {"gabor_vec", "gabor_rows gabor_cols", &Tuning::gabor_vec, {4, 8, 16}, "pixels of a row a work-item computes (floatN)"},
       {"gabor_band", "", &Tuning::gabor_band, {0, 16, 32, 64, 128}, "output rows per row/column band: the row pass of a band, then its column pass, so the row planes stay in cache (0: one band)"},

@@ -23,6 +23,25 @@ const std::vector<TuningEntry>& shipped_tunings() {
     // load (154 against 111-115 ms, load 3.5-4.3). A default changes when a whole-frame
     // measurement on quiet cores says it is better: `bench-features --tune` writes it to the
     // user's tuning file meanwhile.
+
+    // PoCL on the 2-core AMD EPYC with AVX-512 (`pthread-skylake-avx512-AMD EPYC`, 2026-12-18):
+    // the tuner's entry (48 s). Histogram work-groups of 4 work-items: each holds its 16
+    // windows' sort slots in 8 KiB of private memory, so a group's 32 KiB stay in the L1 data
+    // cache where the runtime's larger groups did not (histograms 9.7 -> 5.0 ms a 720x480
+    // frame); window texture groups of 64 (2.9 -> 2.2 ms). Whole frames, quiet cores (load
+    // 1.1), three alternating bench-features runs each: 29.6 / 30.1 / 29.9 ms default, 24.2 /
+    // 23.9 / 24.8 ms tuned (docs/performance.md).
+    {
+      TuningEntry e;
+      e.key = {"Portable Computing Language", "pthread-skylake-avx512-AMD EPYC", "", "medium"};
+      e.tuning.hist_wg = 4;
+      e.tuning.texture_wg = 64;
+      e.tuning.colsum_wg_x = 32;
+      e.tuning.gabor_rows_wg_x = 4;
+      e.tuned_ms = 23.89;
+      e.default_ms = 29.84;
+      t.push_back(e);
+    }
     return t;
   }();
   return table;
