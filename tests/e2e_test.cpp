@@ -15,6 +15,7 @@
 #include "pipeline/runtime.hpp"
 #include "sim/presets.hpp"
 #include "util/error.hpp"
+#include "expect_input_error.hpp"
 
 using namespace wmscene;
 namespace fs = std::filesystem;
@@ -238,22 +239,12 @@ TEST(ClassifierDefaults, TheReliableModeTrainsWithTheTestPriorTheFaithfulWithout
   EXPECT_TRUE(std::isnan(faithful.test_prior()));
   EXPECT_TRUE(std::isnan(pipeline::voting_options({"a", "b"}, faithful, 1).test_prior));
   faithful.wm_test_prior = 0.5;
-  try {
-    faithful.Check();
-    ADD_FAILURE() << "a test prior with the faithful mode passed Check()";
-  } catch (const util::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--wm-test-prior"), std::string::npos) << e.what();
-  }
+  test_support::expect_input_error([&] { faithful.Check(); }, "--wm-test-prior", "a test prior with the faithful mode");
   EXPECT_TRUE(std::isnan(pipeline::parse_test_prior("off")));
   EXPECT_EQ(pipeline::parse_test_prior("0.3"), 0.3);
-  for (const char* bad : {"", "x", "0.5x", "inf", "nan"}) {
-    try {
-      pipeline::parse_test_prior(bad);
-      ADD_FAILURE() << "'" << bad << "' parsed";
-    } catch (const util::InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("--wm-test-prior"), std::string::npos) << e.what();
-    }
-  }
+  for (const char* bad : {"", "x", "0.5x", "inf", "nan"})
+    test_support::expect_input_error([&] { pipeline::parse_test_prior(bad); }, "--wm-test-prior",
+                                "parse_test_prior('" + std::string(bad) + "')");
 
   std::vector<wm::VotingImage> images;
   for (int i = 0; i < 8; ++i) images.push_back({{i % 2 ? "a" : "b", "c"}, i % 2 == 1, {}});

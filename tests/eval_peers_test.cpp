@@ -16,6 +16,7 @@
 
 #include "eval/peers.hpp"
 #include "util/error.hpp"
+#include "expect_input_error.hpp"
 
 using namespace wmscene;
 using eval::FrameDescriptors;
@@ -134,12 +135,7 @@ TEST(PeerOptions, CheckNamesTheField) {
   PeerOptions o;
   EXPECT_NO_THROW(o.Check());
   o.ratio = 1.5;
-  try {
-    o.Check();
-    FAIL() << "ratio 1.5 accepted";
-  } catch (const util::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("ratio"), std::string::npos) << e.what();
-  }
+  test_support::expect_input_error([&] { o.Check(); }, "ratio", "ratio 1.5");
   o = PeerOptions();
   o.vocabulary_branching = 1;
   EXPECT_THROW(o.Check(), util::InputError);
