@@ -4,7 +4,8 @@
 //
 // Each timed tick: a new episode, an untimed tick offering W chunks that fills the memory
 // (repeated until all W are held), then the timed tick offering K new one-hot chunks, learning
-// on (alpha 1e-4), a random 0/1 reward after it. Chunk types of the K new
+// on (alpha 1e-4; --mode reliable: the reliable mode's learning changes and build-model's alpha
+// 0.1), a random 0/1 reward after it. Chunk types of the K new
 // candidates: "repeated" draws each uniformly from the C types (types repeat and are grouped);
 // "distinct" draws them without repetition, avoiding the held types while C allows (when
 // K + W > C every type is used and the rest repeat as little as possible).
@@ -66,7 +67,7 @@ int main(int argc, char** argv) {
     int max_w = 6, only_w = 0, only_k = 0, only_c = 0;
     double budget_s = 2.0;
     uint64_t seed = 1;
-    std::string types = "both";
+    std::string types = "both", mode_name = "faithful";
     app.add_flag("--json", json, "print JSON");
     app.add_option("--max-capacity", max_w, "largest W (1..6)")->check(CLI::Range(1, 6));
     app.add_option("--capacity", only_w, "only this W (0 = 1..max)")->check(CLI::Range(0, 10));
@@ -76,6 +77,8 @@ int main(int argc, char** argv) {
         ->check(CLI::IsMember({"repeated", "distinct", "both"}));
     app.add_option("--budget", budget_s, "seconds per configuration (at least 5 ticks)");
     app.add_option("--seed", seed, "candidate draws and weights");
+    app.add_option("--mode", mode_name, "WM learning mode: faithful (WMtk, alpha 1e-4) or reliable (docs/wm.md, alpha 0.1)")
+        ->check(CLI::IsMember({"faithful", "reliable"}));
     if (int rc = 0; !wmscene::util::parse_command_line(app, argc, argv, "bench-wm", rc)) return rc;
     std::vector<int> Ws, Ks = {6, 12}, Cs = {12, 24};
     if (only_w) Ws = {only_w};
@@ -95,7 +98,9 @@ int main(int argc, char** argv) {
         for (int C : Cs)
           for (bool distinct : modes) {
             wm::Options o;
-            o.capacity = W; o.chunk_size = C; o.state_size = 1; o.alpha = 1e-4; o.seed = seed;
+            o.set_mode(wm::mode_from_string(mode_name, "--mode"));
+            o.capacity = W; o.chunk_size = C; o.state_size = 1; o.seed = seed;
+            o.alpha = mode_name == "reliable" ? 0.1 : 1e-4;
             util::Stopwatch setup;
             wm::WorkingMemory m(o);
             const double setup_ms = setup.ms();
@@ -140,7 +145,7 @@ int main(int argc, char** argv) {
             const char* tname = distinct ? "distinct" : "repeated";
             if (json) {
               rows.push_back({{"capacity", W}, {"new_candidates", K}, {"chunk_size", C},
-                              {"types", tname}, {"ms_per_tick_median", med},
+                              {"types", tname}, {"mode", mode_name}, {"ms_per_tick_median", med},
                               {"ticks", ms.size()}, {"fill_ticks", fills},
                               {"toolkit_ms", tk < 0 ? nlohmann::json() : nlohmann::json(tk)},
                               {"contents_considered", considered}, {"contents_all", all},
