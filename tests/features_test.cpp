@@ -507,6 +507,33 @@ TEST(OpenCL, MatchesScalarForEachGaborSetAndTable2Setting) {
   }
 }
 
+// Every 8-bit colour once (a 4096 x 4096 frame, colour only): the device's HSV bin equals the
+// scalar path's for each colour, so every window's histogram is identical, for the paper's bins
+// and the recommended coarse achromatic ones. The frame's 65 536 windows are also the case of a
+// large frame whose histogram work-group the runtime would choose: before the group was capped
+// (OclEngine hist_group) PoCL took 2048 work-items, 16 MiB of private slots on one thread's
+// stack, and crashed.
+TEST(OpenCL, EveryColourGetsTheScalarBin) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  cv::Mat frame(4096, 4096, CV_8UC3);
+  for (int y = 0; y < frame.rows; ++y)
+    for (int x = 0; x < frame.cols; ++x)
+      frame.at<cv::Vec3b>(y, x) = cv::Vec3b(uchar(x & 255), uchar(y & 255), uchar((y >> 8) * 16 + (x >> 8)));
+  FeatureParams paper;
+  paper.gabor_set = 0, paper.window = 16, paper.shift = 16;
+  FeatureParams coarse = paper;
+  parse_bins("10x5x5", coarse);
+  coarse.achromatic = true;
+  for (const auto& [p, what] : {std::pair{paper, "100x10x10"}, std::pair{coarse, "10x5x5 achromatic"}}) {
+    Extractor ocl(p, DeviceSpec::parse("opencl"));
+    const auto a = ocl.extract(frame, what).set, b = extract_scalar(frame, p).set;
+    ASSERT_EQ(a.rows(), 65536u) << what;
+    EXPECT_EQ(a.hist_indptr, b.hist_indptr) << what;
+    EXPECT_EQ(a.hist_indices, b.hist_indices) << what;
+    EXPECT_EQ(a.hist_counts, b.hist_counts) << what;
+  }
+}
+
 TEST(OpenCL, MatchesScalarOnRealHallwayFrames) {
   if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
   const auto dir = hallway_dir();

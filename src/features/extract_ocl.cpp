@@ -15,6 +15,7 @@ namespace {
 
 constexpr int kStrideAlign = 16;  // row stride: a multiple of every legal gabor_vec and colsum_vec
 constexpr int kMaxDeviceWindow = 32;  // hist_windows: NP ushort slots a window (private: x LANES)
+constexpr size_t kMaxHistGroupPrivate = size_t(1) << 20;  // hist_windows, private: slots of one group
 
 // The tap buffers of one wavelength (tuning-independent).
 struct LambdaPass {
@@ -300,6 +301,21 @@ struct OclEngine::Impl {
                                     fixed ? local.data() : nullptr, 0, nullptr, nullptr));
   }
 
+  // The private-memory histogram's work-group: the tuning's, or with hist_wg 0 the runtime's
+  // choice, unless the items of one group could hold more than kMaxHistGroupPrivate of private
+  // slots. Then it is the largest power of two that fits. A CPU runtime keeps a group's private
+  // arrays on one thread's stack: PoCL chose 2048 work-items (16 MiB) for a 1920x1080 frame
+  // and crashed.
+  size_t hist_group(const Tuning& tn, int nwin) const {
+    if (tn.hist_wg > 0) return static_cast<size_t>(tn.hist_wg);
+    const size_t item = static_cast<size_t>(np) * tn.hist_lanes * sizeof(uint16_t);
+    const size_t items = (static_cast<size_t>(nwin) + tn.hist_lanes - 1) / tn.hist_lanes;
+    if (items * item <= kMaxHistGroupPrivate) return 0;
+    size_t g = 1;
+    while (2 * g * item <= kMaxHistGroupPrivate && 2 * g <= size_t(kMaxTunedGroup)) g *= 2;
+    return g;
+  }
+
   // Host staging of one frame's raw results.
   struct Staging {
     WindowGrid grid;
@@ -348,7 +364,7 @@ struct OclEngine::Impl {
     if (tn.hist_mem == 1)  // a work-group a window
       run(k.hist, {static_cast<size_t>(nwin) * tn.hist_local_wg}, {size_t(tn.hist_local_wg)});
     else  // hist_lanes windows a work-item
-      run(k.hist, {static_cast<size_t>((nwin + tn.hist_lanes - 1) / tn.hist_lanes)}, {size_t(tn.hist_wg)});
+      run(k.hist, {static_cast<size_t>((nwin + tn.hist_lanes - 1) / tn.hist_lanes)}, {hist_group(tn, nwin)});
     mark(&StageTimes::hist_ms);
     const int t = params.gabor_dims();
     if (t > 0) {
