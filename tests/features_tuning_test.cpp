@@ -271,6 +271,40 @@ TEST(TuningOpenCL, LocalMemoryHistogramsEqualTheScalarPath) {
   }
 }
 
+// A fixed histogram group whose private sort slots a CPU runtime could not hold on one stack
+// (window 32: 1024 slots x 16 lanes x 2 bytes = 32 KiB a work-item, x 256 = 8 MiB) is refused
+// with its reason instead of crashing; a tuning file holding it gives the fallback and a warning.
+TEST(TuningOpenCL, AHistogramGroupTooLargeForAStackIsRefused) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  const auto& dev = first_device();
+  FeatureParams p;
+  p.window = 32, p.shift = 16, p.gabor_set = 0;
+  Tuning big;
+  big.hist_wg = 256;
+  try {
+    OclEngine e(p, dev, fixed(big));
+    ADD_FAILURE() << "a group of 8 MiB of private slots was accepted";
+  } catch (const util::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("hist_wg 256"), std::string::npos) << e.what();
+  }
+  Tuning fits = big;
+  fits.hist_wg = 64;  // 2 MiB
+  const cv::Mat frame = patch_frame(200, 150, 3);
+  OclEngine ok(p, dev, fixed(fits));
+  EXPECT_EQ(features_difference(ok.extract(frame, nullptr).set, extract_scalar(frame, p).set), "");
+  TempDir dir;
+  const std::string path = (dir.path / "tuning.json").string();
+  TuningEntry entry;
+  entry.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, "medium"};  // chosen at construction
+  entry.tuning = big;
+  write_tuning_file(path, {entry});
+  EngineTuning from_file;
+  from_file.file = path;
+  OclEngine e(p, dev, from_file);
+  EXPECT_NE(e.tuning().source, "file " + path);
+  EXPECT_NE(e.tuning().warning.find("hist_wg 256"), std::string::npos) << e.tuning().warning;
+}
+
 TEST(TuningOpenCL, EngineLoadsItsEntryAndFallsBackWithAWarning) {
   if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
   TempDir dir;

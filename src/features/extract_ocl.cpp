@@ -15,7 +15,10 @@ namespace {
 
 constexpr int kStrideAlign = 16;  // row stride: a multiple of every legal gabor_vec and colsum_vec
 constexpr int kMaxDeviceWindow = 32;  // hist_windows: NP ushort slots a window (private: x LANES)
-constexpr size_t kMaxHistGroupPrivate = size_t(1) << 20;  // hist_windows, private: slots of one group
+constexpr size_t kMaxHistGroupPrivate = size_t(1) << 20;  // hist_windows, private: slots of a chosen group
+// ... and of a group a tuning fixes: a CPU runtime keeps a group's private arrays on one thread's
+// stack (8 MiB by default on Linux), so a larger group is refused rather than run into a crash.
+constexpr size_t kMaxFixedHistGroupPrivate = size_t(4) << 20;
 
 // The tap buffers of one wavelength (tuning-independent).
 struct LambdaPass {
@@ -75,6 +78,10 @@ std::string device_problem(const Tuning& t, const ocl::DeviceInfo& dev, int np) 
   const size_t local = static_cast<size_t>(np) * 2 + (static_cast<size_t>(t.hist_local_wg) + 1) * 4 + (static_cast<size_t>(np) + 1) * 4;
   if (t.hist_mem == 1 && dev.local_mem > 0 && local > dev.local_mem)
     return "hist_mem 1 needs " + std::to_string(local) + " bytes of local memory, the device has " + std::to_string(dev.local_mem);
+  const size_t group_private = static_cast<size_t>(t.hist_wg) * static_cast<size_t>(np) * t.hist_lanes * sizeof(uint16_t);
+  if (t.hist_mem == 0 && group_private > kMaxFixedHistGroupPrivate)
+    return "hist_wg " + std::to_string(t.hist_wg) + " gives a group " + std::to_string(group_private) +
+           " bytes of private sort slots, more than " + std::to_string(kMaxFixedHistGroupPrivate);
   return "";
 }
 
@@ -218,6 +225,8 @@ struct OclEngine::Impl {
     TuningLookup found;
     if (request.fixed) {
       if (const std::string bad = request.fixed->problem(); !bad.empty()) throw util::Error("feature engine tuning: " + bad);
+      if (const std::string bad = device_problem(*request.fixed, ctx.device(), np); !bad.empty())
+        throw util::Error("feature engine tuning: " + bad);
       found.tuning = *request.fixed;
       found.source = "fixed";
     } else {
