@@ -26,13 +26,13 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "baselines/baselines.hpp"
+#include "eval/peers_internal.hpp"
 #include "eval/scoring.hpp"
 #include "io/image.hpp"
 #include "io/labels.hpp"
@@ -46,16 +46,12 @@ using namespace wmscene;
 
 namespace {
 
-using Descriptor = std::array<uint64_t, 4>;  // ORB: 256 bits
-
-int hamming(const Descriptor& a, const Descriptor& b) {
-  return __builtin_popcountll(a[0] ^ b[0]) + __builtin_popcountll(a[1] ^ b[1]) + __builtin_popcountll(a[2] ^ b[2]) +
-         __builtin_popcountll(a[3] ^ b[3]);
-}
+using eval::detail::Bits;  // an ORB descriptor, with eval::detail::hamming (the orb peers')
+using eval::detail::hamming;
 
 struct Frame {
   std::string file;
-  std::vector<Descriptor> descriptors;
+  std::vector<Bits> descriptors;
   std::vector<int> label;  // per target
   bool margin = false;
 };
@@ -77,15 +73,14 @@ std::vector<Frame> load_frames(const std::string& csv, const std::vector<std::st
     cv::cvtColor(io::load_image(table.paths[r]), grey, cv::COLOR_BGR2GRAY);
     std::vector<cv::KeyPoint> keypoints;
     orb->detectAndCompute(grey, cv::noArray(), keypoints, desc);
-    f.descriptors.resize(static_cast<size_t>(desc.rows));
-    for (int i = 0; i < desc.rows; ++i) std::memcpy(f.descriptors[size_t(i)].data(), desc.ptr(i), sizeof(Descriptor));
+    for (int i = 0; i < desc.rows; ++i) f.descriptors.push_back(eval::detail::load_bits(desc.ptr(i)));
     out.push_back(std::move(f));
   }
   return out;
 }
 
 // Prim's algorithm over the complete Hamming graph; ties by the smaller row.
-std::vector<percepts::MstEdge> hamming_mst(const std::vector<Descriptor>& rows) {
+std::vector<percepts::MstEdge> hamming_mst(const std::vector<Bits>& rows) {
   const size_t n = rows.size();
   std::vector<percepts::MstEdge> edges;
   if (n < 2) return edges;
@@ -110,7 +105,7 @@ std::vector<percepts::MstEdge> hamming_mst(const std::vector<Descriptor>& rows) 
 }
 
 struct Learned {
-  std::vector<Descriptor> rows;
+  std::vector<Bits> rows;
   percepts::Clustering clustering;
   std::vector<std::string> vocab;  // percept names, label l at l - 1
   std::vector<double> idf;
