@@ -5,7 +5,7 @@
 // descriptor that repeats across views (ORB at detected keypoints), with everything after the
 // descriptor as in build-model and evaluate:
 //  * the exact minimum spanning tree of the training descriptors under the Hamming distance
-//    (Prim, O(n^2): about 2 s for 40 000 descriptors);
+//    (Prim, O(n^2); the 42 real folds of about 15 000 descriptors each take 26 s in all, classifiers included);
 //  * the condensed cut of percepts::cut_tree (the smallest percept in descriptors, no join);
 //  * a query descriptor takes the percept of its nearest training descriptor when that one is
 //    in a core and within join_factor x the core's longest internal edge, else none;
@@ -50,7 +50,6 @@ using eval::detail::Bits;  // an ORB descriptor, with eval::detail::hamming (the
 using eval::detail::hamming;
 
 struct Frame {
-  std::string file;
   std::vector<Bits> descriptors;
   std::vector<int> label;  // per target
   bool margin = false;
@@ -66,7 +65,6 @@ std::vector<Frame> load_frames(const std::string& csv, const std::vector<std::st
   std::vector<Frame> out;
   for (size_t r = 0; r < table.paths.size(); ++r) {
     Frame f;
-    f.file = table.files[r];
     for (const auto& c : columns) f.label.push_back(c[r]);
     f.margin = margin[r] == 1;
     cv::Mat grey, desc;

@@ -70,6 +70,9 @@ std::vector<std::pair<const char*, size_t>> group_sizes(const Tuning& t) {
           {"window_texture", static_cast<size_t>(t.texture_wg)}};
 }
 
+// The private sort slots of one work-item of the private-memory histogram kernel, in bytes.
+size_t hist_item_private(const Tuning& t, int np) { return static_cast<size_t>(np) * t.hist_lanes * sizeof(uint16_t); }
+
 // "" when the device can run the tuning (work-group sizes, local memory), else why not.
 std::string device_problem(const Tuning& t, const ocl::DeviceInfo& dev, int np) {
   for (auto [kernel, n] : group_sizes(t))
@@ -78,7 +81,7 @@ std::string device_problem(const Tuning& t, const ocl::DeviceInfo& dev, int np) 
   const size_t local = static_cast<size_t>(np) * 2 + (static_cast<size_t>(t.hist_local_wg) + 1) * 4 + (static_cast<size_t>(np) + 1) * 4;
   if (t.hist_mem == 1 && dev.local_mem > 0 && local > dev.local_mem)
     return "hist_mem 1 needs " + std::to_string(local) + " bytes of local memory, the device has " + std::to_string(dev.local_mem);
-  const size_t group_private = static_cast<size_t>(t.hist_wg) * static_cast<size_t>(np) * t.hist_lanes * sizeof(uint16_t);
+  const size_t group_private = static_cast<size_t>(t.hist_wg) * hist_item_private(t, np);
   if (t.hist_mem == 0 && group_private > kMaxFixedHistGroupPrivate)
     return "hist_wg " + std::to_string(t.hist_wg) + " gives a group " + std::to_string(group_private) +
            " bytes of private sort slots, more than " + std::to_string(kMaxFixedHistGroupPrivate);
@@ -317,7 +320,7 @@ struct OclEngine::Impl {
   // and crashed.
   size_t hist_group(const Tuning& tn, int nwin) const {
     if (tn.hist_wg > 0) return static_cast<size_t>(tn.hist_wg);
-    const size_t item = static_cast<size_t>(np) * tn.hist_lanes * sizeof(uint16_t);
+    const size_t item = hist_item_private(tn, np);
     const size_t items = (static_cast<size_t>(nwin) + tn.hist_lanes - 1) / tn.hist_lanes;
     if (items * item <= kMaxHistGroupPrivate) return 0;
     size_t g = 1;
