@@ -177,7 +177,7 @@ int main(int argc, char** argv) {
                   double(nnz) / f.grid.count(), f.set.texture_dims, ms, ex.device_name().c_str(), fout.c_str());
       return 0;
     }
-    pipeline::apply_cut(o, cut);
+    pipeline::finish_percept_options(app, o, cut);
     if (o.images.empty()) throw util::InputError("--images: required (a folder or a manifest CSV)");
     if (o.out.empty()) throw util::InputError("--out: required (the model file)");
     pipeline::BuildReport report;

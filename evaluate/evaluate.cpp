@@ -29,7 +29,7 @@ int main(int argc, char** argv) {
     app.add_option("--log-level", log_level, "quiet (default: warnings only), info or debug");
     if (int rc = 0; !util::parse_command_line(app, argc, argv, "evaluate", rc)) return rc;
     util::set_log_level(log_level);
-    cli.finish();
+    cli.finish(app);
     const eval::EvaluateOptions& o = cli.o;
     std::string command = "evaluate";
     for (int i = 1; i < argc; ++i) command += std::string(" ") + argv[i];

@@ -410,7 +410,7 @@ PYBIND11_MODULE(wmscene, mod) {
         } catch (const CLI::ParseError& e) {
           throw util::InputError(std::string("evaluate: ") + e.what());
         }
-        cli.finish();
+        cli.finish(app);
         eval::EvaluationResult r;
         {
           py::gil_scoped_release nogil;

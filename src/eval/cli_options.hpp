@@ -57,8 +57,8 @@ struct EvaluateCli {
   }
 
   // After parsing: the lists and the cut into o. InputError naming the option.
-  void finish() {
-    pipeline::apply_cut(o.build, cut);
+  void finish(const CLI::App& app) {
+    pipeline::finish_percept_options(app, o.build, cut);
     o.targets = split_list(targets);
     o.wm_sizes.clear();
     for (const auto& w : split_list(wm_sizes)) {

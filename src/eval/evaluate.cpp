@@ -53,6 +53,7 @@ void EvaluateOptions::Check() const {
   build.cluster.Check();
   build.tree.Check();
   build.CheckMst();
+  build.CheckUnits();
   pipeline::ClassifierOptions c = classifier;
   c.labels_csv = "-";
   c.target_column = "-";
@@ -143,7 +144,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   size_t percept_rows = 0;
   for (size_t i : percept_frames) percept_rows += corpus.frames[i].set.rows();
   if (!shared_model && o.build.core_k == 0 && !pipeline::uses_approx_mst(bo, percept_rows) &&
-      !pipeline::pools_segments(params) && o.build.percept_rows == "all") {
+      !pipeline::pools_segments(params) && !params.keypoint_units() && o.build.percept_rows == "all") {
     util::Stopwatch clock;
     base = pipeline::corpus_mst(corpus, percept_frames, bo);
     percept_s += clock.seconds();

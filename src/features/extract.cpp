@@ -156,6 +156,7 @@ void rescale_counts(uint16_t* counts, size_t n, int target) {
 
 FrameFeatures extract_scalar(const cv::Mat& frame, const FeatureParams& params) {
   params.Check();
+  util::require(!params.keypoint_units(), "extract_scalar", "describes windows; keypoint units are features::extract_keypoints'");
   const cv::Mat bgr = normalise_colour(to_bgr8(frame, "frame"), params);
   FrameFeatures out;
   out.params = params;

@@ -1,4 +1,5 @@
 #include "features/extract.hpp"
+#include "features/keypoints.hpp"
 #include "util/error.hpp"
 #include "util/log.hpp"
 #include "util/timer.hpp"
@@ -15,7 +16,8 @@ class OclEngine {};  // built without OpenCL: never constructed
 Extractor::Extractor(const FeatureParams& params, const DeviceSpec& device, [[maybe_unused]] const EngineTuning& tuning)
     : params_(params) {
   params_.Check();
-  if (device.kind == DeviceSpec::Kind::Scalar) return;
+  // Keypoint units: OpenCV's ORB on the CPU, whatever the device (no OpenCL twin).
+  if (device.kind == DeviceSpec::Kind::Scalar || params_.keypoint_units()) return;
 #ifdef WMSCENE_HAVE_OPENCL
   const auto devs = ocl::list_devices();
   const bool must = device.kind == DeviceSpec::Kind::OpenCL;
@@ -51,6 +53,13 @@ Extractor& Extractor::operator=(Extractor&&) noexcept = default;
 FrameFeatures Extractor::extract(const cv::Mat& frame, const std::string& what) {
   const cv::Mat bgr = to_bgr8(frame, what);
   WindowGrid::of(bgr.cols, bgr.rows, params_);  // size check with a clear message
+  if (params_.keypoint_units()) {
+    util::Stopwatch clock;
+    FrameFeatures f = extract_keypoints(bgr, params_);
+    times_ = StageTimes{};
+    times_.total_ms = clock.ms();
+    return f;
+  }
 #ifdef WMSCENE_HAVE_OPENCL
   if (engine_) return engine_->extract(bgr, &times_);
 #endif
@@ -72,7 +81,7 @@ std::vector<FrameFeatures> Extractor::extract_batch(const std::vector<cv::Mat>& 
   if (engine_) return engine_->extract_batch(bgr);
 #endif
   std::vector<FrameFeatures> out;
-  for (const auto& f : bgr) out.push_back(extract_scalar(f, params_));
+  for (const auto& f : bgr) out.push_back(params_.keypoint_units() ? extract_keypoints(f, params_) : extract_scalar(f, params_));
   return out;
 }
 
@@ -80,14 +89,14 @@ std::string Extractor::tuning_source() const {
 #ifdef WMSCENE_HAVE_OPENCL
   if (engine_) return engine_->tuning().source;
 #endif
-  return "scalar";
+  return params_.keypoint_units() ? "cpu (OpenCV ORB)" : "scalar";
 }
 
 std::string Extractor::device_name() const {
 #ifdef WMSCENE_HAVE_OPENCL
   if (engine_) return engine_->device_name();
 #endif
-  return "scalar";
+  return params_.keypoint_units() ? "cpu (OpenCV ORB)" : "scalar";
 }
 
 }  // namespace wmscene::features

@@ -43,11 +43,13 @@ struct RowGroups {
 };
 RowGroups group_equal_rows(const FeatureSet& s);
 
-// Features of one frame: the grid and one row per window in grid order.
+// Features of one frame: the grid and one row per window in grid order; for keypoint units
+// (features/keypoints.hpp) the frame's pixel grid and one row per keypoint, its position in points.
 struct FrameFeatures {
   FeatureParams params;
   WindowGrid grid;
   FeatureSet set;
+  std::vector<float> points;  // keypoint units: row r at (points[2 r], points[2 r + 1]) pixels; else empty
 };
 
 }  // namespace wmscene::features

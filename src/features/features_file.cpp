@@ -10,6 +10,10 @@ namespace wmscene::features {
 namespace h5 = util::h5;
 
 void write_params(hid_t obj, const FeatureParams& p) {
+  if (p.keypoint_units()) {  // absent: windows
+    h5::write_attr(obj, "units", p.units);
+    h5::write_attr(obj, "keypoints", int64_t(p.keypoints));
+  }
   h5::write_attr(obj, "window", int64_t(p.window));
   h5::write_attr(obj, "shift", int64_t(p.shift));
   h5::write_attr(obj, "h_bins", int64_t(p.h_bins));
@@ -47,6 +51,10 @@ FeatureParams read_params(hid_t obj, const std::string& where) {
     if (v < -1000000 || v > 1000000) throw util::InputError(where + ": attribute '" + name + "' is out of range");
     return static_cast<int>(v);
   };
+  if (h5::has_attr(obj, "units")) {  // absent in files written before it existed: windows
+    p.units = h5::read_attr_string(obj, "units", where);
+    p.keypoints = small_int("keypoints");
+  }
   p.window = small_int("window");
   p.shift = small_int("shift");
   p.h_bins = small_int("h_bins");
@@ -93,6 +101,9 @@ void validate_params(const FeatureParams& p, const std::string& where) {
 }
 
 void write_features_file(const std::string& path, const FrameFeatures& f, const std::string& source) {
+  if (f.params.keypoint_units())
+    throw util::InputError(path + ": keypoint features (units orb) are not written to features files; they are "
+                                  "extracted in a few milliseconds a frame");
   util::AtomicFile out(path);  // see save_model: built in memory, written and synced checked
   std::vector<char> image;
   {
@@ -122,7 +133,7 @@ namespace {
 
 // A layout change of these structs must reach wire_fields / wire_set_fields (features_file.hpp)
 // and frame_fields below; these sizes are here to say so when it happens.
-static_assert(sizeof(FeatureParams) == 8 * sizeof(int) + 5 * sizeof(std::string) + sizeof(SegmentParams) + sizeof(GradientParams),  // 6 ints, a bool, padding
+static_assert(sizeof(FeatureParams) == 10 * sizeof(int) + 6 * sizeof(std::string) + sizeof(SegmentParams) + sizeof(GradientParams),  // 7 ints, a bool, padding
               "FeatureParams changed: carry the new field in wire_fields (features_file.hpp), "
               "write_params and read_params, then update this check");
 static_assert(sizeof(SegmentParams) == 2 * sizeof(double) + 2 * sizeof(int) + sizeof(std::string),
@@ -135,7 +146,7 @@ static_assert(sizeof(FeatureSet) == 4 * sizeof(int) + 4 * sizeof(std::vector<int
               "FeatureSet changed: carry the new field in wire_set_fields (features_file.hpp), "
               "then update this check");
 static_assert(sizeof(WindowGrid) == 4 * sizeof(int) && sizeof(FrameFeatures) ==
-                  sizeof(FeatureParams) + sizeof(WindowGrid) + sizeof(FeatureSet),
+                  sizeof(FeatureParams) + sizeof(WindowGrid) + sizeof(FeatureSet) + sizeof(std::vector<float>),
               "WindowGrid / FrameFeatures changed: carry the new field in frame_fields "
               "(features_file.cpp), then update this check");
 
@@ -147,6 +158,7 @@ void frame_fields(IO& io, F& f) {
   io(f.grid.window);
   io(f.grid.shift);
   wire_set_fields(io, f.set);
+  io(f.points);
 }
 
 void check_grid(int64_t cols, int64_t rows, const std::string& where) {
@@ -200,7 +212,9 @@ FrameFeatures read_features_hdf5(const std::string& path) {
 
 void validate_frame_features(const FrameFeatures& f, const std::string& where) {
   validate_params(f.params, where);
+  if (f.params.keypoint_units()) throw util::InputError(where + ": keypoint features (units orb) are not stored in features files");
   check_grid(f.grid.cols, f.grid.rows, where);
+  if (!f.points.empty()) throw util::InputError(where + ": window features with keypoint positions");
   if (f.grid.window != f.params.window || f.grid.shift != f.params.shift)
     throw util::InputError(where + ": the grid's window / shift differ from the feature parameters");
   const FeatureSet& s = f.set;

@@ -22,6 +22,8 @@ FeatureParams read_params(hid_t obj, const std::string& where);
 // in write_params / read_params for the files).
 template <class IO, class P>
 void wire_fields(IO& io, P& p) {
+  io(p.units);
+  io(p.keypoints);
   io(p.window);
   io(p.shift);
   io(p.h_bins);

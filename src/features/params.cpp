@@ -57,6 +57,10 @@ void GradientParams::Check() const {
 }
 
 void FeatureParams::Check() const {
+  require(units == "windows" || units == "orb", "units", "must be windows or orb, got '" + units + "'");
+  require(keypoints >= 1 && keypoints <= 100000, "keypoints", "must be in 1..100000, got " + std::to_string(keypoints));
+  require(!keypoint_units() || (segments == "none" && gradient.kind == "none" && colour_norm == "none"), "units",
+          "orb describes keypoints, not windows: --segments, --gradient and --colour-norm do not apply");
   require(window >= 1 && window <= 255, "window", "must be in 1..255, got " + std::to_string(window));
   require(shift >= 1 && shift <= 4096, "shift", "must be in 1..4096, got " + std::to_string(shift));
   require(h_bins >= 1 && h_bins <= 1000, "h_bins", "must be in 1..1000");
@@ -105,7 +109,7 @@ void parse_bins(const std::string& text, FeatureParams& p) {
 }
 
 bool FeatureParams::operator==(const FeatureParams& o) const {
-  return window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
+  return units == o.units && (!keypoint_units() || keypoints == o.keypoints) && window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
          v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm &&
          segments == o.segments && (segments == "none" || segment == o.segment) && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
          border == o.border && texture_norm == o.texture_norm && gradient == o.gradient;
@@ -114,6 +118,10 @@ bool FeatureParams::operator==(const FeatureParams& o) const {
 std::string FeatureParams::describe() const {
   static const char* names[] = {"none", "I", "II", "III"};
   std::ostringstream s;
+  if (keypoint_units()) {
+    s << "units=orb keypoints=" << keypoints;
+    return s.str();
+  }
   s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins
     << (achromatic ? " achromatic" : "") << (colour_norm != "none" ? " " + colour_norm : "");
   if (segments != "none")

@@ -60,6 +60,13 @@ struct GradientParams {
 };
 
 struct FeatureParams {
+  // What the percepts are learned from (docs/features.md "Keypoint units"): windows (the grid of
+  // N x N windows, the paper) or orb (an ORB descriptor at each of up to `keypoints` detected
+  // keypoints: its 256 bits are the row's histogram, one count in bin b for each set bit b, so
+  // the distance of DESIGN.md is the square root of the Hamming distance; the window, bin and
+  // texture fields then describe nothing).
+  std::string units = "windows";
+  int keypoints = 500;  // orb: the most keypoints a frame (cv::ORB's nfeatures)
   int window = 15;  // N: window side in pixels
   int shift = 10;   // M: step between windows in pixels
   int h_bins = 100, s_bins = 10, v_bins = 10;
@@ -86,10 +93,15 @@ struct FeatureParams {
 
   // Throws InputError naming the field when a value cannot be honoured.
   void Check() const;
-  int hist_bins() const { return h_bins * s_bins * v_bins; }
-  // The texture values of a window: the Gabor block, then the gradient block.
-  int gabor_dims() const { return gabor_set == 0 ? 0 : GaborSet::paper(gabor_set).filters(); }
-  int texture_dims() const { return gabor_dims() + gradient.dims(); }
+  bool keypoint_units() const { return units == "orb"; }
+  // A row's histogram bins: h x s x v, or the descriptor's bits (kOrbBits) for keypoint units.
+  int hist_bins() const { return keypoint_units() ? kOrbBits : h_bins * s_bins * v_bins; }
+  // The divisor of a row's counts: N^2 pixels, or 1 for keypoint units (a count is a bit).
+  int window_pixels() const { return keypoint_units() ? 1 : window * window; }
+  // The texture values of a window: the Gabor block, then the gradient block (none for keypoints).
+  int gabor_dims() const { return gabor_set == 0 || keypoint_units() ? 0 : GaborSet::paper(gabor_set).filters(); }
+  int texture_dims() const { return gabor_dims() + (keypoint_units() ? 0 : gradient.dims()); }
+  static constexpr int kOrbBits = 256;
   int dims() const { return hist_bins() + texture_dims(); }
   GaborSet gabor() const { return GaborSet::paper(gabor_set); }
   bool operator==(const FeatureParams& o) const;

@@ -1,10 +1,12 @@
 #include "model/model.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <ctime>
 
 #include "features/features_file.hpp"
+#include "features/keypoints.hpp"
 #include "model/persist.hpp"
 #include "util/error.hpp"
 #include "util/fs.hpp"
@@ -121,19 +123,26 @@ void write_model_body(hid_t root, const Model& m) {
   h5::write_attr(pg.id(), "max_df", m.assignment.max_df);
   if (m.assignment.min_persistence > 0.0)  // absent: 0, so files without it stay as they were
     h5::write_attr(pg.id(), "min_persistence", m.assignment.min_persistence);
+  {  // version 3: always P entries (infinity: no bound)
+    std::vector<double> reach = m.assignment.reach;
+    if (reach.empty()) reach.assign(m.percepts.size(), std::numeric_limits<double>::infinity());
+    h5::write(pg.id(), "reach", reach);
+  }
 
-  h5::Handle tg = h5::create_group(root, "tree");
-  h5::write_attr(tg.id(), "branching", int64_t(m.tree.branching));
-  h5::write_attr(tg.id(), "leaf_size", int64_t(m.tree.leaf_size));
-  h5::write_attr(tg.id(), "seed", static_cast<int64_t>(m.tree_options.seed));
-  h5::write_attr(tg.id(), "checks", int64_t(m.tree_options.checks));
-  h5::write(tg.id(), "centre", m.tree.centre);
-  h5::write(tg.id(), "child_begin", m.tree.child_begin);
-  h5::write(tg.id(), "child_count", m.tree.child_count);
-  h5::write(tg.id(), "member_begin", m.tree.member_begin);
-  h5::write(tg.id(), "member_count", m.tree.member_count);
-  h5::write(tg.id(), "label", m.tree.label);
-  h5::write(tg.id(), "members", m.tree.members);
+  if (!m.params.keypoint_units()) {  // a keypoint model has no search tree (exact search, docs/model-format.md)
+    h5::Handle tg = h5::create_group(root, "tree");
+    h5::write_attr(tg.id(), "branching", int64_t(m.tree.branching));
+    h5::write_attr(tg.id(), "leaf_size", int64_t(m.tree.leaf_size));
+    h5::write_attr(tg.id(), "seed", static_cast<int64_t>(m.tree_options.seed));
+    h5::write_attr(tg.id(), "checks", int64_t(m.tree_options.checks));
+    h5::write(tg.id(), "centre", m.tree.centre);
+    h5::write(tg.id(), "child_begin", m.tree.child_begin);
+    h5::write(tg.id(), "child_count", m.tree.child_count);
+    h5::write(tg.id(), "member_begin", m.tree.member_begin);
+    h5::write(tg.id(), "member_count", m.tree.member_count);
+    h5::write(tg.id(), "label", m.tree.label);
+    h5::write(tg.id(), "members", m.tree.members);
+  }
 
   h5::Handle prov = h5::create_group(root, "provenance");
   h5::write_strings(prov.id(), "files", m.provenance.files);
@@ -196,7 +205,7 @@ static_assert(sizeof(Model) ==
               "Model changed: carry the new field in model_fields (model.cpp), check it in "
               "validate_model, then update this check");
 static_assert(sizeof(ChunkSettings) == 4 * sizeof(int), "ChunkSettings changed: carry it in model_fields");
-static_assert(sizeof(Assignment) == 3 * sizeof(double),
+static_assert(sizeof(Assignment) == 3 * sizeof(double) + sizeof(std::vector<double>),
               "Assignment changed: carry the new field in model_fields and the HDF5 /percepts attributes");
 static_assert(sizeof(Percept) == 8 + sizeof(std::string) + 8 + 8 + sizeof(std::vector<int32_t>) + 8,
               "Percept changed: carry the new field in percept_fields (model.cpp), then update this check");
@@ -275,6 +284,7 @@ void model_fields(IO& io, M& m, const std::string& where) {
   io(m.assignment.gate_distance);
   io(m.assignment.max_df);
   io(m.assignment.min_persistence);
+  io(m.assignment.reach);
   const std::string c = where + ":/classifiers";
   classifier_field(io, m.voter, c + "/wm", write_voter, read_voter);
   classifier_field(io, m.perceptron, c + "/perceptron", write_perceptron, read_perceptron);
@@ -328,7 +338,7 @@ Model read_model_hdf5(const std::string& path) {
     auto db = std::make_shared<features::FeatureSet>();
     db->hist_bins = m.params.hist_bins();
     db->texture_dims = m.params.texture_dims();
-    db->window_pixels = m.params.window * m.params.window;
+    db->window_pixels = m.params.window_pixels();
     const hsize_t n = static_cast<hsize_t>(rows);
     db->hist_indptr = h5::read<int64_t>(dg.id(), "hist_indptr", w, {n + 1});
     db->hist_indices = h5::read<int32_t>(dg.id(), "hist_indices", w, {h5::kAny}, nullptr,
@@ -373,8 +383,14 @@ Model read_model_hdf5(const std::string& path) {
       if (h5::has_attr(pg.id(), "min_persistence"))
         m.assignment.min_persistence = h5::read_attr_double(pg.id(), "min_persistence", w);
     }
+    if (version >= 3) {  // versions 1 and 2: no per-percept bound
+      m.assignment.reach = h5::read<double>(pg.id(), "reach", w, {p});
+      if (std::all_of(m.assignment.reach.begin(), m.assignment.reach.end(), [](double r) { return std::isinf(r) && r > 0; }))
+        m.assignment.reach.clear();
+    }
   }
   {
+  if (!m.params.keypoint_units()) {
     const std::string w = where + ":/tree";
     h5::Handle tg = h5::open_group(root, "tree", where);
     const int64_t branching = h5::read_attr_int(tg.id(), "branching", w);
@@ -398,6 +414,7 @@ Model read_model_hdf5(const std::string& path) {
     m.tree.member_count = h5::read<int64_t>(tg.id(), "member_count", w, {nodes});
     m.tree.label = h5::read<int32_t>(tg.id(), "label", w, {nodes});
     m.tree.members = h5::read<int64_t>(tg.id(), "members", w, {m.database->rows()});
+  }
   }
   {
     const std::string w = where + ":/provenance";
@@ -452,9 +469,10 @@ void validate_model(const Model& m, const std::string& where) {
     const std::string w = where + ":/database";
     check_range(rows, "rows", w, 1, kMaxRows);
     if (db.hist_bins != m.params.hist_bins() || db.texture_dims != m.params.texture_dims() ||
-        db.window_pixels != m.params.window * m.params.window)
+        db.window_pixels != m.params.window_pixels())
       throw InputError(w + ": the bins, T or N^2 of the database differ from /features");
     db.Check(w);
+    if (m.params.keypoint_units()) features::pack_bits(db, w);  // every row a descriptor's bits
     if (m.labels.size() != db.rows() || m.frame_of.size() != db.rows())
       throw InputError(w + ": labels or frame: length differs from rows (" + std::to_string(rows) + ")");
   }
@@ -476,6 +494,12 @@ void validate_model(const Model& m, const std::string& where) {
     if (!(max_df > 0.0 && max_df <= 1.0)) throw InputError(w + ": attribute 'max_df' must be in (0, 1]");
     const double mp = m.assignment.min_persistence;
     if (!(mp >= 0.0 && mp <= 1.0)) throw InputError(w + ": attribute 'min_persistence' must be in [0, 1]");
+    const auto& reach = m.assignment.reach;
+    if (!reach.empty() && reach.size() != m.percepts.size())
+      throw InputError(w + ":reach: " + std::to_string(reach.size()) + " entries for " + std::to_string(m.percepts.size()) + " percepts");
+    for (size_t i = 0; i < reach.size(); ++i)
+      if (std::isnan(reach[i]) || reach[i] < 0.0)
+        throw InputError(w + ":reach: entry " + std::to_string(i) + " must be a distance >= 0 or inf");
     // Each (percept, frame) pair has at least one database row of that percept in that frame.
     if (frames > db.rows()) throw InputError(w + ":frames: more entries than database rows");
     for (size_t i = 0; i < m.labels.size(); ++i)
@@ -485,17 +509,21 @@ void validate_model(const Model& m, const std::string& where) {
   }
   {
     const std::string w = where + ":/tree";
-    check_range(m.tree.branching, "branching", w, 2, 64);
-    check_range(m.tree.leaf_size, "leaf_size", w, 1, 1000000);
-    check_range(m.tree_options.checks, "checks", w, 1, 1000000);
-    if (m.tree_options.branching != m.tree.branching || m.tree_options.leaf_size != m.tree.leaf_size)
-      throw InputError(w + ": the tree options differ from the tree's branching / leaf_size");
-    if (m.tree.centre.size() > 4 * db.rows() + 16) throw InputError(w + ":centre: more nodes than 4 x rows + 16");
-    try {
-      index::SearchTree::check_arrays(m.database, std::vector<int>(m.labels.begin(), m.labels.end()), m.tree,
-                                      m.tree_options);  // every index
-    } catch (const InputError& e) {
-      throw InputError(w + ": " + e.what());
+    if (m.params.keypoint_units()) {  // exact search over the descriptors: no tree
+      if (!m.tree.centre.empty() || !m.tree.members.empty()) throw InputError(w + ": a keypoint model has no search tree");
+    } else {
+      check_range(m.tree.branching, "branching", w, 2, 64);
+      check_range(m.tree.leaf_size, "leaf_size", w, 1, 1000000);
+      check_range(m.tree_options.checks, "checks", w, 1, 1000000);
+      if (m.tree_options.branching != m.tree.branching || m.tree_options.leaf_size != m.tree.leaf_size)
+        throw InputError(w + ": the tree options differ from the tree's branching / leaf_size");
+      if (m.tree.centre.size() > 4 * db.rows() + 16) throw InputError(w + ":centre: more nodes than 4 x rows + 16");
+      try {
+        index::SearchTree::check_arrays(m.database, std::vector<int>(m.labels.begin(), m.labels.end()), m.tree,
+                                        m.tree_options);  // every index
+      } catch (const InputError& e) {
+        throw InputError(w + ": " + e.what());
+      }
     }
   }
   for (size_t i = 0; i < m.frame_of.size(); ++i)

@@ -24,8 +24,9 @@
 namespace wmscene::model {
 
 // 2: /percepts carries the assignment's gate_distance and max_df (version 1 files load with
-// neither: no gate, every percept offered as chunks).
-constexpr int kModelFormatVersion = 2;
+// neither: no gate, every percept offered as chunks). 3: /percepts:reach, per percept (version
+// 1 and 2 files load without it: no per-percept bound); /features may say units orb.
+constexpr int kModelFormatVersion = 3;
 constexpr int kOldestModelFormatVersion = 1;
 
 using Percept = percepts::Percept;  // percepts/table.hpp: id, name, display colour, size, frames, exemplar
@@ -53,6 +54,14 @@ struct Assignment {
   // a landmark is seen in runs of consecutive frames, noise in scattered ones (0: every
   // percept; attribute min_persistence, absent: 0).
   double min_persistence = 0.0;
+  // Per percept (index label - 1), or empty: a unit takes the percept of its nearest database
+  // row only when that row is within this distance (keypoint units: join_factor x the longest
+  // MST edge inside the percept's core, docs/percepts.md "Keypoint percepts"; infinity: no bound).
+  std::vector<double> reach;
+  // Whether a unit whose nearest database row has label l (1..P) at distance d takes it.
+  bool takes(int label, double d) const {
+    return label > 0 && d <= gate_distance && (reach.empty() || d <= reach[static_cast<size_t>(label) - 1]);
+  }
 };
 
 // How the classifiers' chunks were made from the window labels (build-model's --connectivity,

@@ -25,6 +25,8 @@ void ClusterOptions::Check() const {
   if (rule == "condensed")
     util::require(min_cluster_size > 0.0 && min_cluster_size <= 0.5, "ClusterOptions.min_cluster_size",
                   "must be a fraction in (0, 0.5]");
+  util::require(min_cluster_rows >= 0 && min_cluster_rows <= 100000000, "--min-cluster-rows",
+                "must be in 0..100000000 (0: --min-cluster-size decides)");
   util::require(select == "leaf" || select == "eom", "ClusterOptions.select",
                 "must be 'leaf' or 'eom', not '" + select + "'");
   util::require(max_cluster_size > 0.0 && max_cluster_size <= 1.0, "ClusterOptions.max_cluster_size",
@@ -143,7 +145,9 @@ Clustering cut_tree(size_t n, const std::vector<MstEdge>& edges, const ClusterOp
     }
   }
   throw_if_stopped("the cut");
-  const size_t m = std::max<size_t>(2, static_cast<size_t>(std::ceil(options.min_cluster_size * n)));
+  const size_t m = options.min_cluster_rows > 0
+                       ? std::max<size_t>(2, static_cast<size_t>(options.min_cluster_rows))
+                       : std::max<size_t>(2, static_cast<size_t>(std::ceil(options.min_cluster_size * n)));
   out.min_size = m;
 
   // Condensed tree: clusters born at a dendrogram node; a leaf cluster has no child clusters.

@@ -41,6 +41,7 @@ constexpr double kJoinExactPairs = 1e10;
 struct ClusterOptions {
   std::string rule = "condensed";     // "condensed" | "longest-edges"
   double min_cluster_size = 0.01;     // condensed: smallest cluster, a fraction of the rows in (0, 0.5]
+  int min_cluster_rows = 0;           // condensed: > 0 sets the smallest cluster in rows instead (at least 2)
   std::string select = "leaf";        // condensed: "leaf" (leaf clusters) | "eom" (excess of mass, capped)
   double max_cluster_size = 0.25;     // eom: no selected cluster holds more than this fraction of the rows
   int clusters = 0;                   // longest-edges: K >= 1 components

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "percepts/bounds.hpp"
+#include "percepts/spin_barrier.hpp"
 #include "util/error.hpp"
 #include "util/signals.hpp"
 #include "util/timer.hpp"
@@ -34,27 +35,6 @@ std::vector<MstEdge> restricted_forest(const std::vector<MstEdge>& tree, const s
 namespace {
 
 using namespace detail;
-
-// A reusable barrier for a few threads: spins briefly, then yields (the cores are shared).
-class SpinBarrier {
- public:
-  explicit SpinBarrier(int count) : count_(count) {}
-  void arrive_and_wait() {
-    const int gen = generation_.load(std::memory_order_acquire);
-    if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == count_) {
-      arrived_.store(0, std::memory_order_relaxed);
-      generation_.fetch_add(1, std::memory_order_acq_rel);
-      return;
-    }
-    for (int spin = 0; generation_.load(std::memory_order_acquire) == gen; ++spin)
-      if (spin > 2000) std::this_thread::yield();
-  }
-
- private:
-  const int count_;
-  std::atomic<int> arrived_{0};
-  std::atomic<int> generation_{0};
-};
 
 // One thread's share of the vertices outside the tree (swap-removal keeps them dense).
 struct Partition {

@@ -14,6 +14,8 @@
 #include <sstream>
 
 #include "features/extract.hpp"
+#include "features/keypoints.hpp"
+#include "percepts/hamming_mst.hpp"
 #include "io/image.hpp"
 #include "io/labels.hpp"
 #include "percepts/approx_mst.hpp"
@@ -78,6 +80,20 @@ void BuildOptions::Check() const {
                 "must be all or distinct, not '" + percept_rows + "'");
   distinct.Check();
   KeyframeSpec::parse(keyframes);  // InputError naming --keyframes
+  CheckUnits();
+}
+
+void BuildOptions::CheckUnits() const {
+  if (params.keypoint_units()) {  // docs/percepts.md "Keypoint percepts"
+    util::require(features_cache.empty(), "--features-cache", "keeps window features; --units orb extracts its keypoints anew");
+    util::require(mst != "approx", "--mst", "approx is for windows; --units orb always takes the exact tree of its descriptors");
+    util::require(core_k == 0, "--core-k", "--units orb takes the plain distance");
+    util::require(percept_rows == "all", "--percept-rows", "distinct is for windows");
+    util::require(cluster.rule == "condensed", "--cut", "--units orb needs the condensed cut");
+    util::require(cluster.join != "gate" && cluster.select == "leaf" && cluster.epsilon == 0.0, "--join",
+                  "--units orb: descriptors outside the cores stay unassigned (--join-factor sets how far a core "
+                  "reaches); gate, eom and --epsilon-merge are for windows");
+  }
 }
 
 std::vector<std::string> resolve_images(const std::string& spec) {
@@ -152,6 +168,33 @@ cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const feat
   return out;
 }
 
+void draw_keypoint_labels(cv::Mat& img, const model::Model& m, const std::vector<float>& points,
+                          const std::vector<int32_t>& labels) {
+  util::require(points.size() == 2 * labels.size(), "draw_keypoint_labels", "needs one x, y pair per label");
+  for (int pass = 0; pass < 2; ++pass)  // unassigned first, so the percepts' discs stay on top
+    for (size_t i = 0; i < labels.size(); ++i) {
+      const int l = labels[i];
+      m.percept_name(l);  // range check
+      if ((l > 0) != (pass == 1)) continue;
+      const cv::Point at(static_cast<int>(std::lround(points[2 * i])), static_cast<int>(std::lround(points[2 * i + 1])));
+      if (l == 0) {
+        cv::circle(img, at, 2, plot::label_colour(0), cv::FILLED);
+      } else {
+        cv::circle(img, at, 5, plot::label_colour(l), cv::FILLED);
+        cv::circle(img, at, 5, cv::Scalar(0, 0, 0), 1);
+      }
+    }
+}
+
+cv::Mat keypoint_image(const model::Model& m, const cv::Mat& bgr, const std::vector<float>& points,
+                       const std::vector<int32_t>& labels) {
+  cv::Mat dim = bgr * 0.5;
+  draw_keypoint_labels(dim, m, points, labels);
+  cv::Mat out;
+  cv::hconcat(bgr, dim, out);
+  return out;
+}
+
 FeatureCorpus extract_corpus(const std::vector<std::string>& files, const features::FeatureParams& params,
                              const std::string& device, io::OnBadImage on_bad_image, bool keep_images,
                              const std::string& cache_dir, std::vector<std::string> prints) {
@@ -206,7 +249,8 @@ FeatureCorpus extract_corpus(const std::vector<std::string>& files, const featur
       c.extract_ms.push_back(clock.ms());
       if (cache) cache->store(prints[i], c.frames.back(), file);
     }
-    c.means.push_back(window_means(bgr, c.frames.back().grid));
+    c.means.push_back(params.keypoint_units() ? features::point_means(bgr, c.frames.back().points, params.window)
+                                              : window_means(bgr, c.frames.back().grid));
     c.files.push_back(file);
     c.hashes.push_back(prints[i]);
     if (keep_images) c.images.push_back(bgr);
@@ -227,7 +271,7 @@ std::shared_ptr<features::FeatureSet> stack_features(const FeatureCorpus& corpus
   auto db = std::make_shared<features::FeatureSet>();
   db->hist_bins = o.params.hist_bins();
   db->texture_dims = o.params.texture_dims();
-  db->window_pixels = o.params.window * o.params.window;
+  db->window_pixels = o.params.window_pixels();
   for (size_t i : use) {
     if (i >= corpus.frames.size()) throw util::Error("learn_percepts: frame index out of range");
     if (!(corpus.frames[i].params == o.params))
@@ -250,7 +294,9 @@ percepts::MstOptions mst_options(const BuildOptions& o, const features::FeatureS
 
 bool pools_segments(const features::FeatureParams& p) { return p.segments != "none" && p.segment.pool == "segment"; }
 
-bool uses_approx_mst(const BuildOptions& o, size_t vectors) { return percepts::approx_chosen(o.mst, vectors); }
+bool uses_approx_mst(const BuildOptions& o, size_t vectors) {
+  return !o.params.keypoint_units() && percepts::approx_chosen(o.mst, vectors);
+}
 
 CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& o) {
   util::require(o.core_k == 0, "--core-k", "a shared MST for folds needs the plain distance (core k 0)");
@@ -342,6 +388,8 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
     mo.forced = &forest;
   }
   // --mst: the approximate tree for large sets (a base is the exact tree's: evaluate gives none then).
+  const bool keypoints = o.params.keypoint_units();
+  util::require(!keypoints || base == nullptr, "learn_percepts", "a base MST is over windows, not keypoints");
   const bool approx = uses_approx_mst(o, clustered->rows());
   if (approx) {
     util::require(o.core_k == 0, "--mst", "approx (auto above " + std::to_string(percepts::kAutoExactRows) +
@@ -364,8 +412,10 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   ao.grid_cols = corpus.frames[use.front()].grid.cols;
   for (size_t i : use)
     if (corpus.frames[i].grid.cols != ao.grid_cols || pooled || !kept.empty()) ao.grid_cols = 0;
-  const percepts::Mst mst = approx ? percepts::approximate_spanning_tree(*clustered, mo, ao)
-                                   : percepts::minimum_spanning_tree(*clustered, mo);
+  const percepts::Mst mst =
+      keypoints ? percepts::hamming_spanning_tree(features::pack_bits(*clustered, "learn_percepts"), o.threads)
+      : approx  ? percepts::approximate_spanning_tree(*clustered, mo, ao)
+                : percepts::minimum_spanning_tree(*clustered, mo);
   if (approx)
     util::log().info("mst: approximate (--mst {}, k {}): kNN graph {:.2f} s{}, {} pieces joined exactly, total weight {:.6g}",
                      o.mst, ao.k, mst.stats.knn_seconds,
@@ -374,7 +424,8 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
                          : std::string(),
                      mst.stats.knn_pieces, mst.total_weight);
   else
-    util::log().info("mst: exact (--mst {}), total weight {:.6g}", o.mst, mst.total_weight);
+    util::log().info("mst: exact ({}), total weight {:.6g}", keypoints ? "keypoint descriptors" : "--mst " + o.mst,
+                     mst.total_weight);
   if (!mst.edges.empty()) {  // the distances --epsilon-merge is chosen from
     std::vector<double> w;
     w.reserve(mst.edges.size());
@@ -394,7 +445,10 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   check_stop();
   percepts::ClusterOptions co = o.cluster;
   co.threads = o.threads;
-  percepts::Clustering cl = percepts::cluster_percepts(*clustered, mst, co);
+  // Keypoint units: the cores alone; a unit reaches a core within join_factor x its longest edge
+  // (Assignment::reach), at build and at runtime alike.
+  percepts::Clustering cl = keypoints ? percepts::cut_tree(clustered->rows(), mst.edges, co)
+                                      : percepts::cluster_percepts(*clustered, mst, co);
   if (!kept.empty()) {  // the units left out of the clustering stay unassigned
     std::vector<int> per_unit(units->rows(), 0);
     for (size_t i = 0; i < kept.size(); ++i) per_unit[kept[i]] = cl.labels[i];
@@ -412,6 +466,8 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   m.assignment.gate_distance = cl.gate;
   m.assignment.max_df = o.max_df;
   m.assignment.min_persistence = o.min_persistence;
+  if (keypoints)
+    for (double scale : cl.core_scale) m.assignment.reach.push_back(co.join_factor * scale);
   for (int l : cl.labels) rep.unassigned += l == 0;
   util::log().info("percepts: {} percepts, {} of {} vectors unassigned, {} joined a core, gate {:.4g}", cl.clusters,
                    rep.unassigned, cl.labels.size(), cl.joined, cl.gate);
@@ -422,7 +478,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   m.tree_options = o.tree;
   m.tree_options.seed = o.seed;
   m.database = db;
-  {
+  if (!keypoints) {  // keypoint models search their descriptors exactly (Perceiver)
     index::SearchTree tree(db, cl.labels, m.tree_options);
     m.tree = tree.arrays();
     rep.tree_depth = tree.depth();
@@ -504,7 +560,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
 
   const percepts::ClusterOptions& co = o.cluster;
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
-                         {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"clusters", co.clusters},
+                         {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"min_cluster_rows", co.min_cluster_rows}, {"clusters", co.clusters},
                          {"join", co.join}, {"join_factor", co.join_factor}, {"unassigned", co.unassigned},
                          {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"min_persistence", o.min_persistence}, {"percept_rows", o.percept_rows},
                          {"distinct_ratio", o.distinct.ratio}, {"distinct_df", o.distinct.max_df}, {"core_k", o.core_k}, {"mst", o.mst},
@@ -531,13 +587,16 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
     util::make_dirs(o.preview_dir);
     size_t row = 0;
     for (size_t i = 0; i < corpus.images.size(); ++i) {
-      const size_t n = static_cast<size_t>(corpus.frames[i].grid.count());
+      const features::FrameFeatures& f = corpus.frames[i];
+      const size_t n = f.set.rows();
       std::vector<int32_t> labels(m.labels.begin() + static_cast<long>(row), m.labels.begin() + static_cast<long>(row + n));
       row += n;
-      const std::string name = fs::path(m.provenance.files[i]).stem().string() + "_segmentation.png";
+      const std::string name = fs::path(m.provenance.files[i]).stem().string() +
+                               (m.params.keypoint_units() ? "_keypoints.png" : "_segmentation.png");
       // Checked and atomic: a full disk or a read-only folder ends in an Error naming the file.
       plot::write_png((fs::path(o.preview_dir) / name).string(),
-                      segmentation_image(m, corpus.images[i], corpus.frames[i].grid, labels));
+                      m.params.keypoint_units() ? keypoint_image(m, corpus.images[i], f.points, labels)
+                                                : segmentation_image(m, corpus.images[i], f.grid, labels));
     }
     end_stage("preview");
   }

@@ -105,6 +105,7 @@ struct BuildOptions {
   PerceiveOptions perceive;    // blobs for the classifiers' chunks
   void Check() const;
   void CheckMst() const;       // --core-k, --mst, --mst-k (part of Check)
+  void CheckUnits() const;     // what --units orb does not combine with (part of Check)
 };
 
 struct StageReport {
@@ -213,5 +214,12 @@ std::vector<std::string> resolve_images(const std::string& spec);
 // Renders a training image beside its segmentation (percept colours; unassigned grey).
 cv::Mat segmentation_image(const model::Model& m, const cv::Mat& bgr, const features::WindowGrid& grid,
                            const std::vector<int32_t>& window_labels);
+// Keypoint units: a disc in its percept's colour at each keypoint (points: x, y pairs), a small
+// grey dot for an unassigned one; InputError for a label outside the model's percepts.
+void draw_keypoint_labels(cv::Mat& img, const model::Model& m, const std::vector<float>& points,
+                          const std::vector<int32_t>& labels);
+// A training image beside its keypoints in percept colours over the image dimmed.
+cv::Mat keypoint_image(const model::Model& m, const cv::Mat& bgr, const std::vector<float>& points,
+                       const std::vector<int32_t>& labels);
 
 }  // namespace wmscene::pipeline

@@ -18,6 +18,10 @@
 namespace wmscene::pipeline {
 
 inline void add_feature_options(CLI::App& app, features::FeatureParams& p) {
+  app.add_option("--units", p.units,
+                 "what the percepts are learned from: windows (the paper's grid, default) or orb (ORB descriptors at "
+                 "keypoints; docs/percepts.md \"Keypoint percepts\")");
+  app.add_option("--keypoints", p.keypoints, "--units orb: the most keypoints a frame (default 500)");
   app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
   app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
   app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");
@@ -47,6 +51,8 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--cut", cut, "percepts from the MST: condensed (default) or longest-edges");
   app.add_option("--clusters", o.cluster.clusters, "longest-edges: number of percepts K (implies --cut longest-edges)");
   app.add_option("--min-cluster-size", o.cluster.min_cluster_size, "condensed: smallest percept, a fraction of the vectors");
+  app.add_option("--min-cluster-rows", o.cluster.min_cluster_rows,
+                 "condensed: smallest percept in vectors instead (default 0: --min-cluster-size; --units orb: 8)");
   app.add_option("--join", o.cluster.join, "condensed: nearest-core (default), gate or none");
   app.add_option("--unassigned", o.cluster.unassigned,
                  "gate: share of the training vectors left unassigned (the gate's distance leaves it)");
@@ -81,9 +87,19 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   add_feature_options(app, o.params);
 }
 
-// The cut rule of the parsed options.
-inline void apply_cut(BuildOptions& o, const std::string& cut) {
+// Keypoint units' defaults, where the command line did not set them (measured with
+// bench-keypoint-percepts, docs/results/percepts.md thirteenth round): the smallest percept 8
+// descriptors, and every percept present a chunk (one chunk per percept).
+constexpr int kKeypointMinClusterRows = 8;
+
+// After parsing: the cut rule (--clusters implies longest-edges) and the keypoint units' defaults.
+inline void finish_percept_options(const CLI::App& app, BuildOptions& o, const std::string& cut) {
   o.cluster.rule = o.cluster.clusters > 0 ? "longest-edges" : cut;
+  if (!o.params.keypoint_units()) return;
+  if (app.count("--min-cluster-rows") == 0 && app.count("--min-cluster-size") == 0)
+    o.cluster.min_cluster_rows = kKeypointMinClusterRows;
+  if (app.count("--max-chunks") == 0) o.perceive.max_chunks = 0;
+  o.perceive.blobs.merge_percepts = true;
 }
 
 // --wm-test-prior: "off" (NaN) or a finite number (InputError naming the option otherwise).

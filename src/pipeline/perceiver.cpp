@@ -1,6 +1,8 @@
 #include "pipeline/perceiver.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <thread>
 
 #include "util/error.hpp"
@@ -18,8 +20,9 @@ void PerceiveOptions::Check() const {
 Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
     : model_(model),
       options_(options),
-      extractor_((options.Check(), model.params), features::DeviceSpec::parse(options.device)),
-      tree_(model.search_tree()) {
+      extractor_((options.Check(), model.params), features::DeviceSpec::parse(options.device)) {
+  if (model.params.keypoint_units()) bits_ = features::pack_bits(*model.database, "the model's database");
+  else tree_.emplace(model.search_tree());
   idf_ = model.idf_weights();
   offered_.assign(model.percepts.size() + 1, 0);
   for (size_t l = 1; l < offered_.size(); ++l) offered_[l] = model.offered(static_cast<int>(l));
@@ -41,6 +44,14 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
                            model_.params.describe());
   Perception p;
   util::Stopwatch clock;
+  if (model_.params.keypoint_units()) {
+    label_keypoints(f, p);
+    p.labels_ms = clock.ms();
+    clock.restart();
+    keypoint_chunks(p);
+    p.blobs_ms = clock.ms();
+    return p;
+  }
   p.grid = f.grid;
   p.labels.cols = f.grid.cols;
   p.labels.rows = f.grid.rows;
@@ -58,8 +69,8 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   auto work = [&](int t) {
     for (size_t q = static_cast<size_t>(t); q < queries; q += static_cast<size_t>(threads)) {
       const size_t r = pooled ? groups.first[q] : q;
-      const index::Neighbour nb = tree_.search(f.set, r, model_.tree_options.checks, gate);
-      p.labels.labels[r] = nb.distance <= gate ? nb.label : 0;
+      const index::Neighbour nb = tree_->search(f.set, r, model_.tree_options.checks, gate);
+      p.labels.labels[r] = model_.assignment.takes(nb.label, nb.distance) ? nb.label : 0;
       p.nearest[r] = nb.index;
       dist[static_cast<size_t>(t)] += nb.distance_computations;
     }
@@ -91,6 +102,77 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   }
   p.blobs_ms = clock.ms();
   return p;
+}
+
+// Parallel over the units: threads take every threads-th unit from t.
+template <class F>
+static void parallel_units(size_t n, int threads, const F& f) {
+  const int T = static_cast<int>(std::min<size_t>(static_cast<size_t>(threads), std::max<size_t>(1, n / 64)));
+  auto work = [&](int t) {
+    for (size_t q = static_cast<size_t>(t); q < n; q += static_cast<size_t>(T)) f(q);
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+}
+
+void Perceiver::label_keypoints(const features::FrameFeatures& f, Perception& p) const {
+  const std::vector<features::OrbBits> q = features::pack_bits(f.set, "keypoints");
+  const size_t n = q.size();
+  if (f.points.size() != 2 * n) throw util::InputError("keypoints: " + std::to_string(f.points.size()) + " coordinates for " + std::to_string(n) + " keypoints");
+  p.grid = f.grid;
+  p.points = f.points;
+  p.labels.cols = static_cast<int>(n);
+  p.labels.rows = n > 0 ? 1 : 0;
+  p.labels.labels.assign(n, 0);
+  p.nearest.assign(n, -1);
+  parallel_units(n, options_.threads, [&](size_t k) {
+    const features::BitsNeighbour nb = features::nearest_bits(bits_, q[k]);
+    if (nb.index < 0) return;
+    const int label = model_.labels[static_cast<size_t>(nb.index)];
+    p.labels.labels[k] = model_.assignment.takes(label, std::sqrt(double(nb.hamming))) ? label : 0;
+    p.nearest[k] = nb.index;
+  });
+  p.distance_computations = uint64_t(n) * bits_.size();
+}
+
+void Perceiver::keypoint_chunks(Perception& p) const {
+  const size_t n = p.labels.labels.size();
+  p.blob_ids.assign(n, -1);
+  std::vector<int32_t> chunk_of(model_.percepts.size() + 1, -1);
+  for (size_t k = 0; k < n; ++k) {  // one chunk per offered percept present, in percept order
+    const int l = p.labels.labels[k];
+    if (l > 0 && offered_[static_cast<size_t>(l)]) chunk_of[static_cast<size_t>(l)] = 0;
+  }
+  for (size_t l = 1; l < chunk_of.size(); ++l)
+    if (chunk_of[l] == 0) {
+      chunk_of[l] = static_cast<int32_t>(p.chunks.size());
+      scene::Chunk c;
+      c.percept = static_cast<int32_t>(l);
+      c.blob = chunk_of[l];
+      c.col0 = c.row0 = std::numeric_limits<int>::max();
+      c.col1 = c.row1 = std::numeric_limits<int>::min();
+      p.chunks.push_back(c);
+    }
+  for (size_t k = 0; k < n; ++k) {
+    const int l = p.labels.labels[k];
+    if (l <= 0 || chunk_of[static_cast<size_t>(l)] < 0) continue;
+    const int32_t i = chunk_of[static_cast<size_t>(l)];
+    scene::Chunk& c = p.chunks[static_cast<size_t>(i)];
+    const int x = static_cast<int>(p.points[2 * k]), y = static_cast<int>(p.points[2 * k + 1]);
+    ++c.area;
+    c.col0 = std::min(c.col0, x), c.col1 = std::max(c.col1, x);
+    c.row0 = std::min(c.row0, y), c.row1 = std::max(c.row1, y);
+    c.centroid_col += p.points[2 * k], c.centroid_row += p.points[2 * k + 1];
+    p.blob_ids[k] = i;
+  }
+  for (auto& c : p.chunks) c.centroid_col /= c.area, c.centroid_row /= c.area;
+  if (options_.max_chunks > 0) {
+    std::vector<double> score;
+    for (const auto& c : p.chunks) score.push_back(double(c.area) * idf_[static_cast<size_t>(c.percept) - 1]);
+    scene::keep_top_chunks(p.chunks, score, options_.max_chunks, &p.blob_ids);
+  }
 }
 
 std::vector<std::string> Perceiver::chunk_percepts(const Perception& p) const {

@@ -3,6 +3,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "baselines/baselines.hpp"
+#include "pipeline/builder.hpp"
 #include "util/error.hpp"
 #include "util/plot.hpp"
 #include "util/log.hpp"
@@ -90,13 +91,16 @@ const model::Model& Runtime::model() {
 nlohmann::json Runtime::to_json(const FrameResult& r) const {
   nlohmann::json chunks = nlohmann::json::array();
   const auto& g = r.perception.grid;
+  const bool keypoints = model_.params.keypoint_units();  // boxes and centroids of keypoints, in pixels
   for (size_t i = 0; i < r.perception.chunks.size(); ++i) {
     const auto& c = r.perception.chunks[i];
     const int x0 = c.col0 * g.shift, y0 = c.row0 * g.shift;
     const int x1 = c.col1 * g.shift + g.window, y1 = c.row1 * g.shift + g.window;
     chunks.push_back({{"percept", r.chunk_percepts[i]}, {"percept_id", c.percept}, {"area", c.area},
                       {"bbox", {x0, y0, x1 - x0, y1 - y0}},
-                      {"centroid", {c.centroid_col * g.shift + g.window / 2.0, c.centroid_row * g.shift + g.window / 2.0}}});
+                      {"centroid", keypoints ? nlohmann::json{c.centroid_col, c.centroid_row}
+                                             : nlohmann::json{c.centroid_col * g.shift + g.window / 2.0,
+                                                              c.centroid_row * g.shift + g.window / 2.0}}});
   }
   nlohmann::json wm_contents = nlohmann::json::array();
   for (size_t i = 0; i < r.vote.selected.size(); ++i)
@@ -117,8 +121,43 @@ nlohmann::json Runtime::to_json(const FrameResult& r) const {
   return j;
 }
 
+namespace {
+
+// The decision written across the top of an overlay.
+void decision_banner(cv::Mat& out, const FrameResult& r) {
+  std::string text = std::string(r.decision ? "TARGET" : "non-target") + "  (" + std::to_string(r.vote.landmark) +
+                     " L / " + std::to_string(r.vote.non_landmark) + " NL)";
+  if (r.label) text += *r.label == r.decision ? "  correct" : "  WRONG";
+  const cv::Scalar colour = r.decision ? cv::Scalar(0, 220, 0) : cv::Scalar(0, 0, 230);
+  cv::rectangle(out, cv::Rect(0, 0, out.cols, 26), cv::Scalar(0, 0, 0), cv::FILLED);
+  cv::putText(out, text, cv::Point(6, 19), cv::FONT_HERSHEY_SIMPLEX, 0.6, colour, 2);
+}
+
+void chunk_name(cv::Mat& out, const std::string& name, cv::Point at) {
+  cv::putText(out, name, at, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 3);
+  cv::putText(out, name, at, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 255, 255), 1);
+}
+
+}  // namespace
+
 cv::Mat Runtime::overlay(const cv::Mat& frame, const FrameResult& r) const {
   const cv::Mat bgr = features::to_bgr8(frame, r.source);
+  std::vector<bool> in_wm(r.perception.chunks.size(), false);
+  for (int64_t b : r.vote.selected_blobs)
+    if (b >= 0 && static_cast<size_t>(b) < in_wm.size()) in_wm[static_cast<size_t>(b)] = true;
+  if (model_.params.keypoint_units()) {  // keypoints in percept colours; the WM's chunks boxed
+    cv::Mat out = bgr * 0.6;
+    draw_keypoint_labels(out, model_, r.perception.points, r.perception.labels.labels);
+    for (size_t i = 0; i < r.perception.chunks.size(); ++i) {
+      if (!in_wm[i]) continue;
+      const auto& c = r.perception.chunks[i];
+      cv::rectangle(out, cv::Rect(cv::Point(c.col0 - 6, c.row0 - 6), cv::Point(c.col1 + 6, c.row1 + 6)),
+                    cv::Scalar(0, 255, 255), 2);
+      chunk_name(out, r.chunk_percepts[i], cv::Point(std::max(0, c.col0 - 6), std::max(40, c.row0 - 10)));
+    }
+    decision_banner(out, r);
+    return out;
+  }
   const auto& g = r.perception.grid;
   cv::Mat paint = bgr.clone();
   for (int w = 0; w < g.count(); ++w) {
@@ -130,9 +169,6 @@ cv::Mat Runtime::overlay(const cv::Mat& frame, const FrameResult& r) const {
   }
   cv::Mat out;
   cv::addWeighted(bgr, 0.45, paint, 0.55, 0, out);
-  std::vector<bool> in_wm(r.perception.chunks.size(), false);
-  for (int64_t b : r.vote.selected_blobs)
-    if (b >= 0 && static_cast<size_t>(b) < in_wm.size()) in_wm[static_cast<size_t>(b)] = true;
   for (size_t i = 0; i < r.perception.chunks.size(); ++i) {
     const auto& c = r.perception.chunks[i];
     cv::Mat mask(g.rows, g.cols, CV_8U, cv::Scalar(0));
@@ -148,16 +184,10 @@ cv::Mat Runtime::overlay(const cv::Mat& frame, const FrameResult& r) const {
     cv::drawContours(out, contours, -1, in_wm[i] ? cv::Scalar(0, 255, 255) : cv::Scalar(255, 255, 255), in_wm[i] ? 3 : 1);
     if (in_wm[i]) {
       const cv::Point at(c.col0 * g.shift + off.x, std::max(12, c.row0 * g.shift + off.y - 4));
-      cv::putText(out, r.chunk_percepts[i], at, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 3);
-      cv::putText(out, r.chunk_percepts[i], at, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 255, 255), 1);
+      chunk_name(out, r.chunk_percepts[i], at);
     }
   }
-  std::string text = std::string(r.decision ? "TARGET" : "non-target") + "  (" + std::to_string(r.vote.landmark) +
-                     " L / " + std::to_string(r.vote.non_landmark) + " NL)";
-  if (r.label) text += *r.label == r.decision ? "  correct" : "  WRONG";
-  const cv::Scalar colour = r.decision ? cv::Scalar(0, 220, 0) : cv::Scalar(0, 0, 230);
-  cv::rectangle(out, cv::Rect(0, 0, out.cols, 26), cv::Scalar(0, 0, 0), cv::FILLED);
-  cv::putText(out, text, cv::Point(6, 19), cv::FONT_HERSHEY_SIMPLEX, 0.6, colour, 2);
+  decision_banner(out, r);
   return out;
 }
 

@@ -1,0 +1,54 @@
+// Keypoint units (FeatureParams::units = "orb", docs/features.md "Keypoint units"): an ORB
+// descriptor at each detected keypoint is a row of a FeatureSet whose histogram holds one count
+// in bin b for each set bit b of its 256 bits (window_pixels 1, no texture). The distance of
+// DESIGN.md on such rows is the square root of the Hamming distance, so the exact MST, the cut,
+// the percept table and the model file take them unchanged; the fast paths below work on the
+// bits packed into 64-bit words and return that same distance.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "features/feature_set.hpp"
+#include "features/params.hpp"
+
+namespace wmscene::features {
+
+constexpr int kOrbWords = FeatureParams::kOrbBits / 64;
+using OrbBits = std::array<uint64_t, kOrbWords>;
+
+// The ORB keypoints of an 8-bit BGR frame (cv::ORB with nfeatures = params.keypoints and
+// OpenCV's other defaults: 8 levels, scale 1.2, FAST threshold 20, patch 31), one row each in
+// OpenCV's order; points holds each keypoint's x, y. The grid is the frame's pixel grid (window 1,
+// shift 1), so chunk boxes are in pixels. A frame too small for a keypoint has no rows.
+FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params);
+
+// The bits of row r of a keypoint set (bit b: word b / 64, bit b % 64). InputError naming where
+// when the set is not one (256 bins, no texture, every count 1).
+std::vector<OrbBits> pack_bits(const FeatureSet& set, const std::string& where);
+// An ORB descriptor as bits (byte j, bit i is bit 8 j + i).
+OrbBits bits_of_descriptor(const uint8_t* bytes);
+// The row of a FeatureSet for those bits (ascending set bits, count 1 each).
+void append_bits_row(FeatureSet& set, const OrbBits& bits);
+
+inline int hamming(const OrbBits& a, const OrbBits& b) {
+  int h = 0;
+  for (int w = 0; w < kOrbWords; ++w) h += __builtin_popcountll(a[size_t(w)] ^ b[size_t(w)]);
+  return h;
+}
+
+// The exact nearest row of db to q by Hamming distance, ties to the smaller row (index -1 and
+// distance -1 for an empty db).
+struct BitsNeighbour {
+  int64_t index = -1;
+  int hamming = -1;
+};
+BitsNeighbour nearest_bits(const std::vector<OrbBits>& db, const OrbBits& q);
+
+// Mean BGR of the window x window square centred on each point, clipped at the frame border
+// (the percepts' display colours).
+std::vector<std::array<float, 3>> point_means(const cv::Mat& bgr8, const std::vector<float>& points, int window);
+
+}  // namespace wmscene::features
