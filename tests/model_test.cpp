@@ -283,8 +283,8 @@ TEST_F(ModelTest, MissingEmptyTruncatedNotHdf5) {
 TEST_F(ModelTest, WrongFormatOrVersion) {
   EXPECT_HAS(load_error(mutated("fmt.h5", [](hid_t r) { h5::write_attr(r, "format", std::string("wmscene-features")); })),
              "'format'");
-  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(3)); })),
-             "format_version 3");
+  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(4)); })),
+             "format_version 4");
   EXPECT_HAS(load_error(mutated("ver0.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(0)); })),
              "format_version 0");
   EXPECT_HAS(load_error(mutated("vertype.h5", [](hid_t r) { h5::write_attr(r, "format_version", std::string("1")); })),
@@ -296,6 +296,28 @@ TEST_F(ModelTest, WrongFormatOrVersion) {
              })),
              "window");
   EXPECT_HAS(load_error(mutated("nogroup.h5", [](hid_t r) { H5Ldelete(r, "tree", H5P_DEFAULT); })), "'tree'");
+}
+
+// Version 3 added /percepts/reach: a version 2 file without it loads with no per-percept bound;
+// a version 3 file without it, or with a negative entry, is refused by name.
+TEST_F(ModelTest, ReachAndTheVersionBeforeIt) {
+  auto drop = [](hid_t r) {
+    h5::Handle g(H5Gopen2(r, "percepts", H5P_DEFAULT));
+    H5Ldelete(g.id(), "reach", H5P_DEFAULT);
+  };
+  const model::Model v2 = model::load_model(mutated("v2.h5", [&](hid_t r) {
+    drop(r);
+    h5::write_attr(r, "format_version", int64_t(2));
+  }));
+  EXPECT_TRUE(v2.assignment.reach.empty());
+  EXPECT_EQ(v2.labels, model_->labels);
+  EXPECT_HAS(load_error(mutated("v3bare.h5", drop)), "reach");
+  EXPECT_HAS(load_error(mutated("v3neg.h5", [&](hid_t r) {
+               drop(r);
+               h5::Handle g(H5Gopen2(r, "percepts", H5P_DEFAULT));
+               h5::write(g.id(), "reach", std::vector<double>(model_->percepts.size(), -1.0));
+             })),
+             "reach");
 }
 
 // Version 1 had no assignment attributes: such a file loads with no gate and every percept

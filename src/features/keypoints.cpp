@@ -37,7 +37,7 @@ FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params
   f.grid.shift = 1;
   f.set.hist_bins = params.hist_bins();
   f.set.texture_dims = 0;
-  f.set.window_pixels = 1;
+  f.set.window_pixels = params.window_pixels();
   cv::Mat grey, desc;
   cv::cvtColor(bgr8, grey, cv::COLOR_BGR2GRAY);
   std::vector<cv::KeyPoint> keypoints;
@@ -55,8 +55,8 @@ FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params
 }
 
 std::vector<OrbBits> pack_bits(const FeatureSet& set, const std::string& where) {
-  if (set.hist_bins != FeatureParams::kOrbBits || set.texture_dims != 0 || set.window_pixels != 1)
-    throw util::InputError(where + ": not keypoint rows (256 bins, no texture, counts of 1 expected)");
+  if (set.hist_bins != FeatureParams::kOrbBits || set.texture_dims != 0 || set.window_pixels != FeatureParams::kOrbBits)
+    throw util::InputError(where + ": not keypoint rows (256 bins, no texture, counts of 1 over 256 expected)");
   std::vector<OrbBits> out(set.rows(), OrbBits{});
   for (size_t r = 0; r < set.rows(); ++r)
     for (auto k = set.hist_indptr[r]; k < set.hist_indptr[r + 1]; ++k) {

@@ -1,11 +1,12 @@
 // Keypoint units (FeatureParams::units = "orb", docs/features.md "Keypoint units"): an ORB
 // descriptor at each detected keypoint is a row of a FeatureSet whose histogram holds one count
-// in bin b for each set bit b of its 256 bits (window_pixels 1, no texture). The distance of
-// DESIGN.md on such rows is the square root of the Hamming distance, so the exact MST, the cut,
-// the percept table and the model file take them unchanged; the fast paths below work on the
-// bits packed into 64-bit words and return that same distance.
+// in bin b for each set bit b of its 256 bits (window_pixels 256, no texture). The distance of
+// DESIGN.md on such rows is sqrt(Hamming) / 256 (bits_distance), so the exact MST, the cut, the
+// percept table and the model file take them unchanged; the fast paths below work on the bits
+// packed into 64-bit words and return that same distance.
 #pragma once
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -26,12 +27,15 @@ using OrbBits = std::array<uint64_t, kOrbWords>;
 FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params);
 
 // The bits of row r of a keypoint set (bit b: word b / 64, bit b % 64). InputError naming where
-// when the set is not one (256 bins, no texture, every count 1).
+// when the set is not one (256 bins, window_pixels 256, no texture, every count 1).
 std::vector<OrbBits> pack_bits(const FeatureSet& set, const std::string& where);
 // An ORB descriptor as bits (byte j, bit i is bit 8 j + i).
 OrbBits bits_of_descriptor(const uint8_t* bytes);
 // The row of a FeatureSet for those bits (ascending set bits, count 1 each).
 void append_bits_row(FeatureSet& set, const OrbBits& bits);
+
+// The DESIGN.md distance of two keypoint rows from their Hamming distance.
+inline double bits_distance(int hamming) { return std::sqrt(double(hamming)) / FeatureParams::kOrbBits; }
 
 inline int hamming(const OrbBits& a, const OrbBits& b) {
   int h = 0;

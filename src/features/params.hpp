@@ -62,9 +62,9 @@ struct GradientParams {
 struct FeatureParams {
   // What the percepts are learned from (docs/features.md "Keypoint units"): windows (the grid of
   // N x N windows, the paper) or orb (an ORB descriptor at each of up to `keypoints` detected
-  // keypoints: its 256 bits are the row's histogram, one count in bin b for each set bit b, so
-  // the distance of DESIGN.md is the square root of the Hamming distance; the window, bin and
-  // texture fields then describe nothing).
+  // keypoints: its 256 bits are the row's histogram, one count in bin b for each set bit b over
+  // 256, so the distance of DESIGN.md is sqrt(Hamming) / 256; the window, bin and texture
+  // fields then describe nothing).
   std::string units = "windows";
   int keypoints = 500;  // orb: the most keypoints a frame (cv::ORB's nfeatures)
   int window = 15;  // N: window side in pixels
@@ -96,8 +96,9 @@ struct FeatureParams {
   bool keypoint_units() const { return units == "orb"; }
   // A row's histogram bins: h x s x v, or the descriptor's bits (kOrbBits) for keypoint units.
   int hist_bins() const { return keypoint_units() ? kOrbBits : h_bins * s_bins * v_bins; }
-  // The divisor of a row's counts: N^2 pixels, or 1 for keypoint units (a count is a bit).
-  int window_pixels() const { return keypoint_units() ? 1 : window * window; }
+  // The divisor of a row's counts: N^2 pixels, or for keypoint units the descriptor's bits (a
+  // count is a set bit, so a row's values sum to at most 1 like a window's histogram).
+  int window_pixels() const { return keypoint_units() ? kOrbBits : window * window; }
   // The texture values of a window: the Gabor block, then the gradient block (none for keypoints).
   int gabor_dims() const { return gabor_set == 0 || keypoint_units() ? 0 : GaborSet::paper(gabor_set).filters(); }
   int texture_dims() const { return gabor_dims() + (keypoint_units() ? 0 : gradient.dims()); }

@@ -65,7 +65,7 @@ Mst hamming_spanning_tree(const std::vector<features::OrbBits>& rows, int thread
       }
       u = next.row;
       if (u >= lo && u < hi) in[u] = 1;  // only its owner reads in[u]
-      if (t == 0) out.edges.push_back({parent[u], static_cast<uint32_t>(u), std::sqrt(double(next.d))});
+      if (t == 0) out.edges.push_back({parent[u], static_cast<uint32_t>(u), features::bits_distance(next.d)});
     }
   };
   std::vector<std::thread> pool;

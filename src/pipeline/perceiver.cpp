@@ -131,7 +131,7 @@ void Perceiver::label_keypoints(const features::FrameFeatures& f, Perception& p)
     const features::BitsNeighbour nb = features::nearest_bits(bits_, q[k]);
     if (nb.index < 0) return;
     const int label = model_.labels[static_cast<size_t>(nb.index)];
-    p.labels.labels[k] = model_.assignment.takes(label, std::sqrt(double(nb.hamming))) ? label : 0;
+    p.labels.labels[k] = model_.assignment.takes(label, features::bits_distance(nb.hamming)) ? label : 0;
     p.nearest[k] = nb.index;
   });
   p.distance_computations = uint64_t(n) * bits_.size();

@@ -1,0 +1,276 @@
+// Keypoint units (--units orb, docs/percepts.md "Keypoint percepts"): the ORB rows against
+// OpenCV's descriptors and the DESIGN.md distance, the popcount MST against the FeatureSet MST
+// and a brute-force Kruskal, the cut's smallest percept in rows, a keypoint model built, saved,
+// loaded and refused when hostile, and the perceiver's exact search against brute force.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <numeric>
+#include <random>
+
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "expect_input_error.hpp"
+#include "features/distance.hpp"
+#include "features/keypoints.hpp"
+#include "model/model.hpp"
+#include "percepts/cluster.hpp"
+#include "percepts/hamming_mst.hpp"
+#include "pipeline/builder.hpp"
+#include "pipeline/perceiver.hpp"
+#include "util/union_find.hpp"
+
+using namespace wmscene;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A frame of coloured rectangles, discs and lines on a gradient: corners ORB finds. Frames of
+// the same scene shifted by dx share most of their keypoints.
+cv::Mat scene_image(int seed, int dx = 0) {
+  cv::Mat img(240, 320, CV_8UC3);
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) img.at<cv::Vec3b>(y, x) = cv::Vec3b(uint8_t(60 + y / 4), uint8_t(80 + x / 8), 90);
+  std::mt19937 rng(static_cast<uint32_t>(seed));
+  auto u = [&](int lo, int hi) { return std::uniform_int_distribution<int>(lo, hi)(rng); };
+  for (int i = 0; i < 40; ++i) {
+    const cv::Scalar c(u(0, 255), u(0, 255), u(0, 255));
+    const cv::Point a(u(-20, 340) + dx, u(-20, 260));
+    switch (i % 3) {
+      case 0: cv::rectangle(img, a, a + cv::Point(u(8, 60), u(8, 60)), c, cv::FILLED); break;
+      case 1: cv::circle(img, a, u(4, 25), c, cv::FILLED); break;
+      default: cv::line(img, a, a + cv::Point(u(-60, 60), u(-60, 60)), c, u(1, 4)); break;
+    }
+  }
+  return img;
+}
+
+features::FeatureParams orb_params(int keypoints = 300) {
+  features::FeatureParams p;
+  p.units = "orb";
+  p.keypoints = keypoints;
+  return p;
+}
+
+// Kruskal over every pair: the MST's total weight under sqrt(Hamming).
+double brute_force_mst_weight(const std::vector<features::OrbBits>& rows) {
+  struct E {
+    int h;
+    uint32_t a, b;
+  };
+  std::vector<E> edges;
+  for (uint32_t a = 0; a < rows.size(); ++a)
+    for (uint32_t b = a + 1; b < rows.size(); ++b) edges.push_back({features::hamming(rows[a], rows[b]), a, b});
+  std::sort(edges.begin(), edges.end(), [](const E& x, const E& y) { return x.h < y.h; });
+  util::UnionFind uf(rows.size());
+  double w = 0;
+  for (const auto& e : edges) {
+    const uint32_t ra = uf.find(e.a), rb = uf.find(e.b);
+    if (ra == rb) continue;
+    uf.parent[ra] = rb;
+    w += features::bits_distance(e.h);
+  }
+  return w;
+}
+
+pipeline::FeatureCorpus corpus_of(const std::vector<cv::Mat>& images, const features::FeatureParams& p) {
+  pipeline::FeatureCorpus c;
+  for (size_t i = 0; i < images.size(); ++i) {
+    c.frames.push_back(features::extract_keypoints(images[i], p));
+    c.means.push_back(features::point_means(images[i], c.frames.back().points, p.window));
+    c.files.push_back("frame" + std::to_string(i) + ".png");
+    c.hashes.push_back(std::to_string(i));
+    c.extract_ms.push_back(0);
+  }
+  return c;
+}
+
+pipeline::BuildOptions orb_build() {
+  pipeline::BuildOptions o;
+  o.params = orb_params();
+  o.cluster.min_cluster_rows = 4;
+  o.perceive.device = "scalar";
+  o.perceive.max_chunks = 0;
+  return o;
+}
+
+}  // namespace
+
+// Each row is its keypoint's ORB descriptor, bit for bit, and the distance of DESIGN.md between
+// two rows is sqrt(Hamming) / 256 (cv::norm NORM_HAMMING).
+TEST(KeypointUnits, RowsAreOrbDescriptorsAndTheDistanceIsRootHamming) {
+  const cv::Mat img = scene_image(1);
+  const features::FrameFeatures f = features::extract_keypoints(img, orb_params());
+  ASSERT_GT(f.set.rows(), 50u);
+  ASSERT_EQ(f.points.size(), 2 * f.set.rows());
+  EXPECT_EQ(f.grid.window, 1);
+  EXPECT_EQ(f.grid.cols, img.cols);
+  f.set.Check("keypoints");
+  cv::Mat grey, desc;
+  cv::cvtColor(img, grey, cv::COLOR_BGR2GRAY);
+  std::vector<cv::KeyPoint> kp;
+  cv::ORB::create(300)->detectAndCompute(grey, cv::noArray(), kp, desc);
+  ASSERT_EQ(static_cast<size_t>(desc.rows), f.set.rows());
+  const std::vector<features::OrbBits> bits = features::pack_bits(f.set, "keypoints");
+  for (int i = 0; i < desc.rows; ++i) {
+    EXPECT_EQ(bits[size_t(i)], features::bits_of_descriptor(desc.ptr<uint8_t>(i))) << "row " << i;
+    EXPECT_FLOAT_EQ(f.points[2 * size_t(i)], kp[size_t(i)].pt.x);
+  }
+  for (int i = 0; i + 1 < desc.rows; i += 7) {
+    const int h = static_cast<int>(cv::norm(desc.row(i), desc.row(i + 1), cv::NORM_HAMMING));
+    EXPECT_EQ(features::hamming(bits[size_t(i)], bits[size_t(i) + 1]), h);
+    EXPECT_NEAR(features::distance(f.set, size_t(i), f.set, size_t(i) + 1), std::sqrt(double(h)) / 256, 1e-12);
+  }
+  // Rows that are not descriptors are refused by name.
+  features::FeatureSet bad = f.set;
+  bad.hist_counts[0] = 2;
+  test_support::expect_input_error([&] { features::pack_bits(bad, "the set"); }, "the set", "a count of 2");
+}
+
+// The popcount Prim gives the tree of the FeatureSet's exact MST (same total weight) and of a
+// brute-force Kruskal; two threads give the edges of one.
+TEST(KeypointUnits, HammingMstIsTheExactTree) {
+  features::FrameFeatures a = features::extract_keypoints(scene_image(2), orb_params(200));
+  const features::FrameFeatures b = features::extract_keypoints(scene_image(2, 9), orb_params(200));
+  a.set.append(b.set);
+  const std::vector<features::OrbBits> rows = features::pack_bits(a.set, "rows");
+  ASSERT_GT(rows.size(), 200u);
+  const percepts::Mst fast = percepts::hamming_spanning_tree(rows, 1);
+  ASSERT_EQ(fast.edges.size(), rows.size() - 1);
+  percepts::MstOptions mo;
+  mo.threads = 1;
+  const percepts::Mst plain = percepts::minimum_spanning_tree(a.set, mo);
+  EXPECT_NEAR(fast.total_weight, plain.total_weight, 1e-6 * plain.total_weight);
+  EXPECT_NEAR(fast.total_weight, brute_force_mst_weight(rows), 1e-9 * fast.total_weight);
+  // Enough rows for two threads (n / 4096 >= 2): random descriptors, the same edges.
+  std::mt19937_64 rng(5);
+  std::vector<features::OrbBits> many(9000);
+  for (auto& r : many)
+    for (auto& w : r) w = rng() & rng();  // sparse-ish bits: ties and near neighbours
+  const percepts::Mst one = percepts::hamming_spanning_tree(many, 1), two = percepts::hamming_spanning_tree(many, 2);
+  ASSERT_EQ(one.edges.size(), two.edges.size());
+  for (size_t i = 0; i < one.edges.size(); ++i) {
+    ASSERT_EQ(one.edges[i].u, two.edges[i].u) << i;
+    ASSERT_EQ(one.edges[i].v, two.edges[i].v) << i;
+  }
+}
+
+// --min-cluster-rows sets the smallest percept in rows, whatever the fraction says.
+TEST(KeypointUnits, MinClusterRowsOverridesTheFraction) {
+  // Two tight groups of 5 on a line, far apart: each is a percept with 5 rows, not with 0.01 x n.
+  std::vector<percepts::MstEdge> edges;
+  for (uint32_t i = 1; i < 10; ++i) edges.push_back({i - 1, i, i == 5 ? 10.0 : 1.0});
+  percepts::ClusterOptions co;
+  co.join = "none";
+  co.min_cluster_size = 0.5;  // 5 rows: one split of 5 + 5 qualifies
+  co.min_cluster_rows = 6;    // 6 rows: it does not
+  EXPECT_EQ(percepts::cut_tree(10, edges, co).clusters, 1);
+  co.min_cluster_rows = 5;
+  EXPECT_EQ(percepts::cut_tree(10, edges, co).clusters, 2);
+  co.min_cluster_rows = -1;
+  test_support::expect_input_error([&] { co.Check(); }, "--min-cluster-rows", "a negative size");
+}
+
+// A keypoint model: cores of at least the smallest size, a reach per percept, no search tree;
+// saved and loaded unchanged; hostile variants refused by field.
+TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
+  const std::vector<cv::Mat> images = {scene_image(3), scene_image(3, 6), scene_image(3, 12), scene_image(4)};
+  const pipeline::FeatureCorpus corpus = corpus_of(images, orb_params());
+  const pipeline::BuildOptions o = orb_build();
+  model::Model m = pipeline::learn_percepts(corpus, {0, 1, 2, 3}, o);
+  ASSERT_GE(m.percepts.size(), 3u);
+  ASSERT_EQ(m.assignment.reach.size(), m.percepts.size());
+  EXPECT_TRUE(m.tree.centre.empty());
+  std::map<int, int> size;
+  for (int l : m.labels) ++size[l];
+  for (const auto& p : m.percepts) {
+    EXPECT_GE(size[p.id], 4) << p.name;
+    EXPECT_GT(m.assignment.reach[size_t(p.id - 1)], 0.0) << p.name;
+  }
+  const fs::path dir = fs::temp_directory_path() / ("wmscene-keypoints-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string path = (dir / "kp.h5").string();
+  model::save_model(m, path);
+  const model::Model back = model::load_model_in_process(path);
+  EXPECT_TRUE(back.params.keypoint_units());
+  EXPECT_EQ(back.params.keypoints, 300);
+  EXPECT_EQ(back.assignment.reach, m.assignment.reach);
+  EXPECT_EQ(back.labels, m.labels);
+  EXPECT_EQ(back.database->hist_indices, m.database->hist_indices);
+  model::Model bad = m;
+  bad.assignment.reach[0] = -1;
+  test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "reach", "a negative reach");
+  bad = m;
+  bad.assignment.reach.pop_back();
+  test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "reach", "a reach too short");
+  bad = m;
+  auto db = std::make_shared<features::FeatureSet>(*m.database);
+  db->hist_counts[3] = 7;
+  bad.database = db;
+  test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "database", "a count of 7");
+  fs::remove_all(dir);
+}
+
+// The perceiver's popcount search against brute force over the DESIGN.md distance: each unit
+// takes its nearest database row's percept when within the gate and that percept's reach;
+// chunks are one per percept present with its units counted. A training frame labels its own
+// keypoints as the build did.
+TEST(KeypointUnits, PerceiverMatchesBruteForceAndChunksArePerceptsPresent) {
+  const std::vector<cv::Mat> images = {scene_image(5), scene_image(5, 7), scene_image(6)};
+  const features::FeatureParams p = orb_params();
+  const pipeline::FeatureCorpus corpus = corpus_of(images, p);
+  const pipeline::BuildOptions o = orb_build();
+  const model::Model m = pipeline::learn_percepts(corpus, {0, 1, 2}, o);
+  const pipeline::Perceiver perceiver(m, o.perceive);
+  // A training frame: every keypoint is its own nearest row (distance 0).
+  const pipeline::Perception own = perceiver.perceive_features(corpus.frames[0], "frame 0");
+  ASSERT_EQ(own.labels.labels.size(), corpus.frames[0].set.rows());
+  for (size_t k = 0; k < own.labels.labels.size(); ++k) EXPECT_EQ(own.labels.labels[k], m.labels[k]) << k;
+  // A frame of the scene shifted further: brute force decides each unit.
+  const features::FrameFeatures q = features::extract_keypoints(scene_image(5, 14), p);
+  const pipeline::Perception seen = perceiver.perceive_features(q, "query");
+  size_t assigned = 0;
+  std::map<int, int> count;
+  for (size_t k = 0; k < q.set.rows(); ++k) {
+    double best = INFINITY;
+    size_t at = 0;
+    for (size_t r = 0; r < m.database->rows(); ++r)
+      if (const double d = features::distance(q.set, k, *m.database, r); d < best) best = d, at = r;
+    const int l = m.labels[at];
+    const int want = m.assignment.takes(l, best * (1 - 1e-12)) ? l : 0;
+    EXPECT_EQ(seen.labels.labels[k], want) << "unit " << k;
+    assigned += want > 0;
+    if (want > 0) ++count[want];
+  }
+  EXPECT_GT(assigned, 0u);
+  EXPECT_LT(assigned, q.set.rows());  // the reach leaves some out
+  ASSERT_EQ(seen.chunks.size(), count.size());
+  for (const auto& c : seen.chunks) {
+    EXPECT_EQ(c.area, count[c.percept]) << c.percept;
+    EXPECT_LE(c.col0, c.col1);
+  }
+}
+
+// What keypoint units do not combine with is refused by the option's name before any work.
+TEST(KeypointUnits, OptionsThatDescribeWindowsAreRefused) {
+  auto refused = [](auto change, const std::string& part) {
+    pipeline::BuildOptions o = orb_build();
+    o.images = "frames";
+    o.out = "model.h5";
+    change(o);
+    test_support::expect_input_error([&] { o.Check(); }, part, part);
+  };
+  refused([](pipeline::BuildOptions& o) { o.features_cache = "cache"; }, "--features-cache");
+  refused([](pipeline::BuildOptions& o) { o.mst = "approx"; }, "--mst");
+  refused([](pipeline::BuildOptions& o) { o.percept_rows = "distinct"; }, "--percept-rows");
+  refused([](pipeline::BuildOptions& o) { o.cluster.join = "gate"; }, "--join");
+  refused([](pipeline::BuildOptions& o) { o.params.segments = "graph"; }, "units");
+  refused([](pipeline::BuildOptions& o) { o.params.units = "sift"; }, "units");
+  refused([](pipeline::BuildOptions& o) { o.params.keypoints = 0; }, "keypoints");
+}
