@@ -74,7 +74,9 @@ features::FeatureParams feature_params(features::FeatureParams p, const py::kwar
     const std::string k = py::str(item.first);
     const py::handle v = item.second;
     bool known = true;
-    if (k == "window") p.window = v.cast<int>();
+    if (k == "units") p.units = v.cast<std::string>();
+    else if (k == "keypoints") p.keypoints = v.cast<int>();
+    else if (k == "window") p.window = v.cast<int>();
     else if (k == "shift") p.shift = v.cast<int>();
     else if (k == "bins") features::parse_bins(v.cast<std::string>(), p);
     else if (k == "achromatic") p.achromatic = v.cast<bool>();
@@ -95,7 +97,7 @@ features::FeatureParams feature_params(features::FeatureParams p, const py::kwar
     else if (k == "device" && device) *device = v.cast<std::string>();
     else known = false;
     if (known && used) used->push_back(k);
-    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (window, shift, bins, achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, gradient, gradient_cells, gradient_bins, gradient_patch, gradient_weight, gradient_floor, device)");
+    else if (!known && !used) throw util::InputError(k + ": not a feature parameter (units, keypoints, window, shift, bins, achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, gradient, gradient_cells, gradient_bins, gradient_patch, gradient_weight, gradient_floor, device)");
   }
   p.Check();
   return p;
@@ -159,6 +161,8 @@ py::object to_python(const nlohmann::json& j) {
 
 py::dict params_dict(const features::FeatureParams& p) {
   py::dict d;
+  d["units"] = p.units;
+  if (p.keypoint_units()) d["keypoints"] = p.keypoints;
   d["window"] = p.window, d["shift"] = p.shift;
   d["bins"] = std::to_string(p.h_bins) + "x" + std::to_string(p.s_bins) + "x" + std::to_string(p.v_bins);
   d["achromatic"] = p.achromatic, d["colour_norm"] = p.colour_norm, d["gabor_set"] = p.gabor_set;
@@ -339,6 +343,7 @@ PYBIND11_MODULE(wmscene, mod) {
           else if (k == "threads") o.threads = v.cast<int>();
           else if (k == "clusters") o.cluster.clusters = v.cast<int>();
           else if (k == "min_cluster_size") o.cluster.min_cluster_size = v.cast<double>();
+          else if (k == "min_cluster_rows") o.cluster.min_cluster_rows = v.cast<int>();
           else if (k == "labels") o.classifiers.labels_csv = v.cast<std::string>();
           else if (k == "target") o.classifiers.target_column = v.cast<std::string>();
           else if (k == "wm_size") o.classifiers.wm_size = v.cast<int>();
@@ -361,6 +366,8 @@ PYBIND11_MODULE(wmscene, mod) {
           else throw util::InputError(k + ": not an option of build_model (docs/python.md)");
         }
         if (o.cluster.clusters > 0) o.cluster.rule = "longest-edges";
+        pipeline::apply_unit_defaults(o, kw.contains("min_cluster_size") || kw.contains("min_cluster_rows"),
+                                      kw.contains("max_chunks"));
         std::shared_ptr<model::Model> m;
         {
           py::gil_scoped_release nogil;
@@ -369,8 +376,8 @@ PYBIND11_MODULE(wmscene, mod) {
         return PyModel{std::move(m)};
       },
       py::arg("images"), py::arg("out"),
-      "build-model --images IMAGES --out OUT with options as keywords (window, shift, bins, achromatic, colour_norm, "
-      "gabor_set, device, seed, threads, clusters, min_cluster_size, labels, target, wm_size, epsilon, wm_mode, "
+      "build-model --images IMAGES --out OUT with options as keywords (units, keypoints, window, shift, bins, achromatic, colour_norm, "
+      "gabor_set, device, seed, threads, clusters, min_cluster_size, min_cluster_rows, labels, target, wm_size, epsilon, wm_mode, "
       "wm_test_prior, min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); returns the model it wrote.");
 
   mod.def(

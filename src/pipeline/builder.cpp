@@ -83,6 +83,13 @@ void BuildOptions::Check() const {
   CheckUnits();
 }
 
+void apply_unit_defaults(BuildOptions& o, bool min_size_given, bool max_chunks_given) {
+  if (!o.params.keypoint_units()) return;
+  if (!min_size_given) o.cluster.min_cluster_rows = kKeypointMinClusterRows;
+  if (!max_chunks_given) o.perceive.max_chunks = 0;
+  o.perceive.blobs.merge_percepts = true;  // keypoint chunks are one per percept
+}
+
 void BuildOptions::CheckUnits() const {
   if (params.keypoint_units()) {  // docs/percepts.md "Keypoint percepts"
     util::require(features_cache.empty(), "--features-cache", "keeps window features; --units orb extracts its keypoints anew");

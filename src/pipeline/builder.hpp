@@ -124,6 +124,14 @@ struct BuildReport {
 
 model::Model build_model(const BuildOptions& options, BuildReport* report = nullptr);
 
+// Keypoint units' defaults (measured with bench-keypoint-percepts and evaluate,
+// docs/results/percepts.md thirteenth and fourteenth rounds): the smallest percept
+// kKeypointMinClusterRows descriptors, and every percept present one chunk.
+constexpr int kKeypointMinClusterRows = 8;
+// For --units orb, the defaults above where the caller did not set the smallest percept or
+// --max-chunks itself; nothing for windows.
+void apply_unit_defaults(BuildOptions& options, bool min_size_given, bool max_chunks_given);
+
 // The training frames of options (--images, then --keyframes), as build_model reads them.
 std::vector<std::string> training_files(const BuildOptions& options);
 

@@ -87,19 +87,11 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   add_feature_options(app, o.params);
 }
 
-// Keypoint units' defaults, where the command line did not set them (measured with
-// bench-keypoint-percepts, docs/results/percepts.md thirteenth round): the smallest percept 8
-// descriptors, and every percept present a chunk (one chunk per percept).
-constexpr int kKeypointMinClusterRows = 8;
-
 // After parsing: the cut rule (--clusters implies longest-edges) and the keypoint units' defaults.
 inline void finish_percept_options(const CLI::App& app, BuildOptions& o, const std::string& cut) {
   o.cluster.rule = o.cluster.clusters > 0 ? "longest-edges" : cut;
-  if (!o.params.keypoint_units()) return;
-  if (app.count("--min-cluster-rows") == 0 && app.count("--min-cluster-size") == 0)
-    o.cluster.min_cluster_rows = kKeypointMinClusterRows;
-  if (app.count("--max-chunks") == 0) o.perceive.max_chunks = 0;
-  o.perceive.blobs.merge_percepts = true;
+  apply_unit_defaults(o, app.count("--min-cluster-rows") + app.count("--min-cluster-size") > 0,
+                      app.count("--max-chunks") > 0);
 }
 
 // --wm-test-prior: "off" (NaN) or a finite number (InputError naming the option otherwise).

@@ -218,6 +218,22 @@ class ModuleTest(unittest.TestCase):
         self.assertEqual(m.classifiers["target_column"], "target")
         self.assertEqual(len(m.training_files), 7)
 
+    def test_a_keypoint_model_is_built_and_runs(self):
+        m = wmscene.build_model(WORK + "/train.csv", WORK + "/orb.h5", units="orb", keypoints=300,
+                                labels=WORK + "/wm.csv", target="target")
+        self.assertEqual(m.params["units"], "orb")
+        self.assertEqual(m.params["keypoints"], 300)
+        self.assertGreater(len(m.percepts), 0)
+        self.assertEqual(m.classifiers["max_chunks"], 0)  # keypoint units offer every percept present
+        rt = wmscene.Runtime(wmscene.load_model(WORK + "/orb.h5"))
+        row = rt.process(wmscene.load_image(self.test_frames[0]), source=self.test_frames[0])
+        self.assertIn(row["decision"], ["target", "non-target"])
+        for c in row["chunks"]:  # boxes in pixels, inside the frame
+            x, y, w, h = c["bbox"]
+            self.assertTrue(0 <= x and 0 <= y and x + w <= 240 and y + h <= 160, c)
+        with self.assertRaisesRegex(ValueError, "units"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", units="sift")
+
     # ---- bad input -------------------------------------------------------------------------
 
     def test_bad_frames_raise_value_error(self):
