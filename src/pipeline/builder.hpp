@@ -124,7 +124,7 @@ struct BuildReport {
 
 model::Model build_model(const BuildOptions& options, BuildReport* report = nullptr);
 
-// Keypoint units' defaults (measured with bench-keypoint-percepts and evaluate,
+// Keypoint units' defaults (measured with evaluate --units orb and the bench before it,
 // docs/results/percepts.md thirteenth and fourteenth rounds): the smallest percept
 // kKeypointMinClusterRows descriptors, and every percept present one chunk.
 constexpr int kKeypointMinClusterRows = 8;
