@@ -59,6 +59,8 @@ struct EvaluateCli {
   // After parsing: the lists and the cut into o. InputError naming the option.
   void finish(const CLI::App& app) {
     pipeline::finish_percept_options(app, o.build, cut);
+    o.min_size_given = app.count("--min-cluster-rows") + app.count("--min-cluster-size") > 0;
+    o.max_chunks_given = app.count("--max-chunks") > 0;
     o.targets = split_list(targets);
     o.wm_sizes.clear();
     for (const auto& w : split_list(wm_sizes)) {

@@ -140,6 +140,10 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   // approximate tree (--mst approx, or auto above its size) is no such base: each fold builds its own.
   std::optional<pipeline::CorpusMst> base;
   pipeline::BuildOptions bo = o.build;
+  if (!o.build.params.keypoint_units() && params.keypoint_units()) {  // a keypoint --model
+    bo.params = params;
+    pipeline::apply_unit_defaults(bo, o.min_size_given, o.max_chunks_given);
+  }
   bo.params = params;
   size_t percept_rows = 0;
   for (size_t i : percept_frames) percept_rows += corpus.frames[i].set.rows();
@@ -173,7 +177,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
     clock.restart();
 
     // Perceive every frame the split needs.
-    pipeline::PerceiveOptions po = o.build.perceive;
+    pipeline::PerceiveOptions po = bo.perceive;
     po.device = "scalar";  // the features are extracted already; no device is started per split
     po.threads = o.build.threads;
     pipeline::Perceiver perceiver(m, po);

@@ -40,6 +40,9 @@ struct EvaluateOptions {
   std::vector<std::string> targets;      // label columns, each evaluated on its own
   std::string model;                     // an existing model: its percepts for every frame
   pipeline::BuildOptions build;          // features, cut, tree, device, seed, threads (images / out unused)
+  // Whether the caller set the smallest percept / --max-chunks itself: with a keypoint --model
+  // the keypoint units' defaults (pipeline::apply_unit_defaults) fill in the others.
+  bool min_size_given = false, max_chunks_given = false;
   pipeline::ClassifierOptions classifier;  // WM and training protocol (wm_size, labels ignored)
   std::vector<int> wm_sizes{1, 2, 3};    // WM capacities evaluated
   int wm_seeds = 3;                      // WM initial-weight seeds per capacity (metrics: their mean)
