@@ -214,7 +214,9 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   res.blobs_ms = util::median(tally.blobs_ms);
   for (const auto& v : tally.vote_ms) res.vote_ms.push_back(util::median(v));
   res.ms_per_frame = res.features_ms + res.labels_ms + res.blobs_ms + *std::max_element(res.vote_ms.begin(), res.vote_ms.end());
-  res.settings = describe_settings(o, params);
+  EvaluateOptions used = o;  // the settings as applied (a keypoint --model's defaults included)
+  used.build = bo;
+  res.settings = describe_settings(used, params);
   for (size_t t = 0; t < T; ++t) {
     TargetResult tr;
     tr.column = o.targets[t];

@@ -79,7 +79,10 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
   else {
     s << ", cut " << o.build.cluster.rule;
     if (o.build.cluster.rule == "condensed") {
-      s << " min cluster size " << o.build.cluster.min_cluster_size << " join " << o.build.cluster.join;
+      if (o.build.cluster.min_cluster_rows > 0) s << " min cluster rows " << o.build.cluster.min_cluster_rows;
+      else s << " min cluster size " << o.build.cluster.min_cluster_size;
+      if (params.keypoint_units()) s << " reach " << o.build.cluster.join_factor << " x core edge";
+      else s << " join " << o.build.cluster.join;
       if (o.build.cluster.join == "gate") s << " unassigned " << o.build.cluster.unassigned;
       if (o.build.cluster.epsilon > 0) s << " epsilon " << o.build.cluster.epsilon;
     }
@@ -155,7 +158,7 @@ std::string EvaluationResult::table() const {
   if (!margin_files.empty()) s << " (" << margin_files.size() << " margin frames not scored)";
   s << "\n  " << settings << "\n  percepts " << percepts;
   if (models > 1) s << " (mean " << fmt("%.1f", percepts_mean) << " over " << models << " models)";
-  s << ", unassigned windows " << fmt("%.0f%%", 100 * unassigned) << ", chunks a frame median " << fmt("%.0f", chunks_median)
+  s << ", unassigned units " << fmt("%.0f%%", 100 * unassigned) << ", chunks a frame median " << fmt("%.0f", chunks_median)
     << ", " << fmt("%.1f", ms_per_frame) << " ms a frame, run " << fmt("%.1f", seconds) << " s\n";
   for (const auto& n : notes) s << "  note: " << n << "\n";
   auto rows = [&](const std::string& head, const std::vector<MethodResult>& ms) {

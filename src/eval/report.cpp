@@ -105,7 +105,7 @@ void write_report(const EvaluationResult& r, const std::string& dir, const std::
      << "| models | " << r.models << " (percepts learned from " << r.percept_frames << " frames"
      << (r.models > 1 ? " each fold" : "") << ") |\n"
      << "| percepts | " << r.percepts << (r.models > 1 ? " (first model; mean " + f2(r.percepts_mean) + ")" : "") << " |\n"
-     << "| windows of the scored frames left unassigned | " << f2(100 * r.unassigned) << "% |\n"
+     << "| units (windows or keypoints) of the scored frames left unassigned | " << f2(100 * r.unassigned) << "% |\n"
      << "| chunks a frame | median " << f2(r.chunks_median) << ", mean " << f2(r.chunks_mean) << " |\n"
      << "| ms a frame (median) | features " << f2(r.features_ms) << ", labels " << f2(r.labels_ms) << ", blobs "
      << f2(r.blobs_ms) << ", WM vote";
