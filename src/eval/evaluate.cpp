@@ -140,11 +140,9 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   // approximate tree (--mst approx, or auto above its size) is no such base: each fold builds its own.
   std::optional<pipeline::CorpusMst> base;
   pipeline::BuildOptions bo = o.build;
-  if (!o.build.params.keypoint_units() && params.keypoint_units()) {  // a keypoint --model
-    bo.params = params;
-    pipeline::apply_unit_defaults(bo, o.min_size_given, o.max_chunks_given);
-  }
   bo.params = params;
+  if (!o.build.params.keypoint_units() && params.keypoint_units())  // a keypoint --model
+    pipeline::apply_unit_defaults(bo, o.min_size_given, o.max_chunks_given);
   size_t percept_rows = 0;
   for (size_t i : percept_frames) percept_rows += corpus.frames[i].set.rows();
   if (!shared_model && o.build.core_k == 0 && !pipeline::uses_approx_mst(bo, percept_rows) &&

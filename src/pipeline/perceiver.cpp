@@ -17,6 +17,24 @@ void PerceiveOptions::Check() const {
   util::require(max_chunks >= 0 && max_chunks <= 100000, "--max-chunks", "must be in 0..100000 (0: every chunk)");
 }
 
+namespace {
+
+// f(unit, thread) over units 0..n-1: thread t of T takes every T-th unit from t, with T at most
+// threads and at least per_thread units a thread.
+template <class F>
+void parallel_units(size_t n, int threads, size_t per_thread, const F& f) {
+  const int T = static_cast<int>(std::min<size_t>(static_cast<size_t>(threads), std::max<size_t>(1, n / per_thread)));
+  auto work = [&](int t) {
+    for (size_t q = static_cast<size_t>(t); q < n; q += static_cast<size_t>(T)) f(q, t);
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+}
+
+}  // namespace
+
 Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
     : model_(model),
       options_(options),
@@ -63,22 +81,15 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   features::RowGroups groups;
   if (pooled) groups = features::group_equal_rows(f.set);
   const size_t queries = pooled ? groups.first.size() : n;
-  const int threads = static_cast<int>(std::min<size_t>(static_cast<size_t>(options_.threads), std::max<size_t>(1, queries / 256)));
-  std::vector<uint64_t> dist(static_cast<size_t>(threads), 0);
+  std::vector<uint64_t> dist(static_cast<size_t>(options_.threads), 0);
   const double gate = model_.assignment.gate_distance;
-  auto work = [&](int t) {
-    for (size_t q = static_cast<size_t>(t); q < queries; q += static_cast<size_t>(threads)) {
-      const size_t r = pooled ? groups.first[q] : q;
-      const index::Neighbour nb = tree_->search(f.set, r, model_.tree_options.checks, gate);
-      p.labels.labels[r] = model_.assignment.takes(nb.label, nb.distance) ? nb.label : 0;
-      p.nearest[r] = nb.index;
-      dist[static_cast<size_t>(t)] += nb.distance_computations;
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
-  work(0);
-  for (auto& th : pool) th.join();
+  parallel_units(queries, options_.threads, 256, [&](size_t q, int t) {
+    const size_t r = pooled ? groups.first[q] : q;
+    const index::Neighbour nb = tree_->search(f.set, r, model_.tree_options.checks, gate);
+    p.labels.labels[r] = model_.assignment.takes(nb.label, nb.distance) ? nb.label : 0;
+    p.nearest[r] = nb.index;
+    dist[static_cast<size_t>(t)] += nb.distance_computations;
+  });
   for (auto d : dist) p.distance_computations += d;
   if (pooled)
     for (size_t r = 0; r < n; ++r) {
@@ -104,19 +115,6 @@ Perception Perceiver::perceive_features(const features::FrameFeatures& f, const 
   return p;
 }
 
-// Parallel over the units: threads take every threads-th unit from t.
-template <class F>
-static void parallel_units(size_t n, int threads, const F& f) {
-  const int T = static_cast<int>(std::min<size_t>(static_cast<size_t>(threads), std::max<size_t>(1, n / 64)));
-  auto work = [&](int t) {
-    for (size_t q = static_cast<size_t>(t); q < n; q += static_cast<size_t>(T)) f(q);
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < T; ++t) pool.emplace_back(work, t);
-  work(0);
-  for (auto& th : pool) th.join();
-}
-
 void Perceiver::label_keypoints(const features::FrameFeatures& f, Perception& p) const {
   const std::vector<features::OrbBits> q = features::pack_bits(f.set, "keypoints");
   const size_t n = q.size();
@@ -127,7 +125,7 @@ void Perceiver::label_keypoints(const features::FrameFeatures& f, Perception& p)
   p.labels.rows = n > 0 ? 1 : 0;
   p.labels.labels.assign(n, 0);
   p.nearest.assign(n, -1);
-  parallel_units(n, options_.threads, [&](size_t k) {
+  parallel_units(n, options_.threads, 64, [&](size_t k, int) {
     const features::BitsNeighbour nb = features::nearest_bits(bits_, q[k]);
     if (nb.index < 0) return;
     const int label = model_.labels[static_cast<size_t>(nb.index)];
