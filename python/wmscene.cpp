@@ -353,6 +353,8 @@ PYBIND11_MODULE(wmscene, mod) {
             o.classifiers.wm_test_prior = v.is_none() ? std::numeric_limits<double>::quiet_NaN()
                                           : py::isinstance<py::str>(v) ? pipeline::parse_test_prior(v.cast<std::string>())
                                                                        : v.cast<double>();
+          else if (k == "wm_vote_rule") o.classifiers.wm_vote_rule = v.cast<std::string>();
+          else if (k == "wm_full_information") o.classifiers.wm_full_information = v.cast<bool>();
           else if (k == "min_blob_size") o.perceive.blobs.min_blob_size = v.cast<int>();
           else if (k == "max_chunks") o.perceive.max_chunks = v.cast<int>();
           else if (k == "max_df") o.max_df = v.cast<double>();
@@ -378,7 +380,8 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("images"), py::arg("out"),
       "build-model --images IMAGES --out OUT with options as keywords (units, keypoints, window, shift, bins, achromatic, colour_norm, "
       "gabor_set, device, seed, threads, clusters, min_cluster_size, min_cluster_rows, labels, target, wm_size, epsilon, wm_mode, "
-      "wm_test_prior, min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); returns the model it wrote.");
+      "wm_test_prior, wm_vote_rule, wm_full_information, min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); "
+      "returns the model it wrote.");
 
   mod.def(
       "evaluate",

@@ -222,6 +222,34 @@ TEST_F(EndToEnd, FrameSmallerThanTheModelWindowIsAnInputError) {
   EXPECT_THROW(rt.process(cv::Mat(10, 10, CV_8UC3, cv::Scalar(1, 2, 3)), "tiny"), util::InputError);
 }
 
+// The voter's rules reach the trained voter from the options; bad values are refused by name.
+TEST(ClassifierDefaults, TheVoterRulesComeFromTheOptions) {
+  pipeline::ClassifierOptions o;
+  o.labels_csv = "labels.csv";
+  o.target_column = "target";
+  const wm::VotingOptions paper = pipeline::voting_options({"a", "b"}, o, 1);
+  EXPECT_EQ(paper.rules.rule, wm::VoteRule::kCount);
+  o.wm_vote_rule = "sum";
+  o.wm_full_information = true;
+  EXPECT_NO_THROW(o.Check());
+  std::vector<wm::VotingImage> images;
+  for (int i = 0; i < 8; ++i) images.push_back({{i % 2 ? "a" : "b", "c"}, i % 2 == 1, {}});
+  o.baseline_input = "presence";
+  const auto trained = pipeline::train_voting_classifiers({"a", "b", "c"}, images, o, 1);
+  EXPECT_EQ(trained.voter.rules().rule, wm::VoteRule::kSum);
+  EXPECT_TRUE(trained.voter.rules().full_information);
+  auto frozen = trained.voter;
+  frozen.set_learning(false);
+  EXPECT_TRUE(frozen.vote({"a", "c"}).target);
+  EXPECT_FALSE(frozen.vote({"b", "c"}).target);
+  o.wm_vote_rule = "median";
+  test_support::expect_input_error([&] { o.Check(); }, "--wm-vote-rule", "an unknown vote rule");
+  EXPECT_TRUE(pipeline::parse_on_off("on", "--x"));
+  EXPECT_FALSE(pipeline::parse_on_off("off", "--x"));
+  test_support::expect_input_error([&] { pipeline::parse_on_off("yes", "--wm-full-information"); },
+                                   "--wm-full-information", "parse_on_off('yes')");
+}
+
 // The test prior is the reliable mode's default in build-model / evaluate / the runtime's models
 // and off in the faithful mode; "off" and a value parse, anything else is refused by name; the
 // trained memory is the rebased one (its untried contents start at the prior, no spread).

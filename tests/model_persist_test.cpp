@@ -112,7 +112,7 @@ void expect_voter_refused(const std::string& path, F corrupt, const std::string&
   auto ff = util::h5::open_file(path);
   auto gg = util::h5::open_group(ff.id(), "voter", "voter");
   try {
-    model::load_voter(gg.id(), "voter");
+    model::load_voter(gg.id(), "voter", true);
     ADD_FAILURE() << "loaded a voter with corrupted " << field;
   } catch (const util::InputError& e) {
     EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
@@ -158,7 +158,7 @@ TEST(WmVoting, VoterRefusesUnknownPerceptsAndSavesRoundTrip) {
   }
   auto f = util::h5::open_file(path);
   auto g = util::h5::open_group(f.id(), "voter", "voter");
-  wm::Voter l = model::load_voter(g.id(), "voter");
+  wm::Voter l = model::load_voter(g.id(), "voter", true);
   EXPECT_EQ(l.percepts(), v.percepts());
   EXPECT_EQ(l.vote({"A", "B"}).selected, v.vote({"A", "B"}).selected);
   std::remove(path.c_str());
@@ -215,7 +215,7 @@ TEST(WmLearning, SaveKeepsTheChangesAndTheirState) {
   {
     auto f = util::h5::open_file(path);
     auto g = util::h5::open_group(f.id(), "voter", "voter");
-    check(model::load_voter(g.id(), "voter"));
+    check(model::load_voter(g.id(), "voter", true));
   }
   util::wire::Writer w("voter");
   model::write_voter(w, v);
@@ -269,7 +269,7 @@ TEST(WmAreaLevels, LevelsSurviveSaveAndLoad) {
   {
     auto f = util::h5::open_file(path);
     auto g = util::h5::open_group(f.id(), "voter", "voter");
-    same(model::load_voter(g.id(), "voter"));
+    same(model::load_voter(g.id(), "voter", true));
   }
   util::wire::Writer w("voter");
   model::write_voter(w, v);
@@ -326,5 +326,65 @@ TEST(Baselines, SaveLoadRoundTripAndCorruption) {
   } catch (const util::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("weights"), std::string::npos);
   }
+  std::remove(path.c_str());
+}
+
+// The voter's rules: kept through HDF5 and the wire; a file of model format 3 or older has
+// none (the paper's rules); a format 4 voter without them, or with an unknown rule, is refused
+// by name.
+TEST(WmVoting, RulesSurviveSaveAndLoad) {
+  wm::VoterRules rules;
+  rules.rule = wm::VoteRule::kSum;
+  rules.full_information = true;
+  Options o;
+  o.set_mode(wm::Mode::kReliable);
+  o.alpha = 0.1;
+  wm::Voter v({"A", "B", "C"}, o, 1.0, {}, rules);
+  for (int i = 0; i < 30; ++i) {
+    v.vote(i % 2 ? std::vector<std::string>{"A", "C"} : std::vector<std::string>{"B", "C"});
+    v.feedback(i % 2 == 1);
+  }
+  v.flush();
+  const std::string path = tmp_path("rules");
+  {
+    auto f = util::h5::create_file(path);
+    auto g = util::h5::create_group(f.id(), "voter");
+    model::save_voter(g.id(), v);
+  }
+  auto same = [&](wm::Voter l) {
+    EXPECT_TRUE(l.rules() == rules);
+    for (int code = 0; code < 6; ++code) EXPECT_EQ(l.single_value(code), v.single_value(code)) << code;  // bit for bit
+    for (const auto& img : {std::vector<std::string>{"A", "C"}, {"B", "C"}, {"A", "B"}}) {
+      const wm::Vote a = wm::Voter(l).vote(img), b = wm::Voter(v).vote(img);
+      EXPECT_EQ(a.target, b.target);
+      EXPECT_EQ(a.margin, b.margin);
+    }
+  };
+  {
+    auto f = util::h5::open_file(path);
+    auto g = util::h5::open_group(f.id(), "voter", "voter");
+    same(model::load_voter(g.id(), "voter", true));
+    EXPECT_TRUE(model::load_voter(g.id(), "voter", false).rules() == wm::VoterRules{});  // format <= 3
+  }
+  util::wire::Writer w("voter");
+  model::write_voter(w, v);
+  const std::string bytes = w.take();
+  util::wire::Reader r(bytes, "voter", "voter.bin");
+  same(model::read_voter(r, "voter.bin"));
+  r.finish();
+  expect_voter_refused(path, [](hid_t g) {
+    H5Adelete(g, "vote_rule");
+    util::h5::write_attr(g, "vote_rule", std::string("median"));
+  }, "vote_rule");
+  auto restore_rule = [](hid_t g) {  // the corruptions accumulate in the file
+    H5Adelete(g, "vote_rule");
+    util::h5::write_attr(g, "vote_rule", std::string("sum"));
+  };
+  expect_voter_refused(path, [&](hid_t g) {
+    restore_rule(g);
+    H5Adelete(g, "full_information");
+    util::h5::write_attr(g, "full_information", int64_t(7));
+  }, "full_information");
+  expect_voter_refused(path, [](hid_t g) { H5Adelete(g, "full_information"); }, "full_information");
   std::remove(path.c_str());
 }

@@ -283,8 +283,8 @@ TEST_F(ModelTest, MissingEmptyTruncatedNotHdf5) {
 TEST_F(ModelTest, WrongFormatOrVersion) {
   EXPECT_HAS(load_error(mutated("fmt.h5", [](hid_t r) { h5::write_attr(r, "format", std::string("wmscene-features")); })),
              "'format'");
-  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(4)); })),
-             "format_version 4");
+  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(5)); })),
+             "format_version 5");
   EXPECT_HAS(load_error(mutated("ver0.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(0)); })),
              "format_version 0");
   EXPECT_HAS(load_error(mutated("vertype.h5", [](hid_t r) { h5::write_attr(r, "format_version", std::string("1")); })),
@@ -318,6 +318,24 @@ TEST_F(ModelTest, ReachAndTheVersionBeforeIt) {
                h5::write(g.id(), "reach", std::vector<double>(model_->percepts.size(), -1.0));
              })),
              "reach");
+}
+
+// Version 4 added the voter's rules: a version 3 file without them loads with the paper's
+// (count, no full information); a version 4 file without them is refused by name.
+TEST_F(ModelTest, VoterRulesAndTheVersionBeforeThem) {
+  ASSERT_TRUE(model_->voter.has_value());
+  auto strip = [](hid_t r) {
+    h5::Handle g(H5Gopen2(r, "classifiers/wm", H5P_DEFAULT));
+    H5Adelete(g.id(), "vote_rule");
+    H5Adelete(g.id(), "full_information");
+  };
+  const model::Model v3 = model::load_model(mutated("v3rules.h5", [&](hid_t r) {
+    strip(r);
+    h5::write_attr(r, "format_version", int64_t(3));
+  }));
+  ASSERT_TRUE(v3.voter.has_value());
+  EXPECT_TRUE(v3.voter->rules() == wm::VoterRules{});
+  EXPECT_HAS(load_error(mutated("v4bare.h5", strip)), "vote_rule");
 }
 
 // Version 1 had no assignment attributes: such a file loads with no gate and every percept

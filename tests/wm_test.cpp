@@ -820,3 +820,126 @@ TEST(WmLearning, TestPriorReexpressesTheRunningMeans) {
   WorkingMemory m(f);
   EXPECT_THROW(m.rebase_prior(0.5), util::InputError);
 }
+
+// ---- the voter's rules (wm::VoterRules) ----
+namespace {
+// Reliable, W = 1, one state, alpha 0.5, spread 0: every weight starts at init_mean.
+Options rules_options(double init_mean) {
+  Options o;
+  o.set_mode(wm::Mode::kReliable);
+  o.capacity = 1; o.alpha = 0.5; o.init_spread = 0.0;
+  o.init_mean = init_mean;
+  return o;
+}
+}  // namespace
+
+// learn_content: delta = target - V on the content's own input, the visit-decayed step
+// (alpha, then alpha / (1 + alpha)), visits counted; the held content, the pending input and
+// the episode's traces are untouched (the held content's final update is as without it).
+TEST(WmLearning, LearnContentIsAOneStepUpdateOfItsOwnInput) {
+  Options o = rules_options(0.9);
+  o.chunk_size = 4; o.state_size = 1;
+  WorkingMemory m(o);
+  const uint64_t a = m.conj_offset() + m.conj_unit({0}), b = m.conj_offset() + m.conj_unit({1});
+  m.set_weight(a, 1.0);
+  m.start_episode({1.0});
+  const std::vector<Chunk> cands = {Chunk::one_hot("a", 4, 0), Chunk::one_hot("b", 4, 1)};
+  ASSERT_EQ(m.tick(cands).chosen, std::vector<int>{0});
+  EXPECT_NEAR(m.learn_content({cands[1]}, 0.0), -0.9, 1e-12);
+  EXPECT_NEAR(m.weight(b), 0.45, 1e-12);
+  EXPECT_EQ(m.visits(b), 1u);
+  EXPECT_NEAR(m.learn_content({cands[1]}, 0.0), -0.45, 1e-12);
+  EXPECT_NEAR(m.weight(b), 0.45 - 0.45 / 3, 1e-12);  // (0.9 + 0 + 0) / 3: one pseudo-visit
+  EXPECT_NEAR(m.content_value({cands[1]}), m.weight(b), 1e-15);
+  EXPECT_NEAR(m.content_value({cands[1]}), m.value_of_input(m.input_vector({cands[1]}, {1.0})), 1e-15);
+  ASSERT_EQ(m.contents().size(), 1u);
+  EXPECT_EQ(m.contents()[0].type, "a");
+  m.set_reward(0.0);
+  m.end_episode();
+  EXPECT_NEAR(m.weight(a), 0.5, 1e-12);        // 1 + 0.5 (0 - 1)
+  EXPECT_NEAR(m.weight(b), 0.3, 1e-12);        // not part of the episode's update
+  // Frozen: no change, no visit.
+  m.set_alpha(0.0);
+  EXPECT_NEAR(m.learn_content({cands[1]}, 1.0), 0.7, 1e-12);
+  EXPECT_NEAR(m.weight(b), 0.3, 1e-12);
+  EXPECT_EQ(m.visits(b), 2u);
+  EXPECT_THROW(m.learn_content({cands[0], cands[1]}, 1.0), util::InputError);  // W = 1
+  EXPECT_THROW(m.learn_content({cands[1]}, NAN), util::InputError);
+}
+
+// Full information, hand-computed (codes A_L 0, A_NL 1, B_L 2, B_NL 3, C_L 4, C_NL 5; all
+// weights 1): image {A, B}, every content ties, the empty one is held (votes non-target),
+// label target. A_L, B_L learn 1 (stay 1), A_NL, B_NL learn 0 (0.5); C is not in the image.
+// Then image {A}: A_L (1) is held (target), label non-target: A_NL learns 1 with step 1/3
+// (2/3); A_L is left to the memory's own update, 1 + (1/3)(0 - 1).
+TEST(WmLearning, FullInformationTeachesEveryOneChunkContentOfTheImage) {
+  wm::VoterRules rules;
+  rules.full_information = true;
+  wm::Voter v({"A", "B", "C"}, rules_options(1.0), 1.0, {}, rules);
+  const auto& m = v.wm();
+  auto w = [&](int code) { return m.weight(m.conj_offset() + m.conj_unit({code})); };
+  EXPECT_FALSE(v.vote({"A", "B", "B"}).target);
+  v.feedback(true);
+  EXPECT_NEAR(w(0), 1.0, 1e-12);
+  EXPECT_NEAR(w(1), 0.5, 1e-12);
+  EXPECT_NEAR(w(2), 1.0, 1e-12);
+  EXPECT_NEAR(w(3), 0.5, 1e-12);  // B twice in the image: one update
+  EXPECT_EQ(m.visits(m.conj_offset() + m.conj_unit({0})), 1u);
+  EXPECT_EQ(m.visits(m.conj_offset() + m.conj_unit({4})), 0u);
+  EXPECT_NEAR(w(4), 1.0, 1e-12);
+  const wm::Vote second = v.vote({"A"});
+  ASSERT_EQ(second.selected, std::vector<std::string>{"A_L"});
+  v.feedback(false);
+  v.feedback(false);  // a second feedback on one vote teaches nothing more
+  EXPECT_NEAR(w(1), 0.5 + (1.0 - 0.5) / 3, 1e-12);
+  EXPECT_NEAR(w(0), 1.0, 1e-12);
+  v.flush();
+  EXPECT_NEAR(w(0), 1.0 - 1.0 / 3, 1e-12);
+  // Off (the paper): only the held content learns.
+  wm::Voter p({"A", "B", "C"}, rules_options(1.0));
+  p.vote({"A", "B"});
+  p.feedback(true);
+  p.flush();
+  const auto& pm = p.wm();
+  for (int code = 0; code < 6; ++code)
+    EXPECT_EQ(pm.weight(pm.conj_offset() + pm.conj_unit({code})), 1.0) << code;
+}
+
+// The summed vote: the sign of sum_t V({t_L}) - V({t_NL}) over the image's distinct types,
+// while the memory is rewarded for what its contents vote. Weights set by hand: the empty
+// content 1 (held: its contents vote non-target), A_L 0.9, A_NL 0.2, B_L 0.3, B_NL 0.6; the
+// margin of {A, B, B} is 0.7 - 0.3 = 0.4 (target). Label target: the contents voted wrong, so
+// the empty content learns reward 0 (1 -> 0.5), not the summed vote's 1.
+TEST(WmLearning, SummedVoteDecidesByTheOneChunkValues) {
+  wm::VoterRules rules;
+  rules.rule = wm::VoteRule::kSum;
+  wm::Voter v({"A", "B"}, rules_options(0.0), 1.0, {}, rules);
+  auto& m = v.wm();
+  auto unit = [&](int code) { return m.conj_offset() + m.conj_unit({code}); };
+  const double values[] = {0.9, 0.2, 0.3, 0.6};
+  for (int code = 0; code < 4; ++code) m.set_weight(unit(code), values[code]);
+  m.set_weight(unit(4), 1.0);  // the empty content
+  const wm::Vote vote = v.vote({"A", "B", "B"});
+  EXPECT_TRUE(vote.selected.empty());
+  EXPECT_TRUE(vote.summed);
+  EXPECT_NEAR(vote.margin, 0.4, 1e-12);
+  EXPECT_NEAR(vote.margin, v.single_value(0) - v.single_value(1) + v.single_value(2) - v.single_value(3), 1e-15);
+  EXPECT_TRUE(vote.target);
+  EXPECT_NEAR(vote.score(), 0.4, 1e-12);
+  v.feedback(true);
+  v.flush();
+  EXPECT_NEAR(m.weight(unit(4)), 0.5, 1e-12);
+  EXPECT_EQ(v.vote({"B"}).target, false);  // 0.3 - 0.6
+  // The count rule on the same weights: non-target, score 0 (nothing held).
+  wm::Voter c({"A", "B"}, rules_options(0.0));
+  for (int code = 0; code < 4; ++code) c.wm().set_weight(unit(code), values[code]);
+  c.wm().set_weight(unit(4), 1.0);
+  const wm::Vote counted = c.vote({"A", "B", "B"});
+  EXPECT_FALSE(counted.target);
+  EXPECT_FALSE(counted.summed);
+  EXPECT_EQ(counted.score(), 0.0);
+  EXPECT_THROW(v.single_value(4), util::InputError);
+  EXPECT_EQ(wm::vote_rule_from_string("sum", "x"), wm::VoteRule::kSum);
+  EXPECT_EQ(wm::to_string(wm::VoteRule::kCount), "count");
+  EXPECT_THROW(wm::vote_rule_from_string("median", "x"), util::InputError);
+}

@@ -17,8 +17,6 @@ namespace detail {
 namespace {
 
 // The WM's score: selected _L chunks minus selected _NL chunks (> 0 is a target vote).
-double vote_value(const wm::Vote& v) { return double(v.landmark - v.non_landmark); }
-
 // The peers' score: the best similarity among target training frames minus the best among the
 // others (> 0 when the best training frame is a target, up to ties).
 double peer_value(const std::vector<double>& sim, const std::vector<bool>& train_truth) {
@@ -177,14 +175,14 @@ void score_classifiers(const EvaluateOptions& o, bool learn, const Frames& frame
                                                   seen.at(frames.test[k].corpus).areas);
           if (s == 0 && t == 0) tally.vote_ms[wi][k] = vclock.ms();
           tally.frozen[t][name].decisions[size_t(s)][k] = v.target;
-          tally.frozen[t][name].values[size_t(s)][k] = vote_value(v);
+          tally.frozen[t][name].values[size_t(s)][k] = v.score();
         }
         if (learn) {
           wm::Voter lv = c.voter;
           for (size_t k : sp.test) {
             const wm::Vote v = lv.vote(seen.at(frames.test[k].corpus).chunks, seen.at(frames.test[k].corpus).areas);
             tally.online[t][name].decisions[size_t(s)][k] = v.target;
-            tally.online[t][name].values[size_t(s)][k] = vote_value(v);
+            tally.online[t][name].values[size_t(s)][k] = v.score();
             lv.feedback(frames.test[k].label[t]);
           }
           lv.flush();

@@ -444,7 +444,7 @@ Model read_model_hdf5(const std::string& path) {
     small("max_chunks", m.chunks.max_chunks);
     if (h5::has(cg.id(), "wm")) {
       h5::Handle g = h5::open_group(cg.id(), "wm", w);
-      m.voter = load_voter(g.id(), w + "/wm");
+      m.voter = load_voter(g.id(), w + "/wm", version >= 4);
     }
     if (h5::has(cg.id(), "perceptron")) {
       h5::Handle g = h5::open_group(cg.id(), "perceptron", w);

@@ -25,8 +25,9 @@ namespace wmscene::model {
 
 // 2: /percepts carries the assignment's gate_distance and max_df (version 1 files load with
 // neither: no gate, every percept offered as chunks). 3: /percepts:reach, per percept (version
-// 1 and 2 files load without it: no per-percept bound); /features may say units orb.
-constexpr int kModelFormatVersion = 3;
+// 1 and 2 files load without it: no per-percept bound); /features may say units orb. 4: the
+// voter's vote_rule and full_information (older files: the paper's count, off).
+constexpr int kModelFormatVersion = 4;
 constexpr int kOldestModelFormatVersion = 1;
 
 using Percept = percepts::Percept;  // percepts/table.hpp: id, name, display colour, size, frames, exemplar

@@ -20,9 +20,11 @@ namespace wmscene::model {
 // version 1 unless a learning change is on (then 2, with the learning state).
 void save_memory(hid_t group, const wm::WorkingMemory& m);
 wm::WorkingMemory load_memory(hid_t group, const std::string& where);
-// The voter: its memory's group plus the percepts, the state value and the area levels.
+// The voter: its memory's group plus the percepts, the state value, the area levels and the
+// rules (attributes vote_rule and full_information, read when has_rules: model format 4; older
+// files have the paper's rules).
 void save_voter(hid_t group, const wm::Voter& v);
-wm::Voter load_voter(hid_t group, const std::string& where);
+wm::Voter load_voter(hid_t group, const std::string& where, bool has_rules);
 void save_perceptron(hid_t group, const baselines::Perceptron& p);
 baselines::Perceptron load_perceptron(hid_t group, const std::string& where);
 void save_svm(hid_t group, const baselines::LinearSvm& s);

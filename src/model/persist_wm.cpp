@@ -184,6 +184,8 @@ void save_voter(hid_t group, const wm::Voter& v) {
   save_memory(group, v.wm());
   h5::write_strings(group, "percepts", v.percepts());
   h5::write_attr(group, "state_value", v.state_value());
+  h5::write_attr(group, "vote_rule", wm::to_string(v.rules().rule));
+  h5::write_attr(group, "full_information", int64_t(v.rules().full_information ? 1 : 0));
   const wm::AreaLevels& levels = v.area_levels();
   if (levels.levels > 1) {  // a voter without levels is stored as before
     h5::write_attr(group, "area_levels", int64_t(levels.levels));
@@ -193,10 +195,17 @@ void save_voter(hid_t group, const wm::Voter& v) {
   }
 }
 
-wm::Voter load_voter(hid_t group, const std::string& where) {
+wm::Voter load_voter(hid_t group, const std::string& where, bool has_rules) {
   wm::WorkingMemory m = load_memory(group, where);
   auto percepts = h5::read_strings(group, "percepts", where);
   const double sv = h5::read_attr_double(group, "state_value", where);
+  wm::VoterRules rules;  // without: the paper's
+  if (has_rules) {
+    rules.rule = wm::vote_rule_from_string(h5::read_attr_string(group, "vote_rule", where), where + " vote_rule");
+    const int64_t fi = h5::read_attr_int(group, "full_information", where);
+    util::require(fi == 0 || fi == 1, where + " full_information", std::to_string(fi) + " is not 0 or 1");
+    rules.full_information = fi == 1;
+  }
   wm::AreaLevels levels;
   if (h5::has_attr(group, "area_levels")) {
     const int64_t q = h5::read_attr_int(group, "area_levels", where);
@@ -206,7 +215,7 @@ wm::Voter load_voter(hid_t group, const std::string& where) {
     for (size_t p = 0; p < percepts.size(); ++p)
       levels.cuts.emplace_back(flat.begin() + long(p * size_t(q - 1)), flat.begin() + long((p + 1) * size_t(q - 1)));
   }
-  return wm::Voter::from_stored(std::move(m), std::move(percepts), sv, std::move(levels), where);
+  return wm::Voter::from_stored(std::move(m), std::move(percepts), sv, std::move(levels), rules, where);
 }
 
 void write_voter(util::wire::Writer& w, const wm::Voter& v) {
@@ -215,6 +224,8 @@ void write_voter(util::wire::Writer& w, const wm::Voter& v) {
   w(v.state_value());
   w(v.area_levels().levels);
   w(v.area_levels().cuts);
+  w(static_cast<int32_t>(v.rules().rule));
+  w(v.rules().full_information);
 }
 
 wm::Voter read_voter(util::wire::Reader& r, const std::string& where) {
@@ -226,7 +237,14 @@ wm::Voter read_voter(util::wire::Reader& r, const std::string& where) {
   wm::AreaLevels levels;
   r(levels.levels);
   r(levels.cuts);
-  return wm::Voter::from_stored(std::move(m), std::move(percepts), sv, std::move(levels), where);
+  int32_t rule = 0;
+  r(rule);
+  util::require(rule >= int32_t(wm::VoteRule::kCount) && rule <= int32_t(wm::VoteRule::kSum), where + " vote_rule",
+                std::to_string(rule) + " is not a vote rule");
+  wm::VoterRules rules;
+  rules.rule = static_cast<wm::VoteRule>(rule);
+  r(rules.full_information);
+  return wm::Voter::from_stored(std::move(m), std::move(percepts), sv, std::move(levels), rules, where);
 }
 
 }  // namespace wmscene::model

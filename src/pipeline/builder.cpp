@@ -46,6 +46,7 @@ void ClassifierOptions::Check() const {
   baselines::check_input(baseline_input, "--baseline-input");
   util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
   wm::or_code_from_string(wm_or_code, "--wm-or-code");
+  wm::vote_rule_from_string(wm_vote_rule, "--wm-vote-rule");
   util::require(!wm_test_prior || std::isnan(*wm_test_prior) || (std::isfinite(*wm_test_prior) && wm_mode == "reliable"),
                 "--wm-test-prior", "must be finite (or off) and a value needs --wm-mode reliable");
 }
@@ -682,6 +683,8 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.area_levels = o.wm_area_levels;
   vo.wm.or_code = wm::or_code_from_string(o.wm_or_code, "--wm-or-code");
   vo.test_prior = o.test_prior();
+  vo.rules.rule = wm::vote_rule_from_string(o.wm_vote_rule, "--wm-vote-rule");
+  vo.rules.full_information = o.wm_full_information;
   return vo;
 }
 
@@ -690,7 +693,8 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
                                            uint64_t seed, const std::vector<double>& idf) {
   const wm::VotingOptions vo = voting_options(percepts, o, seed);
   const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
-  VotingClassifiers c{wm::Voter(vo.percepts, vo.wm, vo.state_value, wm::area_levels(images, vo.percepts, vo.area_levels)),
+  VotingClassifiers c{wm::Voter(vo.percepts, vo.wm, vo.state_value, wm::area_levels(images, vo.percepts, vo.area_levels),
+                                vo.rules),
                        baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts)};
   std::vector<std::vector<double>> xs;
   std::vector<bool> ys;

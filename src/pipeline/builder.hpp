@@ -63,6 +63,10 @@ struct ClassifierOptions {
   // The WM's test prior (wm::VotingOptions::test_prior; a value needs --wm-mode reliable).
   // Unset: the mode's default (reliable: kReliableTestPrior, faithful: off); NaN: off.
   std::optional<double> wm_test_prior;
+  // The voter's decision rule and full-information learning (wm::VoterRules): count | sum;
+  // off | on. count and off are the paper's.
+  std::string wm_vote_rule = "count";
+  bool wm_full_information = false;
   // The prior the training applies (NaN: none).
   double test_prior() const;
   bool enabled() const { return !labels_csv.empty(); }

@@ -102,6 +102,13 @@ inline double parse_test_prior(const std::string& v) {
   return *p;
 }
 
+// "on" / "off" (InputError naming the option otherwise).
+inline bool parse_on_off(const std::string& v, const std::string& option) {
+  if (v == "on") return true;
+  if (v == "off") return false;
+  throw util::InputError(option + ": '" + v + "' is neither on nor off");
+}
+
 // The working memory and the training protocol (the capacity is the caller's: --wm-size or
 // --wm-sizes).
 inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
@@ -117,6 +124,11 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
   app.add_option_function<std::string>(
       "--wm-test-prior", [&c](const std::string& v) { c.wm_test_prior = parse_test_prior(v); },
       "WM: after training, contents re-expressed with this prior instead of the optimistic start: P or off (default 0.5 with --wm-mode reliable, off with faithful)");
+  app.add_option("--wm-vote-rule", c.wm_vote_rule,
+                 "WM decision: count (the paper: more _L than _NL chunks held) or sum (the sign of the summed values of the frame's one-chunk _L minus _NL contents)");
+  app.add_option_function<std::string>(
+      "--wm-full-information", [&c](const std::string& v) { c.wm_full_information = parse_on_off(v, "--wm-full-information"); },
+      "WM learning: on = every one-chunk content of a frame also learns the reward it would have earned; off (the paper): only the held content");
   app.add_option("--baseline-input", c.baseline_input,
                  "perceptron / SVM input: tfidf (default: idf-weighted percept areas), area or presence (the paper)");
 }

@@ -199,6 +199,34 @@ TickResult WorkingMemory::tick(const std::vector<Chunk>& candidates,
   return res;
 }
 
+WorkingMemory::Input WorkingMemory::content_input(const std::vector<Chunk>& slots,
+                                                  const std::string& what) const {
+  util::require(slots.size() <= W_, what, "more chunks than the capacity");
+  std::vector<SlotCode> codes;
+  for (auto& c : slots) codes.push_back(code_of(c, what));
+  std::vector<const SlotCode*> ptrs;
+  for (auto& c : codes) ptrs.push_back(&c);
+  return make_input(ptrs, false);
+}
+
+double WorkingMemory::content_value(const std::vector<Chunk>& slots) const {
+  return value_of(content_input(slots, "content"));
+}
+
+double WorkingMemory::learn_content(const std::vector<Chunk>& slots, double target) {
+  util::require(std::isfinite(target), "learned content", "target must be finite");
+  const Input x = content_input(slots, "learned content");
+  const double delta = target - value_of(x);
+  // The update runs on x alone: the episode's traces are set aside and put back.
+  std::unordered_map<uint64_t, double> episode_trace;
+  episode_trace.swap(trace_);
+  for (auto& e : x.entries) trace_[e.first] += e.second;
+  if (opt_.visit_decay && opt_.alpha > 0) count_visits(x);
+  td_update(delta);
+  trace_.swap(episode_trace);
+  return delta;
+}
+
 std::vector<double> WorkingMemory::input_vector(const std::vector<Chunk>& slots,
                                                 const std::vector<double>& state) const {
   util::require(slots.size() <= W_, "input_vector", "more slots than the capacity");

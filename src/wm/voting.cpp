@@ -106,6 +106,14 @@ std::vector<double> sliding_mean(const std::vector<uint8_t>& correct, int window
   return out;
 }
 
+std::string to_string(VoteRule r) { return r == VoteRule::kSum ? "sum" : "count"; }
+
+VoteRule vote_rule_from_string(const std::string& s, const std::string& what) {
+  if (s == "count") return VoteRule::kCount;
+  if (s == "sum") return VoteRule::kSum;
+  throw util::InputError(what + ": '" + s + "' is not a vote rule (count or sum)");
+}
+
 // ---------------------------------------------------------------------------------------------
 namespace {
 Options task_options(Options wm, size_t k, int levels) {
@@ -131,13 +139,14 @@ std::vector<std::string> chunk_names(const std::vector<std::string>& percepts, i
 }  // namespace
 
 Voter::Voter(const std::vector<std::string>& percepts, const Options& wm, double state_value,
-             AreaLevels levels)
+             AreaLevels levels, VoterRules rules)
     : Voter(percepts, WorkingMemory(task_options(wm, percepts.size(), levels.levels)), state_value,
-            std::move(levels)) {}
+            std::move(levels), rules) {}
 
-Voter::Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels)
+Voter::Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels,
+             VoterRules rules)
     : percepts_(std::move(percepts)), wm_(std::move(wm)), state_value_(state_value),
-      levels_(std::move(levels)) {
+      levels_(std::move(levels)), rules_(rules) {
   std::set<std::string> uniq(percepts_.begin(), percepts_.end());
   util::require(uniq.size() == percepts_.size(), "voting percepts", "names must be distinct");
   util::require(std::isfinite(state_value_), "voting.state_value", "must be finite");
@@ -154,6 +163,17 @@ int Voter::percept_id(const std::string& p) const {
   return static_cast<int>(lin - percepts_.begin());
 }
 
+Chunk Voter::single(int code) const {
+  const auto& names = wm_.feature_names();
+  return Chunk::one_hot(names[size_t(code)], wm_.options().chunk_size, code);
+}
+
+double Voter::single_value(int code) const {
+  util::require(code >= 0 && code < wm_.options().chunk_size, "voter single_value",
+                "code " + std::to_string(code) + " outside 0.." + std::to_string(wm_.options().chunk_size - 1));
+  return wm_.content_value({single(code)});
+}
+
 Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) {
   const int C = wm_.options().chunk_size;
   const int q = levels_.levels;
@@ -161,10 +181,12 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
                 "chunks by area level need one area per blob");
   std::vector<Chunk> cands;
   cands.reserve(2 * blob_percepts.size());
+  last_types_.clear();
   for (size_t b = 0; b < blob_percepts.size(); ++b) {
     const int id = percept_id(blob_percepts[b]);
     const int l = levels_.level(size_t(id), q == 1 ? 0.0 : areas[b]);
     const int type = id * q + l;
+    last_types_.push_back(type);
     cands.push_back(Chunk::one_hot(type_name(blob_percepts[b], l, q, true), C, 2 * type, int64_t(b)));
     cands.push_back(Chunk::one_hot(type_name(blob_percepts[b], l, q, false), C, 2 * type + 1, int64_t(b)));
   }
@@ -178,15 +200,38 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
     v.selected.push_back(c.type);
     v.selected_blobs.push_back(c.tag);
   }
-  v.target = v.landmark > v.non_landmark;
+  std::sort(last_types_.begin(), last_types_.end());
+  last_types_.erase(std::unique(last_types_.begin(), last_types_.end()), last_types_.end());
+  const bool contents_vote = v.landmark > v.non_landmark;
+  v.target = contents_vote;
+  if (rules_.rule == VoteRule::kSum) {
+    for (int type : last_types_) v.margin += single_value(2 * type) - single_value(2 * type + 1);
+    v.target = v.margin > 0;
+    v.summed = true;
+  }
   wm_.set_reward(0.0);
-  last_vote_ = v.target;
+  last_vote_ = contents_vote;
   return v;
 }
 
 void Voter::feedback(bool label) {
   util::require(last_vote_.has_value(), "voter feedback", "no vote to reward yet");
-  wm_.set_reward(*last_vote_ == label ? 1.0 : wm_.options().signed_reward ? -1.0 : 0.0);
+  const double wrong = wm_.options().signed_reward ? -1.0 : 0.0;
+  wm_.set_reward(*last_vote_ == label ? 1.0 : wrong);
+  if (!rules_.full_information || !learning_) return;
+  // The held content learns at the next vote (the memory's own final-reward update).
+  int held = -1;
+  const auto& held_chunks = wm_.contents();
+  if (held_chunks.size() == 1) {
+    const auto& f = held_chunks[0].features;
+    held = static_cast<int>(std::find(f.begin(), f.end(), 1.0) - f.begin());
+  }
+  for (int type : last_types_)
+    for (int vote_l = 1; vote_l >= 0; --vote_l) {
+      const int code = vote_l ? 2 * type : 2 * type + 1;
+      if (code != held) wm_.learn_content({single(code)}, (vote_l == 1) == label ? 1.0 : wrong);
+    }
+  last_types_.clear();  // once per vote
 }
 
 void Voter::flush() { wm_.end_episode(); }
@@ -199,7 +244,7 @@ void Voter::set_learning(bool on) {
 }
 
 Voter Voter::from_stored(WorkingMemory wm, std::vector<std::string> percepts, double sv,
-                         AreaLevels levels, const std::string& where) {
+                         AreaLevels levels, VoterRules rules, const std::string& where) {
   util::require(levels.levels >= 1 && levels.levels <= 64, where + " area_levels", "must be 1..64");
   util::require(2 * percepts.size() * size_t(levels.levels) == size_t(wm.options().chunk_size),
                 where + " percepts",
@@ -208,7 +253,7 @@ Voter Voter::from_stored(WorkingMemory wm, std::vector<std::string> percepts, do
   util::require(wm.options().state_size == 1, where + " state_size", "a voter has one state");
   util::require(std::isfinite(sv), where + " state_value", "must be finite");
   levels.Check(percepts.size(), where);
-  return Voter(std::move(percepts), std::move(wm), sv, std::move(levels));
+  return Voter(std::move(percepts), std::move(wm), sv, std::move(levels), rules);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -217,7 +262,8 @@ VotingResult run_voting_experiment(const std::vector<VotingImage>& images,
   const VotingSchedule sched = voting_schedule(images, options);
   std::vector<std::string> vocab =
       options.percepts.empty() ? percept_vocabulary(images) : options.percepts;
-  Voter voter(vocab, options.wm, options.state_value, area_levels(images, vocab, options.area_levels));
+  Voter voter(vocab, options.wm, options.state_value, area_levels(images, vocab, options.area_levels),
+              options.rules);
   VotingResult res;
   std::vector<double> ms;
   auto trial = [&](size_t i) {

@@ -39,6 +39,25 @@ struct AreaLevels {
 AreaLevels area_levels(const std::vector<VotingImage>& images, const std::vector<std::string>& vocab,
                        int q);
 
+// How the voter turns what it learned into a decision, and what learns from each reward
+// (docs/wm.md "Decision rules"). The defaults are the paper's.
+enum class VoteRule { kCount, kSum };
+std::string to_string(VoteRule r);
+VoteRule vote_rule_from_string(const std::string& s, const std::string& what);  // InputError if bad
+
+struct VoterRules {
+  // kCount: target when the memory holds more _L than _NL chunks (the paper). kSum: target when
+  // the sum, over the image's distinct chunk types t, of V({t_L}) - V({t_NL}) is > 0 (the
+  // values of the one-chunk contents); the memory still selects its contents and is rewarded
+  // for what they vote.
+  VoteRule rule = VoteRule::kCount;
+  // Full-information learning: with each reward, every one-chunk content {t_L} and {t_NL} of
+  // the image's types that the memory does not hold learns the reward it would have earned
+  // (WorkingMemory::learn_content). Off: only the held content learns (the paper).
+  bool full_information = false;
+  bool operator==(const VoterRules& o) const { return rule == o.rule && full_information == o.full_information; }
+};
+
 // The reliable mode's replay: passes over the training trials (VotingOptions::set_mode; 20
 // leaves no ground-truth error after training, docs/results/wm-learning.md).
 constexpr int kReliableTrainPasses = 20;
@@ -61,6 +80,8 @@ struct VotingOptions {
   int train_passes = 1;
   // Chunk types by percept and area level (AreaLevels, computed from the images); 1 = the paper.
   int area_levels = 1;
+  // The decision rule and full-information learning; the defaults are the paper's.
+  VoterRules rules;
   // The test prior (WorkingMemory::rebase_prior, docs/wm.md): after the training trials every
   // conjunctive weight is re-expressed with this prior instead of its initial value. NaN: off
   // (the paper). Needs visit_decay.
@@ -85,11 +106,15 @@ std::vector<double> sliding_mean(const std::vector<uint8_t>& correct, int window
 
 // One vote.
 struct Vote {
-  bool target = false;
+  bool target = false;                    // the decision under the voter's rule
   int landmark = 0, non_landmark = 0;     // selected _L and _NL chunks
+  double margin = 0.0;                    // VoteRule::kSum: the sum it decided by (else 0)
+  bool summed = false;                    // decided by VoteRule::kSum
   std::vector<std::string> selected;      // chunk types, slot order
   std::vector<int64_t> selected_blobs;    // index of each selected chunk's blob in the image
   double value = 0.0;                     // critic value of the selected content
+  // What the decision thresholds at 0 (target when > 0): the margin, or _L minus _NL held.
+  double score() const { return summed ? margin : double(landmark - non_landmark); }
 };
 
 // The online voter: one episode with one tick per image.
@@ -98,13 +123,15 @@ class Voter {
   // wm: capacity etc.; chunk_size / state_size are set from percepts and levels (2 K levels
   // chunk codes: p_L, p_NL per percept and level).
   Voter(const std::vector<std::string>& percepts, const Options& wm, double state_value = 1.0,
-        AreaLevels levels = {});
+        AreaLevels levels = {}, VoterRules rules = {});
   // Starts an episode (absorbing the pending reward), offers p_L and p_NL per blob, votes.
   // areas: per blob, its share of the frame (needed with more than one area level).
   // InputError for a percept outside the vocabulary or missing areas.
   Vote vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas = {});
-  // Reward 1 / 0 (or 1 / -1 with Options::signed_reward) for the last vote against the image's
-  // label; applied at the next vote (or flush()), as the toolkit does.
+  // Reward 1 / 0 (or 1 / -1 with Options::signed_reward) for what the last vote's contents
+  // voted (more _L than _NL: target) against the image's label; applied at the next vote (or
+  // flush()), as the toolkit does. With full_information (and learning on) the image's other
+  // one-chunk contents learn their own reward now.
   void feedback(bool label);
   void set_reward(double r) { wm_.set_reward(r); }
   // Applies the pending final-reward update now.
@@ -118,21 +145,29 @@ class Voter {
   const std::vector<std::string>& percepts() const { return percepts_; }
   const AreaLevels& area_levels() const { return levels_; }
   double state_value() const { return state_value_; }
-  // A stored voter (model/persist.hpp keeps the memory, the percepts, the state value and the
-  // levels), checked against the memory's sizes; messages name where + field.
+  const VoterRules& rules() const { return rules_; }
+  // The value of the one-chunk content of chunk code `code` (0..2 K levels - 1; type t's
+  // t_L is 2 t, its t_NL 2 t + 1), the terms of VoteRule::kSum.
+  double single_value(int code) const;
+  // A stored voter (model/persist.hpp keeps the memory, the percepts, the state value, the
+  // levels and the rules), checked against the memory's sizes; messages name where + field.
   static Voter from_stored(WorkingMemory wm, std::vector<std::string> percepts, double state_value,
-                           AreaLevels levels, const std::string& where);
+                           AreaLevels levels, VoterRules rules, const std::string& where);
 
  private:
-  Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels);
+  Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels,
+        VoterRules rules);
   int percept_id(const std::string& p) const;
+  Chunk single(int code) const;  // the one-hot chunk of chunk code 0..C-1
   std::vector<std::string> percepts_;
   WorkingMemory wm_;
   double state_value_;
   AreaLevels levels_;
+  VoterRules rules_;
   bool learning_ = true;
   double alpha_ = 0.0;
-  std::optional<bool> last_vote_;
+  std::optional<bool> last_vote_;     // what the last vote's contents voted
+  std::vector<int> last_types_;       // the last image's distinct chunk types, ascending
 };
 
 struct VotingResult {

@@ -198,8 +198,11 @@ double WorkingMemory::conj_weight(uint64_t unit) const {
   return v ? *v : initial_weight(S_ + unit);
 }
 void WorkingMemory::add_conj_weight(uint64_t unit, double delta) {
+  set_conj_weight(unit, conj_weight(unit) + delta);
+}
+void WorkingMemory::set_conj_weight(uint64_t unit, double value) {
   if (dense_) {
-    conj_dense_[unit] += delta;
+    conj_dense_[unit] = value;
     // Refresh the maxima above the unit, stopping where a level does not change.
     for (size_t j = 1; j <= W_; ++j) {
       const std::vector<double>& below = j == 1 ? conj_dense_ : max_tree_[j - 1];
@@ -210,8 +213,8 @@ void WorkingMemory::add_conj_weight(uint64_t unit, double delta) {
       max_tree_[j][p] = mx;
     }
   } else {
-    double& w = conj_sparse_.at_or_insert(unit, initial_weight(S_ + unit));
-    w += delta;
+    double& w = conj_sparse_.at_or_insert(unit, value);
+    w = value;
     raise_learned_max(unit, w);
   }
 }
@@ -287,7 +290,7 @@ void WorkingMemory::set_weight(uint64_t g, double value) {
   if (g < S_)
     small_w_[g] = value;
   else if (g < S_ + U_)
-    add_conj_weight(g - S_, value - conj_weight(g - S_));
+    set_conj_weight(g - S_, value);
   else if (g <= bias_index())
     small_w_[S_ + (g - S_ - U_)] = value;
   else if (g == num_weights())
@@ -392,7 +395,7 @@ WorkingMemory WorkingMemory::from_stored(const StoredMemory& s, const std::strin
   wm.small_w_[wm.S_ + wm.C_ + 1] = bias[0];
   wm.start_unit_w_ = bias[1];
   for (size_t i = 0; i < units.size(); ++i)
-    wm.add_conj_weight(units[i], vals[i] - wm.conj_weight(units[i]));
+    wm.set_conj_weight(units[i], vals[i]);
   if (s.feature_names) {
     util::require(s.feature_names->size() == wm.C_, where + " feature_names",
                   "has " + std::to_string(s.feature_names->size()) + " names, chunk_size is " +

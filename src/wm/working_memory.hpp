@@ -211,6 +211,15 @@ class WorkingMemory {
                   bool learn = true);
   // The reward of the tick just made (kept for the next update), WMtk's reward function.
   void set_reward(double r);
+  // V of a content given as chunks in slots 0..k-1 (k <= W) under the current state; the
+  // memory is unchanged.
+  double content_value(const std::vector<Chunk>& slots) const;
+  // A one-step update of a content the memory may not hold (the voter's full-information
+  // learning, docs/wm.md): delta = target - V(x) on the content's input x alone, every weight
+  // of x moved by its step size (alpha, or its visit-decayed value, visits counted) times
+  // delta times its input value, as a final-reward update would. The contents, the traces
+  // and the pending input of the episode are untouched. Returns delta (0 change at alpha 0).
+  double learn_content(const std::vector<Chunk>& slots, double target);
 
   const std::vector<Chunk>& contents() const { return contents_; }
   int episode_time() const { return time_; }
@@ -291,8 +300,10 @@ class WorkingMemory {
 
   double conj_weight(uint64_t unit) const;
   void add_conj_weight(uint64_t unit, double delta);
+  void set_conj_weight(uint64_t unit, double value);  // exactly value; the search bounds kept
   double value_of(const Input& x) const;
   Input make_input(const std::vector<const SlotCode*>& slots, bool start_unit) const;
+  Input content_input(const std::vector<Chunk>& slots, const std::string& what) const;
   void td_update(double delta);
   void absorb(const Input& x_prev, double target_minus_value_sign);
   SlotCode code_of(const Chunk& c, const std::string& what) const;
