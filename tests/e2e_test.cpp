@@ -222,13 +222,22 @@ TEST_F(EndToEnd, FrameSmallerThanTheModelWindowIsAnInputError) {
   EXPECT_THROW(rt.process(cv::Mat(10, 10, CV_8UC3, cv::Scalar(1, 2, 3)), "tiny"), util::InputError);
 }
 
-// The voter's rules reach the trained voter from the options; bad values are refused by name.
+// The voter's rules reach the trained voter from the options (full information: the mode's
+// unless given); bad values are refused by name.
 TEST(ClassifierDefaults, TheVoterRulesComeFromTheOptions) {
   pipeline::ClassifierOptions o;
   o.labels_csv = "labels.csv";
   o.target_column = "target";
-  const wm::VotingOptions paper = pipeline::voting_options({"a", "b"}, o, 1);
-  EXPECT_EQ(paper.rules.rule, wm::VoteRule::kCount);
+  const wm::VotingOptions reliable = pipeline::voting_options({"a", "b"}, o, 1);
+  EXPECT_EQ(reliable.rules.rule, wm::VoteRule::kCount);
+  EXPECT_TRUE(reliable.rules.full_information) << "the reliable mode's";
+  pipeline::ClassifierOptions faithful = o;
+  faithful.wm_mode = "faithful";
+  EXPECT_FALSE(pipeline::voting_options({"a", "b"}, faithful, 1).rules.full_information);
+  faithful.wm_full_information = true;  // --wm-full-information on over the mode
+  EXPECT_TRUE(pipeline::voting_options({"a", "b"}, faithful, 1).rules.full_information);
+  o.wm_full_information = false;
+  EXPECT_FALSE(pipeline::voting_options({"a", "b"}, o, 1).rules.full_information);
   o.wm_vote_rule = "sum";
   o.wm_full_information = true;
   EXPECT_NO_THROW(o.Check());

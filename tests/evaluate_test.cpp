@@ -173,22 +173,28 @@ TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
   for (const auto& place : places_) EXPECT_NE(md.find("`" + place + "`"), std::string::npos) << place;
 }
 
-// Keypoint units through the whole evaluation: the settings say so, every unit is a keypoint
-// of the frame, and the SVM recognises each place of the second pass (measured 0.88-1.00 on
-// these 240x160 frames; docs/results/percepts.md fourteenth round for the full-size sets).
+// Keypoint units through the whole evaluation: the settings say so (with the keypoint units'
+// summed vote and the reliable mode's full information), every unit is a keypoint of the
+// frame, and the SVM and the WM recognise each place of the second pass (measured 0.88-1.00
+// and 0.81-1.00 on these 240x160 frames; docs/results/percepts.md fourteenth round and
+// docs/results/wm-learning.md eighth round for the full-size sets).
 TEST_F(Evaluate, KeypointUnitsRecogniseEveryPlaceOfTheSecondPass) {
   const CmdResult r = evaluate_cmd(two_pass_args() + " --units orb --wm-sizes 1 --wm-seeds 1 --peers none --json", dir_);
   ASSERT_EQ(r.code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_NE(j.at("settings").get<std::string>().find("units=orb"), std::string::npos) << j.at("settings");
   EXPECT_NE(j.at("settings").get<std::string>().find("min cluster rows 8"), std::string::npos) << j.at("settings");
+  EXPECT_NE(j.at("settings").get<std::string>().find("vote sum full information"), std::string::npos) << j.at("settings");
   EXPECT_GT(j.at("percepts").get<double>(), 10.0);
   const double unassigned = j.at("unassigned").get<double>();
   EXPECT_GT(unassigned, 0.0);  // the reach leaves the view-specific keypoints out
   EXPECT_LT(unassigned, 1.0);
   for (const auto& place : places_) {
     SCOPED_TRACE(place);
-    EXPECT_GE(j.at("targets").at(place).at("classifiers").at("svm").at("balanced_accuracy").get<double>(), 0.8);
+    const auto& c = j.at("targets").at(place).at("classifiers");
+    EXPECT_GE(c.at("svm").at("balanced_accuracy").get<double>(), 0.8);
+    // The summed vote with full information: 0.81 / 0.93 / 1.00 here (the SVM 0.92 / 0.88 / 1.00).
+    EXPECT_GE(c.at("wm1").at("balanced_accuracy").get<double>(), 0.75);
   }
 }
 

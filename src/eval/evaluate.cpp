@@ -71,8 +71,9 @@ void check_stop() {
 
 }  // namespace
 
-EvaluationResult evaluate(const EvaluateOptions& o) {
-  o.Check();
+EvaluationResult evaluate(const EvaluateOptions& given) {
+  given.Check();
+  EvaluateOptions o = given;  // the units' vote rule filled in below
   util::Stopwatch total, stage;
   EvaluationResult res;
   auto end_stage = [&](const std::string& name) {
@@ -85,6 +86,7 @@ EvaluationResult evaluate(const EvaluateOptions& o) {
   std::optional<model::Model> loaded;
   if (!o.model.empty()) loaded.emplace(model::load_model(o.model));
   const features::FeatureParams params = loaded ? loaded->params : o.build.params;
+  pipeline::apply_unit_vote_rule(o.classifier, params);
   const bool percepts_from_all = o.percepts_all || loaded.has_value();
   const Frames frames = read_frames(o, percepts_from_all, res);
   const std::vector<Split> splits = make_splits(o, frames, percepts_from_all);

@@ -46,9 +46,13 @@ void ClassifierOptions::Check() const {
   baselines::check_input(baseline_input, "--baseline-input");
   util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
   wm::or_code_from_string(wm_or_code, "--wm-or-code");
-  wm::vote_rule_from_string(wm_vote_rule, "--wm-vote-rule");
+  wm::vote_rule_from_string(vote_rule(), "--wm-vote-rule");
   util::require(!wm_test_prior || std::isnan(*wm_test_prior) || (std::isfinite(*wm_test_prior) && wm_mode == "reliable"),
                 "--wm-test-prior", "must be finite (or off) and a value needs --wm-mode reliable");
+}
+
+bool ClassifierOptions::full_information() const {
+  return wm_full_information ? *wm_full_information : wm_mode == "reliable";
 }
 
 double ClassifierOptions::test_prior() const {
@@ -89,6 +93,11 @@ void apply_unit_defaults(BuildOptions& o, bool min_size_given, bool max_chunks_g
   if (!min_size_given) o.cluster.min_cluster_rows = kKeypointMinClusterRows;
   if (!max_chunks_given) o.perceive.max_chunks = 0;
   o.perceive.blobs.merge_percepts = true;  // keypoint chunks are one per percept
+  apply_unit_vote_rule(o.classifiers, o.params);
+}
+
+void apply_unit_vote_rule(ClassifierOptions& c, const features::FeatureParams& params) {
+  if (params.keypoint_units() && !c.wm_vote_rule) c.wm_vote_rule = kKeypointVoteRule;
 }
 
 void BuildOptions::CheckUnits() const {
@@ -683,8 +692,8 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.area_levels = o.wm_area_levels;
   vo.wm.or_code = wm::or_code_from_string(o.wm_or_code, "--wm-or-code");
   vo.test_prior = o.test_prior();
-  vo.rules.rule = wm::vote_rule_from_string(o.wm_vote_rule, "--wm-vote-rule");
-  vo.rules.full_information = o.wm_full_information;
+  vo.rules.rule = wm::vote_rule_from_string(o.vote_rule(), "--wm-vote-rule");
+  vo.rules.full_information = o.full_information();
   return vo;
 }
 
@@ -712,7 +721,7 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   for (int pass = 1; pass < vo.train_passes; ++pass)
     for (size_t i : schedule.train) {
       c.voter.vote(images[i].percepts, images[i].areas);
-      c.voter.feedback(images[i].target);
+      c.voter.feedback(images[i].target, true);  // replayed
     }
   c.voter.flush();
   if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);

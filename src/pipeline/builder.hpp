@@ -63,10 +63,15 @@ struct ClassifierOptions {
   // The WM's test prior (wm::VotingOptions::test_prior; a value needs --wm-mode reliable).
   // Unset: the mode's default (reliable: kReliableTestPrior, faithful: off); NaN: off.
   std::optional<double> wm_test_prior;
-  // The voter's decision rule and full-information learning (wm::VoterRules): count | sum;
-  // off | on. count and off are the paper's.
-  std::string wm_vote_rule = "count";
-  bool wm_full_information = false;
+  // The voter's decision rule (wm::VoterRules): count (the paper) | sum. Unset: the units'
+  // (windows count, keypoints kKeypointVoteRule: apply_unit_vote_rule).
+  std::optional<std::string> wm_vote_rule;
+  std::string vote_rule() const { return wm_vote_rule.value_or("count"); }
+  // Full-information learning (wm::VoterRules::full_information). Unset: the mode's (reliable
+  // on, faithful off).
+  std::optional<bool> wm_full_information;
+  // What the training uses.
+  bool full_information() const;
   // The prior the training applies (NaN: none).
   double test_prior() const;
   bool enabled() const { return !labels_csv.empty(); }
@@ -132,9 +137,19 @@ model::Model build_model(const BuildOptions& options, BuildReport* report = null
 // docs/results/percepts.md thirteenth and fourteenth rounds): the smallest percept
 // kKeypointMinClusterRows descriptors, and every percept present one chunk.
 constexpr int kKeypointMinClusterRows = 8;
+// The keypoint units' vote rule: the summed vote (wm::VoteRule::kSum). Keypoint frames offer
+// about 60 percepts, each a weak cue; on held-out frames the sum of their values decides better
+// than the single held chunk (docs/results/wm-learning.md, eighth round: real leave-one-out
+// 0.83 / 0.84 -> 0.97 / 0.90, the simulator's second passes 0.92 -> 0.93). Windows keep the
+// paper's count: few chunks, and a summed vote cannot use a landmark's absence (exp2-gt 5000 ->
+// 3828 of 5000).
+inline const char* const kKeypointVoteRule = "sum";
 // For --units orb, the defaults above where the caller did not set the smallest percept or
 // --max-chunks itself; nothing for windows.
 void apply_unit_defaults(BuildOptions& options, bool min_size_given, bool max_chunks_given);
+// The units' vote rule when none was given: keypoint units kKeypointVoteRule, windows the
+// paper's count (apply_unit_defaults calls it; evaluate with a keypoint --model too).
+void apply_unit_vote_rule(ClassifierOptions& c, const features::FeatureParams& params);
 
 // The training frames of options (--images, then --keyframes), as build_model reads them.
 std::vector<std::string> training_files(const BuildOptions& options);

@@ -128,7 +128,7 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
                  "WM decision: count (the paper: more _L than _NL chunks held) or sum (the sign of the summed values of the frame's one-chunk _L minus _NL contents)");
   app.add_option_function<std::string>(
       "--wm-full-information", [&c](const std::string& v) { c.wm_full_information = parse_on_off(v, "--wm-full-information"); },
-      "WM learning: on = every one-chunk content of a frame also learns the reward it would have earned; off (the paper): only the held content");
+      "WM learning: on = every one-chunk content of a frame also learns the reward it would have earned; off (the paper): only the held content (default on with --wm-mode reliable, off with faithful)");
   app.add_option("--baseline-input", c.baseline_input,
                  "perceptron / SVM input: tfidf (default: idf-weighted percept areas), area or presence (the paper)");
 }

@@ -25,6 +25,7 @@ void VotingOptions::Check() const {
 void VotingOptions::set_mode(Mode m) {
   wm.set_mode(m);
   train_passes = m == Mode::kReliable ? kReliableTrainPasses : 1;
+  rules.full_information = m == Mode::kReliable;
 }
 
 int AreaLevels::level(size_t p, double area) const {
@@ -214,11 +215,11 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
   return v;
 }
 
-void Voter::feedback(bool label) {
+void Voter::feedback(bool label, bool replayed) {
   util::require(last_vote_.has_value(), "voter feedback", "no vote to reward yet");
   const double wrong = wm_.options().signed_reward ? -1.0 : 0.0;
   wm_.set_reward(*last_vote_ == label ? 1.0 : wrong);
-  if (!rules_.full_information || !learning_) return;
+  if (!rules_.full_information || !learning_ || replayed) return;
   // The held content learns at the next vote (the memory's own final-reward update).
   int held = -1;
   const auto& held_chunks = wm_.contents();
@@ -266,22 +267,22 @@ VotingResult run_voting_experiment(const std::vector<VotingImage>& images,
               options.rules);
   VotingResult res;
   std::vector<double> ms;
-  auto trial = [&](size_t i) {
+  auto trial = [&](size_t i, bool replayed) {
     util::Stopwatch sw;
     const Vote v = voter.vote(images[i].percepts, images[i].areas);
-    voter.feedback(images[i].target);
+    voter.feedback(images[i].target, replayed);
     ms.push_back(sw.ms());
     return uint8_t(v.target == images[i].target ? 1 : 0);
   };
   for (int pass = 0; pass < options.train_passes; ++pass)
-    for (size_t i : sched.train) res.train_correct.push_back(trial(i));
+    for (size_t i : sched.train) res.train_correct.push_back(trial(i, pass > 0));
   if (!std::isnan(options.test_prior)) {
     voter.flush();  // the last training reward first
     voter.wm().rebase_prior(options.test_prior);
   }
   if (!options.learn_during_test) voter.set_learning(false);
   if (options.test_epsilon >= 0) voter.wm().set_epsilon(options.test_epsilon);
-  for (size_t i : sched.test) res.test_correct.push_back(trial(i));
+  for (size_t i : sched.test) res.test_correct.push_back(trial(i, false));
   voter.flush();
   res.train_curve = sliding_mean(res.train_correct, options.window);
   for (auto c : res.train_correct) res.train_total += c;

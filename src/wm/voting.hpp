@@ -51,9 +51,11 @@ struct VoterRules {
   // values of the one-chunk contents); the memory still selects its contents and is rewarded
   // for what they vote.
   VoteRule rule = VoteRule::kCount;
-  // Full-information learning: with each reward, every one-chunk content {t_L} and {t_NL} of
-  // the image's types that the memory does not hold learns the reward it would have earned
-  // (WorkingMemory::learn_content). Off: only the held content learns (the paper).
+  // Full-information learning: with the reward of a trial, every one-chunk content {t_L} and
+  // {t_NL} of the image's types that the memory does not hold learns the reward it would have
+  // earned (WorkingMemory::learn_content). The replay's passes (trials presented again) teach
+  // the held content only, so they correct the memory's own choices. Off: only the held
+  // content learns (the paper).
   bool full_information = false;
   bool operator==(const VoterRules& o) const { return rule == o.rule && full_information == o.full_information; }
 };
@@ -87,7 +89,8 @@ struct VotingOptions {
   // (the paper). Needs visit_decay.
   double test_prior = std::numeric_limits<double>::quiet_NaN();
 
-  // wm.set_mode(m) and the mode's train_passes (faithful 1, reliable kReliableTrainPasses).
+  // wm.set_mode(m), the mode's train_passes (faithful 1, reliable kReliableTrainPasses) and
+  // full information (faithful off, reliable on); the vote rule is left as it is.
   void set_mode(Mode m);
   void Check() const;
 };
@@ -130,9 +133,11 @@ class Voter {
   Vote vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas = {});
   // Reward 1 / 0 (or 1 / -1 with Options::signed_reward) for what the last vote's contents
   // voted (more _L than _NL: target) against the image's label; applied at the next vote (or
-  // flush()), as the toolkit does. With full_information (and learning on) the image's other
-  // one-chunk contents learn their own reward now.
-  void feedback(bool label);
+  // flush()), as the toolkit does. With full_information and learning on, the image's other
+  // one-chunk contents learn their own reward now, unless replayed: a trial presented again by
+  // the replay (VotingOptions::train_passes) counted its evidence at its first presentation,
+  // and only the held content learns.
+  void feedback(bool label, bool replayed = false);
   void set_reward(double r) { wm_.set_reward(r); }
   // Applies the pending final-reward update now.
   void flush();

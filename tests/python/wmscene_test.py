@@ -280,6 +280,9 @@ class ModuleTest(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "--wm-test-prior"):  # a prior needs the reliable mode
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", labels=WORK + "/wm.csv",
                                 target="target", wm_mode="faithful", wm_test_prior=0.5)
+        with self.assertRaisesRegex(ValueError, "--wm-vote-rule"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", labels=WORK + "/wm.csv",
+                                target="target", wm_vote_rule="median", wm_full_information=True)
         self.assertFalse(os.path.exists(WORK + "/bad.h5"))
 
     def test_a_missing_model_raises_value_error_naming_it(self):
