@@ -98,6 +98,30 @@ void replace_attr(hid_t g, const char* name, double v) {
   H5Adelete(g, name);
   util::h5::write_attr(g, name, v);
 }
+// v saved as the group "voter" of a new file; its path.
+std::string saved_voter(const wm::Voter& v, const std::string& name) {
+  const std::string path = tmp_path(name);
+  auto f = util::h5::create_file(path);
+  auto g = util::h5::create_group(f.id(), "voter");
+  model::save_voter(g.id(), v);
+  return path;
+}
+// Calls same on the voter loaded from path and on v through the wire form.
+template <class F>
+void through_h5_and_wire(const std::string& path, const wm::Voter& v, F same) {
+  {
+    auto f = util::h5::open_file(path);
+    auto g = util::h5::open_group(f.id(), "voter", "voter");
+    same(model::load_voter(g.id(), "voter", true));
+  }
+  util::wire::Writer w("voter");
+  model::write_voter(w, v);
+  const std::string bytes = w.take();
+  util::wire::Reader r(bytes, "voter", "voter.bin");
+  same(model::read_voter(r, "voter.bin"));
+  r.finish();
+}
+
 // Applies corrupt to the group "voter" of the file at path, then expects load_voter to fail
 // naming field.
 template <class F>
@@ -252,12 +276,7 @@ TEST(WmAreaLevels, LevelsSurviveSaveAndLoad) {
     v.feedback(i % 3 == 0);
   }
   v.flush();
-  const std::string path = tmp_path("levels");
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "voter");
-    model::save_voter(g.id(), v);
-  }
+  const std::string path = saved_voter(v, "levels");
   auto same = [&](wm::Voter l) {
     EXPECT_EQ(l.area_levels().levels, 3);
     EXPECT_EQ(l.area_levels().cuts, v.area_levels().cuts);
@@ -266,17 +285,7 @@ TEST(WmAreaLevels, LevelsSurviveSaveAndLoad) {
       EXPECT_EQ(wm::Voter(l).vote({"A", "B"}, a).selected, wm::Voter(v).vote({"A", "B"}, a).selected) << i;
     }
   };
-  {
-    auto f = util::h5::open_file(path);
-    auto g = util::h5::open_group(f.id(), "voter", "voter");
-    same(model::load_voter(g.id(), "voter", true));
-  }
-  util::wire::Writer w("voter");
-  model::write_voter(w, v);
-  const std::string bytes = w.take();
-  util::wire::Reader r(bytes, "voter", "voter.bin");
-  same(model::read_voter(r, "voter.bin"));
-  r.finish();
+  through_h5_and_wire(path, v, same);
   // Descending cuts are refused, naming them.
   expect_voter_refused(path, [](hid_t g) {
     H5Ldelete(g, "area_cuts", H5P_DEFAULT);
@@ -345,12 +354,7 @@ TEST(WmVoting, RulesSurviveSaveAndLoad) {
     v.feedback(i % 2 == 1);
   }
   v.flush();
-  const std::string path = tmp_path("rules");
-  {
-    auto f = util::h5::create_file(path);
-    auto g = util::h5::create_group(f.id(), "voter");
-    model::save_voter(g.id(), v);
-  }
+  const std::string path = saved_voter(v, "rules");
   auto same = [&](wm::Voter l) {
     EXPECT_TRUE(l.rules() == rules);
     for (int code = 0; code < 6; ++code) EXPECT_EQ(l.single_value(code), v.single_value(code)) << code;  // bit for bit
@@ -360,18 +364,12 @@ TEST(WmVoting, RulesSurviveSaveAndLoad) {
       EXPECT_EQ(a.margin, b.margin);
     }
   };
+  through_h5_and_wire(path, v, same);
   {
     auto f = util::h5::open_file(path);
     auto g = util::h5::open_group(f.id(), "voter", "voter");
-    same(model::load_voter(g.id(), "voter", true));
     EXPECT_TRUE(model::load_voter(g.id(), "voter", false).rules() == wm::VoterRules{});  // format <= 3
   }
-  util::wire::Writer w("voter");
-  model::write_voter(w, v);
-  const std::string bytes = w.take();
-  util::wire::Reader r(bytes, "voter", "voter.bin");
-  same(model::read_voter(r, "voter.bin"));
-  r.finish();
   expect_voter_refused(path, [](hid_t g) {
     H5Adelete(g, "vote_rule");
     util::h5::write_attr(g, "vote_rule", std::string("median"));
