@@ -101,6 +101,22 @@ TEST_F(EndToEnd, RuntimeLabelsTrainingWindowsLikeTheDatabase) {
   EXPECT_EQ(j["chunks"].size(), r.perception.chunks.size());
   const cv::Mat ov = rt.overlay(img, r);
   EXPECT_EQ(ov.size(), img.size());
+  // A windows model votes by the paper's count (with the reliable mode's full information); the
+  // same memory with the summed vote reports the margin its decision came from.
+  ASSERT_TRUE(model_->voter.has_value());
+  EXPECT_EQ(model_->voter->rules().rule, wm::VoteRule::kCount);
+  EXPECT_TRUE(model_->voter->rules().full_information);
+  EXPECT_FALSE(j["votes"].contains("margin"));
+  model::Model summed = *model_;
+  const wm::Voter& v = *model_->voter;
+  summed.voter = wm::Voter::from_stored(v.wm(), v.percepts(), v.state_value(), v.area_levels(),
+                                        wm::VoterRules{wm::VoteRule::kSum, true}, "summed");
+  pipeline::Runtime rs(summed, ro);
+  const pipeline::FrameResult sr = rs.process(img, "train0");
+  const auto js = rs.to_json(sr);
+  ASSERT_TRUE(js["votes"].contains("margin"));
+  EXPECT_EQ(js["votes"]["margin"].get<double>(), sr.vote.margin);
+  EXPECT_EQ(js["decision"] == "target", sr.vote.margin > 0);
 }
 
 // The recommended settings (coarse achromatic bins) travel through the model file: the

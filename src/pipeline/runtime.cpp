@@ -108,14 +108,12 @@ nlohmann::json Runtime::to_json(const FrameResult& r) const {
     wm_contents.push_back({{"chunk", r.vote.selected[i]}, {"blob", r.vote.selected_blobs[i]}});
   nlohmann::json j = {
       {"frame", r.index}, {"source", r.source}, {"decision", r.decision ? "target" : "non-target"},
-      {"votes", r.vote.summed ? nlohmann::json{{"target", r.vote.landmark}, {"non_target", r.vote.non_landmark},
-                                               {"value", r.vote.value}, {"margin", r.vote.margin}}
-                              : nlohmann::json{{"target", r.vote.landmark}, {"non_target", r.vote.non_landmark},
-                                               {"value", r.vote.value}}},
+      {"votes", {{"target", r.vote.landmark}, {"non_target", r.vote.non_landmark}, {"value", r.vote.value}}},
       {"chunks", chunks}, {"wm", wm_contents},
       {"ms", {{"features", r.perception.features_ms}, {"labels", r.perception.labels_ms},
               {"blobs", r.perception.blobs_ms}, {"vote", r.vote_ms}, {"total", r.total_ms}}},
       {"distance_computations", r.perception.distance_computations}};
+  if (r.vote.summed) j["votes"]["margin"] = r.vote.margin;  // the summed vote decided
   if (r.label) {
     j["label"] = *r.label ? "target" : "non-target";
     j["correct"] = *r.label == r.decision;
@@ -129,12 +127,12 @@ namespace {
 
 // The decision written across the top of an overlay.
 void decision_banner(cv::Mat& out, const FrameResult& r) {
-  char margin[32];
-  std::snprintf(margin, sizeof margin, "sum %+.2f", r.vote.margin);
-  std::string text = std::string(r.decision ? "TARGET" : "non-target") + "  (" +
-                     (r.vote.summed ? std::string(margin)
-                                    : std::to_string(r.vote.landmark) + " L / " + std::to_string(r.vote.non_landmark) + " NL") +
-                     ")";
+  char votes[64];
+  if (r.vote.summed)
+    std::snprintf(votes, sizeof votes, "sum %+.2f", r.vote.margin);
+  else
+    std::snprintf(votes, sizeof votes, "%d L / %d NL", r.vote.landmark, r.vote.non_landmark);
+  std::string text = std::string(r.decision ? "TARGET" : "non-target") + "  (" + votes + ")";
   if (r.label) text += *r.label == r.decision ? "  correct" : "  WRONG";
   const cv::Scalar colour = r.decision ? cv::Scalar(0, 220, 0) : cv::Scalar(0, 0, 230);
   cv::rectangle(out, cv::Rect(0, 0, out.cols, 26), cv::Scalar(0, 0, 0), cv::FILLED);
