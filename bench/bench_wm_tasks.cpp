@@ -110,9 +110,9 @@ Task small_task(const std::string& name) {
   t.name = name;
   t.small = true;
   if (name == "biconditional")
-    t.images = {{{"A", "B"}, true}, {{"C", "D"}, true}, {{"A", "C"}, false}, {{"B", "D"}, false}};
+    t.images = {{{"A", "B"}, true, {}}, {{"C", "D"}, true, {}}, {{"A", "C"}, false, {}}, {{"B", "D"}, false, {}}};
   else
-    t.images = {{{"A", "B", "X"}, true}, {{"A", "X"}, false}, {{"B", "X"}, false}, {{"X"}, false}};
+    t.images = {{{"A", "B", "X"}, true, {}}, {{"A", "X"}, false, {}}, {{"B", "X"}, false, {}}, {{"X"}, false, {}}};
   t.vocab = wm::percept_vocabulary(t.images);
   return t;
 }

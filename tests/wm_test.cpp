@@ -208,11 +208,11 @@ TEST(WmOptions, CheckNamesTheField) {
 // ---- the voting task and configural problems ----
 namespace {
 std::vector<wm::VotingImage> biconditional() {
-  return {{{"A", "B"}, true}, {{"C", "D"}, true}, {{"A", "C"}, false}, {{"B", "D"}, false}};
+  return {{{"A", "B"}, true, {}}, {{"C", "D"}, true, {}}, {{"A", "C"}, false, {}}, {{"B", "D"}, false, {}}};
 }
 // Target only when A and B are both present (X: context in every image).
 std::vector<wm::VotingImage> conjunction() {
-  return {{{"A", "B", "X"}, true}, {{"A", "X"}, false}, {{"B", "X"}, false}, {{"X"}, false}};
+  return {{{"A", "B", "X"}, true, {}}, {{"A", "X"}, false, {}}, {{"B", "X"}, false, {}}, {{"X"}, false, {}}};
 }
 wm::VotingOptions task(int W, uint64_t seed, int train, bool fix, double train_eps) {
   wm::VotingOptions o;
@@ -589,8 +589,7 @@ TEST(WmLearning, OptimisticInitKeepsAContentThatIsAlwaysRight) {
 
 // Replay: the training trials presented train_passes times, as a Voter run over them twice.
 TEST(WmLearning, ReplayPresentsTheTrainingTrialsAgain) {
-  const std::vector<wm::VotingImage> im = {{{"A", "B"}, true}, {{"C", "D"}, true}, {{"A", "C"}, false},
-                                           {{"B", "D"}, false}};
+  const std::vector<wm::VotingImage> im = biconditional();
   wm::VotingOptions o;
   o.set_mode(wm::Mode::kReliable);
   o.wm.capacity = 2; o.wm.alpha = 0.1; o.train_passes = 2; o.train_trials = 12; o.test_trials = 50;
@@ -865,6 +864,33 @@ TEST(WmLearning, LearnContentIsAOneStepUpdateOfItsOwnInput) {
   EXPECT_EQ(m.visits(b), 2u);
   EXPECT_THROW(m.learn_content({cands[0], cands[1]}, 1.0), util::InputError);  // W = 1
   EXPECT_THROW(m.learn_content({cands[1]}, NAN), util::InputError);
+}
+
+// The one-hot path (no chunk built) against the chunk path on two copies of one memory: the
+// same values and, after the same updates, the same weights and visits, bit for bit.
+TEST(WmLearning, OneHotContentsAreTheChunkContents) {
+  Options o = rules_options(0.3);
+  o.chunk_size = 6; o.state_size = 1;
+  WorkingMemory by_chunk(o), by_code(o);
+  for (WorkingMemory* m : {&by_chunk, &by_code}) {
+    m->set_weight(m->conj_offset() + m->conj_unit({2}), 0.75);
+    m->start_episode({1.0});
+  }
+  for (int step = 0; step < 12; ++step) {
+    const int code = (step * 5) % 6;
+    const double target = step % 3 == 0 ? 1.0 : 0.0;
+    const Chunk c = Chunk::one_hot("c", 6, code);
+    ASSERT_EQ(by_chunk.content_value({c}), by_code.one_hot_value(code)) << "step " << step;
+    ASSERT_EQ(by_chunk.learn_content({c}, target), by_code.learn_one_hot(code, target)) << "step " << step;
+  }
+  for (int code = 0; code < 6; ++code) {
+    const uint64_t u = by_chunk.conj_offset() + by_chunk.conj_unit({code});
+    EXPECT_EQ(by_chunk.weight(u), by_code.weight(u)) << "code " << code;
+    EXPECT_EQ(by_chunk.visits(u), by_code.visits(u)) << "code " << code;
+  }
+  EXPECT_THROW(by_code.one_hot_value(6), util::InputError);
+  EXPECT_THROW(by_code.learn_one_hot(-1, 1.0), util::InputError);
+  EXPECT_THROW(by_code.learn_one_hot(0, NAN), util::InputError);
 }
 
 // Full information, hand-computed (codes A_L 0, A_NL 1, B_L 2, B_NL 3, C_L 4, C_NL 5; all

@@ -213,9 +213,28 @@ double WorkingMemory::content_value(const std::vector<Chunk>& slots) const {
   return value_of(content_input(slots, "content"));
 }
 
+WorkingMemory::Input WorkingMemory::one_hot_input(int code, const std::string& what) const {
+  util::require(code >= 0 && size_t(code) < C_, what,
+                "code " + std::to_string(code) + " outside 0.." + std::to_string(C_ - 1));
+  util::require(W_ >= 1, what, "more chunks than the capacity");
+  SlotCode c;
+  c.hot = code;
+  c.nz.emplace_back(code, 1.0);
+  return make_input({&c}, false);
+}
+
+double WorkingMemory::one_hot_value(int code) const { return value_of(one_hot_input(code, "content")); }
+
 double WorkingMemory::learn_content(const std::vector<Chunk>& slots, double target) {
+  return learn_input(content_input(slots, "learned content"), target);
+}
+
+double WorkingMemory::learn_one_hot(int code, double target) {
+  return learn_input(one_hot_input(code, "learned content"), target);
+}
+
+double WorkingMemory::learn_input(const Input& x, double target) {
   util::require(std::isfinite(target), "learned content", "target must be finite");
-  const Input x = content_input(slots, "learned content");
   const double delta = target - value_of(x);
   // The update runs on x alone: the episode's traces are set aside and put back.
   std::unordered_map<uint64_t, double> episode_trace;

@@ -164,16 +164,7 @@ int Voter::percept_id(const std::string& p) const {
   return static_cast<int>(lin - percepts_.begin());
 }
 
-Chunk Voter::single(int code) const {
-  const auto& names = wm_.feature_names();
-  return Chunk::one_hot(names[size_t(code)], wm_.options().chunk_size, code);
-}
-
-double Voter::single_value(int code) const {
-  util::require(code >= 0 && code < wm_.options().chunk_size, "voter single_value",
-                "code " + std::to_string(code) + " outside 0.." + std::to_string(wm_.options().chunk_size - 1));
-  return wm_.content_value({single(code)});
-}
+double Voter::single_value(int code) const { return wm_.one_hot_value(code); }
 
 Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) {
   const int C = wm_.options().chunk_size;
@@ -230,7 +221,7 @@ void Voter::feedback(bool label, bool replayed) {
   for (int type : last_types_)
     for (int vote_l = 1; vote_l >= 0; --vote_l) {
       const int code = vote_l ? 2 * type : 2 * type + 1;
-      if (code != held) wm_.learn_content({single(code)}, (vote_l == 1) == label ? 1.0 : wrong);
+      if (code != held) wm_.learn_one_hot(code, (vote_l == 1) == label ? 1.0 : wrong);
     }
   last_types_.clear();  // once per vote
 }

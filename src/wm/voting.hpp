@@ -163,7 +163,6 @@ class Voter {
   Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels,
         VoterRules rules);
   int percept_id(const std::string& p) const;
-  Chunk single(int code) const;  // the one-hot chunk of chunk code 0..C-1
   std::vector<std::string> percepts_;
   WorkingMemory wm_;
   double state_value_;

@@ -220,6 +220,11 @@ class WorkingMemory {
   // delta times its input value, as a final-reward update would. The contents, the traces
   // and the pending input of the episode are untouched. Returns delta (0 change at alpha 0).
   double learn_content(const std::vector<Chunk>& slots, double target);
+  // The same for the content of one one-hot chunk with feature `code` hot (0..chunk_size-1),
+  // equal to content_value / learn_content of {Chunk::one_hot(.., code)} without building the
+  // chunk (the voter's sum rule and full information, per frame type). InputError off range.
+  double one_hot_value(int code) const;
+  double learn_one_hot(int code, double target);
 
   const std::vector<Chunk>& contents() const { return contents_; }
   int episode_time() const { return time_; }
@@ -304,6 +309,8 @@ class WorkingMemory {
   double value_of(const Input& x) const;
   Input make_input(const std::vector<const SlotCode*>& slots, bool start_unit) const;
   Input content_input(const std::vector<Chunk>& slots, const std::string& what) const;
+  Input one_hot_input(int code, const std::string& what) const;
+  double learn_input(const Input& x, double target);
   void td_update(double delta);
   void absorb(const Input& x_prev, double target_minus_value_sign);
   SlotCode code_of(const Chunk& c, const std::string& what) const;
