@@ -46,7 +46,7 @@ def main():
     os.makedirs(os.path.dirname(os.path.abspath(args.model)), exist_ok=True)
     print("training on %s (labels %s, column %s) ..." % (args.train, labels, args.target), flush=True)
     model = wmscene.build_model(args.train, args.model, labels=labels, target=args.target, device=args.device,
-                                bins="10x5x5", achromatic=True, min_cluster_size=0.005, wm_size=3, epsilon=0.05)
+                                units="windows", bins="10x5x5", achromatic=True, min_cluster_size=0.005, wm_size=3, epsilon=0.05)
     print("%r written to %s" % (model, args.model))
 
     truth_csv = os.path.join(args.test, "labels.csv")

@@ -14,5 +14,5 @@ DATA=models/data/hallway-sim
 "$BIN/make-hallway" --preset percepts --out "$DATA/percepts" --seed "$SEED"
 "$BIN/make-hallway" --preset exp2 --out "$DATA/exp2" --seed "$SEED"
 "$BIN/build-model" --images "$DATA/percepts/train" --out models/hallway-sim.h5 --seed "$SEED" \
-  --device "${DEVICE:-auto}" --bins 10x5x5 --achromatic --min-cluster-size 0.005 \
+  --device "${DEVICE:-auto}" --units windows --bins 10x5x5 --achromatic --min-cluster-size 0.005 \
   --labels "$DATA/exp2/labels.csv" --target target --wm-size 3 --epsilon 0.05

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Recipe of the real-hallway reference models: the 42 frames of ../shared/data/rtabmap-hallway
-# (beside the checkout; never copied into it), percepts with the recommended settings
-# (docs/results/percepts.md), and one model per target place with the WM (size 3), perceptron
-# and SVM trained on its label column: models/real-hallway-exit_door.h5 and
+# (beside the checkout; never copied into it), keypoint percepts (build-model's defaults since
+# 2026-12-23, docs/results/percepts.md sixteenth round), and one model per target place with the
+# WM (one chunk, the summed vote), perceptron and SVM trained on its label column: models/real-hallway-exit_door.h5 and
 # models/real-hallway-poster_wall.h5. Environment: BUILD_DIR (default build), DATA (default
 # ../shared/data/rtabmap-hallway), SEED (default 1), DEVICE (default auto).
 set -euo pipefail
@@ -13,6 +13,5 @@ DATA=${DATA:-../shared/data/rtabmap-hallway}
 [ -f "$DATA/labels.csv" ] || { echo "real-hallway.sh: $DATA/labels.csv not found (the shared real hallway)" >&2; exit 2; }
 for target in exit_door poster_wall; do
   "$BIN/build-model" --images "$DATA/labels.csv" --out "models/real-hallway-$target.h5" --seed "${SEED:-1}" \
-    --device "${DEVICE:-auto}" --bins 10x5x5 --achromatic --min-cluster-size 0.005 \
-    --labels "$DATA/labels.csv" --target "$target" --wm-size 3 --epsilon 0.05
+    --device "${DEVICE:-auto}" --units orb --labels "$DATA/labels.csv" --target "$target"
 done

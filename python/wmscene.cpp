@@ -332,7 +332,13 @@ PYBIND11_MODULE(wmscene, mod) {
         o.images = images;
         o.out = out;
         std::vector<std::string> used;
+        o.params.units = pipeline::kDefaultUnits;  // as build-model
         o.params = feature_params(o.params, kw, &o.device, &used);
+        pipeline::refuse_window_options(o.params, [&kw](std::string opt) {
+          opt = opt.substr(2);
+          std::replace(opt.begin(), opt.end(), '-', '_');
+          return kw.contains(opt);
+        });
         for (auto item : kw) {
           const std::string k = py::str(item.first);
           const py::handle v = item.second;

@@ -92,7 +92,7 @@ class Reliability : public ::testing::Test {
     std::sort(train.begin(), train.end());
     for (size_t i = 0; i < train.size(); i += 3) csv += train[i] + "," + std::to_string(i % 2) + "\n";
     write_file(dir_ + "/train.csv", csv);
-    r = run(bin_dir() + "/build-model --images " + dir_ + "/train.csv --out " + dir_ + "/model.h5 --device scalar --log-level quiet");
+    r = run(bin_dir() + "/build-model --units windows --images " + dir_ + "/train.csv --out " + dir_ + "/model.h5 --device scalar --log-level quiet");
     if (r.rc != 0) { setup_error_ = "build-model failed: " + r.err; return; }
     first_frame_ = train[0];
   }
@@ -218,7 +218,9 @@ class Reliability : public ::testing::Test {
          "was not written completely"},
         {"runtime --save-model", "saved.h5", with(run_frames, {"--save-model", folder + "/saved.h5"}), ""},
         {"build-model", "model.h5",
-         {bm, "--images", path("train.csv"), "--out", folder + "/model.h5", "--device", "scalar", "--log-level", "quiet"}, ""},
+         {bm, "--units", "windows", "--images", path("train.csv"), "--out", folder + "/model.h5", "--device", "scalar",
+          "--log-level", "quiet"},
+         ""},
         {"build-model features", "features.h5",
          {bm, "features", "--image", first_frame_, "--out", folder + "/features.h5", "--device", "scalar"}, ""},
     };
@@ -297,7 +299,7 @@ TEST_F(Reliability, BadImagesAreRefusedNamingTheFile) {
   expect_refused(runtime("--input " + d + "/small.png --output " + out), out, {"small.png", "12x40"});
   expect_refused(runtime("--input " + d + "/huge.png --output " + out), out, {"huge.png", "20000x20000", "limit"});
   // build-model names the same files.
-  expect_refused(bin_dir() + "/build-model --device scalar --log-level quiet --images " + d + " --out " + out, out,
+  expect_refused(bin_dir() + "/build-model --units windows --device scalar --log-level quiet --images " + d + " --out " + out, out,
                  {"cut.jpg"});
 }
 
@@ -328,13 +330,13 @@ TEST_F(Reliability, FoldersEmptyUnreadableMixed) {
   const std::string out = path("folder.jsonl");
   const std::string empty = mkdir("empty");
   expect_refused(runtime("--input " + empty + " --output " + out), out, {"--input", "holds no images"});
-  expect_refused(bin_dir() + "/build-model --images " + empty + " --out " + out, out, {"--images", "no images"});
+  expect_refused(bin_dir() + "/build-model --units windows --images " + empty + " --out " + out, out, {"--images", "no images"});
   const std::string bad = mkdir("bad");
   write_file(bad + "/a.jpg", "x");
   write_file(bad + "/b.png", "");
   expect_refused(runtime("--input " + bad + " --output " + out), out, {"a.jpg"});
   expect_refused(runtime("--on-bad-image skip --input " + bad + " --output " + out), out, {"--input", "no readable image"});
-  expect_refused(bin_dir() + "/build-model --on-bad-image skip --log-level quiet --device scalar --images " + bad + " --out " + out,
+  expect_refused(bin_dir() + "/build-model --units windows --on-bad-image skip --log-level quiet --device scalar --images " + bad + " --out " + out,
                  out, {"--images"});
 
   const std::string mix = mkdir("mix");
@@ -370,7 +372,7 @@ TEST_F(Reliability, LabelCsvs) {
   expect_refused(with("short.csv", "file,target\na.jpg\n"), out, {"short.csv", "line 2"});
   // Unknown file: build-model checks every file of its label CSV.
   write_file(d + "/unknown.csv", "file,target\na.jpg,1\nzzz.jpg,0\n");
-  expect_refused(bin_dir() + "/build-model --log-level quiet --device scalar --images " + path("train.csv") + " --labels " + d +
+  expect_refused(bin_dir() + "/build-model --units windows --log-level quiet --device scalar --images " + path("train.csv") + " --labels " + d +
                      "/unknown.csv --target target --out " + out,
                  out, {"unknown.csv", "zzz.jpg"});
   // BOM and CRLF are accepted and give the same result as the plain file.
@@ -431,7 +433,7 @@ TEST_F(Reliability, HostileModels) {
 // of one name, or frames outside its training files) is refused when it loads (exit 2 naming
 // the field), instead of throwing at the first frame.
 TEST_F(Reliability, ClassifierVocabulariesMustMatchThePerceptTable) {
-  const Result b = run(bin_dir() + "/build-model --log-level quiet --device scalar --seed 3 --images " + path("train.csv") +
+  const Result b = run(bin_dir() + "/build-model --units windows --log-level quiet --device scalar --seed 3 --images " + path("train.csv") +
                        " --labels " + path("train.csv") + " --target target --train-trials 10 --out " + path("cls.h5"));
   ASSERT_EQ(b.rc, 0) << b.err;
   const Result ok = run(bin_dir() + "/runtime --log-level quiet --device scalar --model " + path("cls.h5") + " --input " +
@@ -486,7 +488,7 @@ TEST_F(Reliability, ClassifierVocabulariesMustMatchThePerceptTable) {
 }
 
 TEST_F(Reliability, ModelWindowLargerThanTheFrames) {
-  const Result b = run(bin_dir() + "/build-model --log-level quiet --device scalar --window 24 --shift 16 --images " +
+  const Result b = run(bin_dir() + "/build-model --units windows --log-level quiet --device scalar --window 24 --shift 16 --images " +
                        path("train.csv") + " --out " + path("w24.h5"));
   ASSERT_EQ(b.rc, 0) << b.err;
   const std::string d = mkdir("tiny");
@@ -500,7 +502,7 @@ TEST_F(Reliability, ModelWindowLargerThanTheFrames) {
 
 TEST_F(Reliability, OptionsOutOfRange) {
   const std::string out = path("opt.out");
-  const std::string bm = bin_dir() + "/build-model --log-level quiet --device scalar --images " + path("train.csv") + " --out " + out;
+  const std::string bm = bin_dir() + "/build-model --units windows --log-level quiet --device scalar --images " + path("train.csv") + " --out " + out;
   expect_refused(bm + " --window 0", out, {"window"});
   expect_refused(bm + " --window 1000", out, {"window"});
   expect_refused(bm + " --shift 0", out, {"shift"});
@@ -509,7 +511,12 @@ TEST_F(Reliability, OptionsOutOfRange) {
   expect_refused(bm + " --labels " + path("train.csv") + " --target target --wm-size 9", out, {"wm"});
   expect_refused(bm + " --labels " + path("train.csv") + " --target target --epsilon 1.5", out, {"epsilon"});
   expect_refused(bm + " --window abc", out, {"--window"});
-  expect_refused(bin_dir() + "/build-model --images " + path("train.csv") + " --out " + out + " --device gpu", out, {"--device"});
+  expect_refused(bin_dir() + "/build-model --units windows --images " + path("train.csv") + " --out " + out + " --device gpu", out, {"--device"});
+  // Keypoints are the default units: a window option without --units windows is refused, not
+  // ignored, and the message says how to get windows.
+  const std::string bm_default = bin_dir() + "/build-model --log-level quiet --images " + path("train.csv") + " --out " + out;
+  expect_refused(bm_default + " --bins 10x5x5", out, {"--bins", "the default", "--units windows"});
+  expect_refused(bm_default + " --units orb --window 24", out, {"--window", "--units windows"});
   const std::string rt = runtime("--input " + first_frame_ + " --output " + out);
   expect_refused(rt + " --wm-size 7", out, {"--wm-size"});
   expect_refused(rt + " --epsilon 2", out, {"--epsilon"});
@@ -779,7 +786,8 @@ TEST_F(Reliability, BuildModelInterruptedWritesNoModel) {
   const std::string frames = looped_folder(path("loopb"), dir_ + "/h/train", 120);
   const std::string out = path("interrupted.h5");
   write_file(out, "previous model bytes");
-  Spawned bm({bin_dir() + "/build-model", "--images", frames, "--out", out, "--device", "scalar", "--log-level", "info"});
+  Spawned bm({bin_dir() + "/build-model", "--units", "windows", "--images", frames, "--out", out, "--device", "scalar",
+              "--log-level", "info"});
   // Signalled once it says that it is extracting the features of the 120 images.
   ASSERT_TRUE(bm.wait_for_line("features of 120 images", std::chrono::seconds(60))) << bm.err();
   kill(bm.pid(), SIGINT);
@@ -851,7 +859,7 @@ TEST_F(Reliability, NamedPipesAreRefusedWithoutBlocking) {
   expect_refused(t + runtime("--input " + pipe_csv + " --output " + out), out, {"--input: '" + pipe_csv + "' is a named pipe (FIFO)"});
   expect_refused(t + runtime("--input " + first_frame_ + " --labels " + pipe_csv + " --target target --output " + out), out,
                  {pipe_csv + ": is a named pipe (FIFO), not a label CSV file"});
-  expect_refused(t + bin_dir() + "/build-model --device scalar --log-level quiet --images " + pipe_csv + " --out " + out, out,
+  expect_refused(t + bin_dir() + "/build-model --units windows --device scalar --log-level quiet --images " + pipe_csv + " --out " + out, out,
                  {pipe_csv, "named pipe"});
 }
 
@@ -906,7 +914,7 @@ std::map<std::string, std::string> datasets(const std::string& file) {
 }
 
 TEST_F(Reliability, SameInputsGiveTheSameModel) {
-  const std::string cmd = bin_dir() + "/build-model --log-level quiet --seed 3 --images " + path("train.csv") + " --labels " +
+  const std::string cmd = bin_dir() + "/build-model --units windows --log-level quiet --seed 3 --images " + path("train.csv") + " --labels " +
                           path("train.csv") + " --target target --train-trials 10";
   ASSERT_EQ(run(cmd + " --device scalar --out " + path("det1.h5")).rc, 0);
   ASSERT_EQ(run(cmd + " --device scalar --out " + path("det2.h5")).rc, 0);

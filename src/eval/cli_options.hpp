@@ -46,7 +46,9 @@ struct EvaluateCli {
     app.add_option("--percepts", percepts, "leave-one-out: fold (percepts learned per fold, default) or all (one model)");
     app.add_option("--target", targets, "label column(s) to evaluate, comma-separated")->required();
     app.add_option("--model", o.model, "evaluate the percepts of this model instead of learning them");
-    app.add_option("--wm-sizes", wm_sizes, "WM capacities, comma-separated (default 1,2,3)");
+    app.add_option("--wm-sizes", wm_sizes,
+                   "WM capacities, comma-separated (default 1,2,3; with keypoint units 1: their summed vote decides "
+                   "alike at every capacity)");
     app.add_option("--wm-seeds", o.wm_seeds, "WM seeds per capacity; the scores are their mean (default 3)");
     app.add_flag("--learn", o.learn, "two passes: also learn online from the test labels (the paper's protocol)");
     app.add_option("--peers", peers, "peers, comma-separated, or none (default orb,orb_bow,hsv,percepts_tfidf,window_nn)");
@@ -62,6 +64,7 @@ struct EvaluateCli {
     o.min_size_given = app.count("--min-cluster-rows") + app.count("--min-cluster-size") > 0;
     o.max_chunks_given = app.count("--max-chunks") > 0;
     o.targets = split_list(targets);
+    if (app.count("--wm-sizes") == 0 && o.build.params.keypoint_units() && o.model.empty()) wm_sizes = "1";
     o.wm_sizes.clear();
     for (const auto& w : split_list(wm_sizes)) {
       try {

@@ -144,6 +144,13 @@ constexpr int kKeypointMinClusterRows = 8;
 // paper's count: few chunks, and a summed vote cannot use a landmark's absence (exp2-gt 5000 ->
 // 3828 of 5000).
 inline const char* const kKeypointVoteRule = "sum";
+// The units of build-model, evaluate and the Python build_model when --units is not given
+// (since 2026-12-23): keypoints. Measured on frames the model has not seen (docs/results/
+// percepts.md, sixteenth round): real leave-one-out 0.97 / 0.90 against windows' 0.78 / 0.86,
+// the simulator's second passes 0.93 against 0.57. Windows stay the paper's units and the
+// library's (features::FeatureParams, BuildOptions): `--units windows` for coloured,
+// untextured landmarks (the paper's experiments, the demo's drive: 255 against 190 of 300).
+inline const char* const kDefaultUnits = "orb";
 // For --units orb, the defaults above where the caller did not set the smallest percept or
 // --max-chunks itself; nothing for windows.
 void apply_unit_defaults(BuildOptions& options, bool min_size_given, bool max_chunks_given);

@@ -17,10 +17,12 @@
 
 namespace wmscene::pipeline {
 
+// --units' default is p.units as given (build-model and evaluate: kDefaultUnits; the features
+// subcommand: the library's windows).
 inline void add_feature_options(CLI::App& app, features::FeatureParams& p) {
   app.add_option("--units", p.units,
-                 "what the percepts are learned from: windows (the paper's grid, default) or orb (ORB descriptors at "
-                 "keypoints; docs/percepts.md \"Keypoint percepts\")");
+                 "what the percepts are learned from: windows (the paper's grid) or orb (ORB descriptors at keypoints; "
+                 "docs/percepts.md \"Keypoint percepts\"); default " + p.units);
   app.add_option("--keypoints", p.keypoints, "--units orb: the most keypoints a frame (default 500)");
   app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
   app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
@@ -39,9 +41,31 @@ inline void add_chunk_options(CLI::App& app, scene::BlobOptions& b) {
          "blobs: one chunk per blob (the paper, default); percepts: one chunk per percept present");
 }
 
+// The options that describe windows only: given with keypoint units, finish_percept_options
+// refuses them rather than ignore them.
+inline const char* const kWindowOnlyOptions[] = {"--window", "--shift", "--gabor-set", "--bins", "--achromatic",
+                                                 "--colour-norm", "--segments", "--segment-k", "--segment-sigma",
+                                                 "--segment-min", "--segment-scale", "--segment-pool", "--gradient",
+                                                 "--gradient-cells", "--gradient-bins", "--gradient-patch",
+                                                 "--gradient-weight", "--gradient-floor", "--features-cache",
+                                                 "--core-k", "--percept-rows", "--epsilon-merge"};
+
+// With keypoint units, InputError naming the first window-only option given (given(option):
+// whether the caller was given it, "--units" included).
+template <class Given>
+void refuse_window_options(const features::FeatureParams& p, const Given& given) {
+  if (!p.keypoint_units()) return;
+  for (const char* opt : kWindowOnlyOptions)
+    util::require(!given(std::string(opt)), opt,
+                  std::string("describes windows, and the units are orb") + (given("--units") ? "" : " (the default)") +
+                      "; add --units windows");
+}
+
 // Features, device, seed, threads, MST and cut, search tree. cut receives --cut (the caller
-// sets o.cluster.rule from it: "longest-edges" when --clusters is given).
+// sets o.cluster.rule from it: "longest-edges" when --clusters is given). --units defaults to
+// kDefaultUnits.
 inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut) {
+  o.params.units = kDefaultUnits;
   app.add_option("--device", o.device, "auto|opencl|opencl:N|scalar");
   app.add_option("--features-cache", o.features_cache,
                  "folder of per-frame features: frames found there are not extracted again, the others are written "
@@ -89,6 +113,7 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
 
 // After parsing: the cut rule (--clusters implies longest-edges) and the keypoint units' defaults.
 inline void finish_percept_options(const CLI::App& app, BuildOptions& o, const std::string& cut) {
+  refuse_window_options(o.params, [&app](const std::string& opt) { return app.count(opt) > 0; });
   o.cluster.rule = o.cluster.clusters > 0 ? "longest-edges" : cut;
   apply_unit_defaults(o, app.count("--min-cluster-rows") + app.count("--min-cluster-size") > 0,
                       app.count("--max-chunks") > 0);

@@ -75,7 +75,7 @@ void expect_same_model(const fs::path& a_file, const fs::path& b_file) {
 TEST(MpiBuild, TwoRanksWriteTheModelOfOneProcess) {
   const fs::path dir = fs::temp_directory_path() / ("wmscene_mpi_build_" + std::to_string(::getpid()));
   write_frames(dir);
-  const std::string common = " --images " + (dir / "frames").string() + " --device scalar --min-cluster-size 0.05 --log-level quiet";
+  const std::string common = " --images " + (dir / "frames").string() + " --units windows --device scalar --min-cluster-size 0.05 --log-level quiet";
   std::string out;
   ASSERT_EQ(run(bin("build-model") + common + " --out " + (dir / "one.h5").string(), &out), 0) << out;
   ASSERT_EQ(run(mpiexec() + bin("build-model") + common + " --out " + (dir / "two.h5").string() +
@@ -98,7 +98,7 @@ TEST(MpiBuild, TwoRanksShareTheApproximateTreesGraphAndWriteTheModelOfOneProcess
   const fs::path dir = fs::temp_directory_path() / ("wmscene_mpi_knn_" + std::to_string(::getpid()));
   write_frames(dir);
   const std::string common = " --images " + (dir / "frames").string() +
-                             " --device scalar --min-cluster-size 0.05 --mst approx --mst-k 5 --features-cache " +
+                             " --units windows --device scalar --min-cluster-size 0.05 --mst approx --mst-k 5 --features-cache " +
                              (dir / "cache").string();
   std::string out;
   ASSERT_EQ(run(bin("build-model") + common + " --out " + (dir / "one.h5").string(), &out), 0) << out;

@@ -233,6 +233,15 @@ class ModuleTest(unittest.TestCase):
             self.assertTrue(0 <= x and 0 <= y and x + w <= 240 and y + h <= 160, c)
         with self.assertRaisesRegex(ValueError, "units"):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", units="sift")
+        # Keypoints are build_model's default, as build-model's; a window option needs windows.
+        d = wmscene.build_model(WORK + "/train.csv", WORK + "/default.h5", keypoints=300)
+        self.assertEqual(d.params["units"], "orb")
+        with self.assertRaisesRegex(ValueError, "--bins.*--units windows"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", bins="10x5x5")
+        w = wmscene.build_model(WORK + "/train.csv", WORK + "/windows.h5", units="windows", bins="10x5x5",
+                                device="scalar")
+        self.assertEqual(w.params["units"], "windows")
+        self.assertFalse(os.path.exists(WORK + "/bad.h5"))
 
     # ---- bad input -------------------------------------------------------------------------
 
