@@ -178,8 +178,9 @@ TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
 // frame, and the SVM and the WM recognise each place of the second pass (measured 0.88-1.00
 // and 0.81-1.00 on these 240x160 frames; docs/results/percepts.md fourteenth round and
 // docs/results/wm-learning.md eighth round for the full-size sets).
+// With no --units and no --wm-sizes: the defaults are keypoint units and one capacity, W = 1.
 TEST_F(Evaluate, KeypointUnitsRecogniseEveryPlaceOfTheSecondPass) {
-  const CmdResult r = evaluate_cmd(two_pass_args() + " --units orb --wm-sizes 1 --wm-seeds 1 --peers none --json", dir_);
+  const CmdResult r = evaluate_cmd(two_pass_args() + " --wm-seeds 1 --peers none --json", dir_);
   ASSERT_EQ(r.code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_NE(j.at("settings").get<std::string>().find("units=orb"), std::string::npos) << j.at("settings");
@@ -195,6 +196,7 @@ TEST_F(Evaluate, KeypointUnitsRecogniseEveryPlaceOfTheSecondPass) {
     EXPECT_GE(c.at("svm").at("balanced_accuracy").get<double>(), 0.8);
     // The summed vote with full information: 0.81 / 0.93 / 1.00 here (the SVM 0.92 / 0.88 / 1.00).
     EXPECT_GE(c.at("wm1").at("balanced_accuracy").get<double>(), 0.75);
+    EXPECT_FALSE(c.contains("wm2")) << "keypoint units evaluate W = 1 unless --wm-sizes says otherwise";
   }
 }
 

@@ -64,7 +64,7 @@ struct EvaluateCli {
     o.min_size_given = app.count("--min-cluster-rows") + app.count("--min-cluster-size") > 0;
     o.max_chunks_given = app.count("--max-chunks") > 0;
     o.targets = split_list(targets);
-    if (app.count("--wm-sizes") == 0 && o.build.params.keypoint_units() && o.model.empty()) wm_sizes = "1";
+    o.wm_sizes_given = app.count("--wm-sizes") > 0;
     o.wm_sizes.clear();
     for (const auto& w : split_list(wm_sizes)) {
       try {

@@ -87,6 +87,7 @@ EvaluationResult evaluate(const EvaluateOptions& given) {
   if (!o.model.empty()) loaded.emplace(model::load_model(o.model));
   const features::FeatureParams params = loaded ? loaded->params : o.build.params;
   pipeline::apply_unit_vote_rule(o.classifier, params);
+  if (!o.wm_sizes_given && params.keypoint_units()) o.wm_sizes = {1};
   const bool percepts_from_all = o.percepts_all || loaded.has_value();
   const Frames frames = read_frames(o, percepts_from_all, res);
   const std::vector<Split> splits = make_splits(o, frames, percepts_from_all);

@@ -45,6 +45,9 @@ struct EvaluateOptions {
   bool min_size_given = false, max_chunks_given = false;
   pipeline::ClassifierOptions classifier;  // WM and training protocol (wm_size, labels ignored)
   std::vector<int> wm_sizes{1, 2, 3};    // WM capacities evaluated
+  // false (the command line without --wm-sizes): with keypoint units (built, or of --model) the
+  // capacities are {1} instead, since their summed vote decides alike at every capacity.
+  bool wm_sizes_given = true;
   int wm_seeds = 3;                      // WM initial-weight seeds per capacity (metrics: their mean)
   bool learn = false;                    // two passes: also learn online from the test labels
   std::vector<std::string> peers{"orb", "orb_bow", "hsv", "percepts_tfidf"};
