@@ -18,6 +18,7 @@
 #include "eval/cli_options.hpp"
 #include "eval/evaluate.hpp"
 #include "features/extract.hpp"
+#include "features/keypoints.hpp"
 #include "features/features_file.hpp"
 #include "io/image.hpp"
 #include "model/model.hpp"
@@ -250,6 +251,38 @@ PYBIND11_MODULE(wmscene, mod) {
       "Features of a BGR uint8 frame: ((indptr, indices, values), texture), the colour histograms as CSR "
       "(one row per window in grid order; values = count / N^2) and the texture as windows x T. Keywords: "
       "window, shift, bins ('100x10x10'), achromatic, colour_norm, segments, segment_k, segment_sigma, segment_min, segment_scale, segment_pool, gabor_set, gradient (none|hog), gradient_cells, gradient_bins, gradient_patch, gradient_weight, gradient_floor, device (auto|opencl|opencl:N|scalar).");
+
+  mod.def(
+      "keypoints",
+      [](const py::handle& frame, int keypoints) {
+        features::FeatureParams p;
+        p.units = "orb";
+        p.keypoints = keypoints;
+        p.Check();
+        FrameView v = frame_view(frame, "frame");
+        features::FrameFeatures f;
+        {
+          py::gil_scoped_release nogil;
+          f = features::extract_keypoints(v.mat, p);
+        }
+        const std::vector<features::OrbBits> bits = features::pack_bits(f.set, "keypoints");
+        const auto n = static_cast<py::ssize_t>(bits.size());
+        py::array_t<float> points({n, py::ssize_t(2)});
+        py::array_t<uint8_t> desc({n, py::ssize_t(features::FeatureParams::kOrbBits / 8)});
+        auto pt = points.mutable_unchecked<2>();
+        auto d = desc.mutable_unchecked<2>();
+        for (py::ssize_t r = 0; r < n; ++r) {
+          pt(r, 0) = f.points[size_t(2 * r)];
+          pt(r, 1) = f.points[size_t(2 * r + 1)];
+          for (int byte = 0; byte < features::FeatureParams::kOrbBits / 8; ++byte)
+            d(r, byte) = static_cast<uint8_t>(bits[size_t(r)][size_t(byte / 8)] >> (8 * (byte % 8)));
+        }
+        return py::make_tuple(points, desc);
+      },
+      py::arg("frame"), py::arg("keypoints") = 500,
+      "The keypoint units of a BGR uint8 frame (units='orb'): (points, descriptors), the keypoints' x, y in "
+      "pixels (n x 2, float32) and their ORB descriptors (n x 32, uint8; bit b is bit b % 8 of byte b / 8), in "
+      "the order of the rows extract_features(frame, units='orb') gives.");
 
   mod.def(
       "read_features",

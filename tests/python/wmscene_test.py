@@ -218,6 +218,26 @@ class ModuleTest(unittest.TestCase):
         self.assertEqual(m.classifiers["target_column"], "target")
         self.assertEqual(len(m.training_files), 7)
 
+    def test_keypoints_give_positions_and_the_descriptor_bits_of_the_keypoint_rows(self):
+        def rows(f):
+            (indptr, indices, values), texture = wmscene.extract_features(f, units="orb", keypoints=200)
+            return indptr, indices
+        frames = [wmscene.load_image(p) for p in self.test_frames]
+        frame = max(frames, key=lambda f: len(rows(f)[0]))  # the small frames' richest
+        indptr, indices = rows(frame)
+        points, desc = wmscene.keypoints(frame, keypoints=200)
+        n = len(indptr) - 1
+        self.assertGreater(n, 10)
+        self.assertEqual(points.shape, (n, 2))
+        self.assertEqual(desc.shape, (n, 32))
+        self.assertEqual(desc.dtype, np.uint8)
+        self.assertTrue(((points >= 0) & (points < [frame.shape[1], frame.shape[0]])).all())
+        for r in range(n):  # bit b of a descriptor is bin b of its row
+            bits = np.unpackbits(desc[r], bitorder="little")
+            np.testing.assert_array_equal(np.flatnonzero(bits), indices[indptr[r]:indptr[r + 1]])
+        with self.assertRaisesRegex(ValueError, "keypoints"):
+            wmscene.keypoints(frame, keypoints=0)
+
     def test_a_keypoint_model_is_built_and_runs(self):
         m = wmscene.build_model(WORK + "/train.csv", WORK + "/orb.h5", units="orb", keypoints=300,
                                 labels=WORK + "/wm.csv", target="target")
