@@ -149,7 +149,7 @@ inline const char* const kKeypointVoteRule = "sum";
 // percepts.md, sixteenth round): real leave-one-out 0.97 / 0.90 against windows' 0.78 / 0.86,
 // the simulator's second passes 0.93 against 0.57. Windows stay the paper's units and the
 // library's (features::FeatureParams, BuildOptions): `--units windows` for coloured,
-// untextured landmarks (the paper's experiments, the demo's drive: 255 against 190 of 300).
+// untextured landmarks (the paper's experiments; the demo's drive, frozen: 256 against 132 of 300).
 inline const char* const kDefaultUnits = "orb";
 // For --units orb, the defaults above where the caller did not set the smallest percept or
 // --max-chunks itself; nothing for windows.
