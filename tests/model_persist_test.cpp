@@ -236,17 +236,7 @@ TEST(WmLearning, SaveKeepsTheChangesAndTheirState) {
     l.flush();
     for (uint64_t g = 0; g <= a.num_weights(); ++g) ASSERT_EQ(l.wm().weight(g), x.wm().weight(g)) << g;
   };
-  {
-    auto f = util::h5::open_file(path);
-    auto g = util::h5::open_group(f.id(), "voter", "voter");
-    check(model::load_voter(g.id(), "voter", true));
-  }
-  util::wire::Writer w("voter");
-  model::write_voter(w, v);
-  const std::string bytes = w.take();
-  util::wire::Reader r(bytes, "voter", "voter.bin");
-  check(model::read_voter(r, "voter.bin"));
-  r.finish();
+  through_h5_and_wire(path, v, check);
   // Corrupted counts are refused by name.
   expect_voter_refused(path, [](hid_t g) { replace_ds(g, "visit_counts", {-1.0}); }, "visit_counts");
   std::remove(path.c_str());
