@@ -117,6 +117,17 @@ TEST_F(EndToEnd, RuntimeLabelsTrainingWindowsLikeTheDatabase) {
   ASSERT_TRUE(js["votes"].contains("margin"));
   EXPECT_EQ(js["votes"]["margin"].get<double>(), sr.vote.margin);
   EXPECT_EQ(js["decision"] == "target", sr.vote.margin > 0);
+  // The joint rule's term weights: the runtime gives a loaded voter the model's idf.
+  model::Model joint = *model_;
+  joint.voter = wm::Voter::from_stored(v.wm(), v.percepts(), v.state_value(), v.area_levels(),
+                                       wm::VoterRules{wm::VoteRule::kJoint, false}, "joint");
+  ASSERT_TRUE(joint.voter->term_idf().empty());
+  pipeline::Runtime rj(joint, ro);
+  const pipeline::FrameResult jr = rj.process(img, "train0");
+  EXPECT_TRUE(jr.vote.summed);
+  EXPECT_EQ(rj.model().voter->term_idf(), model_->idf_weights(v.percepts()));
+  EXPECT_EQ(model_->idf_weights(v.percepts()).size(), v.percepts().size());
+  EXPECT_THROW(model_->idf_weights({"no such percept"}), util::InputError);
 }
 
 // The recommended settings (coarse achromatic bins) travel through the model file: the
@@ -262,6 +273,18 @@ TEST(ClassifierDefaults, TheVoterRulesComeFromTheOptions) {
   o.baseline_input = "presence";
   const auto trained = pipeline::train_voting_classifiers({"a", "b", "c"}, images, o, 1);
   EXPECT_EQ(trained.voter.rules().rule, wm::VoteRule::kSum);
+  EXPECT_TRUE(trained.voter.term_idf().empty()) << "no idf given";
+  {
+    pipeline::ClassifierOptions j = o;
+    j.wm_vote_rule = "joint";
+    const auto joint = pipeline::train_voting_classifiers({"a", "b", "c"}, images, j, 1, {0.7, 0.7, 0.0});
+    EXPECT_EQ(joint.voter.rules().rule, wm::VoteRule::kJoint);
+    EXPECT_EQ(joint.voter.term_idf(), (std::vector<double>{0.7, 0.7, 0.0}));
+    auto f = joint.voter;
+    f.set_learning(false);
+    EXPECT_TRUE(f.vote({"a", "c"}).target);
+    EXPECT_FALSE(f.vote({"b", "c"}).target);
+  }
   EXPECT_TRUE(trained.voter.rules().full_information);
   auto frozen = trained.voter;
   frozen.set_learning(false);

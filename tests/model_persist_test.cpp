@@ -328,6 +328,35 @@ TEST(Baselines, SaveLoadRoundTripAndCorruption) {
   std::remove(path.c_str());
 }
 
+// The joint rule is kept like the others; its term weights are the model's idf, not the
+// voter's: a loaded voter has none until its user sets them (pipeline::Runtime does), and then
+// votes as the saved one.
+TEST(WmVoting, JointRuleSurvivesSaveAndLoad) {
+  const wm::VoterRules rules{wm::VoteRule::kJoint, false};
+  Options o;
+  o.set_mode(wm::Mode::kReliable);
+  o.alpha = 0.1;
+  wm::Voter v({"A", "B", "C"}, o, 1.0, {}, rules);
+  v.set_term_idf({0.5, 1.5, 0.1});
+  for (int i = 0; i < 30; ++i) {
+    v.vote(i % 2 ? std::vector<std::string>{"A", "C"} : std::vector<std::string>{"B", "C"}, {0.2, 0.4});
+    v.feedback(i % 2 == 1);
+  }
+  v.flush();
+  const std::string path = saved_voter(v, "joint");
+  through_h5_and_wire(path, v, [&](wm::Voter l) {
+    EXPECT_TRUE(l.rules() == rules);
+    EXPECT_TRUE(l.term_idf().empty());
+    l.set_term_idf(v.term_idf());
+    for (const auto& img : {std::vector<std::string>{"A", "C"}, {"B", "C"}, {"A", "B"}}) {
+      const wm::Vote a = wm::Voter(l).vote(img, {0.3, 0.1}), b = wm::Voter(v).vote(img, {0.3, 0.1});
+      EXPECT_EQ(a.target, b.target);
+      EXPECT_EQ(a.margin, b.margin);
+    }
+  });
+  std::remove(path.c_str());
+}
+
 // The voter's rules: kept through HDF5 and the wire; a file of model format 3 or older has
 // none (the paper's rules); a format 4 voter without them, or with an unknown rule, is refused
 // by name.

@@ -931,6 +931,98 @@ TEST(WmLearning, FullInformationTeachesEveryOneChunkContentOfTheImage) {
     EXPECT_EQ(pm.weight(pm.conj_offset() + pm.conj_unit({code})), 1.0) << code;
 }
 
+// learn_one_hot_mean: Q = sum_i p_i V({c_i}) with p the weights normalised to sum 1,
+// delta = target - Q, and each content's conjunctive weight moves by its visit-decayed step
+// times delta p_i / |p|^2, so Q moves by alpha delta; the state and bias weights stay. By hand:
+// codes {0, 2}, weights {1, 3}: p = (0.25, 0.75), |p|^2 = 0.625; from 0 with target 1, delta 1,
+// w0 += 0.5 * 0.25 / 0.625 = 0.2, w2 += 0.5 * 0.75 / 0.625 = 0.6 (Q = 0.5); again, delta 0.5 at
+// the second visit's step 0.5 / 1.5: w0 += 0.5 / 1.5 * 0.5 * 0.4, w2 += 0.5 / 1.5 * 0.5 * 1.2.
+TEST(WmLearning, LearnOneHotMeanIsANormalisedStepOnTheWeightedMean) {
+  Options o = rules_options(0.0);
+  o.chunk_size = 4; o.state_size = 1;
+  WorkingMemory m(o);
+  m.start_episode({1.0});
+  auto unit = [&](int code) { return m.conj_offset() + m.conj_unit({code}); };
+  EXPECT_NEAR(m.learn_one_hot_mean({0, 2}, 1.0, {1.0, 3.0}), 1.0, 1e-15);
+  EXPECT_NEAR(m.weight(unit(0)), 0.2, 1e-12);
+  EXPECT_NEAR(m.weight(unit(2)), 0.6, 1e-12);
+  EXPECT_NEAR(0.25 * m.one_hot_value(0) + 0.75 * m.one_hot_value(2), 0.5, 1e-12);
+  EXPECT_EQ(m.weight(unit(1)), 0.0);
+  EXPECT_EQ(m.weight(0), 0.0) << "the state weight stays";
+  EXPECT_EQ(m.visits(unit(0)), 1u);
+  EXPECT_NEAR(m.learn_one_hot_mean({0, 2}, 1.0, {1.0, 3.0}), 0.5, 1e-12);
+  EXPECT_NEAR(m.weight(unit(0)), 0.2 + 0.5 / 1.5 * 0.5 * 0.4, 1e-12);
+  EXPECT_NEAR(m.weight(unit(2)), 0.6 + 0.5 / 1.5 * 0.5 * 1.2, 1e-12);
+  // No weights: the plain mean. One code: that content's weight moves as learn_one_hot moves it
+  // (the reliable mode freezes the shared weights).
+  WorkingMemory a(o), b(o);
+  a.learn_one_hot_mean({3}, 1.0);
+  b.learn_one_hot(3, 1.0);
+  EXPECT_EQ(a.weight(unit(3)), b.weight(unit(3)));
+  EXPECT_NEAR(a.weight(unit(3)), 0.5, 1e-15);
+  a.learn_one_hot_mean({1, 3}, 0.0);  // Q = 0.25, delta -0.25, p = 0.5 each, |p|^2 = 0.5
+  EXPECT_NEAR(a.weight(unit(1)), -0.125, 1e-12);
+  EXPECT_NEAR(a.weight(unit(3)), 0.5 - 0.5 / 1.5 * 0.25, 1e-12);
+  // Refused by name, the memory unchanged.
+  const double before = a.weight(unit(1));
+  EXPECT_THROW(a.learn_one_hot_mean({}, 1.0), util::InputError);
+  EXPECT_THROW(a.learn_one_hot_mean({1, 1}, 1.0), util::InputError);
+  EXPECT_THROW(a.learn_one_hot_mean({1, 2}, 1.0, {1.0}), util::InputError);
+  EXPECT_THROW(a.learn_one_hot_mean({1, 2}, 1.0, {-1.0, 2.0}), util::InputError);
+  EXPECT_THROW(a.learn_one_hot_mean({1, 2}, 1.0, {0.0, 0.0}), util::InputError);
+  EXPECT_THROW(a.learn_one_hot_mean({1, 9}, 1.0), util::InputError);
+  EXPECT_THROW(a.learn_one_hot_mean({1}, std::nan("")), util::InputError);
+  EXPECT_EQ(a.weight(unit(1)), before);
+  EXPECT_NEAR(a.learn_one_hot_mean({1}, before), 0.0, 1e-15) << "the traces were put back";
+}
+
+// The joint rule: the decision is the sign of the weighted mean of V({t_L}) - V({t_NL}), a
+// type's weight its percept's idf times its chunks' summed area, and after each reward the
+// terms of each vote learn together the error of their weighted mean. By hand: idf A 2, B 1;
+// {A 0.1, B 0.2, B 0.1}: weights 0.2, 0.3, p = (0.4, 0.6), |p|^2 = 0.52; A_L 0.9, A_NL 0.2,
+// B_L 0.3, B_NL 0.6: margin 0.4 * 0.7 - 0.6 * 0.3 = 0.10 (target; unweighted 0.4). Label
+// non-target (reward 0 for _L, 1 for _NL): Q_L = 0.54, Q_NL = 0.44; A_L -= 0.5 * 0.54 * 0.4 /
+// 0.52, B_L -= 0.5 * 0.54 * 0.6 / 0.52, A_NL += 0.5 * 0.56 * 0.4 / 0.52, B_NL += 0.5 * 0.56 * 0.6
+// / 0.52. A replayed trial teaches the terms nothing.
+TEST(WmLearning, JointVoteWeighsItsTermsAndTheyLearnTogether) {
+  wm::VoterRules rules;
+  rules.rule = wm::VoteRule::kJoint;
+  wm::Voter v({"A", "B"}, rules_options(0.0), 1.0, {}, rules);
+  v.set_term_idf({2.0, 1.0});
+  auto& m = v.wm();
+  auto unit = [&](int code) { return m.conj_offset() + m.conj_unit({code}); };
+  const double values[] = {0.9, 0.2, 0.3, 0.6};
+  for (int code = 0; code < 4; ++code) m.set_weight(unit(code), values[code]);
+  const wm::Vote vote = v.vote({"A", "B", "B"}, {0.1, 0.2, 0.1});
+  EXPECT_TRUE(vote.summed);
+  EXPECT_NEAR(vote.margin, 0.10, 1e-12);
+  EXPECT_TRUE(vote.target);
+  v.feedback(false);
+  EXPECT_NEAR(m.weight(unit(0)), 0.9 - 0.5 * 0.54 * 0.4 / 0.52, 1e-12);
+  EXPECT_NEAR(m.weight(unit(2)), 0.3 - 0.5 * 0.54 * 0.6 / 0.52, 1e-12);
+  EXPECT_NEAR(m.weight(unit(1)), 0.2 + 0.5 * 0.56 * 0.4 / 0.52, 1e-12);
+  EXPECT_NEAR(m.weight(unit(3)), 0.6 + 0.5 * 0.56 * 0.6 / 0.52, 1e-12);
+  // Without areas every chunk weighs 1 (times its idf): {A, B} at p = (2/3, 1/3).
+  const wm::Vote plain = v.vote({"A", "B"});  // after the held content's own final update
+  const double a_l = v.single_value(0), a_nl = v.single_value(1), b_l = v.single_value(2), b_nl = v.single_value(3);
+  EXPECT_NEAR(plain.margin, (2.0 * (a_l - a_nl) + (b_l - b_nl)) / 3.0, 1e-12);
+  std::vector<double> w;
+  for (int code = 0; code < 4; ++code) w.push_back(m.weight(unit(code)));
+  v.feedback(true, /*replayed=*/true);
+  for (int code = 0; code < 4; ++code) EXPECT_EQ(m.weight(unit(code)), w[size_t(code)]) << code;
+  // idf 0 everywhere (every percept in every frame): margin 0, non-target, nothing to learn.
+  v.set_term_idf({0.0, 0.0});
+  const wm::Vote none = v.vote({"A"});
+  EXPECT_EQ(none.margin, 0.0);
+  EXPECT_FALSE(none.target);
+  EXPECT_NO_THROW(v.feedback(true));
+  EXPECT_THROW(v.set_term_idf({1.0}), util::InputError);
+  EXPECT_THROW(v.set_term_idf({1.0, -1.0}), util::InputError);
+  EXPECT_THROW(v.set_term_idf({1.0, std::nan("")}), util::InputError);
+  EXPECT_EQ(wm::vote_rule_from_string("joint", "x"), wm::VoteRule::kJoint);
+  EXPECT_EQ(wm::to_string(wm::VoteRule::kJoint), "joint");
+}
+
 // The summed vote: the sign of sum_t V({t_L}) - V({t_NL}) over the image's distinct types,
 // while the memory is rewarded for what its contents vote. Weights set by hand: the empty
 // content 1 (held: its contents vote non-target), A_L 0.9, A_NL 0.2, B_L 0.3, B_NL 0.6; the

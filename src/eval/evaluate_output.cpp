@@ -99,7 +99,7 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
   if (!std::isnan(o.classifier.test_prior())) s << " test prior " << o.classifier.test_prior();
   if (o.classifier.wm_or_code != "none") s << " OR code " << o.classifier.wm_or_code;
   if (o.classifier.vote_rule() != "count") s << " vote " << o.classifier.vote_rule();
-  if (o.classifier.full_information()) s << " full information";
+  if (o.classifier.full_information() && o.classifier.vote_rule() != "joint") s << " full information";  // joint replaces it
   s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
   if (o.build.perceive.max_chunks > 0) s << ", max chunks " << o.build.perceive.max_chunks;
   if (o.build.perceive.blobs.merge_percepts) s << ", chunks percepts";

@@ -54,6 +54,18 @@ std::vector<double> Model::idf_weights() const {
   return w;
 }
 
+std::vector<double> Model::idf_weights(const std::vector<std::string>& names) const {
+  const std::vector<double> all = idf_weights();
+  std::vector<double> w;
+  for (const auto& n : names) {
+    size_t i = 0;
+    while (i < percepts.size() && percepts[i].name != n) ++i;
+    if (i == percepts.size()) throw InputError("idf weights: percept '" + n + "' is not in the percept table");
+    w.push_back(all[i]);
+  }
+  return w;
+}
+
 double Model::persistence(int label) const {
   percept_name(label);  // range check
   if (label == 0) return 0.0;

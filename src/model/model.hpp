@@ -103,6 +103,9 @@ struct Model {
   // Per percept (index label - 1): log(training frames / frames it appears in), the inverse
   // document frequency of the baselines' tfidf code.
   std::vector<double> idf_weights() const;
+  // idf_weights in the order of `names` (percepts of the table; InputError for another name):
+  // the voter's term weights (wm::Voter::set_term_idf) in its vocabulary's order.
+  std::vector<double> idf_weights(const std::vector<std::string>& names) const;
   // The share of the training frames holding percept label (1..P) whose neighbour frame in the
   // training order (the one before or after) holds it too; 0 for a percept in no frame.
   double persistence(int label) const;

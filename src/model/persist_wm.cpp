@@ -239,7 +239,7 @@ wm::Voter read_voter(util::wire::Reader& r, const std::string& where) {
   r(levels.cuts);
   int32_t rule = 0;
   r(rule);
-  util::require(rule >= int32_t(wm::VoteRule::kCount) && rule <= int32_t(wm::VoteRule::kSum), where + " vote_rule",
+  util::require(rule >= int32_t(wm::VoteRule::kCount) && rule <= int32_t(wm::VoteRule::kJoint), where + " vote_rule",
                 std::to_string(rule) + " is not a vote rule");
   wm::VoterRules rules;
   rules.rule = static_cast<wm::VoteRule>(rule);

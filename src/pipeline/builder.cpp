@@ -705,6 +705,7 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   VotingClassifiers c{wm::Voter(vo.percepts, vo.wm, vo.state_value, wm::area_levels(images, vo.percepts, vo.area_levels),
                                 vo.rules),
                        baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts)};
+  if (!idf.empty()) c.voter.set_term_idf(idf);  // the joint rule's term weights
   std::vector<std::vector<double>> xs;
   std::vector<bool> ys;
   for (size_t i : schedule.train) {

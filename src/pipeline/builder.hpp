@@ -63,7 +63,7 @@ struct ClassifierOptions {
   // The WM's test prior (wm::VotingOptions::test_prior; a value needs --wm-mode reliable).
   // Unset: the mode's default (reliable: kReliableTestPrior, faithful: off); NaN: off.
   std::optional<double> wm_test_prior;
-  // The voter's decision rule (wm::VoterRules): count (the paper) | sum. Unset: the units'
+  // The voter's decision rule (wm::VoterRules): count (the paper) | sum | joint. Unset: the units'
   // (windows count, keypoints kKeypointVoteRule: apply_unit_vote_rule).
   std::optional<std::string> wm_vote_rule;
   std::string vote_rule() const { return wm_vote_rule.value_or("count"); }
@@ -137,19 +137,21 @@ model::Model build_model(const BuildOptions& options, BuildReport* report = null
 // docs/results/percepts.md thirteenth and fourteenth rounds): the smallest percept
 // kKeypointMinClusterRows descriptors, and every percept present one chunk.
 constexpr int kKeypointMinClusterRows = 8;
-// The keypoint units' vote rule: the summed vote (wm::VoteRule::kSum). Keypoint frames offer
-// about 60 percepts, each a weak cue; on held-out frames the sum of their values decides better
-// than the single held chunk (docs/results/wm-learning.md, eighth round: real leave-one-out
-// 0.83 / 0.84 -> 0.97 / 0.90, the simulator's second passes 0.92 -> 0.93). Windows keep the
-// paper's count: few chunks, and a summed vote cannot use a landmark's absence (exp2-gt 5000 ->
-// 3828 of 5000).
-inline const char* const kKeypointVoteRule = "sum";
+// The keypoint units' vote rule: the joint rule (wm::VoteRule::kJoint). Keypoint frames offer
+// about 60 percepts, each a weak cue; on held-out frames a sum of their values decides better
+// than the single held chunk (docs/results/wm-learning.md, eighth round: the summed vote, real
+// leave-one-out 0.83 / 0.84 -> 0.97 / 0.90), and terms weighted by idf x area that learn the
+// error of their weighted mean decide better than terms that each learn alone (tenth round:
+// real 0.974 / 0.903 -> 0.974 / 0.921, the simulator's second passes 0.933 -> 0.954 frozen and
+// 0.922 -> 0.960 learning, the drive 132 -> 197 of 300 frozen). Windows keep the paper's count:
+// few chunks, and a sum cannot use a landmark's absence (exp2-gt 5000 -> 3828 of 5000).
+inline const char* const kKeypointVoteRule = "joint";
 // The units of build-model, evaluate and the Python build_model when --units is not given
 // (since 2026-12-23): keypoints. Measured on frames the model has not seen (docs/results/
 // percepts.md, sixteenth round): real leave-one-out 0.97 / 0.90 against windows' 0.78 / 0.86,
 // the simulator's second passes 0.93 against 0.57. Windows stay the paper's units and the
 // library's (features::FeatureParams, BuildOptions): `--units windows` for coloured,
-// untextured landmarks (the paper's experiments; the demo's drive, frozen: 256 against 132 of 300).
+// untextured landmarks (the paper's experiments; the demo's drive, frozen: 256 against 197 of 300).
 inline const char* const kDefaultUnits = "orb";
 // For --units orb, the defaults above where the caller did not set the smallest percept or
 // --max-chunks itself; nothing for windows.
@@ -228,7 +230,8 @@ struct VotingClassifiers {
   baselines::LinearSvm svm;
   int correct_while_training = 0;  // the WM's votes during the training trials
 };
-// idf: per vocabulary percept, for the baselines' tfidf code (Model::idf_weights).
+// idf: per vocabulary percept, for the baselines' tfidf code and the WM's joint-rule term weights
+// (Model::idf_weights; empty: idf 1 for the voter).
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
                                            const std::vector<wm::VotingImage>& images,
                                            const ClassifierOptions& options, uint64_t seed,

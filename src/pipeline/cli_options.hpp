@@ -150,7 +150,7 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
       "--wm-test-prior", [&c](const std::string& v) { c.wm_test_prior = parse_test_prior(v); },
       "WM: after training, contents re-expressed with this prior instead of the optimistic start: P or off (default 0.5 with --wm-mode reliable, off with faithful)");
   app.add_option("--wm-vote-rule", c.wm_vote_rule,
-                 "WM decision: count (the paper: more _L than _NL chunks held) or sum (the sign of the summed values of the frame's one-chunk _L minus _NL contents)");
+                 "WM decision: count (the paper: more _L than _NL chunks held), sum (the sign of the summed values of the frame's one-chunk _L minus _NL contents) or joint (the same sum weighted by idf x area, whose terms learn together the error of their weighted mean: a linear critic's TD step)");
   app.add_option_function<std::string>(
       "--wm-full-information", [&c](const std::string& v) { c.wm_full_information = parse_on_off(v, "--wm-full-information"); },
       "WM learning: on = every one-chunk content of a frame also learns the reward it would have earned; off (the paper): only the held content (default on with --wm-mode reliable, off with faithful)");

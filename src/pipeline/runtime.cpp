@@ -46,6 +46,7 @@ Runtime::Runtime(model::Model model, const RuntimeOptions& options) : model_(std
     model_.voter.emplace(model_.percept_names(), o);
   }
   voter_ = &*model_.voter;
+  voter_->set_term_idf(model_.idf_weights(voter_->percepts()));  // the joint rule's term weights
   if (options_.epsilon >= 0) voter_->wm().set_epsilon(options_.epsilon);
   voter_->set_learning(options_.learn);
 }

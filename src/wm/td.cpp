@@ -233,6 +233,49 @@ double WorkingMemory::learn_one_hot(int code, double target) {
   return learn_input(one_hot_input(code, "learned content"), target);
 }
 
+double WorkingMemory::learn_one_hot_mean(const std::vector<int>& codes, double target,
+                                         const std::vector<double>& weights) {
+  util::require(!codes.empty(), "learned mean", "no content to learn");
+  util::require(std::isfinite(target), "learned mean", "target must be finite");
+  util::require(weights.empty() || weights.size() == codes.size(), "learned mean",
+                std::to_string(weights.size()) + " weights for " + std::to_string(codes.size()) + " contents");
+  std::vector<double> p(codes.size(), 1.0 / double(codes.size()));
+  if (!weights.empty()) {
+    double sum = 0.0;
+    for (double w : weights) {
+      util::require(std::isfinite(w) && w >= 0.0, "learned mean", "a weight is negative or not finite");
+      sum += w;
+    }
+    util::require(sum > 0.0, "learned mean", "the weights sum to 0");
+    for (size_t i = 0; i < p.size(); ++i) p[i] = weights[i] / sum;
+  }
+  double q = 0.0, p2 = 0.0;  // the weighted mean and the squared norm of p
+  std::unordered_map<uint64_t, double> episode_trace;
+  episode_trace.swap(trace_);
+  Input conj;  // the contents' conjunctive units only
+  for (size_t i = 0; i < codes.size(); ++i) {
+    const Input x = one_hot_input(codes[i], "learned mean");
+    q += p[i] * value_of(x);
+    p2 += p[i] * p[i];
+    for (auto& e : x.entries)
+      if (e.first >= S_ && e.first < S_ + U_) {
+        if (trace_.find(e.first) != trace_.end()) {
+          trace_.swap(episode_trace);
+          throw util::InputError("learned mean: codes must be distinct");
+        }
+        trace_[e.first] = p[i];
+        conj.entries.emplace_back(e.first, p[i]);
+      }
+  }
+  // Normalised: the weighted mean moves by alpha delta (at a constant rate).
+  for (auto& t : trace_) t.second /= p2;
+  const double delta = target - q;
+  if (opt_.visit_decay && opt_.alpha > 0) count_visits(conj);
+  td_update(delta);
+  trace_.swap(episode_trace);
+  return delta;
+}
+
 double WorkingMemory::learn_input(const Input& x, double target) {
   util::require(std::isfinite(target), "learned content", "target must be finite");
   const double delta = target - value_of(x);

@@ -107,12 +107,15 @@ std::vector<double> sliding_mean(const std::vector<uint8_t>& correct, int window
   return out;
 }
 
-std::string to_string(VoteRule r) { return r == VoteRule::kSum ? "sum" : "count"; }
+std::string to_string(VoteRule r) {
+  return r == VoteRule::kJoint ? "joint" : r == VoteRule::kSum ? "sum" : "count";
+}
 
 VoteRule vote_rule_from_string(const std::string& s, const std::string& what) {
   if (s == "count") return VoteRule::kCount;
   if (s == "sum") return VoteRule::kSum;
-  throw util::InputError(what + ": '" + s + "' is not a vote rule (count or sum)");
+  if (s == "joint") return VoteRule::kJoint;
+  throw util::InputError(what + ": '" + s + "' is not a vote rule (count, sum or joint)");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -166,6 +169,14 @@ int Voter::percept_id(const std::string& p) const {
 
 double Voter::single_value(int code) const { return wm_.one_hot_value(code); }
 
+void Voter::set_term_idf(std::vector<double> idf) {
+  util::require(idf.empty() || idf.size() == percepts_.size(), "voter term weights",
+                std::to_string(idf.size()) + " idf weights for " + std::to_string(percepts_.size()) + " percepts");
+  for (double w : idf)
+    util::require(std::isfinite(w) && w >= 0.0, "voter term weights", "an idf weight is negative or not finite");
+  term_idf_ = std::move(idf);
+}
+
 Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) {
   const int C = wm_.options().chunk_size;
   const int q = levels_.levels;
@@ -192,12 +203,31 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
     v.selected.push_back(c.type);
     v.selected_blobs.push_back(c.tag);
   }
-  std::sort(last_types_.begin(), last_types_.end());
-  last_types_.erase(std::unique(last_types_.begin(), last_types_.end()), last_types_.end());
+  // The distinct types, ascending, and their term weights (the joint rule's; docs/wm.md).
+  std::vector<std::pair<int, double>> typed;  // (type, area) per blob
+  for (size_t b = 0; b < last_types_.size(); ++b) typed.emplace_back(last_types_[b], areas.empty() ? 1.0 : areas[b]);
+  std::sort(typed.begin(), typed.end());
+  last_types_.clear();
+  last_weights_.clear();
+  for (auto& [type, area] : typed) {
+    if (last_types_.empty() || last_types_.back() != type) {
+      last_types_.push_back(type);
+      last_weights_.push_back(0.0);
+    }
+    last_weights_.back() += area;
+  }
+  for (size_t i = 0; i < last_types_.size(); ++i)
+    last_weights_[i] *= term_idf_.empty() ? 1.0 : term_idf_[size_t(last_types_[i] / q)];
   const bool contents_vote = v.landmark > v.non_landmark;
   v.target = contents_vote;
-  if (rules_.rule == VoteRule::kSum) {
-    for (int type : last_types_) v.margin += single_value(2 * type) - single_value(2 * type + 1);
+  if (rules_.rule != VoteRule::kCount) {
+    double total = 0.0;  // kJoint: the weighted mean of the terms
+    for (double w : last_weights_) total += w;
+    for (size_t i = 0; i < last_types_.size(); ++i) {
+      const int type = last_types_[i];
+      const double w = rules_.rule == VoteRule::kJoint ? (total > 0.0 ? last_weights_[i] / total : 0.0) : 1.0;
+      v.margin += w * (single_value(2 * type) - single_value(2 * type + 1));
+    }
     v.target = v.margin > 0;
     v.summed = true;
   }
@@ -210,6 +240,21 @@ void Voter::feedback(bool label, bool replayed) {
   util::require(last_vote_.has_value(), "voter feedback", "no vote to reward yet");
   const double wrong = wm_.options().signed_reward ? -1.0 : 0.0;
   wm_.set_reward(*last_vote_ == label ? 1.0 : wrong);
+  if (rules_.rule == VoteRule::kJoint) {
+    // Each vote's terms learn together the error of their weighted mean, once a trial (a
+    // replayed one counted at its first presentation, as full information does); terms of
+    // weight 0 only (every percept in every training frame) carry nothing to learn.
+    double total = 0.0;
+    for (double w : last_weights_) total += w;
+    if (learning_ && !replayed && total > 0.0)
+      for (int vote_l = 1; vote_l >= 0; --vote_l) {
+        std::vector<int> codes;
+        for (int type : last_types_) codes.push_back(vote_l ? 2 * type : 2 * type + 1);
+        wm_.learn_one_hot_mean(codes, (vote_l == 1) == label ? 1.0 : wrong, last_weights_);
+      }
+    last_types_.clear();
+    return;
+  }
   if (!rules_.full_information || !learning_ || replayed) return;
   // The held content learns at the next vote (the memory's own final-reward update).
   int held = -1;

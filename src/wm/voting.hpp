@@ -41,7 +41,7 @@ AreaLevels area_levels(const std::vector<VotingImage>& images, const std::vector
 
 // How the voter turns what it learned into a decision, and what learns from each reward
 // (docs/wm.md "Decision rules"). The defaults are the paper's.
-enum class VoteRule { kCount, kSum };
+enum class VoteRule { kCount, kSum, kJoint };
 std::string to_string(VoteRule r);
 VoteRule vote_rule_from_string(const std::string& s, const std::string& what);  // InputError if bad
 
@@ -49,7 +49,11 @@ struct VoterRules {
   // kCount: target when the memory holds more _L than _NL chunks (the paper). kSum: target when
   // the sum, over the image's distinct chunk types t, of V({t_L}) - V({t_NL}) is > 0 (the
   // values of the one-chunk contents); the memory still selects its contents and is rewarded
-  // for what they vote.
+  // for what they vote. kJoint: the same decision over the weighted mean (Voter::set_term_idf:
+  // idf times area), and the terms learn jointly: after each reward the image's one-chunk
+  // contents of each vote move together by the error of their weighted mean
+  // (WorkingMemory::learn_one_hot_mean, a linear critic's TD step), instead of each one alone
+  // (full information, which kJoint replaces).
   VoteRule rule = VoteRule::kCount;
   // Full-information learning: with the reward of a trial, every one-chunk content {t_L} and
   // {t_NL} of the image's types that the memory does not hold learns the reward it would have
@@ -154,6 +158,14 @@ class Voter {
   // The value of the one-chunk content of chunk code `code` (0..2 K levels - 1; type t's
   // t_L is 2 t, its t_NL 2 t + 1), the terms of VoteRule::kSum.
   double single_value(int code) const;
+  // The joint rule's term weights (VoteRule::kJoint): per vocabulary percept (in percepts()
+  // order) its inverse document frequency (model::Model::idf_weights); a type's term weighs its
+  // percept's idf times its chunks' summed area (1 a chunk when the vote has no areas), the
+  // baselines' tfidf code. Empty (the default): idf 1. The model keeps the idf, not the voter:
+  // whoever votes with a loaded voter sets it (pipeline::Runtime, model::term_idf). InputError
+  // unless one finite value >= 0 per percept.
+  void set_term_idf(std::vector<double> idf);
+  const std::vector<double>& term_idf() const { return term_idf_; }
   // A stored voter (model/persist.hpp keeps the memory, the percepts, the state value, the
   // levels and the rules), checked against the memory's sizes; messages name where + field.
   static Voter from_stored(WorkingMemory wm, std::vector<std::string> percepts, double state_value,
@@ -172,6 +184,8 @@ class Voter {
   double alpha_ = 0.0;
   std::optional<bool> last_vote_;     // what the last vote's contents voted
   std::vector<int> last_types_;       // the last image's distinct chunk types, ascending
+  std::vector<double> last_weights_;  // their term weights (idf times summed area)
+  std::vector<double> term_idf_;      // per vocabulary percept; empty = 1 each
 };
 
 struct VotingResult {

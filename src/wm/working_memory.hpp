@@ -225,6 +225,16 @@ class WorkingMemory {
   // chunk (the voter's sum rule and full information, per frame type). InputError off range.
   double one_hot_value(int code) const;
   double learn_one_hot(int code, double target);
+  // The joint update of several one-chunk contents (the voter's joint rule, docs/wm.md): their
+  // mean value Q = mean over codes of one_hot_value(code) is the critic's value of one action,
+  // delta = target - Q, and each content's conjunctive weight moves by its step size (alpha, or
+  // its visit-decayed value, visits counted) times delta; the state and bias weights stay. With
+  // one code it moves that content's weight as learn_one_hot does. Semi-gradient TD(0) on a
+  // linear critic whose features are the contents present, each step normalised by their
+  // number (for a one-step episode TD is the Widrow-Hoff rule, Sutton 1988). Codes must be
+  // distinct (InputError otherwise, or off range, or empty). Returns delta.
+  double learn_one_hot_mean(const std::vector<int>& codes, double target,
+                            const std::vector<double>& weights = {});
 
   const std::vector<Chunk>& contents() const { return contents_; }
   int episode_time() const { return time_; }
