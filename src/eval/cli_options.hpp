@@ -47,8 +47,8 @@ struct EvaluateCli {
     app.add_option("--target", targets, "label column(s) to evaluate, comma-separated")->required();
     app.add_option("--model", o.model, "evaluate the percepts of this model instead of learning them");
     app.add_option("--wm-sizes", wm_sizes,
-                   "WM capacities, comma-separated (default 1,2,3; with keypoint units 1: their summed vote decides "
-                   "alike at every capacity)");
+                   "WM capacities, comma-separated (default 1,2,3; with keypoint units 1: their joint vote does not "
+                   "read what the memory holds)");
     app.add_option("--wm-seeds", o.wm_seeds, "WM seeds per capacity; the scores are their mean (default 3)");
     app.add_flag("--learn", o.learn, "two passes: also learn online from the test labels (the paper's protocol)");
     app.add_option("--peers", peers, "peers, comma-separated, or none (default orb,orb_bow,hsv,percepts_tfidf,window_nn)");

@@ -46,7 +46,7 @@ struct EvaluateOptions {
   pipeline::ClassifierOptions classifier;  // WM and training protocol (wm_size, labels ignored)
   std::vector<int> wm_sizes{1, 2, 3};    // WM capacities evaluated
   // false (the command line without --wm-sizes): with keypoint units (built, or of --model) the
-  // capacities are {1} instead, since their summed vote decides alike at every capacity.
+  // capacities are {1} instead: their joint vote does not read what the memory holds.
   bool wm_sizes_given = true;
   int wm_seeds = 3;                      // WM initial-weight seeds per capacity (metrics: their mean)
   bool learn = false;                    // two passes: also learn online from the test labels

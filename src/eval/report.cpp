@@ -118,7 +118,7 @@ void write_report(const EvaluationResult& r, const std::string& dir, const std::
   for (const auto& n : r.notes) md << "* " << n << "\n";
   if (!r.notes.empty()) md << "\n";
   md << "Scores: balanced accuracy = (recall + specificity) / 2; PR AUC = average precision of the score behind each "
-        "decision (WM: selected _L minus _NL chunks; perceptron: its output; SVM: its margin; peers: best target "
+        "decision (WM: the margin of its sum or joint vote, else selected _L minus _NL chunks; perceptron: its output; SVM: its margin; peers: best target "
         "similarity minus best non-target similarity). A WM row is the mean over its seeds (range of the balanced "
         "accuracy in brackets). '-' = undefined (no positive decision, or no target frame).\n\n";
   for (const auto& t : r.targets) {
