@@ -26,7 +26,7 @@
 // epsilon_decay (epsilon = value, default 0.3, halflife --halflife; off = epsilon 0); traces
 // (lambda = value, default 0.9); replay (train_passes = value, default the reliable mode's);
 // test_prior (the weights re-expressed with this prior after training, default 0.5);
-// sum_vote and full_information (the voter's rules, wm::VoterRules: on / off);
+// sum_vote, joint_vote and full_information (the voter's rules, wm::VoterRules: on / off);
 // and the settings alpha=value and epsilon=value (constant exploration).
 #include <CLI/CLI.hpp>
 
@@ -192,6 +192,8 @@ void apply_mode(const std::string& spec, wm::VotingOptions& o, double halflife) 
       o.test_prior = on ? (has ? number(val, tok) : 0.5) : std::numeric_limits<double>::quiet_NaN();
     } else if (tok == "sum_vote") {
       o.rules.rule = on ? wm::VoteRule::kSum : wm::VoteRule::kCount;
+    } else if (tok == "joint_vote") {
+      o.rules.rule = on ? wm::VoteRule::kJoint : wm::VoteRule::kCount;
     } else if (tok == "full_information") {
       o.rules.full_information = on;
     } else if (tok == "epsilon") {
