@@ -2,7 +2,7 @@
 # Recipe of the real-hallway reference models: the 42 frames of ../shared/data/rtabmap-hallway
 # (beside the checkout; never copied into it), keypoint percepts (build-model's defaults since
 # 2026-12-23, docs/results/percepts.md sixteenth round), and one model per target place with the
-# WM (one chunk, the summed vote), perceptron and SVM trained on its label column: models/real-hallway-exit_door.h5 and
+# WM (one chunk, the joint vote), perceptron and SVM trained on its label column: models/real-hallway-exit_door.h5 and
 # models/real-hallway-poster_wall.h5. Environment: BUILD_DIR (default build), DATA (default
 # ../shared/data/rtabmap-hallway), SEED (default 1), DEVICE (default auto).
 set -euo pipefail

@@ -130,7 +130,7 @@ namespace {
 void decision_banner(cv::Mat& out, const FrameResult& r) {
   char votes[64];
   if (r.vote.summed)
-    std::snprintf(votes, sizeof votes, "sum %+.2f", r.vote.margin);
+    std::snprintf(votes, sizeof votes, "margin %+.3f", r.vote.margin);
   else
     std::snprintf(votes, sizeof votes, "%d L / %d NL", r.vote.landmark, r.vote.non_landmark);
   std::string text = std::string(r.decision ? "TARGET" : "non-target") + "  (" + votes + ")";
