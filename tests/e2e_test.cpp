@@ -116,6 +116,14 @@ TEST_F(EndToEnd, RuntimeLabelsTrainingWindowsLikeTheDatabase) {
   const auto js = rs.to_json(sr);
   ASSERT_TRUE(js["votes"].contains("margin"));
   EXPECT_EQ(js["votes"]["margin"].get<double>(), sr.vote.margin);
+  if (!sr.chunk_percepts.empty()) {  // the lead: the chunk whose term pushed hardest toward the decision
+    ASSERT_TRUE(js["votes"].contains("lead"));
+    const auto lead = static_cast<size_t>(js["votes"]["lead"]["blob"].get<int64_t>());
+    ASSERT_LT(lead, sr.chunk_percepts.size());
+    EXPECT_EQ(js["votes"]["lead"]["percept"], sr.chunk_percepts[lead]);
+    EXPECT_EQ(js["votes"]["lead"]["term"].get<double>(), sr.vote.lead_term);
+    EXPECT_EQ(sr.vote.lead_term > 0, sr.vote.target) << "a target vote's lead term is its largest, and the sum is > 0";
+  }
   EXPECT_EQ(js["decision"] == "target", sr.vote.margin > 0);
   // The joint rule's term weights: the runtime gives a loaded voter the model's idf.
   model::Model joint = *model_;

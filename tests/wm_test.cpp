@@ -997,6 +997,8 @@ TEST(WmLearning, JointVoteWeighsItsTermsAndTheyLearnTogether) {
   EXPECT_TRUE(vote.summed);
   EXPECT_NEAR(vote.margin, 0.10, 1e-12);
   EXPECT_TRUE(vote.target);
+  EXPECT_EQ(vote.lead_blob, 0) << "A's term 0.28 pushed hardest toward target (B's -0.18 against)";
+  EXPECT_NEAR(vote.lead_term, 0.28, 1e-12);
   v.feedback(false);
   EXPECT_NEAR(m.weight(unit(0)), 0.9 - 0.5 * 0.54 * 0.4 / 0.52, 1e-12);
   EXPECT_NEAR(m.weight(unit(2)), 0.3 - 0.5 * 0.54 * 0.6 / 0.52, 1e-12);
@@ -1044,6 +1046,8 @@ TEST(WmLearning, SummedVoteDecidesByTheOneChunkValues) {
   EXPECT_NEAR(vote.margin, v.single_value(0) - v.single_value(1) + v.single_value(2) - v.single_value(3), 1e-15);
   EXPECT_TRUE(vote.target);
   EXPECT_NEAR(vote.score(), 0.4, 1e-12);
+  EXPECT_EQ(vote.lead_blob, 0);  // A's 0.7 against B's -0.3
+  EXPECT_NEAR(vote.lead_term, 0.7, 1e-12);
   v.feedback(true);
   v.flush();
   EXPECT_NEAR(m.weight(unit(4)), 0.5, 1e-12);
@@ -1053,6 +1057,7 @@ TEST(WmLearning, SummedVoteDecidesByTheOneChunkValues) {
   for (int code = 0; code < 4; ++code) c.wm().set_weight(unit(code), values[code]);
   c.wm().set_weight(unit(4), 1.0);
   const wm::Vote counted = c.vote({"A", "B", "B"});
+  EXPECT_EQ(counted.lead_blob, -1) << "the count rule has no terms";
   EXPECT_FALSE(counted.target);
   EXPECT_FALSE(counted.summed);
   EXPECT_EQ(counted.score(), 0.0);

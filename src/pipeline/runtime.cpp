@@ -114,7 +114,13 @@ nlohmann::json Runtime::to_json(const FrameResult& r) const {
       {"ms", {{"features", r.perception.features_ms}, {"labels", r.perception.labels_ms},
               {"blobs", r.perception.blobs_ms}, {"vote", r.vote_ms}, {"total", r.total_ms}}},
       {"distance_computations", r.perception.distance_computations}};
-  if (r.vote.summed) j["votes"]["margin"] = r.vote.margin;  // the summed vote decided
+  if (r.vote.summed) {  // the summed vote decided
+    j["votes"]["margin"] = r.vote.margin;
+    if (r.vote.lead_blob >= 0)
+      j["votes"]["lead"] = {{"blob", r.vote.lead_blob},
+                            {"percept", r.chunk_percepts[static_cast<size_t>(r.vote.lead_blob)]},
+                            {"term", r.vote.lead_term}};
+  }
   if (r.label) {
     j["label"] = *r.label ? "target" : "non-target";
     j["correct"] = *r.label == r.decision;
@@ -149,10 +155,15 @@ void chunk_name(cv::Mat& out, const std::string& name, cv::Point at) {
 
 cv::Mat Runtime::overlay(const cv::Mat& frame, const FrameResult& r) const {
   const cv::Mat bgr = features::to_bgr8(frame, r.source);
+  // Boxed: the chunks that decided. The WM's contents under the count rule; under a summed vote
+  // its lead, the chunk whose term pushed hardest toward the decision (the contents do not
+  // decide there).
   std::vector<bool> in_wm(r.perception.chunks.size(), false);
-  for (int64_t b : r.vote.selected_blobs)
+  std::vector<int64_t> boxed = r.vote.selected_blobs;
+  if (r.vote.summed) boxed.assign(r.vote.lead_blob >= 0 ? 1 : 0, r.vote.lead_blob);
+  for (int64_t b : boxed)
     if (b >= 0 && static_cast<size_t>(b) < in_wm.size()) in_wm[static_cast<size_t>(b)] = true;
-  if (model_.params.keypoint_units()) {  // keypoints in percept colours; the WM's chunks boxed
+  if (model_.params.keypoint_units()) {  // keypoints in percept colours; the deciding chunks boxed
     cv::Mat out = bgr * 0.6;
     draw_keypoint_labels(out, model_, r.perception.points, r.perception.labels.labels);
     for (size_t i = 0; i < r.perception.chunks.size(); ++i) {

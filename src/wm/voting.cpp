@@ -204,17 +204,24 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
     v.selected_blobs.push_back(c.tag);
   }
   // The distinct types, ascending, and their term weights (the joint rule's; docs/wm.md).
-  std::vector<std::pair<int, double>> typed;  // (type, area) per blob
-  for (size_t b = 0; b < last_types_.size(); ++b) typed.emplace_back(last_types_[b], areas.empty() ? 1.0 : areas[b]);
-  std::sort(typed.begin(), typed.end());
+  struct Typed {
+    int type;
+    size_t blob;
+    double area;
+  };
+  std::vector<Typed> typed;
+  for (size_t b = 0; b < last_types_.size(); ++b) typed.push_back({last_types_[b], b, areas.empty() ? 1.0 : areas[b]});
+  std::sort(typed.begin(), typed.end(), [](const Typed& a, const Typed& b) { return a.type != b.type ? a.type < b.type : a.blob < b.blob; });
   last_types_.clear();
   last_weights_.clear();
-  for (auto& [type, area] : typed) {
-    if (last_types_.empty() || last_types_.back() != type) {
-      last_types_.push_back(type);
+  std::vector<size_t> first_blob;  // per distinct type: its first blob
+  for (const Typed& t : typed) {
+    if (last_types_.empty() || last_types_.back() != t.type) {
+      last_types_.push_back(t.type);
       last_weights_.push_back(0.0);
+      first_blob.push_back(t.blob);
     }
-    last_weights_.back() += area;
+    last_weights_.back() += t.area;
   }
   for (size_t i = 0; i < last_types_.size(); ++i)
     last_weights_[i] *= term_idf_.empty() ? 1.0 : term_idf_[size_t(last_types_[i] / q)];
@@ -223,13 +230,22 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
   if (rules_.rule != VoteRule::kCount) {
     double total = 0.0;  // kJoint: the weighted mean of the terms
     for (double w : last_weights_) total += w;
+    std::vector<double> terms;
     for (size_t i = 0; i < last_types_.size(); ++i) {
       const int type = last_types_[i];
       const double w = rules_.rule == VoteRule::kJoint ? (total > 0.0 ? last_weights_[i] / total : 0.0) : 1.0;
-      v.margin += w * (single_value(2 * type) - single_value(2 * type + 1));
+      const double term = w * (single_value(2 * type) - single_value(2 * type + 1));
+      v.margin += term;
+      terms.push_back(term);
     }
     v.target = v.margin > 0;
     v.summed = true;
+    // The lead: the term that pushed hardest toward the decision.
+    for (size_t i = 0; i < terms.size(); ++i)
+      if (v.lead_blob < 0 || (v.target ? terms[i] > v.lead_term : terms[i] < v.lead_term)) {
+        v.lead_blob = int64_t(first_blob[i]);
+        v.lead_term = terms[i];
+      }
   }
   wm_.set_reward(0.0);
   last_vote_ = contents_vote;

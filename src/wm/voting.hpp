@@ -120,6 +120,11 @@ struct Vote {
   std::vector<std::string> selected;      // chunk types, slot order
   std::vector<int64_t> selected_blobs;    // index of each selected chunk's blob in the image
   double value = 0.0;                     // critic value of the selected content
+  // Summed votes (kSum, kJoint): the image's blob (its first of that type) whose type's term
+  // pushed hardest toward the decision (the largest term of a target vote, the smallest of a
+  // non-target one), and that term; -1 and 0 otherwise or without chunks.
+  int64_t lead_blob = -1;
+  double lead_term = 0.0;
   // What the decision thresholds at 0 (target when > 0): the margin, or _L minus _NL held.
   double score() const { return summed ? margin : double(landmark - non_landmark); }
 };
