@@ -10,9 +10,11 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "eval/evaluate.hpp"
+#include "eval/masks.hpp"
 #include "io/labels.hpp"
 #include "sim/presets.hpp"
 #include "util/error.hpp"
@@ -170,6 +172,9 @@ TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
   for (const char* f : {"report.md", "pr-curves.png", "decisions.png"}) EXPECT_TRUE(fs::exists(report / f)) << f;
   const std::string md = read_text(report / "report.md");
   EXPECT_NE(md.find("two-pass"), std::string::npos);
+  // The revisit set has make-hallway's masks: the percepts are measured against them.
+  EXPECT_TRUE(j.at("masks").is_object());
+  EXPECT_NE(md.find("## Percepts against the masks"), std::string::npos);
   for (const auto& place : places_) EXPECT_NE(md.find("`" + place + "`"), std::string::npos) << place;
 }
 
@@ -307,4 +312,99 @@ TEST_F(Evaluate, BadOptionsAreRefusedNamingTheOption) {
   r = evaluate_cmd("--leave-one-out --target " + places_.front(), dir_);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--labels"), std::string::npos) << r.err;
+}
+
+// The percepts against make-hallway's masks (--masks, default auto): measured on every scored
+// unit, with shares in [0, 1] and one row per class present; an instrument: with --masks off the
+// object is null and every classifier's score is the same.
+TEST_F(Evaluate, MasksMeasureThePerceptsAndChangeNoScore) {
+  const std::string args = two_pass_args() + " --wm-seeds 1 --peers none --json";
+  const CmdResult r = evaluate_cmd(args, dir_);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_TRUE(j.contains("masks"));
+  ASSERT_TRUE(j.at("masks").is_object()) << j.at("masks");
+  const auto& m = j.at("masks");
+  const size_t units = m.at("units").get<size_t>();
+  EXPECT_GT(units, j.at("scored_frames").get<size_t>()) << "many keypoints a frame";
+  // The same units as the run's unassigned share: every keypoint of every scored frame.
+  EXPECT_DOUBLE_EQ(m.at("unassigned").get<double>(), j.at("unassigned").get<double>());
+  size_t class_units = 0;
+  ASSERT_GE(m.at("classes").size(), 3u) << m;
+  for (const auto& [name, c] : m.at("classes").items()) {
+    SCOPED_TRACE(name);
+    EXPECT_EQ(eval::mask_class_name(c.at("id").get<int>()), name);
+    EXPECT_GT(c.at("units").get<size_t>(), 0u) << "only the classes present";
+    class_units += c.at("units").get<size_t>();
+    for (const double v : {c.at("unassigned").get<double>(), c.at("pure_coverage").get<double>(),
+                           c.at("best").at("purity").get<double>(), c.at("best").at("coverage").get<double>()}) {
+      EXPECT_GE(v, 0.0);
+      EXPECT_LE(v, 1.0);
+    }
+    EXPECT_EQ(c.at("best").at("pure").get<bool>(), c.at("best").at("purity").get<double>() >= eval::kPurePercept)
+        << "one model: pure is the purity's";
+  }
+  EXPECT_EQ(class_units, units);
+  EXPECT_TRUE(m.at("classes").contains("WoodPanel"));
+  const auto& g = m.at("goals");
+  EXPECT_EQ(g.at("unassigned_at_most_20pct").get<bool>(), m.at("unassigned").get<double>() <= 0.2);
+  for (const char* k : {"pure_coverage_at_least_70pct", "BlackStripe_pure_percept_50pct",
+                        "GreenBall_pure_percept_50pct", "LightWindow_pure_percept_50pct", "all"})
+    EXPECT_TRUE(g.at(k).is_boolean()) << k;
+
+  // --masks off: not measured, and not one score differs.
+  const CmdResult off = evaluate_cmd(args + " --masks off", dir_);
+  ASSERT_EQ(off.code, 0) << off.err;
+  const auto k = nlohmann::json::parse(off.out);
+  EXPECT_TRUE(!k.contains("masks") || k.at("masks").is_null()) << k.at("masks");
+  EXPECT_EQ(k.at("targets"), j.at("targets"));
+  EXPECT_EQ(k.at("unassigned"), j.at("unassigned"));
+  EXPECT_EQ(k.at("percepts"), j.at("percepts"));
+
+  // Window units: every window of the grid is a unit (240 x 160, N 15, M 10: 23 x 15 a frame).
+  const CmdResult w = evaluate_cmd(two_pass_args() + " --units windows --wm-sizes 1 --wm-seeds 1 --peers none --json", dir_);
+  ASSERT_EQ(w.code, 0) << w.err;
+  const auto wj = nlohmann::json::parse(w.out);
+  ASSERT_TRUE(wj.at("masks").is_object());
+  EXPECT_EQ(wj.at("masks").at("units").get<size_t>(), wj.at("scored_frames").get<size_t>() * 23 * 15);
+  EXPECT_DOUBLE_EQ(wj.at("masks").at("unassigned").get<double>(), wj.at("unassigned").get<double>());
+}
+
+// A scored frame without its mask: --masks on refuses the run naming the mask file; auto says
+// so in a note and measures nothing.
+TEST_F(Evaluate, AMissingMaskIsRefusedWithOnAndNotedWithAuto) {
+  const fs::path copy = dir_ / "pass2-one-mask-less";
+  fs::remove_all(copy);
+  fs::copy(pass(2), copy, fs::copy_options::recursive);
+  const io::LabelTable t = io::read_labels((copy / "labels.csv").string());
+  const auto margin = t.binary_column("margin");
+  size_t first_scored = 0;
+  while (margin[first_scored]) ++first_scored;
+  const fs::path gone = eval::mask_path(t.paths[first_scored]);
+  ASSERT_TRUE(fs::remove(gone)) << gone;
+  const std::string args = "--train-labels " + pass(1) + "/labels.csv --test-labels " + (copy / "labels.csv").string() +
+                           " --target " + targets() + " --wm-seeds 1 --peers none --json";
+  const CmdResult on = evaluate_cmd(args + " --masks on", dir_);
+  EXPECT_EQ(on.code, 2) << on.err;
+  EXPECT_NE(on.err.find(gone.filename().string()), std::string::npos) << on.err;
+  EXPECT_NE(on.err.find("--masks"), std::string::npos) << on.err;
+  EXPECT_TRUE(on.out.empty());
+
+  const CmdResult aut = evaluate_cmd(args, dir_);
+  ASSERT_EQ(aut.code, 0) << aut.err;
+  const auto j = nlohmann::json::parse(aut.out);
+  EXPECT_TRUE(!j.contains("masks") || j.at("masks").is_null());
+  bool noted = false;
+  for (const auto& n : j.at("notes"))
+    noted = noted || (n.get<std::string>().find("1 of " + std::to_string(j.at("scored_frames").get<size_t>())) !=
+                          std::string::npos &&
+                      n.get<std::string>().find(gone.filename().string()) != std::string::npos);
+  EXPECT_TRUE(noted) << j.at("notes");
+
+  // A mask of another size than its frame is refused in every mode but off.
+  cv::imwrite(gone.string(), cv::Mat(10, 10, CV_8UC1, cv::Scalar(4)));
+  const CmdResult bad = evaluate_cmd(args, dir_);
+  EXPECT_EQ(bad.code, 2) << bad.err;
+  EXPECT_NE(bad.err.find(gone.filename().string()), std::string::npos) << bad.err;
+  EXPECT_EQ(evaluate_cmd(args + " --masks off", dir_).code, 0);
 }

@@ -53,6 +53,10 @@ struct EvaluateCli {
     app.add_flag("--learn", o.learn, "two passes: also learn online from the test labels (the paper's protocol)");
     app.add_option("--peers", peers, "peers, comma-separated, or none (default orb,orb_bow,hsv,percepts_tfidf,window_nn)");
     app.add_option("--orb-features", o.peer.orb_features, "ORB features a frame for the orb peers (default 1000)");
+    app.add_option("--masks", o.masks,
+                   "auto (default), on or off: the percepts against make-hallway's masks (DIR/masks/NAME.png beside "
+                   "each scored frame): each class's units, their unassigned share, pure coverage and best percept; "
+                   "auto measures them when every scored frame has a mask, on requires it");
     pipeline::add_percept_options(app, o.build, cut);
     o.classifier.wm_size = 1;
     pipeline::add_classifier_options(app, o.classifier);

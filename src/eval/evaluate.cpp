@@ -48,6 +48,7 @@ void EvaluateOptions::Check() const {
     const auto& names = peer_names();
     util::require(std::find(names.begin(), names.end(), p) != names.end(), "--peers", "unknown peer '" + p + "'");
   }
+  util::require(masks == "auto" || masks == "on" || masks == "off", "--masks", "must be auto, on or off");
   peer.Check();
   build.params.Check();
   build.cluster.Check();
@@ -91,6 +92,9 @@ EvaluationResult evaluate(const EvaluateOptions& given) {
   const bool percepts_from_all = o.percepts_all || loaded.has_value();
   const Frames frames = read_frames(o, percepts_from_all, res);
   const std::vector<Split> splits = make_splits(o, frames, percepts_from_all);
+  util::Stopwatch mask_clock;
+  std::vector<std::string> mask_files = scored_masks(o, frames, res);
+  const double mask_check_s = mask_clock.seconds();
   const std::vector<std::string>& files = frames.files;
   const std::vector<size_t>& percept_frames = frames.percept_frames;
   const size_t T = o.targets.size();
@@ -132,6 +136,7 @@ EvaluationResult evaluate(const EvaluateOptions& given) {
   // ---- accumulators ----
   const size_t N = frames.test.size();
   Tally tally(o, N, learn);
+  tally.mask_files = std::move(mask_files);
   double percept_s = 0, perceive_s = 0, classify_s = 0, peer_s = 0;
   std::vector<double> percept_counts;
 
@@ -182,7 +187,8 @@ EvaluationResult evaluate(const EvaluateOptions& given) {
     po.device = "scalar";  // the features are extracted already; no device is started per split
     po.threads = o.build.threads;
     pipeline::Perceiver perceiver(m, po);
-    const PerceivedFrames seen = perceive_split(frames, corpus, m, perceiver, sp, tally);
+    const PerceivedFrames seen =
+        perceive_split(frames, corpus, m, perceiver, sp, tally, static_cast<uint32_t>(shared_model ? 0 : si));
     perceive_s += clock.seconds();
     clock.restart();
 
@@ -200,7 +206,9 @@ EvaluationResult evaluate(const EvaluateOptions& given) {
   }
   progress.done();
   res.stages.push_back({"percepts: MST, cut, search tree (" + std::to_string(percept_counts.size()) + " models)", percept_s});
-  res.stages.push_back({"window labels and chunks", perceive_s});
+  res.stages.push_back({"window labels and chunks", perceive_s - tally.mask_seconds});
+  if (!tally.mask_files.empty())
+    res.stages.push_back({"percepts against the masks", mask_check_s + tally.mask_seconds});
   res.stages.push_back({"classifiers: training and decisions", classify_s});
   res.stages.push_back({"peers: training and retrieval", peer_s});
   res.models = percept_counts.size();
@@ -208,6 +216,12 @@ EvaluationResult evaluate(const EvaluateOptions& given) {
 
   // ---- results ----
   res.unassigned = tally.windows ? double(tally.unassigned) / double(tally.windows) : 0.0;
+  if (!tally.mask_files.empty()) {
+    res.masks = mask_quality(tally.mask_units);
+    if (res.masks->units != tally.windows || res.masks->unassigned != tally.unassigned)
+      throw util::Error("evaluate: the masks counted " + std::to_string(res.masks->units) + " units, the frames " +
+                        std::to_string(tally.windows));
+  }
   res.chunks_median = util::median(tally.chunks_per_frame);
   res.chunks_mean = std::accumulate(tally.chunks_per_frame.begin(), tally.chunks_per_frame.end(), 0.0) / double(N);
   res.features_ms = util::median(tally.features_ms);

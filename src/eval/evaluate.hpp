@@ -13,11 +13,13 @@
 // frame with margin 1 (on a place's edge) is neither scored nor used to train a classifier or
 // a peer; it still takes part in the unsupervised percept learning.
 #pragma once
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "eval/masks.hpp"
 #include "eval/peers.hpp"
 #include "eval/scoring.hpp"
 #include "pipeline/builder.hpp"
@@ -52,6 +54,10 @@ struct EvaluateOptions {
   bool learn = false;                    // two passes: also learn online from the test labels
   std::vector<std::string> peers{"orb", "orb_bow", "hsv", "percepts_tfidf"};
   PeerOptions peer;
+  // The percepts against make-hallway's masks (DIR/masks/<name>.png beside each scored frame;
+  // eval/masks.hpp): "auto" measures them when every scored frame has its mask (a note says how
+  // many lacked one when only some do), "on" requires every mask, "off" does not measure.
+  std::string masks = "auto";
 
   // InputError naming the option.
   void Check() const;
@@ -123,6 +129,8 @@ struct EvaluationResult {
   double seconds = 0;                    // the whole run
   std::vector<std::string> notes;        // what a reader must know (e.g. learn in LOO)
   std::vector<TargetResult> targets;
+  // The scored frames' units against their masks (EvaluateOptions::masks); none when not measured.
+  std::optional<MaskQuality> masks;
 
   // {"protocol", ..., "targets": {COL: {"classifiers": {NAME: {...}}, "learn": {...},
   //  "peers": {...}, "unassigned": .., "chunks_per_frame": ..}}}; undefined values as null.

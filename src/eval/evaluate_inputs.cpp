@@ -5,6 +5,7 @@
 #include <set>
 
 #include "eval/evaluate_internal.hpp"
+#include "io/image.hpp"
 #include "io/labels.hpp"
 #include "util/error.hpp"
 #include "util/log.hpp"
@@ -112,6 +113,33 @@ Frames read_frames(const EvaluateOptions& o, bool percepts_from_all, EvaluationR
   }
   return Frames{std::move(files), std::move(corpus_of), std::move(train_frames), std::move(test_frames),
                 std::move(percept_frames)};
+}
+
+std::vector<std::string> scored_masks(const EvaluateOptions& o, const Frames& frames, EvaluationResult& res) {
+  if (o.masks == "off") return {};
+  std::vector<std::string> masks;
+  size_t missing = 0;
+  std::string first_missing;
+  for (const Labelled& l : frames.test) {
+    masks.push_back(mask_path(frames.files[l.corpus]));
+    if (fs::exists(masks.back())) continue;
+    if (o.masks == "on")
+      throw InputError("--masks on: " + masks.back() + " (the mask of " + frames.files[l.corpus] + ") does not exist");
+    if (missing++ == 0) first_missing = masks.back();
+  }
+  if (missing == masks.size()) return {};  // no masks at all: nothing to say
+  if (missing > 0) {
+    res.notes.push_back("--masks auto: " + std::to_string(missing) + " of " + std::to_string(masks.size()) +
+                        " scored frames have no mask (the first: " + first_missing +
+                        "), so the percepts were not measured against the masks.");
+    return {};
+  }
+  for (size_t k = 0; k < masks.size(); ++k) {
+    const std::string& frame = frames.files[frames.test[k].corpus];
+    const cv::Size size = io::image_header_size(frame);
+    read_mask(masks[k], size.width > 0 ? size : io::load_image(frame).size());
+  }
+  return masks;
 }
 
 std::vector<Split> make_splits(const EvaluateOptions& o, const Frames& frames, bool percepts_from_all) {

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "eval/evaluate.hpp"
+#include "eval/masks.hpp"
 #include "model/model.hpp"
 #include "pipeline/builder.hpp"
 #include "pipeline/perceiver.hpp"
@@ -64,6 +65,11 @@ struct Perceived {
   std::vector<size_t> nearest_frames;  // per window: corpus index of its nearest row's frame (kNoFrame: none)
   size_t windows = 0, unassigned = 0;
   double labels_ms = 0, blobs_ms = 0;
+  // Kept when the masks are measured (Tally::mask_files): the units' labels, and where they are:
+  // the window grid, or for keypoint units their positions.
+  std::vector<int> labels;
+  features::WindowGrid grid;
+  std::vector<float> points;
 };
 using PerceivedFrames = std::map<size_t, Perceived>;  // corpus index -> the frame as perceived
 
@@ -87,12 +93,26 @@ struct Tally {
   std::vector<std::vector<double>> vote_ms;  // per capacity, per scored frame
   size_t windows = 0, unassigned = 0;        // over the scored frames
   std::vector<LandmarkPercept> landmarks;    // per target, summed over splits
+  // The masks: per scored frame its mask file (empty: not measured), and every scored unit's
+  // (model, percept, class); the seconds spent reading masks and finding the units' classes.
+  std::vector<std::string> mask_files;
+  std::vector<MaskUnit> mask_units;
+  double mask_seconds = 0;
 };
 
+// The mask file of every scored frame (Frames::test order), checked before the long work, or
+// none when the masks are not measured (EvaluateOptions::masks): "off"; "auto" with a frame
+// without its mask (a note in res.notes when some have one). InputError naming the file: with
+// "on" the first missing mask; any mask that cannot be read, is not 8-bit one-channel, or
+// differs in size from its frame.
+std::vector<std::string> scored_masks(const EvaluateOptions& o, const Frames& frames, EvaluationResult& res);
+
 // Perceives the split's training and test frames with the split's model m; the test frames'
-// chunks, timings and windows go into tally.
+// chunks, timings and windows go into tally, and with tally.mask_files their units' classes
+// (as MaskUnit with model model_key: the split's own model, or one shared model's key).
 PerceivedFrames perceive_split(const Frames& frames, const pipeline::FeatureCorpus& corpus, const model::Model& m,
-                               const pipeline::Perceiver& perceiver, const Split& sp, Tally& tally);
+                               const pipeline::Perceiver& perceiver, const Split& sp, Tally& tally,
+                               uint32_t model_key = 0);
 // Every target's landmark percept of the split (chosen on its training frames) and its presence
 // in the split's test frames, into tally.landmarks.
 void add_landmarks(const Frames& frames, const Split& sp, const PerceivedFrames& seen, Tally& tally);

@@ -44,6 +44,28 @@ nlohmann::json method_json(const MethodResult& m) {
   return j;
 }
 
+nlohmann::json masks_json(const MaskQuality& q) {
+  nlohmann::json classes = nlohmann::json::object();
+  for (const auto& c : q.classes)
+    classes[c.name] = {{"id", c.id},
+                       {"units", c.units},
+                       {"unassigned", c.unassigned_share()},
+                       {"pure_coverage", c.pure_coverage()},
+                       {"best", {{"purity", c.best_purity}, {"coverage", c.best_coverage}, {"pure", c.best_pure}}}};
+  nlohmann::json goals = {{"unassigned_at_most_20pct", q.unassigned_goal()},
+                          {"pure_coverage_at_least_70pct", q.pure_coverage_goal()}};
+  bool all = q.unassigned_goal() && q.pure_coverage_goal();
+  for (int id : landmark_mask_classes()) {
+    goals[mask_class_name(id) + "_pure_percept_50pct"] = q.landmark_goal(id);
+    all = all && q.landmark_goal(id);
+  }
+  goals["all"] = all;
+  return {{"units", q.units}, {"unassigned", q.unassigned_share()}, {"models", q.models}, {"classes", classes},
+          {"goals", goals}};
+}
+
+std::string met(bool ok) { return ok ? "met" : "not met"; }
+
 }  // namespace
 
 namespace detail {
@@ -151,6 +173,7 @@ nlohmann::json EvaluationResult::to_json() const {
     targets_j[t.column] = tj;
   }
   j["targets"] = targets_j;
+  j["masks"] = masks ? masks_json(*masks) : nlohmann::json(nullptr);
   return j;
 }
 
@@ -188,6 +211,38 @@ std::string EvaluationResult::table() const {
     rows("classifier (frozen)", t.classifiers);
     rows("classifier (--learn)", t.learned);
     rows("peer", t.peers);
+  }
+  if (masks) {
+    const MaskQuality& q = *masks;
+    s << "\npercepts against the masks: " << q.units << " units, unassigned " << fmt("%.0f%%", 100 * q.unassigned_share())
+      << " (goal <= 20%: " << met(q.unassigned_goal()) << ")";
+    if (q.models > 1) s << "; purity per model, best percept: mean over " << q.models << " models";
+    s << "\n";
+    char line[200];
+    std::snprintf(line, sizeof line, "  %-13s %8s %6s %10s %9s %-22s %s\n", "class", "units", "share", "unassigned",
+                  "pure cov", "best percept pur/cov", "goal");
+    s << line;
+    for (const auto& c : q.classes) {
+      std::string goal;
+      if (std::find(paper_mask_classes().begin(), paper_mask_classes().end(), c.id) != paper_mask_classes().end())
+        goal = std::string("pure cov >= 70% ") + met(c.pure_coverage_met());
+      if (std::find(landmark_mask_classes().begin(), landmark_mask_classes().end(), c.id) != landmark_mask_classes().end())
+        goal += std::string("; pure percept >= 50% ") + met(q.landmark_goal(c.id));
+      const std::string best = fmt("%.0f%%", 100 * c.best_purity) + " / " + fmt("%.0f%%", 100 * c.best_coverage) +
+                               (c.best_pure ? "" : " not pure");
+      std::snprintf(line, sizeof line, "  %-13s %8zu %6s %10s %9s %-22s %s\n", c.name.c_str(), c.units,
+                    fmt("%.0f%%", q.units ? 100.0 * double(c.units) / double(q.units) : 0.0).c_str(),
+                    fmt("%.0f%%", 100 * c.unassigned_share()).c_str(), fmt("%.0f%%", 100 * c.pure_coverage()).c_str(),
+                    best.c_str(), goal.c_str());
+      s << line;
+    }
+    s << "  goals: unassigned <= 20% " << met(q.unassigned_goal()) << "; pure coverage >= 70% (each of classes 1-6 "
+      << "present) " << met(q.pure_coverage_goal()) << "; one percept >= 80% pure holding >= 50% of";
+    for (size_t i = 0; i < landmark_mask_classes().size(); ++i) {
+      const int id = landmark_mask_classes()[i];
+      s << (i ? ", " : " ") << mask_class_name(id) << " " << met(q.landmark_goal(id));
+    }
+    s << "\n";
   }
   return s.str();
 }

@@ -50,7 +50,9 @@ Tally::Tally(const EvaluateOptions& o, size_t scored_frames, bool learn) {
 }
 
 PerceivedFrames perceive_split(const Frames& frames, const pipeline::FeatureCorpus& corpus, const model::Model& m,
-                               const pipeline::Perceiver& perceiver, const Split& sp, Tally& tally) {
+                               const pipeline::Perceiver& perceiver, const Split& sp, Tally& tally,
+                               uint32_t model_key) {
+  const bool masks = !tally.mask_files.empty();
   std::vector<size_t> corpus_of_frame;  // the model's training frames in the corpus (window_nn)
   for (const auto& f : m.provenance.files) {
     const auto it = frames.corpus_of.find(path_key(f));
@@ -74,6 +76,11 @@ PerceivedFrames perceive_split(const Frames& frames, const pipeline::FeatureCorp
     for (int l : p.labels.labels) q.unassigned += l == 0;
     q.labels_ms = p.labels_ms;
     q.blobs_ms = p.blobs_ms;
+    if (masks) {
+      q.labels = p.labels.labels;
+      q.grid = p.grid;
+      q.points = p.points;
+    }
     return seen.emplace(c, std::move(q)).first->second;
   };
   for (size_t j : sp.train) perceive(frames.train[j].corpus);
@@ -85,6 +92,19 @@ PerceivedFrames perceive_split(const Frames& frames, const pipeline::FeatureCorp
     tally.features_ms[k] = corpus.extract_ms[frames.test[k].corpus];
     tally.windows += q.windows;
     tally.unassigned += q.unassigned;
+    if (masks) {
+      // The units' classes from the frame's mask (checked before the run: readable, 8-bit, the
+      // frame's size): an instrument beside the decisions, which never read it.
+      util::Stopwatch clock;
+      const cv::Mat mask = read_mask(tally.mask_files[k]);
+      const std::vector<UnitTruth> truth = m.params.keypoint_units() ? point_truth(mask, q.points) : window_truth(mask, q.grid);
+      if (truth.size() != q.labels.size())
+        throw util::Error("evaluate: " + std::to_string(truth.size()) + " unit classes for " +
+                          std::to_string(q.labels.size()) + " units of " + frames.files[frames.test[k].corpus]);
+      for (size_t u = 0; u < truth.size(); ++u)
+        tally.mask_units.push_back({model_key, q.labels[u], truth[u].cls});
+      tally.mask_seconds += clock.seconds();
+    }
   }
   return seen;
 }

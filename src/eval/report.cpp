@@ -1,4 +1,5 @@
 // write_report: the markdown report and the two figures of an evaluation.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -135,6 +136,38 @@ void write_report(const EvaluationResult& r, const std::string& dir, const std::
     method_rows(md, "classifier (frozen)", t.classifiers);
     method_rows(md, "classifier (learning online, --learn)", t.learned);
     method_rows(md, "peer", t.peers);
+  }
+  if (r.masks) {
+    const MaskQuality& q = *r.masks;
+    auto pct = [](double v) { return f2(100 * v) + "%"; };
+    auto in = [](const std::vector<int>& ids, int id) { return std::find(ids.begin(), ids.end(), id) != ids.end(); };
+    auto met = [](bool ok) { return ok ? std::string("met") : std::string("not met"); };
+    md << "## Percepts against the masks\n\n"
+       << "Each scored unit's class is the majority class of its mask pixels (a window's pixels; a keypoint's 15 x 15 "
+          "square). A percept's purity for a class: the share of its scored units of that class, within its model. "
+          "Pure coverage: the share of a class's units in a percept >= 80% pure for it. Best percept: the pure one "
+          "holding most of the class (else the one holding most, not pure)"
+       << (q.models > 1 ? "; its purity and coverage are means over the " + std::to_string(q.models) + " models" : "")
+       << ".\n\n"
+       << q.units << " units, " << pct(q.unassigned_share()) << " unassigned (goal <= 20%: " << met(q.unassigned_goal())
+       << ").\n\n"
+       << "| class | units | share | unassigned | pure coverage | best percept purity | best percept coverage | goal |\n"
+       << "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& c : q.classes) {
+      std::string goal;
+      if (in(paper_mask_classes(), c.id)) goal = "pure coverage >= 70%: " + met(c.pure_coverage_met());
+      if (in(landmark_mask_classes(), c.id)) goal += "; a pure percept >= 50%: " + met(q.landmark_goal(c.id));
+      md << "| " << c.name << " | " << c.units << " | " << pct(q.units ? double(c.units) / double(q.units) : 0.0) << " | "
+         << pct(c.unassigned_share()) << " | " << pct(c.pure_coverage()) << " | " << pct(c.best_purity)
+         << (c.best_pure ? "" : " (not pure)") << " | " << pct(c.best_coverage) << " | " << goal << " |\n";
+    }
+    md << "\nGoals: unassigned <= 20% " << met(q.unassigned_goal()) << "; pure coverage >= 70% (each of classes 1-6 "
+       << "present) " << met(q.pure_coverage_goal()) << "; one percept >= 80% pure holding >= 50% of";
+    for (size_t i = 0; i < landmark_mask_classes().size(); ++i) {
+      const int id = landmark_mask_classes()[i];
+      md << (i ? ", " : " ") << mask_class_name(id) << " " << met(q.landmark_goal(id));
+    }
+    md << ".\n\n";
   }
   md << "Figures: `pr-curves.png` (precision-recall per target), `decisions.png` (the decisions along the scored frames).\n\n"
      << "Scored frames, in order: ";
