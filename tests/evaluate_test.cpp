@@ -189,7 +189,7 @@ TEST_F(Evaluate, KeypointUnitsRecogniseEveryPlaceOfTheSecondPass) {
   ASSERT_EQ(r.code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_NE(j.at("settings").get<std::string>().find("units=orb"), std::string::npos) << j.at("settings");
-  EXPECT_NE(j.at("settings").get<std::string>().find("min cluster rows 8"), std::string::npos) << j.at("settings");
+  EXPECT_NE(j.at("settings").get<std::string>().find("min cluster rows 4"), std::string::npos) << j.at("settings");
   EXPECT_NE(j.at("settings").get<std::string>().find("vote joint, seeds"), std::string::npos) << j.at("settings");
   EXPECT_GT(j.at("percepts").get<double>(), 10.0);
   const double unassigned = j.at("unassigned").get<double>();
@@ -199,8 +199,8 @@ TEST_F(Evaluate, KeypointUnitsRecogniseEveryPlaceOfTheSecondPass) {
     SCOPED_TRACE(place);
     const auto& c = j.at("targets").at(place).at("classifiers");
     EXPECT_GE(c.at("svm").at("balanced_accuracy").get<double>(), 0.8);
-    // The joint rule: 0.86 / 0.95 / 1.00 here (the summed vote with full information 0.81 / 0.93 /
-    // 1.00, the SVM 0.92 / 0.88 / 1.00).
+    // The joint rule with the smallest percept 8: 0.86 / 0.95 / 1.00 here (the summed vote with
+    // full information 0.81 / 0.93 / 1.00, the SVM 0.92 / 0.88 / 1.00).
     EXPECT_GE(c.at("wm1").at("balanced_accuracy").get<double>(), 0.8);
     EXPECT_FALSE(c.contains("wm2")) << "keypoint units evaluate W = 1 unless --wm-sizes says otherwise";
   }

@@ -134,9 +134,12 @@ struct BuildReport {
 model::Model build_model(const BuildOptions& options, BuildReport* report = nullptr);
 
 // Keypoint units' defaults (measured with evaluate --units orb and the bench before it,
-// docs/results/percepts.md thirteenth and fourteenth rounds): the smallest percept
-// kKeypointMinClusterRows descriptors, and every percept present one chunk.
-constexpr int kKeypointMinClusterRows = 8;
+// docs/results/percepts.md thirteenth, fourteenth and eighteenth rounds): the smallest percept
+// kKeypointMinClusterRows descriptors, and every percept present one chunk. 4 since 2026-12-23
+// (8 before): a landmark's corner seen in 4 training frames is a percept of its own; with the
+// joint vote, real leave-one-out 0.974 / 0.921 -> 0.987 / 0.944 and the simulator's second
+// passes 0.954 -> 0.976 frozen, 0.960 -> 0.982 learning, on a fresh seed 0.964 -> 0.976.
+constexpr int kKeypointMinClusterRows = 4;
 // The keypoint units' vote rule: the joint rule (wm::VoteRule::kJoint). Keypoint frames offer
 // about 60 percepts, each a weak cue; on held-out frames a sum of their values decides better
 // than the single held chunk (docs/results/wm-learning.md, eighth round: the summed vote, real

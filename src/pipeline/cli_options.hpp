@@ -76,7 +76,7 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--clusters", o.cluster.clusters, "longest-edges: number of percepts K (implies --cut longest-edges)");
   app.add_option("--min-cluster-size", o.cluster.min_cluster_size, "condensed: smallest percept, a fraction of the vectors");
   app.add_option("--min-cluster-rows", o.cluster.min_cluster_rows,
-                 "condensed: smallest percept in vectors instead (default 0: --min-cluster-size; --units orb: 8)");
+                 "condensed: smallest percept in vectors instead (default 0: --min-cluster-size; --units orb: 4)");
   app.add_option("--join", o.cluster.join, "condensed: nearest-core (default), gate or none");
   app.add_option("--unassigned", o.cluster.unassigned,
                  "gate: share of the training vectors left unassigned (the gate's distance leaves it)");
