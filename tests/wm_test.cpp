@@ -893,6 +893,41 @@ TEST(WmLearning, OneHotContentsAreTheChunkContents) {
   EXPECT_THROW(by_code.learn_one_hot(0, NAN), util::InputError);
 }
 
+// Chunk::one_hot marks its hot feature, and the memory then reads only that one: the same ticks
+// as the same chunks built by hand (hot -1, every feature read), and a chunk whose mark no
+// longer holds (its features changed, the mark left) is read in full, as its features say.
+TEST(WmLearning, OneHotMarkGivesTheFullReadsResult) {
+  Options o = rules_options(0.3);
+  o.chunk_size = 8; o.state_size = 1; o.capacity = 2;
+  WorkingMemory marked(o), plain(o);
+  for (WorkingMemory* m : {&marked, &plain}) m->set_weight(m->conj_offset() + m->conj_unit({3, 5}), 0.9);
+  for (int episode = 0; episode < 6; ++episode) {
+    std::vector<Chunk> a, b;
+    for (int k = 0; k < 4; ++k) {
+      const int code = (episode + 3 * k) % 8;
+      a.push_back(Chunk::one_hot("c" + std::to_string(code), 8, code, k));
+      EXPECT_EQ(a.back().hot, code);
+      Chunk by_hand{a.back().type, std::vector<double>(8, 0.0), k};
+      by_hand.features[size_t(code)] = 1.0;
+      EXPECT_EQ(by_hand.hot, -1);
+      b.push_back(by_hand);
+    }
+    marked.start_episode({1.0}, episode % 2 ? 1.0 : 0.0, true);
+    plain.start_episode({1.0}, episode % 2 ? 1.0 : 0.0, true);
+    const wm::TickResult ta = marked.tick(a, {}, true), tb = plain.tick(b, {}, true);
+    ASSERT_EQ(ta.chosen, tb.chosen) << "episode " << episode;
+    ASSERT_EQ(ta.value, tb.value) << "episode " << episode;
+  }
+  for (uint64_t u = 0; u < marked.num_weights(); ++u) ASSERT_EQ(marked.weight(u), plain.weight(u)) << "weight " << u;
+  // A stale mark: the features say code 6, the mark says 2; the memory goes by the features.
+  Chunk stale = Chunk::one_hot("s", 8, 2);
+  stale.features[2] = 0.0;
+  stale.features[6] = 1.0;
+  EXPECT_EQ(marked.content_value({stale}), marked.content_value({Chunk::one_hot("s", 8, 6)}));
+  stale.features[6] = 2.0;  // and a bad feature is still refused
+  EXPECT_THROW(marked.content_value({stale}), util::InputError);
+}
+
 // Full information, hand-computed (codes A_L 0, A_NL 1, B_L 2, B_NL 3, C_L 4, C_NL 5; all
 // weights 1): image {A, B}, every content ties, the empty one is held (votes non-target),
 // label target. A_L, B_L learn 1 (stay 1), A_NL, B_NL learn 0 (0.5); C is not in the image.

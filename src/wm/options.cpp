@@ -125,6 +125,7 @@ Chunk Chunk::one_hot(const std::string& type, int chunk_size, int hot, int64_t t
   c.features.assign(static_cast<size_t>(chunk_size), 0.0);
   c.features[static_cast<size_t>(hot)] = 1.0;
   c.tag = tag;
+  c.hot = hot;
   return c;
 }
 

@@ -16,6 +16,11 @@ WorkingMemory::SlotCode WorkingMemory::code_of(const Chunk& c, const std::string
     throw InputError(what + ": chunk '" + c.type + "' has " + std::to_string(c.features.size()) +
                      " features, chunk_size is " + std::to_string(C_));
   SlotCode s;
+  if (c.hot >= 0 && size_t(c.hot) < C_ && c.features[size_t(c.hot)] == 1.0) {  // Chunk::one_hot's
+    s.nz.emplace_back(c.hot, 1.0);
+    s.hot = c.hot;
+    return s;
+  }
   int ones = 0;
   for (size_t i = 0; i < C_; ++i) {
     const double v = c.features[i];

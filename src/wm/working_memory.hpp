@@ -135,6 +135,10 @@ struct Chunk {
   std::string type;              // the user's name for the chunk, e.g. "Object1_L"
   std::vector<double> features;  // C values in [0, 1]
   int64_t tag = -1;              // the user's id (e.g. a blob index), carried through untouched
+  // Set by one_hot: the index of the feature that is 1, the others being 0, so the memory reads
+  // that feature only (a voter's chunks have C = 2 x percepts features, thousands with keypoint
+  // percepts). A chunk whose features change after one_hot must set it back to -1 (read all).
+  int hot = -1;
 
   static Chunk one_hot(const std::string& type, int chunk_size, int hot, int64_t tag = -1);
 };
