@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <limits>
 #include <cmath>
+#include <unordered_map>
 #include <ctime>
 
 #include "features/features_file.hpp"
@@ -56,12 +57,15 @@ std::vector<double> Model::idf_weights() const {
 
 std::vector<double> Model::idf_weights(const std::vector<std::string>& names) const {
   const std::vector<double> all = idf_weights();
+  std::unordered_map<std::string, size_t> index;  // name -> first row (keypoint models: ~1000 percepts)
+  index.reserve(percepts.size());
+  for (size_t i = 0; i < percepts.size(); ++i) index.emplace(percepts[i].name, i);
   std::vector<double> w;
+  w.reserve(names.size());
   for (const auto& n : names) {
-    size_t i = 0;
-    while (i < percepts.size() && percepts[i].name != n) ++i;
-    if (i == percepts.size()) throw InputError("idf weights: percept '" + n + "' is not in the percept table");
-    w.push_back(all[i]);
+    const auto it = index.find(n);
+    if (it == index.end()) throw InputError("idf weights: percept '" + n + "' is not in the percept table");
+    w.push_back(all[it->second]);
   }
   return w;
 }
