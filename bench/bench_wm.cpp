@@ -46,7 +46,7 @@ std::vector<int> draw_types(util::Rng& rng, int K, int C, bool distinct,
   std::vector<int> uses(size_t(C), 0);
   for (auto& h : held)
     for (int i = 0; i < C; ++i)
-      if (h.features[size_t(i)] == 1.0) ++uses[size_t(i)];
+      if (h.feature(size_t(i)) == 1.0) ++uses[size_t(i)];
   for (int i = 0; i < K; ++i) {  // a least-used type, uniformly among the ties
     const int lo = *std::min_element(uses.begin(), uses.end());
     std::vector<int> cand;

@@ -324,7 +324,7 @@ PYBIND11_MODULE(wmscene, mod) {
                                d["max_chunks"] = x.chunks.max_chunks;
                                return d;
                              })
-      .def_property_readonly("database_rows", [](const PyModel& m) { return m.m->database->rows(); })
+      .def_property_readonly("database_rows", [](const PyModel& m) { return m.m->database_rows(); })
       .def_property_readonly("training_files", [](const PyModel& m) { return m.m->provenance.files; })
       .def("save", [](const PyModel& m, const std::string& path) { model::save_model(*m.m, path); }, py::arg("path"))
       .def("__repr__", [](const PyModel& m) {

@@ -283,8 +283,8 @@ TEST_F(ModelTest, MissingEmptyTruncatedNotHdf5) {
 TEST_F(ModelTest, WrongFormatOrVersion) {
   EXPECT_HAS(load_error(mutated("fmt.h5", [](hid_t r) { h5::write_attr(r, "format", std::string("wmscene-features")); })),
              "'format'");
-  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(5)); })),
-             "format_version 5");
+  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(6)); })),
+             "format_version 6");
   EXPECT_HAS(load_error(mutated("ver0.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(0)); })),
              "format_version 0");
   EXPECT_HAS(load_error(mutated("vertype.h5", [](hid_t r) { h5::write_attr(r, "format_version", std::string("1")); })),

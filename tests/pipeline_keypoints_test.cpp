@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <numeric>
@@ -24,6 +25,7 @@
 #include "percepts/hamming_mst.hpp"
 #include "pipeline/builder.hpp"
 #include "pipeline/perceiver.hpp"
+#include "util/h5.hpp"
 #include "util/union_find.hpp"
 
 using namespace wmscene;
@@ -161,6 +163,48 @@ TEST(KeypointUnits, HammingMstIsTheExactTree) {
   }
 }
 
+// The word-by-word table's scan (8 rows a step with AVX-512 VPOPCNTDQ, else scalar) gives
+// nearest_bits' row and distance, ties to the smaller row: tables of 0..40 rows (the vector
+// loop and its scalar tail), of 5000 rows with few distinct values (many ties, exact
+// duplicates of the query at several rows) and queries that are rows of the table.
+TEST(KeypointUnits, BitsTableScanIsTheBruteForceNearestRow) {
+  std::printf("[   INFO   ] bits table scan: %s\n", features::BitsTable::scan_kind());
+  std::mt19937_64 rng(11);
+  auto random_row = [&](bool coarse) {
+    features::OrbBits b{};
+    for (auto& w : b) w = coarse ? (rng() & 0x0303030303030303ull) : rng();
+    return b;
+  };
+  auto check = [&](const std::vector<features::OrbBits>& rows, const features::OrbBits& q, const std::string& what) {
+    const features::BitsTable table(rows);
+    ASSERT_EQ(table.size(), rows.size());
+    const features::BitsNeighbour a = table.nearest(q), b = features::nearest_bits(rows, q);
+    int64_t brute = -1;
+    int brute_h = -1;
+    for (size_t r = 0; r < rows.size(); ++r) {
+      const int h = features::hamming(rows[r], q);
+      if (brute < 0 || h < brute_h) brute = int64_t(r), brute_h = h;
+    }
+    ASSERT_EQ(a.index, brute) << what;
+    ASSERT_EQ(a.hamming, brute_h) << what;
+    ASSERT_EQ(b.index, brute) << what;
+  };
+  for (size_t n = 0; n <= 40; ++n)
+    for (int t = 0; t < 4; ++t) {
+      std::vector<features::OrbBits> rows;
+      for (size_t r = 0; r < n; ++r) rows.push_back(random_row(t >= 2));
+      check(rows, random_row(t >= 2), "n " + std::to_string(n) + " trial " + std::to_string(t));
+      if (n > 0) check(rows, rows[n / 2], "a row of n " + std::to_string(n));
+    }
+  std::vector<features::OrbBits> many;
+  for (int r = 0; r < 5000; ++r) many.push_back(random_row(true));
+  for (int k = 0; k < 5; ++k) many[size_t(100 + 997 * k)] = many[4321];  // duplicates before and after
+  for (int t = 0; t < 200; ++t) check(many, random_row(true), "many, trial " + std::to_string(t));
+  check(many, many[4321], "a duplicated row");
+  EXPECT_EQ(features::BitsTable(many).nearest(many[4321]).index, 100);
+  EXPECT_EQ(features::BitsTable().nearest(many[0]).index, -1);
+}
+
 // --min-cluster-rows sets the smallest percept in rows, whatever the fraction says.
 TEST(KeypointUnits, MinClusterRowsOverridesTheFraction) {
   // Two tight groups of 5 on a line, far apart: each is a percept with 5 rows, not with 0.01 x n.
@@ -202,7 +246,60 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
   EXPECT_EQ(back.params.keypoints, 300);
   EXPECT_EQ(back.assignment.reach, m.assignment.reach);
   EXPECT_EQ(back.labels, m.labels);
-  EXPECT_EQ(back.database->hist_indices, m.database->hist_indices);
+  ASSERT_TRUE(m.keypoint_rows);
+  EXPECT_FALSE(m.database) << "a keypoint model holds bits, not a FeatureSet";
+  EXPECT_EQ(*back.keypoint_rows, *m.keypoint_rows);
+  EXPECT_FALSE(back.database);
+  // Through the child process and the wire, the same rows.
+  const model::Model isolated = model::load_model(path);
+  EXPECT_EQ(*isolated.keypoint_rows, *m.keypoint_rows);
+  EXPECT_EQ(isolated.labels, m.labels);
+  const size_t rows = m.database_rows();
+  EXPECT_EQ(rows, m.keypoint_rows->size());
+  {  // Version 5 stores the bits, 4 words a row, and no CSR arrays.
+    util::h5::Handle f = util::h5::open_file(path);
+    util::h5::Handle g = util::h5::open_group(f.id(), "database", path);
+    EXPECT_EQ(util::h5::read<uint64_t>(g.id(), "bits", path, {rows, 4}), features::bits_to_words(*m.keypoint_rows));
+    EXPECT_LE(H5Lexists(g.id(), "hist_indices", H5P_DEFAULT), 0);
+  }
+  const features::FeatureSet csr = features::keypoint_set(*m.keypoint_rows);
+  EXPECT_EQ(features::pack_bits(csr, "csr"), *m.keypoint_rows);  // keypoint_set is pack_bits' inverse
+  auto write_csr = [&](hid_t g, const features::FeatureSet& set) {
+    util::h5::write(g, "hist_indptr", set.hist_indptr);
+    util::h5::write(g, "hist_indices", set.hist_indices);
+    util::h5::write(g, "hist_counts", set.hist_counts);
+    util::h5::write(g, "texture", set.texture, {rows, 0});
+  };
+  auto as_version4 = [&](const std::string& name, const features::FeatureSet& set) {
+    const std::string old = (dir / name).string();
+    fs::copy_file(path, old);
+    util::h5::Handle f(H5Fopen(old.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+    EXPECT_TRUE(f.valid());
+    util::h5::write_attr(f.id(), "format_version", int64_t(4));
+    util::h5::Handle g(H5Gopen2(f.id(), "database", H5P_DEFAULT));
+    H5Ldelete(g.id(), "bits", H5P_DEFAULT);
+    write_csr(g.id(), set);
+    return old;
+  };
+  // A version 4 keypoint file (the CSR arrays) still loads, the same rows; one whose CSR rows
+  // are not descriptors (a count of 7) is refused by name.
+  EXPECT_EQ(*model::load_model(as_version4("kp4.h5", csr)).keypoint_rows, *m.keypoint_rows);
+  features::FeatureSet seven = csr;
+  seven.hist_counts[3] = 7;
+  test_support::expect_input_error([&] { model::load_model(as_version4("kp4-bad.h5", seven)); }, "database",
+                                   "a count of 7 in a version 4 file");
+  {  // Bits of the wrong shape are refused by name.
+    const std::string odd = (dir / "kp-odd.h5").string();
+    fs::copy_file(path, odd);
+    {
+      util::h5::Handle f(H5Fopen(odd.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+      ASSERT_TRUE(f.valid());
+      util::h5::Handle g(H5Gopen2(f.id(), "database", H5P_DEFAULT));
+      H5Ldelete(g.id(), "bits", H5P_DEFAULT);
+      util::h5::write(g.id(), "bits", std::vector<uint64_t>(rows * 3, 1), {rows, 3});
+    }
+    test_support::expect_input_error([&] { model::load_model(odd); }, "database:bits", "bits of 3 words a row");
+  }
   model::Model bad = m;
   bad.assignment.reach[0] = -1;
   test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "reach", "a negative reach");
@@ -210,10 +307,16 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
   bad.assignment.reach.pop_back();
   test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "reach", "a reach too short");
   bad = m;
-  auto db = std::make_shared<features::FeatureSet>(*m.database);
-  db->hist_counts[3] = 7;
-  bad.database = db;
-  test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "database", "a count of 7");
+  bad.database = std::make_shared<features::FeatureSet>(csr);
+  test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "database", "a set beside the bits");
+  bad = m;
+  bad.keypoint_rows = nullptr;
+  test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "database", "no rows");
+  bad = m;
+  auto fewer = std::make_shared<std::vector<features::OrbBits>>(*m.keypoint_rows);
+  fewer->pop_back();
+  bad.keypoint_rows = fewer;
+  test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "labels or frame", "a row fewer");
   fs::remove_all(dir);
 }
 
@@ -237,11 +340,12 @@ TEST(KeypointUnits, PerceiverMatchesBruteForceAndChunksArePerceptsPresent) {
   const pipeline::Perception seen = perceiver.perceive_features(q, "query");
   size_t assigned = 0;
   std::map<int, int> count;
+  const features::FeatureSet db = features::keypoint_set(*m.keypoint_rows);  // DESIGN.md's distance on the set
   for (size_t k = 0; k < q.set.rows(); ++k) {
     double best = INFINITY;
     size_t at = 0;
-    for (size_t r = 0; r < m.database->rows(); ++r)
-      if (const double d = features::distance(q.set, k, *m.database, r); d < best) best = d, at = r;
+    for (size_t r = 0; r < db.rows(); ++r)
+      if (const double d = features::distance(q.set, k, db, r); d < best) best = d, at = r;
     const int l = m.labels[at];
     const int want = m.assignment.takes(l, best * (1 - 1e-12)) ? l : 0;
     EXPECT_EQ(seen.labels.labels[k], want) << "unit " << k;

@@ -356,8 +356,7 @@ TEST(WmFastPath, PrunedSearchMatchesThePlainEnumeration) {
           const auto idx = wm::content_at(n, o.capacity, r);
           std::vector<int> codes(size_t(o.capacity), o.chunk_size);
           for (size_t j = 0; j < idx.size(); ++j) {
-            const auto& f = pool[size_t(idx[j])].features;
-            codes[j] = int(std::find(f.begin(), f.end(), 1.0) - f.begin());
+            codes[j] = pool[size_t(idx[j])].first_one();
           }
           const double v = m.weight(m.conj_offset() + m.conj_unit(codes));
           if (v > best) { best = v; first = idx; ties = 0; }
@@ -893,10 +892,11 @@ TEST(WmLearning, OneHotContentsAreTheChunkContents) {
   EXPECT_THROW(by_code.learn_one_hot(0, NAN), util::InputError);
 }
 
-// Chunk::one_hot marks its hot feature, and the memory then reads only that one: the same ticks
-// as the same chunks built by hand (hot -1, every feature read), and a chunk whose mark no
-// longer holds (its features changed, the mark left) is read in full, as its features say.
-TEST(WmLearning, OneHotMarkGivesTheFullReadsResult) {
+// Chunk::one_hot stores its hot index only (no dense features), and the memory reads that one
+// feature: the same ticks as the same chunks given densely by hand (hot -1, every feature read).
+// A dense chunk whose hint is wrong (its features changed, the hint left) is read in full, as
+// its features say; a one-hot chunk whose index is outside the chunk size is refused.
+TEST(WmLearning, OneHotChunksGiveTheDenseResult) {
   Options o = rules_options(0.3);
   o.chunk_size = 8; o.state_size = 1; o.capacity = 2;
   WorkingMemory marked(o), plain(o);
@@ -907,9 +907,13 @@ TEST(WmLearning, OneHotMarkGivesTheFullReadsResult) {
       const int code = (episode + 3 * k) % 8;
       a.push_back(Chunk::one_hot("c" + std::to_string(code), 8, code, k));
       EXPECT_EQ(a.back().hot, code);
+      EXPECT_TRUE(a.back().features.empty());
       Chunk by_hand{a.back().type, std::vector<double>(8, 0.0), k};
       by_hand.features[size_t(code)] = 1.0;
       EXPECT_EQ(by_hand.hot, -1);
+      for (size_t i = 0; i < 8; ++i) EXPECT_EQ(a.back().feature(i), by_hand.feature(i)) << i;
+      EXPECT_EQ(a.back().first_one(), code);
+      EXPECT_EQ(by_hand.first_one(), code);
       b.push_back(by_hand);
     }
     marked.start_episode({1.0}, episode % 2 ? 1.0 : 0.0, true);
@@ -917,15 +921,22 @@ TEST(WmLearning, OneHotMarkGivesTheFullReadsResult) {
     const wm::TickResult ta = marked.tick(a, {}, true), tb = plain.tick(b, {}, true);
     ASSERT_EQ(ta.chosen, tb.chosen) << "episode " << episode;
     ASSERT_EQ(ta.value, tb.value) << "episode " << episode;
+    // The dense reference input of the held contents is the same either way.
+    ASSERT_EQ(marked.input_vector(marked.contents(), {1.0}), plain.input_vector(plain.contents(), {1.0}));
   }
   for (uint64_t u = 0; u < marked.num_weights(); ++u) ASSERT_EQ(marked.weight(u), plain.weight(u)) << "weight " << u;
-  // A stale mark: the features say code 6, the mark says 2; the memory goes by the features.
-  Chunk stale = Chunk::one_hot("s", 8, 2);
-  stale.features[2] = 0.0;
+  // A wrong hint: the features say code 6, the hint says 2; the memory goes by the features.
+  Chunk stale{"s", std::vector<double>(8, 0.0)};
   stale.features[6] = 1.0;
+  stale.hot = 2;
   EXPECT_EQ(marked.content_value({stale}), marked.content_value({Chunk::one_hot("s", 8, 6)}));
   stale.features[6] = 2.0;  // and a bad feature is still refused
   EXPECT_THROW(marked.content_value({stale}), util::InputError);
+  Chunk outside = Chunk::one_hot("o", 9, 8);  // made for a larger chunk size
+  EXPECT_THROW(marked.content_value({outside}), util::InputError);
+  outside.hot = -1;  // neither features nor an index
+  EXPECT_THROW(marked.content_value({outside}), util::InputError);
+  EXPECT_EQ(Chunk{}.first_one(), -1);
 }
 
 // Full information, hand-computed (codes A_L 0, A_NL 1, B_L 2, B_NL 3, C_L 4, C_NL 5; all

@@ -4,7 +4,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <string>
+
+#if defined(__AVX512F__) && defined(__AVX512VPOPCNTDQ__)
+#include <immintrin.h>
+#define WMSCENE_BITS_AVX512 1
+#endif
 
 #include "util/error.hpp"
 
@@ -18,12 +24,50 @@ OrbBits bits_of_descriptor(const uint8_t* bytes) {
 }
 
 void append_bits_row(FeatureSet& set, const OrbBits& bits) {
-  for (int b = 0; b < FeatureParams::kOrbBits; ++b)
-    if ((bits[size_t(b / 64)] >> (b % 64)) & 1u) {
-      set.hist_indices.push_back(b);
+  for (size_t w = 0; w < size_t(kOrbWords); ++w)
+    for (uint64_t v = bits[w]; v != 0; v &= v - 1) {  // set bits, ascending
+      set.hist_indices.push_back(static_cast<int32_t>(64 * w) + __builtin_ctzll(v));
       set.hist_counts.push_back(1);
     }
   set.hist_indptr.push_back(static_cast<int64_t>(set.hist_indices.size()));
+}
+
+FeatureSet keypoint_set(const std::vector<OrbBits>& rows) {
+  FeatureSet set;
+  set.hist_bins = FeatureParams::kOrbBits;
+  set.texture_dims = 0;
+  set.window_pixels = FeatureParams::kOrbBits;
+  size_t ones = 0;
+  for (const auto& r : rows)
+    for (uint64_t w : r) ones += size_t(__builtin_popcountll(w));
+  set.hist_indptr.resize(rows.size() + 1);
+  set.hist_indices.resize(ones);
+  set.hist_counts.assign(ones, 1);
+  size_t k = 0;
+  for (size_t r = 0; r < rows.size(); ++r) {
+    for (size_t w = 0; w < size_t(kOrbWords); ++w)
+      for (uint64_t v = rows[r][w]; v != 0; v &= v - 1)  // set bits, ascending
+        set.hist_indices[k++] = static_cast<int32_t>(64 * w) + __builtin_ctzll(v);
+    set.hist_indptr[r + 1] = static_cast<int64_t>(k);
+  }
+  return set;
+}
+
+std::vector<uint64_t> bits_to_words(const std::vector<OrbBits>& rows) {
+  std::vector<uint64_t> words;
+  words.reserve(rows.size() * kOrbWords);
+  for (const auto& r : rows) words.insert(words.end(), r.begin(), r.end());
+  return words;
+}
+
+std::vector<OrbBits> words_to_bits(const std::vector<uint64_t>& words, const std::string& where) {
+  if (words.size() % kOrbWords != 0)
+    throw util::InputError(where + ": " + std::to_string(words.size()) + " words, not " + std::to_string(kOrbWords) +
+                           " a keypoint row");
+  std::vector<OrbBits> rows(words.size() / kOrbWords);
+  for (size_t r = 0; r < rows.size(); ++r)
+    for (size_t w = 0; w < size_t(kOrbWords); ++w) rows[r][w] = words[r * kOrbWords + w];
+  return rows;
 }
 
 FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params) {
@@ -72,6 +116,65 @@ BitsNeighbour nearest_bits(const std::vector<OrbBits>& db, const OrbBits& q) {
   BitsNeighbour best;
   for (size_t r = 0; r < db.size(); ++r) {
     const int h = hamming(db[r], q);
+    if (best.index < 0 || h < best.hamming) best = {static_cast<int64_t>(r), h};
+  }
+  return best;
+}
+
+BitsTable::BitsTable(const std::vector<OrbBits>& rows) : n_(rows.size()) {
+  for (size_t w = 0; w < words_.size(); ++w) {
+    words_[w].resize(n_);
+    for (size_t r = 0; r < n_; ++r) words_[w][r] = rows[r][w];
+  }
+}
+
+const char* BitsTable::scan_kind() {
+#ifdef WMSCENE_BITS_AVX512
+  return "avx512-vpopcntdq";
+#else
+  return "scalar";
+#endif
+}
+
+BitsNeighbour BitsTable::nearest(const OrbBits& q) const {
+  static_assert(kOrbWords == 4, "the scan reads four words a row");
+  BitsNeighbour best;
+  size_t r = 0;
+  const uint64_t* w0 = words_[0].data();
+  const uint64_t* w1 = words_[1].data();
+  const uint64_t* w2 = words_[2].data();
+  const uint64_t* w3 = words_[3].data();
+#ifdef WMSCENE_BITS_AVX512
+  if (n_ >= 8) {
+    const __m512i q0 = _mm512_set1_epi64(int64_t(q[0])), q1 = _mm512_set1_epi64(int64_t(q[1]));
+    const __m512i q2 = _mm512_set1_epi64(int64_t(q[2])), q3 = _mm512_set1_epi64(int64_t(q[3]));
+    __m512i lane_best = _mm512_set1_epi64(std::numeric_limits<int64_t>::max());
+    __m512i lane_row = _mm512_setzero_si512();
+    __m512i row = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m512i eight = _mm512_set1_epi64(8);
+    for (; r + 8 <= n_; r += 8) {
+      const __m512i d = _mm512_add_epi64(
+          _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w0 + r), q0)),
+                           _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w1 + r), q1))),
+          _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w2 + r), q2)),
+                           _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w3 + r), q3))));
+      // Strictly less: each lane keeps the first (smallest) row of its least distance.
+      const __mmask8 less = _mm512_cmplt_epi64_mask(d, lane_best);
+      lane_best = _mm512_mask_mov_epi64(lane_best, less, d);
+      lane_row = _mm512_mask_mov_epi64(lane_row, less, row);
+      row = _mm512_add_epi64(row, eight);
+    }
+    alignas(64) int64_t lb[8], lr[8];
+    _mm512_store_si512(lb, lane_best);
+    _mm512_store_si512(lr, lane_row);
+    for (int l = 0; l < 8; ++l)
+      if (best.index < 0 || lb[l] < best.hamming || (lb[l] == best.hamming && lr[l] < best.index))
+        best = {lr[l], static_cast<int>(lb[l])};
+  }
+#endif
+  for (; r < n_; ++r) {  // every row of the scalar build, the tail of the vector one (larger rows)
+    const int h = __builtin_popcountll(w0[r] ^ q[0]) + __builtin_popcountll(w1[r] ^ q[1]) +
+                  __builtin_popcountll(w2[r] ^ q[2]) + __builtin_popcountll(w3[r] ^ q[3]);
     if (best.index < 0 || h < best.hamming) best = {static_cast<int64_t>(r), h};
   }
   return best;

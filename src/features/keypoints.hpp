@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -34,6 +35,13 @@ OrbBits bits_of_descriptor(const uint8_t* bytes);
 // The row of a FeatureSet for those bits (ascending set bits, count 1 each).
 void append_bits_row(FeatureSet& set, const OrbBits& bits);
 
+// The keypoint set of these rows (pack_bits' inverse), and the rows as 4 words each, row by row
+// (how a keypoint model stores its database: 32 bytes a row instead of the set's CSR arrays);
+// words_to_bits: InputError naming where unless the length is a multiple of 4.
+FeatureSet keypoint_set(const std::vector<OrbBits>& rows);
+std::vector<uint64_t> bits_to_words(const std::vector<OrbBits>& rows);
+std::vector<OrbBits> words_to_bits(const std::vector<uint64_t>& words, const std::string& where);
+
 // The DESIGN.md distance of two keypoint rows from their Hamming distance.
 inline double bits_distance(int hamming) { return std::sqrt(double(hamming)) / FeatureParams::kOrbBits; }
 
@@ -50,6 +58,24 @@ struct BitsNeighbour {
   int hamming = -1;
 };
 BitsNeighbour nearest_bits(const std::vector<OrbBits>& db, const OrbBits& q);
+
+// The same exact nearest row (ties to the smaller row) over rows stored word by word (word w of
+// every row together), so a scan reads 8 rows a step: with AVX-512 VPOPCNTDQ compiled in
+// (-march=native on such a CPU) 8 rows a vector instruction, else the scalar popcounts of
+// nearest_bits. The runtime's keypoint labels (pipeline::Perceiver) scan the model's database so.
+class BitsTable {
+ public:
+  BitsTable() = default;
+  explicit BitsTable(const std::vector<OrbBits>& rows);
+  size_t size() const { return n_; }
+  BitsNeighbour nearest(const OrbBits& q) const;
+  // "avx512-vpopcntdq" or "scalar": the scan this build runs.
+  static const char* scan_kind();
+
+ private:
+  size_t n_ = 0;
+  std::array<std::vector<uint64_t>, kOrbWords> words_;
+};
 
 // Mean BGR of the window x window square centred on each point, clipped at the frame border
 // (the percepts' display colours).

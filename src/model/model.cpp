@@ -86,6 +86,11 @@ bool Model::offered(int label) const {
          (assignment.min_persistence <= 0.0 || persistence(label) >= assignment.min_persistence);
 }
 
+size_t Model::database_rows() const {
+  if (params.keypoint_units()) return keypoint_rows ? keypoint_rows->size() : 0;
+  return database ? database->rows() : 0;
+}
+
 index::SearchTree Model::search_tree() const {
   std::vector<int> l(labels.begin(), labels.end());
   return index::SearchTree::from_arrays(database, std::move(l), tree, tree_options);
@@ -103,13 +108,18 @@ void write_model_body(hid_t root, const Model& m) {
   h5::Handle fg = h5::create_group(root, "features");
   features::write_params(fg.id(), m.params);
 
-  const features::FeatureSet& db = *m.database;
   h5::Handle dg = h5::create_group(root, "database");
-  h5::write_attr(dg.id(), "rows", static_cast<int64_t>(db.rows()));
-  h5::write(dg.id(), "hist_indptr", db.hist_indptr);
-  h5::write(dg.id(), "hist_indices", db.hist_indices);
-  h5::write(dg.id(), "hist_counts", db.hist_counts);
-  h5::write(dg.id(), "texture", db.texture, {db.rows(), static_cast<hsize_t>(db.texture_dims)});
+  h5::write_attr(dg.id(), "rows", static_cast<int64_t>(m.database_rows()));
+  if (m.params.keypoint_units()) {  // the descriptors' bits, 4 words a row (version 5)
+    h5::write(dg.id(), "bits", features::bits_to_words(*m.keypoint_rows),
+              {m.keypoint_rows->size(), static_cast<hsize_t>(features::kOrbWords)});
+  } else {
+    const features::FeatureSet& db = *m.database;
+    h5::write(dg.id(), "hist_indptr", db.hist_indptr);
+    h5::write(dg.id(), "hist_indices", db.hist_indices);
+    h5::write(dg.id(), "hist_counts", db.hist_counts);
+    h5::write(dg.id(), "texture", db.texture, {db.rows(), static_cast<hsize_t>(db.texture_dims)});
+  }
   h5::write(dg.id(), "labels", m.labels);
   h5::write(dg.id(), "frame", m.frame_of);
 
@@ -191,7 +201,7 @@ void write_model_body(hid_t root, const Model& m) {
 }  // namespace
 
 void save_model(const Model& m, const std::string& path) {
-  if (!m.database) throw util::Error("save_model: the model has no database");
+  if (m.params.keypoint_units() ? !m.keypoint_rows : !m.database) throw util::Error("save_model: the model has no database");
   // The temporary file first, so that a folder that cannot take it fails before the work. The
   // HDF5 file is built in memory and written by AtomicFile, which checks every write, fsyncs
   // and renames: a full disk ends in an Error naming the path and leaves the earlier file.
@@ -213,6 +223,7 @@ namespace {
 // aligned, so the sums hold without padding).
 static_assert(sizeof(Model) ==
                   sizeof(features::FeatureParams) + sizeof(std::shared_ptr<features::FeatureSet>) +
+                      sizeof(std::shared_ptr<const std::vector<features::OrbBits>>) +
                       3 * sizeof(std::vector<int32_t>) + sizeof(index::TreeArrays) +
                       sizeof(index::SearchTreeOptions) + sizeof(Assignment) + sizeof(std::optional<wm::Voter>) +
                       sizeof(std::optional<baselines::Perceptron>) +
@@ -281,7 +292,16 @@ void classifier_field(IO& io, C& c, const std::string& where, Write write, Read 
 template <class IO, class M>
 void model_fields(IO& io, M& m, const std::string& where) {
   features::wire_fields(io, m.params);
-  if constexpr (IO::kReading) {
+  if (m.params.keypoint_units()) {  // the descriptors' bits: 32 bytes a row instead of the set's ~770
+    if constexpr (IO::kReading) {
+      std::vector<uint64_t> words;
+      io(words);
+      m.keypoint_rows = std::make_shared<const std::vector<features::OrbBits>>(
+          features::words_to_bits(words, where + ":/database:bits"));
+    } else {
+      io(features::bits_to_words(*m.keypoint_rows));
+    }
+  } else if constexpr (IO::kReading) {
     auto db = std::make_shared<features::FeatureSet>();
     features::wire_set_fields(io, *db);
     m.database = std::move(db);
@@ -352,17 +372,28 @@ Model read_model_hdf5(const std::string& path) {
     const int64_t rows = h5::read_attr_int(dg.id(), "rows", w);
     check_range(rows, "rows", w, 1, kMaxRows);
     auto db = std::make_shared<features::FeatureSet>();
-    db->hist_bins = m.params.hist_bins();
-    db->texture_dims = m.params.texture_dims();
-    db->window_pixels = m.params.window_pixels();
     const hsize_t n = static_cast<hsize_t>(rows);
-    db->hist_indptr = h5::read<int64_t>(dg.id(), "hist_indptr", w, {n + 1});
-    db->hist_indices = h5::read<int32_t>(dg.id(), "hist_indices", w, {h5::kAny}, nullptr,
-                                         static_cast<size_t>(n) * db->window_pixels);
-    db->hist_counts = h5::read<uint16_t>(dg.id(), "hist_counts", w, {db->hist_indices.size()});
-    db->texture = h5::read<float>(dg.id(), "texture", w, {n, static_cast<hsize_t>(db->texture_dims)});
+    if (m.params.keypoint_units() && version >= 5) {  // 4 words a row; any bits are a descriptor
+      m.keypoint_rows = std::make_shared<const std::vector<features::OrbBits>>(features::words_to_bits(
+          h5::read<uint64_t>(dg.id(), "bits", w, {n, static_cast<hsize_t>(features::kOrbWords)}), w + ":bits"));
+      db = nullptr;
+    } else {
+      db->hist_bins = m.params.hist_bins();
+      db->texture_dims = m.params.texture_dims();
+      db->window_pixels = m.params.window_pixels();
+      db->hist_indptr = h5::read<int64_t>(dg.id(), "hist_indptr", w, {n + 1});
+      db->hist_indices = h5::read<int32_t>(dg.id(), "hist_indices", w, {h5::kAny}, nullptr,
+                                           static_cast<size_t>(n) * db->window_pixels);
+      db->hist_counts = h5::read<uint16_t>(dg.id(), "hist_counts", w, {db->hist_indices.size()});
+      db->texture = h5::read<float>(dg.id(), "texture", w, {n, static_cast<hsize_t>(db->texture_dims)});
+    }
     m.labels = h5::read<int32_t>(dg.id(), "labels", w, {n});
     m.frame_of = h5::read<int32_t>(dg.id(), "frame", w, {n});
+    if (db && m.params.keypoint_units()) {  // an older keypoint file: its CSR rows as bits
+      db->Check(w);
+      m.keypoint_rows = std::make_shared<const std::vector<features::OrbBits>>(features::pack_bits(*db, w));
+      db = nullptr;
+    }
     m.database = std::move(db);
   }
   {
@@ -378,7 +409,7 @@ Model read_model_hdf5(const std::string& path) {
     const auto exemplars = h5::read<int64_t>(pg.id(), "exemplar", w, {p});
     const auto findptr = h5::read<int64_t>(pg.id(), "frames_indptr", w, {p + 1});
     // Each (percept, frame) pair has at least one database row of that percept in that frame.
-    const auto frames = h5::read<int32_t>(pg.id(), "frames", w, {h5::kAny}, nullptr, m.database->rows());
+    const auto frames = h5::read<int32_t>(pg.id(), "frames", w, {h5::kAny}, nullptr, m.database_rows());
     if (findptr[0] != 0 || findptr[p] != static_cast<int64_t>(frames.size()))
       throw InputError(w + ":frames_indptr: does not cover frames");
     for (hsize_t i = 0; i < p; ++i) {
@@ -421,7 +452,7 @@ Model read_model_hdf5(const std::string& path) {
     m.tree_options.leaf_size = m.tree.leaf_size;
     m.tree_options.seed = static_cast<uint64_t>(h5::read_attr_int(tg.id(), "seed", w));
     m.tree_options.checks = static_cast<int>(checks);
-    const size_t max_nodes = 4 * m.database->rows() + 16;
+    const size_t max_nodes = 4 * m.database_rows() + 16;
     m.tree.centre = h5::read<int64_t>(tg.id(), "centre", w, {h5::kAny}, nullptr, max_nodes);
     const hsize_t nodes = m.tree.centre.size();
     m.tree.child_begin = h5::read<int64_t>(tg.id(), "child_begin", w, {nodes});
@@ -429,7 +460,7 @@ Model read_model_hdf5(const std::string& path) {
     m.tree.member_begin = h5::read<int64_t>(tg.id(), "member_begin", w, {nodes});
     m.tree.member_count = h5::read<int64_t>(tg.id(), "member_count", w, {nodes});
     m.tree.label = h5::read<int32_t>(tg.id(), "label", w, {nodes});
-    m.tree.members = h5::read<int64_t>(tg.id(), "members", w, {m.database->rows()});
+    m.tree.members = h5::read<int64_t>(tg.id(), "members", w, {m.database_rows()});
   }
   }
   {
@@ -478,18 +509,22 @@ Model read_model_hdf5(const std::string& path) {
 
 void validate_model(const Model& m, const std::string& where) {
   features::validate_params(m.params, where + ":/features");
-  if (!m.database) throw InputError(where + ":/database: missing");
-  const features::FeatureSet& db = *m.database;
-  const int64_t rows = static_cast<int64_t>(db.rows());
+  const bool keypoints = m.params.keypoint_units();
+  if (keypoints ? !m.keypoint_rows : !m.database) throw InputError(where + ":/database: missing");
+  if (keypoints && m.database) throw InputError(where + ":/database: a keypoint model holds its rows as bits, not as a set");
+  const size_t n = m.database_rows();
+  const int64_t rows = static_cast<int64_t>(n);
   {
     const std::string w = where + ":/database";
     check_range(rows, "rows", w, 1, kMaxRows);
-    if (db.hist_bins != m.params.hist_bins() || db.texture_dims != m.params.texture_dims() ||
-        db.window_pixels != m.params.window_pixels())
-      throw InputError(w + ": the bins, T or N^2 of the database differ from /features");
-    db.Check(w);
-    if (m.params.keypoint_units()) features::pack_bits(db, w);  // every row a descriptor's bits
-    if (m.labels.size() != db.rows() || m.frame_of.size() != db.rows())
+    if (!keypoints) {  // any bits are a keypoint descriptor
+      const features::FeatureSet& db = *m.database;
+      if (db.hist_bins != m.params.hist_bins() || db.texture_dims != m.params.texture_dims() ||
+          db.window_pixels != m.params.window_pixels())
+        throw InputError(w + ": the bins, T or N^2 of the database differ from /features");
+      db.Check(w);
+    }
+    if (m.labels.size() != n || m.frame_of.size() != n)
       throw InputError(w + ": labels or frame: length differs from rows (" + std::to_string(rows) + ")");
   }
   {
@@ -517,7 +552,7 @@ void validate_model(const Model& m, const std::string& where) {
       if (std::isnan(reach[i]) || reach[i] < 0.0)
         throw InputError(w + ":reach: entry " + std::to_string(i) + " must be a distance >= 0 or inf");
     // Each (percept, frame) pair has at least one database row of that percept in that frame.
-    if (frames > db.rows()) throw InputError(w + ":frames: more entries than database rows");
+    if (frames > n) throw InputError(w + ":frames: more entries than database rows");
     for (size_t i = 0; i < m.labels.size(); ++i)
       if (m.labels[i] < 0 || m.labels[i] > static_cast<int32_t>(p))
         throw InputError(where + ":/database:labels: row " + std::to_string(i) + " has percept id " +
@@ -533,7 +568,7 @@ void validate_model(const Model& m, const std::string& where) {
       check_range(m.tree_options.checks, "checks", w, 1, 1000000);
       if (m.tree_options.branching != m.tree.branching || m.tree_options.leaf_size != m.tree.leaf_size)
         throw InputError(w + ": the tree options differ from the tree's branching / leaf_size");
-      if (m.tree.centre.size() > 4 * db.rows() + 16) throw InputError(w + ":centre: more nodes than 4 x rows + 16");
+      if (m.tree.centre.size() > 4 * n + 16) throw InputError(w + ":centre: more nodes than 4 x rows + 16");
       try {
         index::SearchTree::check_arrays(m.database, std::vector<int>(m.labels.begin(), m.labels.end()), m.tree,
                                         m.tree_options);  // every index
@@ -548,10 +583,10 @@ void validate_model(const Model& m, const std::string& where) {
   // Names and frames of the percepts, then the classifiers' vocabularies against them, so that
   // a model that loads never throws at its first frame.
   const std::vector<std::string> names = m.percept_names();
+  std::vector<std::string> sorted = names;
+  std::sort(sorted.begin(), sorted.end());
   {
     const std::string w = where + ":/percepts";
-    std::vector<std::string> sorted = names;
-    std::sort(sorted.begin(), sorted.end());
     const auto twice = std::adjacent_find(sorted.begin(), sorted.end());
     if (twice != sorted.end()) throw InputError(w + ":name: '" + *twice + "' names two percepts");
     if (std::binary_search(sorted.begin(), sorted.end(), std::string("unassigned")))
@@ -568,14 +603,15 @@ void validate_model(const Model& m, const std::string& where) {
   if (m.voter) {
     // The voter's vocabulary is the percept table, both ways: a name it lacks would be refused
     // when a chunk of that percept is voted on.
+    // Sorted copies: thousands of keypoint percepts make a linear find quadratic.
+    std::vector<std::string> vocabulary = m.voter->percepts();
+    std::sort(vocabulary.begin(), vocabulary.end());
     for (const auto& name : m.voter->percepts())
-      if (std::find(names.begin(), names.end(), name) == names.end())
+      if (!std::binary_search(sorted.begin(), sorted.end(), name))
         throw InputError(where + ":/classifiers/wm: percept '" + name + "' is not in the percept table");
-    for (const auto& name : names) {
-      const auto& v = m.voter->percepts();
-      if (std::find(v.begin(), v.end(), name) == v.end())
+    for (const auto& name : names)
+      if (!std::binary_search(vocabulary.begin(), vocabulary.end(), name))
         throw InputError(where + ":/classifiers/wm: percept '" + name + "' of the percept table is not in its vocabulary");
-    }
   }
   // The baselines read a presence vector in the order of the percept table.
   auto same_vocabulary = [&](const std::vector<std::string>& v, const std::string& field) {
@@ -614,7 +650,7 @@ Model load_model(const std::string& path, const util::IsolateOptions& options) {
 }
 
 std::string model_to_wire(const Model& m) {
-  if (!m.database) throw util::Error("model_to_wire: the model has no database");
+  if (m.params.keypoint_units() ? !m.keypoint_rows : !m.database) throw util::Error("model_to_wire: the model has no database");
   util::wire::Writer w("model");
   model_fields(w, m, std::string());
   return w.take();

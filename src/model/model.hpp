@@ -17,6 +17,7 @@
 #include "features/feature_set.hpp"
 #include "features/params.hpp"
 #include "index/search_tree.hpp"
+#include "features/keypoints.hpp"
 #include "percepts/table.hpp"
 #include "util/isolate.hpp"
 #include "wm/voting.hpp"
@@ -26,8 +27,9 @@ namespace wmscene::model {
 // 2: /percepts carries the assignment's gate_distance and max_df (version 1 files load with
 // neither: no gate, every percept offered as chunks). 3: /percepts:reach, per percept (version
 // 1 and 2 files load without it: no per-percept bound); /features may say units orb. 4: the
-// voter's vote_rule and full_information (older files: the paper's count, off).
-constexpr int kModelFormatVersion = 4;
+// voter's vote_rule and full_information (older files: the paper's count, off). 5: a keypoint
+// model's /database is its descriptors' bits (older keypoint files: the CSR arrays, still read).
+constexpr int kModelFormatVersion = 5;
 constexpr int kOldestModelFormatVersion = 1;
 
 using Percept = percepts::Percept;  // percepts/table.hpp: id, name, display colour, size, frames, exemplar
@@ -78,7 +80,10 @@ struct ChunkSettings {
 
 struct Model {
   features::FeatureParams params;
-  std::shared_ptr<features::FeatureSet> database;  // every training window
+  std::shared_ptr<features::FeatureSet> database;  // every training window (window models; null in keypoint models)
+  // Keypoint models: every training keypoint's descriptor, row by row, where a window model has
+  // its database (32 bytes a row; a FeatureSet row of 128 bin ids and counts takes about 770).
+  std::shared_ptr<const std::vector<features::OrbBits>> keypoint_rows;
   std::vector<int32_t> labels;      // per database row: 0 unassigned, 1..P
   std::vector<int32_t> frame_of;    // per database row: training frame index
   std::vector<Percept> percepts;    // index p - 1 holds percept p
@@ -93,6 +98,8 @@ struct Model {
   ChunkSettings chunks;             // how the classifiers' chunks were made
   Provenance provenance;
 
+  // Rows of the database (window models) or of keypoint_rows (keypoint models); 0 when neither.
+  size_t database_rows() const;
   // Whether any classifier was trained (the /classifiers group and its chunk settings exist).
   bool has_classifiers() const { return voter || perceptron || svm; }
   // "unassigned" for 0, else the percept's name; InputError for an unknown label.

@@ -494,7 +494,10 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   check_stop();
   m.tree_options = o.tree;
   m.tree_options.seed = o.seed;
-  m.database = db;
+  if (keypoints)
+    m.keypoint_rows = std::make_shared<const std::vector<features::OrbBits>>(features::pack_bits(*db, "the training keypoints"));
+  else
+    m.database = db;
   if (!keypoints) {  // keypoint models search their descriptors exactly (Perceiver)
     index::SearchTree tree(db, cl.labels, m.tree_options);
     m.tree = tree.arrays();

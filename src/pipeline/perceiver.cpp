@@ -39,7 +39,7 @@ Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
     : model_(model),
       options_(options),
       extractor_((options.Check(), model.params), features::DeviceSpec::parse(options.device)) {
-  if (model.params.keypoint_units()) bits_ = features::pack_bits(*model.database, "the model's database");
+  if (model.params.keypoint_units()) bits_ = features::BitsTable(*model.keypoint_rows);
   else tree_.emplace(model.search_tree());
   idf_ = model.idf_weights();
   offered_.assign(model.percepts.size() + 1, 0);
@@ -126,7 +126,7 @@ void Perceiver::label_keypoints(const features::FrameFeatures& f, Perception& p)
   p.labels.labels.assign(n, 0);
   p.nearest.assign(n, -1);
   parallel_units(n, options_.threads, 64, [&](size_t k, int) {
-    const features::BitsNeighbour nb = features::nearest_bits(bits_, q[k]);
+    const features::BitsNeighbour nb = bits_.nearest(q[k]);
     if (nb.index < 0) return;
     const int label = model_.labels[static_cast<size_t>(nb.index)];
     p.labels.labels[k] = model_.assignment.takes(label, features::bits_distance(nb.hamming)) ? label : 0;

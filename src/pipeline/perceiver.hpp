@@ -73,7 +73,7 @@ class Perceiver {
   PerceiveOptions options_;
   features::Extractor extractor_;
   std::optional<index::SearchTree> tree_;  // window models
-  std::vector<features::OrbBits> bits_;    // keypoint models: the database rows' bits
+  features::BitsTable bits_;               // keypoint models: the database rows' bits
   std::vector<char> offered_;  // per label 0..P: gives chunks (0 never)
   bool all_offered_ = true;    // every percept gives chunks (no max_df filter to apply)
   std::vector<double> idf_;    // per percept: the model's idf (max_chunks ranking)

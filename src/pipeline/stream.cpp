@@ -181,7 +181,7 @@ RunSummary run_stream(const StreamJob& job, std::vector<std::unique_ptr<ResultSi
   if (!job.save_model.empty()) util::AtomicFile probe(job.save_model);
   for (auto& s : extra_sinks) runner.add_sink(std::move(s));
   util::log().info("model {} ({} percepts, {} database rows) loaded in {:.0f} ms; device {}", job.model,
-                   rt.model().percepts.size(), rt.model().database->rows(), load_ms, rt.device_name());
+                   rt.model().percepts.size(), rt.model().database_rows(), load_ms, rt.device_name());
   RunSummary summary = runner.run(job.input);
   if (!job.save_model.empty()) model::save_model(rt.model(), job.save_model);
   return summary;

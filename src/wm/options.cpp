@@ -1,5 +1,6 @@
 // The options of a memory, its learning modes, the names of the OR codes and modes, and
 // one-hot chunks.
+#include <algorithm>
 #include "wm/working_memory.hpp"
 
 #include <cmath>
@@ -122,11 +123,15 @@ Chunk Chunk::one_hot(const std::string& type, int chunk_size, int hot, int64_t t
                     std::to_string(chunk_size - 1));
   Chunk c;
   c.type = type;
-  c.features.assign(static_cast<size_t>(chunk_size), 0.0);
-  c.features[static_cast<size_t>(hot)] = 1.0;
   c.tag = tag;
   c.hot = hot;
   return c;
+}
+
+int Chunk::first_one() const {
+  if (features.empty()) return hot;
+  const auto it = std::find(features.begin(), features.end(), 1.0);
+  return it == features.end() ? -1 : static_cast<int>(it - features.begin());
 }
 
 }  // namespace wmscene::wm

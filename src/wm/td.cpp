@@ -12,11 +12,19 @@ namespace wmscene::wm {
 using util::InputError;
 
 WorkingMemory::SlotCode WorkingMemory::code_of(const Chunk& c, const std::string& what) const {
+  SlotCode s;
+  if (c.features.empty()) {  // Chunk::one_hot's
+    if (c.hot < 0 || size_t(c.hot) >= C_)
+      throw InputError(what + ": chunk '" + c.type + "' has no features and its one-hot index " + std::to_string(c.hot) +
+                       " is outside 0.." + std::to_string(C_ - 1));
+    s.nz.emplace_back(c.hot, 1.0);
+    s.hot = c.hot;
+    return s;
+  }
   if (c.features.size() != C_)
     throw InputError(what + ": chunk '" + c.type + "' has " + std::to_string(c.features.size()) +
                      " features, chunk_size is " + std::to_string(C_));
-  SlotCode s;
-  if (c.hot >= 0 && size_t(c.hot) < C_ && c.features[size_t(c.hot)] == 1.0) {  // Chunk::one_hot's
+  if (c.hot >= 0 && size_t(c.hot) < C_ && c.features[size_t(c.hot)] == 1.0) {  // a true hint
     s.nz.emplace_back(c.hot, 1.0);
     s.hot = c.hot;
     return s;
@@ -303,8 +311,8 @@ std::vector<double> WorkingMemory::input_vector(const std::vector<Chunk>& slots,
   std::vector<std::vector<double>> code(W_, std::vector<double>(C_ + 1, 0.0));
   for (size_t j = 0; j < W_; ++j) {
     if (j < slots.size()) {
-      util::require(slots[j].features.size() == C_, "input_vector", "chunk size differs");
-      for (size_t i = 0; i < C_; ++i) code[j][i] = slots[j].features[i];
+      const SlotCode c = code_of(slots[j], "input_vector");
+      for (const auto& f : c.nz) code[j][size_t(f.first)] = f.second;
     } else {
       code[j][C_] = 1.0;
     }

@@ -151,8 +151,8 @@ Voter::Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_v
              VoterRules rules)
     : percepts_(std::move(percepts)), wm_(std::move(wm)), state_value_(state_value),
       levels_(std::move(levels)), rules_(rules) {
-  std::set<std::string> uniq(percepts_.begin(), percepts_.end());
-  util::require(uniq.size() == percepts_.size(), "voting percepts", "names must be distinct");
+  for (size_t i = 0; i < percepts_.size(); ++i) percept_index_.emplace(percepts_[i], static_cast<int>(i));
+  util::require(percept_index_.size() == percepts_.size(), "voting percepts", "names must be distinct");
   util::require(std::isfinite(state_value_), "voting.state_value", "must be finite");
   levels_.Check(percepts_.size(), "voter");
   wm_.set_feature_names(chunk_names(percepts_, levels_.levels));
@@ -160,11 +160,9 @@ Voter::Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_v
 }
 
 int Voter::percept_id(const std::string& p) const {
-  auto it = std::lower_bound(percepts_.begin(), percepts_.end(), p);
-  if (it != percepts_.end() && *it == p) return static_cast<int>(it - percepts_.begin());
-  auto lin = std::find(percepts_.begin(), percepts_.end(), p);  // an unsorted vocabulary
-  util::require(lin != percepts_.end(), "percept '" + p + "'", "not in the voter's vocabulary");
-  return static_cast<int>(lin - percepts_.begin());
+  const auto it = percept_index_.find(p);  // a hash: "percept_100" sorts before "percept_99"
+  util::require(it != percept_index_.end(), "percept '" + p + "'", "not in the voter's vocabulary");
+  return it->second;
 }
 
 double Voter::single_value(int code) const { return wm_.one_hot_value(code); }
@@ -275,10 +273,7 @@ void Voter::feedback(bool label, bool replayed) {
   // The held content learns at the next vote (the memory's own final-reward update).
   int held = -1;
   const auto& held_chunks = wm_.contents();
-  if (held_chunks.size() == 1) {
-    const auto& f = held_chunks[0].features;
-    held = static_cast<int>(std::find(f.begin(), f.end(), 1.0) - f.begin());
-  }
+  if (held_chunks.size() == 1) held = held_chunks[0].first_one();
   for (int type : last_types_)
     for (int vote_l = 1; vote_l >= 0; --vote_l) {
       const int code = vote_l ? 2 * type : 2 * type + 1;

@@ -6,6 +6,7 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "wm/working_memory.hpp"
@@ -181,6 +182,7 @@ class Voter {
         VoterRules rules);
   int percept_id(const std::string& p) const;
   std::vector<std::string> percepts_;
+  std::unordered_map<std::string, int> percept_index_;  // name -> index in percepts_
   WorkingMemory wm_;
   double state_value_;
   AreaLevels levels_;

@@ -394,8 +394,12 @@ WorkingMemory WorkingMemory::from_stored(const StoredMemory& s, const std::strin
   for (size_t i = 0; i < orw.size(); ++i) wm.small_w_[wm.S_ + i] = orw[i];
   wm.small_w_[wm.S_ + wm.C_ + 1] = bias[0];
   wm.start_unit_w_ = bias[1];
-  for (size_t i = 0; i < units.size(); ++i)
-    wm.set_conj_weight(units[i], vals[i]);
+  if (wm.dense_) {  // every weight, then the maxima once (set_conj_weight refreshes them a weight)
+    for (size_t i = 0; i < units.size(); ++i) wm.conj_dense_[units[i]] = vals[i];
+    wm.build_max_tree();
+  } else {
+    for (size_t i = 0; i < units.size(); ++i) wm.set_conj_weight(units[i], vals[i]);
+  }
   if (s.feature_names) {
     util::require(s.feature_names->size() == wm.C_, where + " feature_names",
                   "has " + std::to_string(s.feature_names->size()) + " names, chunk_size is " +

@@ -129,17 +129,23 @@ struct Options {
   uint64_t conj_units() const;
 };
 
-// An item offered to the working memory. features: C values in [0, 1]. A one-hot chunk (one
-// feature exactly 1, the rest 0) takes the fast path.
+// An item offered to the working memory: C features in [0, 1], given densely in features, or a
+// one-hot chunk (Chunk::one_hot) that stores only the index of its 1 (features empty, hot set),
+// so a chunk costs the same whatever C (a voter's chunks have C = 2 x percepts features, tens of
+// thousands with keypoint percepts of a long pass).
 struct Chunk {
   std::string type;              // the user's name for the chunk, e.g. "Object1_L"
-  std::vector<double> features;  // C values in [0, 1]
+  std::vector<double> features;  // C values in [0, 1]; empty for a one-hot chunk
   int64_t tag = -1;              // the user's id (e.g. a blob index), carried through untouched
-  // Set by one_hot: the index of the feature that is 1, the others being 0, so the memory reads
-  // that feature only (a voter's chunks have C = 2 x percepts features, thousands with keypoint
-  // percepts). A chunk whose features change after one_hot must set it back to -1 (read all).
+  // With features empty: the index of the feature that is 1, the others being 0. With features
+  // given, a hint the memory checks (it reads the features when features[hot] != 1); a chunk
+  // whose features change must set it back to -1 or keep it true.
   int hot = -1;
 
+  // Feature i (of C): features[i], or the one-hot value.
+  double feature(size_t i) const { return features.empty() ? (int64_t(i) == hot ? 1.0 : 0.0) : features[i]; }
+  // The index of the first feature equal to 1 (the one-hot index), or -1 when none is.
+  int first_one() const;
   static Chunk one_hot(const std::string& type, int chunk_size, int hot, int64_t tag = -1);
 };
 
