@@ -163,6 +163,44 @@ TEST(KeypointUnits, HammingMstIsTheExactTree) {
   }
 }
 
+// The documented tree, edge for edge: Prim's rule written plainly (the next row is the one of
+// least distance to the tree, ties to the smaller row; a row keeps its first best parent), against
+// the vector scan with 1 thread on 1003 rows and 2 threads on 9001 (both with a scalar tail and
+// many ties: two bits a byte).
+TEST(KeypointUnits, HammingMstFollowsPrimsRuleEdgeForEdge) {
+  std::mt19937_64 rng(21);
+  for (const size_t n : {size_t(1003), size_t(9001)}) {
+    std::vector<features::OrbBits> rows(n);
+    for (auto& r : rows)
+      for (auto& w : r) w = rng() & 0x0303030303030303ull;
+    std::vector<int> best(n, INT32_MAX);
+    std::vector<uint32_t> parent(n, 0);
+    std::vector<char> in(n, 0);
+    std::vector<percepts::MstEdge> want;
+    size_t u = 0;
+    in[0] = 1;
+    for (size_t step = 1; step < n; ++step) {
+      size_t next = n;
+      for (size_t j = 0; j < n; ++j) {
+        if (in[j]) continue;
+        const int d = features::hamming(rows[u], rows[j]);
+        if (d < best[j]) best[j] = d, parent[j] = uint32_t(u);
+        if (next == n || best[j] < best[next]) next = j;
+      }
+      u = next;
+      in[u] = 1;
+      want.push_back({parent[u], uint32_t(u), features::bits_distance(best[u])});
+    }
+    const percepts::Mst got = percepts::hamming_spanning_tree(rows, n > 5000 ? 2 : 1);
+    ASSERT_EQ(got.edges.size(), want.size());
+    for (size_t i = 0; i < want.size(); ++i) {
+      ASSERT_EQ(got.edges[i].u, want[i].u) << "n " << n << " edge " << i;
+      ASSERT_EQ(got.edges[i].v, want[i].v) << "n " << n << " edge " << i;
+      ASSERT_EQ(got.edges[i].weight, want[i].weight) << "n " << n << " edge " << i;
+    }
+  }
+}
+
 // The word-by-word table's scan (8 rows a step with AVX-512 VPOPCNTDQ, else scalar) gives
 // nearest_bits' row and distance, ties to the smaller row: tables of 0..40 rows (the vector
 // loop and its scalar tail), of 5000 rows with few distinct values (many ties, exact
@@ -176,9 +214,11 @@ TEST(KeypointUnits, BitsTableScanIsTheBruteForceNearestRow) {
     return b;
   };
   auto check = [&](const std::vector<features::OrbBits>& rows, const features::OrbBits& q, const std::string& what) {
-    const features::BitsTable table(rows);
+    const features::BitsTable table(rows), hashed(rows, true);
     ASSERT_EQ(table.size(), rows.size());
-    const features::BitsNeighbour a = table.nearest(q), b = features::nearest_bits(rows, q);
+    const features::BitsNeighbour a = table.nearest(q), b = features::nearest_bits(rows, q), c = hashed.nearest(q);
+    ASSERT_EQ(c.index, a.index) << what << " (exact matches hashed)";
+    ASSERT_EQ(c.hamming, a.hamming) << what << " (exact matches hashed)";
     int64_t brute = -1;
     int brute_h = -1;
     for (size_t r = 0; r < rows.size(); ++r) {
@@ -202,6 +242,7 @@ TEST(KeypointUnits, BitsTableScanIsTheBruteForceNearestRow) {
   for (int t = 0; t < 200; ++t) check(many, random_row(true), "many, trial " + std::to_string(t));
   check(many, many[4321], "a duplicated row");
   EXPECT_EQ(features::BitsTable(many).nearest(many[4321]).index, 100);
+  EXPECT_EQ(features::BitsTable(many, true).nearest(many[4321]).index, 100);
   EXPECT_EQ(features::BitsTable().nearest(many[0]).index, -1);
 }
 

@@ -121,10 +121,14 @@ BitsNeighbour nearest_bits(const std::vector<OrbBits>& db, const OrbBits& q) {
   return best;
 }
 
-BitsTable::BitsTable(const std::vector<OrbBits>& rows) : n_(rows.size()) {
+BitsTable::BitsTable(const std::vector<OrbBits>& rows, bool exact_matches) : n_(rows.size()) {
   for (size_t w = 0; w < words_.size(); ++w) {
     words_[w].resize(n_);
     for (size_t r = 0; r < n_; ++r) words_[w][r] = rows[r][w];
+  }
+  if (exact_matches) {
+    first_row_.reserve(n_);
+    for (size_t r = 0; r < n_; ++r) first_row_.emplace(rows[r], static_cast<int64_t>(r));  // keeps the first
   }
 }
 
@@ -139,6 +143,8 @@ const char* BitsTable::scan_kind() {
 BitsNeighbour BitsTable::nearest(const OrbBits& q) const {
   static_assert(kOrbWords == 4, "the scan reads four words a row");
   BitsNeighbour best;
+  if (!first_row_.empty())
+    if (const auto it = first_row_.find(q); it != first_row_.end()) return {it->second, 0};
   size_t r = 0;
   const uint64_t* w0 = words_[0].data();
   const uint64_t* w1 = words_[1].data();

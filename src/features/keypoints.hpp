@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -63,18 +64,30 @@ BitsNeighbour nearest_bits(const std::vector<OrbBits>& db, const OrbBits& q);
 // every row together), so a scan reads 8 rows a step: with AVX-512 VPOPCNTDQ compiled in
 // (-march=native on such a CPU) 8 rows a vector instruction, else the scalar popcounts of
 // nearest_bits. The runtime's keypoint labels (pipeline::Perceiver) scan the model's database so.
+// With exact_matches, a query equal to a row (a training frame's own keypoint: the build labels
+// its training frames through the same search) is answered from a hash of the rows, the first
+// row of those bits, which is the scan's answer (distance 0, the smallest row).
 class BitsTable {
  public:
   BitsTable() = default;
-  explicit BitsTable(const std::vector<OrbBits>& rows);
+  explicit BitsTable(const std::vector<OrbBits>& rows, bool exact_matches = false);
   size_t size() const { return n_; }
   BitsNeighbour nearest(const OrbBits& q) const;
   // "avx512-vpopcntdq" or "scalar": the scan this build runs.
   static const char* scan_kind();
+  // Word w (0..3) of every row, rows ascending (the keypoint MST's scan reads them so too).
+  const uint64_t* words(size_t w) const { return words_[w].data(); }
 
  private:
+  struct Hash {
+    size_t operator()(const OrbBits& b) const {
+      return size_t((b[0] * 0x9E3779B97F4A7C15ull) ^ (b[1] * 0xC2B2AE3D27D4EB4Full) ^ (b[2] * 0x165667B19E3779F9ull) ^
+                    (b[3] * 0x27D4EB2F165667C5ull));
+    }
+  };
   size_t n_ = 0;
   std::array<std::vector<uint64_t>, kOrbWords> words_;
+  std::unordered_map<OrbBits, int64_t, Hash> first_row_;  // exact_matches: the first row of each distinct bits
 };
 
 // Mean BGR of the window x window square centred on each point, clipped at the frame border

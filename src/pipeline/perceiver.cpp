@@ -39,7 +39,7 @@ Perceiver::Perceiver(const model::Model& model, const PerceiveOptions& options)
     : model_(model),
       options_(options),
       extractor_((options.Check(), model.params), features::DeviceSpec::parse(options.device)) {
-  if (model.params.keypoint_units()) bits_ = features::BitsTable(*model.keypoint_rows);
+  if (model.params.keypoint_units()) bits_ = features::BitsTable(*model.keypoint_rows, true);
   else tree_.emplace(model.search_tree());
   idf_ = model.idf_weights();
   offered_.assign(model.percepts.size() + 1, 0);
