@@ -1,6 +1,9 @@
 #include "baselines/baselines.hpp"
 
 #include <algorithm>
+#include <unordered_map>
+#include <string_view>
+#include <limits>
 
 #include <cmath>
 #include <opencv2/ml.hpp>
@@ -25,15 +28,34 @@ std::vector<std::string> vocab(const wm::VotingOptions& o, const std::vector<wm:
 }
 }  // namespace
 
+namespace {
+
+// Each chunk's percept's (first) position in the vocabulary: one pass over the vocabulary with a
+// hash of the chunks' names, not a search a chunk (thousands of keypoint percepts, ~100 chunks).
+std::vector<size_t> vocabulary_positions(const std::vector<std::string>& blob_percepts,
+                                         const std::vector<std::string>& percepts) {
+  constexpr size_t kNone = std::numeric_limits<size_t>::max();
+  std::unordered_map<std::string_view, size_t> at;
+  for (const auto& p : blob_percepts) at.emplace(p, kNone);
+  size_t found = 0;
+  for (size_t i = 0; i < percepts.size() && found < at.size(); ++i)
+    if (const auto it = at.find(percepts[i]); it != at.end() && it->second == kNone) it->second = i, ++found;
+  std::vector<size_t> out;
+  out.reserve(blob_percepts.size());
+  for (const auto& p : blob_percepts) {
+    const size_t i = at.at(p);
+    util::require(i != kNone, "percept '" + p + "'", "not in the vocabulary");
+    out.push_back(i);
+  }
+  return out;
+}
+
+}  // namespace
+
 std::vector<double> presence_vector(const std::vector<std::string>& blob_percepts,
                                     const std::vector<std::string>& percepts) {
   std::vector<double> x(percepts.size(), 0.0);
-  for (auto& p : blob_percepts) {
-    size_t i = 0;
-    while (i < percepts.size() && percepts[i] != p) ++i;
-    util::require(i < percepts.size(), "percept '" + p + "'", "not in the vocabulary");
-    x[i] = 1.0;
-  }
+  for (size_t i : vocabulary_positions(blob_percepts, percepts)) x[i] = 1.0;
   return x;
 }
 
@@ -42,11 +64,10 @@ std::vector<double> area_vector(const std::vector<std::string>& blob_percepts, c
   util::require(blob_areas.size() == blob_percepts.size(), "area_vector",
                 std::to_string(blob_areas.size()) + " areas for " + std::to_string(blob_percepts.size()) + " chunks");
   std::vector<double> x(percepts.size(), 0.0);
+  const std::vector<size_t> at = vocabulary_positions(blob_percepts, percepts);
   for (size_t k = 0; k < blob_percepts.size(); ++k) {
-    const auto it = std::find(percepts.begin(), percepts.end(), blob_percepts[k]);
-    util::require(it != percepts.end(), "percept '" + blob_percepts[k] + "'", "not in the vocabulary");
     util::require(std::isfinite(blob_areas[k]) && blob_areas[k] >= 0.0, "area_vector", "an area is negative or not finite");
-    x[static_cast<size_t>(it - percepts.begin())] += blob_areas[k];
+    x[at[k]] += blob_areas[k];
   }
   return x;
 }

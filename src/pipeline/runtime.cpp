@@ -46,6 +46,7 @@ Runtime::Runtime(model::Model model, const RuntimeOptions& options) : model_(std
     model_.voter.emplace(model_.percept_names(), o);
   }
   voter_ = &*model_.voter;
+  percept_names_ = model_.percept_names();
   voter_->set_term_idf(model_.idf_weights(voter_->percepts()));  // the joint rule's term weights
   if (options_.epsilon >= 0) voter_->wm().set_epsilon(options_.epsilon);
   voter_->set_learning(options_.learn);
@@ -66,7 +67,7 @@ FrameResult Runtime::process(const cv::Mat& frame, const std::string& source, st
   if (options_.learn && label) voter_->feedback(*label);
   if (model_.perceptron || model_.svm) {
     const wm::VotingImage image{r.chunk_percepts, false, areas};
-    const auto x = baselines::input_vector(image, model_.percept_names(), model_.baseline_input, perceiver_->idf());
+    const auto x = baselines::input_vector(image, percept_names_, model_.baseline_input, perceiver_->idf());
     if (model_.perceptron) r.perceptron = model_.perceptron->predict(x);
     if (model_.svm) r.svm = model_.svm->predict(x);
   }

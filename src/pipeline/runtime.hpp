@@ -66,6 +66,7 @@ class Runtime {
   RuntimeOptions options_;
   std::unique_ptr<Perceiver> perceiver_;
   wm::Voter* voter_ = nullptr;
+  std::vector<std::string> percept_names_;  // model_.percept_names(), the baselines' vocabulary
   std::string device_;
   size_t frames_ = 0;
 };
