@@ -1,6 +1,7 @@
 #include "percepts/hamming_mst.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <thread>
@@ -24,45 +25,53 @@ Mst hamming_spanning_tree(const std::vector<features::OrbBits>& rows, int thread
   if (n < 2) return out;
   // Below a few thousand rows a step is shorter than a barrier.
   const int T = static_cast<int>(std::clamp<size_t>(n / 4096, 1, static_cast<size_t>(threads)));
-  // best[j]: row j's least distance to the tree so far; -1 once j is in the tree, so "d <
-  // best[j]" (signed) never updates a tree row and, read unsigned, -1 is above every distance and
-  // kFar: a pick (least unsigned value below kFar) never takes a tree row.
   constexpr int kFar = std::numeric_limits<int>::max();
-  std::vector<int32_t> best(n, kFar);
-  std::vector<uint32_t> parent(n, 0);
-  best[0] = -1;
-  const features::BitsTable table(rows);  // word by word: 8 rows a step
   out.edges.reserve(n - 1);
+  // A thread's pick: its outside row of least distance to the tree (ties: the smaller row), the
+  // parent that distance is to, and where the row sits in the thread's slice.
   struct Pick {
     int d = kFar;
-    size_t row = std::numeric_limits<size_t>::max();
+    uint32_t row = std::numeric_limits<uint32_t>::max();
+    uint32_t parent = 0;
+    size_t slot = 0;
   };
   std::vector<Pick> slots(2 * static_cast<size_t>(T));
   std::vector<char> stop_slots(2 * static_cast<size_t>(T), 0);
   detail::SpinBarrier barrier(T);
   bool stopped = false;
   auto work = [&](int t) {
+    // The thread's rows still outside the tree, word by word, with their least distance to the
+    // tree, its parent and their row: a row that joins the tree is swapped out (the last row
+    // takes its place), so a step scans the rows left, half of n on average. The order within
+    // the slice changes, so every comparison of equal distances goes by row.
     const size_t lo = n * static_cast<size_t>(t) / static_cast<size_t>(T);
     const size_t hi = n * static_cast<size_t>(t + 1) / static_cast<size_t>(T);
-    size_t u = 0;
-    const uint64_t* w0 = table.words(0);
-    const uint64_t* w1 = table.words(1);
-    const uint64_t* w2 = table.words(2);
-    const uint64_t* w3 = table.words(3);
+    std::array<std::vector<uint64_t>, features::kOrbWords> w;
+    std::vector<int32_t> best;
+    std::vector<uint32_t> parent, id;
+    for (size_t j = std::max<size_t>(lo, 1); j < hi; ++j) {  // row 0 starts the tree
+      for (size_t k = 0; k < w.size(); ++k) w[k].push_back(rows[j][k]);
+      best.push_back(kFar);
+      parent.push_back(0);
+      id.push_back(static_cast<uint32_t>(j));
+    }
+    size_t m = id.size();
+    uint32_t u = 0;
     for (size_t step = 1; step < n; ++step) {
       Pick mine;
       const features::OrbBits& x = rows[u];
-      size_t j = lo;
+      const uint64_t *w0 = w[0].data(), *w1 = w[1].data(), *w2 = w[2].data(), *w3 = w[3].data();
+      size_t j = 0;
 #ifdef WMSCENE_MST_AVX512
-      if (hi - lo >= 8) {
+      if (m >= 8) {
         const __m512i x0 = _mm512_set1_epi64(int64_t(x[0])), x1 = _mm512_set1_epi64(int64_t(x[1]));
         const __m512i x2 = _mm512_set1_epi64(int64_t(x[2])), x3 = _mm512_set1_epi64(int64_t(x[3]));
         const __m256i from = _mm256_set1_epi32(static_cast<int32_t>(u));
-        __m256i lane_d = _mm256_set1_epi32(kFar), lane_row = _mm256_setzero_si256();
-        __m256i row = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-        row = _mm256_add_epi32(row, _mm256_set1_epi32(static_cast<int32_t>(lo)));
+        __m256i lane_d = _mm256_set1_epi32(kFar), lane_id = _mm256_set1_epi32(-1);
+        __m256i lane_slot = _mm256_setzero_si256();
+        __m256i slot = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         const __m256i eight = _mm256_set1_epi32(8);
-        for (; j + 8 <= hi; j += 8) {
+        for (; j + 8 <= m; j += 8) {
           const __m512i d64 = _mm512_add_epi64(
               _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w0 + j), x0)),
                                _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w1 + j), x1))),
@@ -70,29 +79,35 @@ Mst hamming_spanning_tree(const std::vector<features::OrbBits>& rows, int thread
                                _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w3 + j), x3))));
           const __m256i d = _mm512_maskz_cvtepi64_epi32(0xFF, d64);  // maskz: GCC 12 warns on the plain form
           __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(best.data() + j));
-          const __mmask8 closer = _mm256_cmplt_epi32_mask(d, b);  // signed: tree rows (-1) never
+          const __mmask8 closer = _mm256_cmplt_epi32_mask(d, b);
           b = _mm256_mask_mov_epi32(b, closer, d);
           _mm256_storeu_si256(reinterpret_cast<__m256i*>(best.data() + j), b);
           _mm256_mask_storeu_epi32(parent.data() + j, closer, from);
-          const __mmask8 less = _mm256_cmplt_epu32_mask(b, lane_d);  // unsigned: tree rows are above kFar
+          const __m256i r = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(id.data() + j));
+          // (distance, row) below the lane's: the lane keeps its least distance's smallest row.
+          const __mmask8 less = _mm256_cmplt_epi32_mask(b, lane_d) |
+                                (_mm256_cmpeq_epi32_mask(b, lane_d) & _mm256_cmplt_epu32_mask(r, lane_id));
           lane_d = _mm256_mask_mov_epi32(lane_d, less, b);
-          lane_row = _mm256_mask_mov_epi32(lane_row, less, row);
-          row = _mm256_add_epi32(row, eight);
+          lane_id = _mm256_mask_mov_epi32(lane_id, less, r);
+          lane_slot = _mm256_mask_mov_epi32(lane_slot, less, slot);
+          slot = _mm256_add_epi32(slot, eight);
         }
-        alignas(32) uint32_t ld[8], lr[8];
+        alignas(32) int32_t ld[8];
+        alignas(32) uint32_t li[8], ls[8];
         _mm256_store_si256(reinterpret_cast<__m256i*>(ld), lane_d);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(lr), lane_row);
-        for (int l = 0; l < 8; ++l)  // each lane kept its smallest row of its least distance
-          if (int(ld[l]) < mine.d || (int(ld[l]) == mine.d && ld[l] != uint32_t(kFar) && lr[l] < mine.row))
-            mine = {int(ld[l]), lr[l]};
+        _mm256_store_si256(reinterpret_cast<__m256i*>(li), lane_id);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(ls), lane_slot);
+        for (int l = 0; l < 8; ++l)
+          if (ld[l] < mine.d || (ld[l] == mine.d && li[l] < mine.row)) mine = {ld[l], li[l], 0, ls[l]};
       }
 #endif
-      for (; j < hi; ++j) {  // the scalar build's whole range, the vector one's tail (larger rows)
+      for (; j < m; ++j) {  // the scalar build's whole slice, the vector one's tail
         const int d = __builtin_popcountll(w0[j] ^ x[0]) + __builtin_popcountll(w1[j] ^ x[1]) +
                       __builtin_popcountll(w2[j] ^ x[2]) + __builtin_popcountll(w3[j] ^ x[3]);
-        if (d < best[j]) best[j] = d, parent[j] = static_cast<uint32_t>(u);
-        if (uint32_t(best[j]) < uint32_t(mine.d)) mine = {best[j], j};  // rows ascend: ties keep the smaller row
+        if (d < best[j]) best[j] = d, parent[j] = u;
+        if (best[j] < mine.d || (best[j] == mine.d && id[j] < mine.row)) mine = {best[j], id[j], 0, j};
       }
+      if (mine.d < kFar) mine.parent = parent[mine.slot];
       // Alternate the slot halves per step so a thread writing the next step's slot never
       // overwrites one another thread still reads.
       const size_t half = (step & 1) * static_cast<size_t>(T);
@@ -100,10 +115,11 @@ Mst hamming_spanning_tree(const std::vector<features::OrbBits>& rows, int thread
       stop_slots[half + static_cast<size_t>(t)] = (step & 1023) == 0 && util::stop_requested();
       barrier.arrive_and_wait();
       Pick next;
+      int owner = -1;
       bool stop = false;
       for (int k = 0; k < T; ++k) {
         const Pick& p = slots[half + static_cast<size_t>(k)];
-        if (p.d < next.d || (p.d == next.d && p.row < next.row)) next = p;
+        if (p.d < next.d || (p.d == next.d && p.row < next.row)) next = p, owner = k;
         stop = stop || stop_slots[half + static_cast<size_t>(k)];
       }
       if (stop) {
@@ -111,10 +127,14 @@ Mst hamming_spanning_tree(const std::vector<features::OrbBits>& rows, int thread
         return;
       }
       u = next.row;
-      // The edge first (thread 0 reads parent[u] before its owner marks u; no thread writes
-      // parent[u] again once u is picked), then the mark, by the owner only.
-      if (t == 0) out.edges.push_back({parent[u], static_cast<uint32_t>(u), features::bits_distance(next.d)});
-      if (u >= lo && u < hi) best[u] = -1;
+      if (t == 0) out.edges.push_back({next.parent, u, features::bits_distance(next.d)});
+      if (owner == t) {  // swap the row out of the slice
+        const size_t k = next.slot, last = --m;
+        for (auto& words : w) words[k] = words[last];
+        best[k] = best[last];
+        parent[k] = parent[last];
+        id[k] = id[last];
+      }
     }
   };
   std::vector<std::thread> pool;
