@@ -1214,6 +1214,7 @@ int run_real(const RealArgs& a) {
     co.target_column = column;
     co.wm_size = 2;
     co.wm_mode = "faithful";  // the paper's WM, as in the tables above
+    co.train_trials = pipeline::kPaperTrainTrials;
     pipeline::train_classifiers(mm, co, po, 1, io::OnBadImage::Fail);
     pipeline::RuntimeOptions ro;
     ro.perceive = po;

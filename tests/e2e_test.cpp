@@ -2,11 +2,13 @@
 // Runtime::process, classifier training, online learning and the trained model round trip.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <limits>
 #include <set>
 
+#include "baselines/baselines.hpp"
 #include "io/image.hpp"
 #include "io/labels.hpp"
 #include "model/model.hpp"
@@ -255,6 +257,47 @@ TEST_F(EndToEnd, SameSeedSameModel) {
 TEST_F(EndToEnd, FrameSmallerThanTheModelWindowIsAnInputError) {
   pipeline::Runtime rt(*model_, pipeline::RuntimeOptions{});
   EXPECT_THROW(rt.process(cv::Mat(10, 10, CV_8UC3, cv::Scalar(1, 2, 3)), "tiny"), util::InputError);
+}
+
+// --train-trials 0 (auto, the default): the paper's 80 on a small pass, 2 x the larger class
+// on a long one, so the alternation reaches every labelled image; a number given is kept. The
+// classifiers run that many trials, and on a long pass the last images of each class are
+// trained on (with 80 trials only the first 40 of each class were).
+TEST(ClassifierDefaults, AutoTrainingTrialsReachEveryLabelledImage) {
+  auto pass = [](int targets, int others) {
+    std::vector<wm::VotingImage> images;
+    for (int i = 0; i < targets + others; ++i) {
+      const bool t = i < targets;
+      images.push_back({{t ? "t" + std::to_string(i) : "o" + std::to_string(i)}, t, {1.0}});
+    }
+    return images;
+  };
+  EXPECT_EQ(pipeline::ClassifierOptions{}.train_trials, 0);
+  EXPECT_EQ(pipeline::train_trials_for(0, pass(6, 34)), 80);   // the revisit passes, the real frames
+  EXPECT_EQ(pipeline::train_trials_for(0, pass(40, 3)), 80);
+  EXPECT_EQ(pipeline::train_trials_for(0, pass(41, 3)), 82);
+  EXPECT_EQ(pipeline::train_trials_for(0, pass(274, 626)), 1252);  // a 900-frame drive
+  EXPECT_EQ(pipeline::train_trials_for(50, pass(274, 626)), 50);
+  test_support::expect_input_error([&] { pipeline::train_trials_for(0, pass(0, 5)); }, "voting images", "no target");
+  pipeline::ClassifierOptions o;
+  o.labels_csv = "labels.csv";
+  o.target_column = "target";
+  EXPECT_NO_THROW(o.Check());
+  o.train_trials = 1;
+  test_support::expect_input_error([&] { o.Check(); }, "--train-trials", "one trial");
+  o.train_trials = 0;
+  const std::vector<wm::VotingImage> images = pass(60, 140);
+  std::vector<std::string> vocab;
+  for (const auto& im : images) vocab.push_back(im.percepts[0]);
+  std::sort(vocab.begin(), vocab.end());
+  const pipeline::VotingClassifiers c = pipeline::train_voting_classifiers(vocab, images, o, 1, std::vector<double>(vocab.size(), 1.0));
+  EXPECT_EQ(c.trials, 280);
+  // Each image's percept is its own: the SVM tells apart the last image of each class only if
+  // it was trained on them (with 80 trials it would score them by its bias alone).
+  auto x = [&](const wm::VotingImage& im) { return baselines::input_vector(im, vocab, o.baseline_input, std::vector<double>(vocab.size(), 1.0)); };
+  EXPECT_TRUE(c.svm.predict(x(images[59])));
+  EXPECT_FALSE(c.svm.predict(x(images[199])));
+  EXPECT_TRUE(c.perceptron.predict(x(images[59])));
 }
 
 // The voter's rules reach the trained voter from the options (full information: the mode's

@@ -115,7 +115,7 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
     if (o.build.mst != "exact") s << ", mst " << o.build.mst << " k " << o.build.mst_k;
   }
   s << "; WM " << o.classifier.wm_mode << " alpha " << o.classifier.alpha << " epsilon " << o.classifier.epsilon << " init " << o.classifier.init_mean
-    << " trials " << o.classifier.train_trials << (o.classifier.separate_start_unit ? " separate start unit" : "")
+    << " trials " << (o.classifier.train_trials > 0 ? std::to_string(o.classifier.train_trials) : std::string("auto")) << (o.classifier.separate_start_unit ? " separate start unit" : "")
     << (o.classifier.wm_area_levels > 1 ? " area levels " + std::to_string(o.classifier.wm_area_levels) : "")
     ;
   if (!std::isnan(o.classifier.test_prior())) s << " test prior " << o.classifier.test_prior();

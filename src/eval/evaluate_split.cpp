@@ -143,6 +143,7 @@ void score_classifiers(const EvaluateOptions& o, bool learn, const Frames& frame
     }
     pipeline::ClassifierOptions co = o.classifier;
     co.target_column = o.targets[t];
+    co.train_trials = pipeline::train_trials_for(co.train_trials, imgs);  // auto: every training image
     for (size_t wi = 0; wi < o.wm_sizes.size(); ++wi) {
       co.wm_size = o.wm_sizes[wi];
       const std::string name = tally.classifier_names[wi];

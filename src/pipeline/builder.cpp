@@ -41,7 +41,8 @@ void ClassifierOptions::Check() const {
   util::require(wm_size >= 1 && wm_size <= 6, "--wm-size", "must be in 1..6");
   util::require(epsilon >= 0 && epsilon <= 1, "--epsilon", "must be a probability in [0, 1]");
   util::require(alpha > 0 && alpha <= 10, "--alpha", "must be in (0, 10]");
-  util::require(train_trials >= 2 && train_trials <= 1000000, "--train-trials", "must be in 2..1000000");
+  util::require(train_trials == 0 || (train_trials >= 2 && train_trials <= 1000000), "--train-trials",
+                "must be 0 (auto) or in 2..1000000");
   wm::mode_from_string(wm_mode, "--wm-mode");
   baselines::check_input(baseline_input, "--baseline-input");
   util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
@@ -700,10 +701,21 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   return vo;
 }
 
+int train_trials_for(int requested, const std::vector<wm::VotingImage>& images) {
+  size_t targets = 0;
+  for (const auto& im : images) targets += im.target;
+  util::require(targets > 0 && targets < images.size(), "voting images",
+                "need at least one target and one non-target image");
+  if (requested > 0) return requested;
+  const size_t larger = std::max(targets, images.size() - targets);
+  return static_cast<int>(std::clamp<size_t>(2 * larger, kPaperTrainTrials, 1000000));
+}
+
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
                                            const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
                                            uint64_t seed, const std::vector<double>& idf) {
-  const wm::VotingOptions vo = voting_options(percepts, o, seed);
+  wm::VotingOptions vo = voting_options(percepts, o, seed);
+  vo.train_trials = train_trials_for(o.train_trials, images);
   const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
   VotingClassifiers c{wm::Voter(vo.percepts, vo.wm, vo.state_value, wm::area_levels(images, vo.percepts, vo.area_levels),
                                 vo.rules),
@@ -730,6 +742,7 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   c.voter.flush();
   if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);
   c.svm.train(xs, ys);
+  c.trials = vo.train_trials;
   return c;
 }
 
@@ -737,7 +750,7 @@ void train_classifiers_on(model::Model& m, const std::vector<wm::VotingImage>& i
                           uint64_t seed) {
   VotingClassifiers c = train_voting_classifiers(m.percept_names(), images, o, seed, m.idf_weights());
   util::log().info("classifiers trained on {} trials over {} images (WM correct while training: {})",
-                   o.train_trials, images.size(), c.correct_while_training);
+                   c.trials, images.size(), c.correct_while_training);
   m.voter = std::move(c.voter);
   m.perceptron = std::move(c.perceptron);
   m.svm = std::move(c.svm);

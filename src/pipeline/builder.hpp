@@ -37,6 +37,9 @@ constexpr double kReliableTestPrior = 0.5;
 // Experiment 4, where no single chunk tells the place): --wm-size 2 or 3 for such tasks;
 // bench-paper's experiments set their capacities themselves.
 constexpr int kDefaultWmSize = 1;
+// The paper's training trials (80, alternating target / non-target), and the least that
+// --train-trials 0 (auto, the default) runs: more only where a class has more than 40 images.
+constexpr int kPaperTrainTrials = 80;
 
 struct ClassifierOptions {
   std::string labels_csv;      // label CSV of the training images for the classifiers
@@ -46,7 +49,10 @@ struct ClassifierOptions {
   double epsilon = 0.0;        // exploration probability while training
   double alpha = 0.1;          // TD learning rate
   double init_mean = 0.25;     // initial weight mean m (paper: 0.25)
-  int train_trials = 80;       // the paper's protocol: alternating target / non-target
+  // Training trials, alternating target / non-target, each class's images in turn. 0 (the
+  // default, "auto"): the paper's 80, or 2 x the larger class's images when that is more, so that
+  // every labelled image is trained on (train_trials_for; a long pass of 900 frames has 1252).
+  int train_trials = 0;
   bool separate_start_unit = false;  // the fix flag of docs/wm.md (default off: faithful)
   // reliable (default: measured better on every ground-truth task and on held-out real frames,
   // docs/results/wm-learning.md) | faithful (the paper, WMtk 1.0.5; bench-paper's rows)
@@ -232,7 +238,11 @@ struct VotingClassifiers {
   baselines::Perceptron perceptron;
   baselines::LinearSvm svm;
   int correct_while_training = 0;  // the WM's votes during the training trials
+  int trials = 0;                  // the training trials run (train_trials_for)
 };
+// The training trials of ClassifierOptions::train_trials for these images: the number given, or
+// for 0 max(80, 2 x the images of the larger class). InputError unless both classes have images.
+int train_trials_for(int requested, const std::vector<wm::VotingImage>& images);
 // idf: per vocabulary percept, for the baselines' tfidf code and the WM's joint-rule term weights
 // (Model::idf_weights; empty: idf 1 for the voter).
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,

@@ -139,7 +139,9 @@ inline bool parse_on_off(const std::string& v, const std::string& option) {
 inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
   app.add_option("--epsilon", c.epsilon, "exploration probability while training");
   app.add_option("--alpha", c.alpha, "TD learning rate of the WM");
-  app.add_option("--train-trials", c.train_trials, "training trials, alternating target / non-target");
+  app.add_option("--train-trials", c.train_trials,
+                 "training trials, alternating target / non-target; 0 = auto (default): 80, or 2 x the larger "
+                 "class's images when that is more, so every labelled image is trained on");
   app.add_flag("--separate-start-unit", c.separate_start_unit, "WM fix flag (docs/wm.md); off = faithful");
   app.add_option("--wm-mode", c.wm_mode, "WM learning: reliable (default, docs/wm.md) or faithful (the paper, WMtk)");
   app.add_option("--wm-area-levels", c.wm_area_levels,
