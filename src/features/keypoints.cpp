@@ -152,18 +152,15 @@ BitsNeighbour BitsTable::nearest(const OrbBits& q) const {
   const uint64_t* w3 = words_[3].data();
 #ifdef WMSCENE_BITS_AVX512
   if (n_ >= 8) {
-    const __m512i q0 = _mm512_set1_epi64(int64_t(q[0])), q1 = _mm512_set1_epi64(int64_t(q[1]));
-    const __m512i q2 = _mm512_set1_epi64(int64_t(q[2])), q3 = _mm512_set1_epi64(int64_t(q[3]));
+    const uint64_t* const w[kOrbWords] = {w0, w1, w2, w3};
+    const __m512i qv[kOrbWords] = {_mm512_set1_epi64(int64_t(q[0])), _mm512_set1_epi64(int64_t(q[1])),
+                                   _mm512_set1_epi64(int64_t(q[2])), _mm512_set1_epi64(int64_t(q[3]))};
     __m512i lane_best = _mm512_set1_epi64(std::numeric_limits<int64_t>::max());
     __m512i lane_row = _mm512_setzero_si512();
     __m512i row = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
     const __m512i eight = _mm512_set1_epi64(8);
     for (; r + 8 <= n_; r += 8) {
-      const __m512i d = _mm512_add_epi64(
-          _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w0 + r), q0)),
-                           _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w1 + r), q1))),
-          _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w2 + r), q2)),
-                           _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w3 + r), q3))));
+      const __m512i d = hamming8(w, r, qv);
       // Strictly less: each lane keeps the first (smallest) row of its least distance.
       const __mmask8 less = _mm512_cmplt_epi64_mask(d, lane_best);
       lane_best = _mm512_mask_mov_epi64(lane_best, less, d);

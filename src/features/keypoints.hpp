@@ -14,6 +14,10 @@
 
 #include <opencv2/core.hpp>
 
+#if defined(__AVX512F__) && defined(__AVX512VPOPCNTDQ__)
+#include <immintrin.h>
+#endif
+
 #include "features/feature_set.hpp"
 #include "features/params.hpp"
 
@@ -51,6 +55,20 @@ inline int hamming(const OrbBits& a, const OrbBits& b) {
   for (int w = 0; w < kOrbWords; ++w) h += __builtin_popcountll(a[size_t(w)] ^ b[size_t(w)]);
   return h;
 }
+
+#if defined(__AVX512F__) && defined(__AVX512VPOPCNTDQ__)
+// Word-by-word rows (w[k][j]: word k of row j): the Hamming distances of rows j..j+7 to the
+// row whose words q holds broadcast, one 64-bit lane a row. The vector scans (BitsTable and the
+// keypoint MST) share it.
+inline __m512i hamming8(const uint64_t* const w[kOrbWords], size_t j, const __m512i q[kOrbWords]) {
+  static_assert(kOrbWords == 4, "four words a row");
+  return _mm512_add_epi64(
+      _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w[0] + j), q[0])),
+                       _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w[1] + j), q[1]))),
+      _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w[2] + j), q[2])),
+                       _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w[3] + j), q[3]))));
+}
+#endif
 
 // The exact nearest row of db to q by Hamming distance, ties to the smaller row (index -1 and
 // distance -1 for an empty db).

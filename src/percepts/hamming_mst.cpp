@@ -64,19 +64,16 @@ Mst hamming_spanning_tree(const std::vector<features::OrbBits>& rows, int thread
       size_t j = 0;
 #ifdef WMSCENE_MST_AVX512
       if (m >= 8) {
-        const __m512i x0 = _mm512_set1_epi64(int64_t(x[0])), x1 = _mm512_set1_epi64(int64_t(x[1]));
-        const __m512i x2 = _mm512_set1_epi64(int64_t(x[2])), x3 = _mm512_set1_epi64(int64_t(x[3]));
+        const uint64_t* const wv[features::kOrbWords] = {w0, w1, w2, w3};
+        const __m512i xv[features::kOrbWords] = {_mm512_set1_epi64(int64_t(x[0])), _mm512_set1_epi64(int64_t(x[1])),
+                                                 _mm512_set1_epi64(int64_t(x[2])), _mm512_set1_epi64(int64_t(x[3]))};
         const __m256i from = _mm256_set1_epi32(static_cast<int32_t>(u));
         __m256i lane_d = _mm256_set1_epi32(kFar), lane_id = _mm256_set1_epi32(-1);
         __m256i lane_slot = _mm256_setzero_si256();
         __m256i slot = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         const __m256i eight = _mm256_set1_epi32(8);
         for (; j + 8 <= m; j += 8) {
-          const __m512i d64 = _mm512_add_epi64(
-              _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w0 + j), x0)),
-                               _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w1 + j), x1))),
-              _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w2 + j), x2)),
-                               _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(w3 + j), x3))));
+          const __m512i d64 = features::hamming8(wv, j, xv);
           const __m256i d = _mm512_maskz_cvtepi64_epi32(0xFF, d64);  // maskz: GCC 12 warns on the plain form
           __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(best.data() + j));
           const __mmask8 closer = _mm256_cmplt_epi32_mask(d, b);
