@@ -376,6 +376,42 @@ TEST(WmFastPath, PrunedSearchMatchesThePlainEnumeration) {
   EXPECT_GT(tie_cases, 20);  // the ties were exercised
 }
 
+// The dense store's maxima follow every weight change, up and down (set_conj_weight rescans
+// a level only where the changed weight held its maximum and fell): after each of 400 changes
+// (raising a unit, lowering the largest, ties at one value) the pruned search, which the
+// maxima bound, picks what the plain enumeration picks.
+TEST(WmFastPath, DenseMaximaFollowWeightsDown) {
+  util::Rng rng(17);
+  for (int W : {1, 2, 3}) {
+    Options o;
+    o.capacity = W; o.chunk_size = 6; o.state_size = 1; o.alpha = 0.0;
+    WorkingMemory m(o);
+    const uint64_t U = o.conj_units();
+    std::vector<uint64_t> raised;
+    for (int t = 0; t < 400; ++t) {
+      const int what = int(rng.below(3));
+      if (what == 0 || raised.empty()) {  // raise a unit
+        raised.push_back(rng.below(U));
+        m.set_weight(m.conj_offset() + raised.back(), 1.0 + rng.uniform());
+      } else if (what == 1) {  // lower one raised before (often the largest)
+        m.set_weight(m.conj_offset() + raised[size_t(rng.below(raised.size()))], rng.uniform(-1.0, 0.2));
+      } else {  // a tie
+        m.set_weight(m.conj_offset() + rng.below(U), 0.75);
+      }
+      m.start_episode({1.0}, 0.0, true);
+      std::vector<Chunk> c;
+      for (int i = 0; i < 5; ++i) c.push_back(Chunk::one_hot("c", 6, int(rng.below(6))));
+      ASSERT_EQ(m.greedy_choice(c, false), m.greedy_choice(c, true)) << "W " << W << " change " << t;
+      // The maxima are exact, not merely upper bounds: a memory whose maxima are built afresh
+      // from the same weights (from_stored) searches the same contents.
+      const WorkingMemory fresh = WorkingMemory::from_stored(m.stored(), "fresh");
+      uint64_t n_kept = 0, n_fresh = 0;
+      ASSERT_EQ(m.greedy_choice(c, false, &n_kept), fresh.greedy_choice(c, false, &n_fresh));
+      ASSERT_EQ(n_kept, n_fresh) << "W " << W << " change " << t;
+    }
+  }
+}
+
 // Larger pools at W = 4..5 in the sparse store, where the initial-weight bounds prune most
 // of the contents: the same choice as the plain enumeration, far fewer contents evaluated.
 TEST(WmFastPath, PrunedSearchMatchesOnLargePools) {

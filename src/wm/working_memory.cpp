@@ -202,15 +202,28 @@ void WorkingMemory::add_conj_weight(uint64_t unit, double delta) {
 }
 void WorkingMemory::set_conj_weight(uint64_t unit, double value) {
   if (dense_) {
+    double was = conj_dense_[unit], now = value;  // the changed child of the level below
     conj_dense_[unit] = value;
-    // Refresh the maxima above the unit, stopping where a level does not change.
+    // Refresh the maxima above the unit, stopping where a level does not change. A level's
+    // maximum is rescanned only when its child held it and fell; a child that rises to or above
+    // it is the new maximum, and one that neither held nor reaches it changes nothing.
     for (size_t j = 1; j <= W_; ++j) {
       const std::vector<double>& below = j == 1 ? conj_dense_ : max_tree_[j - 1];
       const uint64_t p = unit / pow_[j];
-      double mx = below[p * (C_ + 1)];
-      for (uint64_t c = 1; c <= C_; ++c) mx = std::max(mx, below[p * (C_ + 1) + c]);
-      if (mx == max_tree_[j][p]) break;
-      max_tree_[j][p] = mx;
+      double& cur = max_tree_[j][p];
+      double mx;
+      if (now >= cur) {
+        mx = now;
+      } else if (was < cur) {
+        break;
+      } else {
+        mx = below[p * (C_ + 1)];
+        for (uint64_t c = 1; c <= C_; ++c) mx = std::max(mx, below[p * (C_ + 1) + c]);
+      }
+      if (mx == cur) break;
+      was = cur;
+      now = mx;
+      cur = mx;
     }
   } else {
     double& w = conj_sparse_.at_or_insert(unit, value);
