@@ -40,7 +40,8 @@ OrbBits bits_of_descriptor(const uint8_t* bytes);
 // The row of a FeatureSet for those bits (ascending set bits, count 1 each).
 void append_bits_row(FeatureSet& set, const OrbBits& bits);
 
-// The keypoint set of these rows (pack_bits' inverse), and the rows as 4 words each, row by row
+// The keypoint set of these rows (pack_bits' inverse: the set on which DESIGN.md's distance is
+// the reference the popcount paths are tested against), and the rows as 4 words each, row by row
 // (how a keypoint model stores its database: 32 bytes a row instead of the set's CSR arrays);
 // words_to_bits: InputError naming where unless the length is a multiple of 4.
 FeatureSet keypoint_set(const std::vector<OrbBits>& rows);

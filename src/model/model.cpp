@@ -371,13 +371,13 @@ Model read_model_hdf5(const std::string& path) {
     h5::Handle dg = h5::open_group(root, "database", where);
     const int64_t rows = h5::read_attr_int(dg.id(), "rows", w);
     check_range(rows, "rows", w, 1, kMaxRows);
-    auto db = std::make_shared<features::FeatureSet>();
+    std::shared_ptr<features::FeatureSet> db;  // window models, and keypoint files before version 5
     const hsize_t n = static_cast<hsize_t>(rows);
     if (m.params.keypoint_units() && version >= 5) {  // 4 words a row; any bits are a descriptor
       m.keypoint_rows = std::make_shared<const std::vector<features::OrbBits>>(features::words_to_bits(
           h5::read<uint64_t>(dg.id(), "bits", w, {n, static_cast<hsize_t>(features::kOrbWords)}), w + ":bits"));
-      db = nullptr;
     } else {
+      db = std::make_shared<features::FeatureSet>();
       db->hist_bins = m.params.hist_bins();
       db->texture_dims = m.params.texture_dims();
       db->window_pixels = m.params.window_pixels();
