@@ -63,3 +63,39 @@ TEST(Baselines, AreaAndPresenceCodesByHand) {
   EXPECT_THROW(baselines::input_vector(unknown, vocab, "area"), util::InputError);
   EXPECT_THROW(baselines::input_vector(unknown, vocab, "presence"), util::InputError);
 }
+
+// balanced_threshold against a brute force over every candidate threshold: no threshold does
+// better, and the one returned scores what it claims.
+TEST(Baselines, BalancedThresholdIsTheBruteForceBest) {
+  auto bacc = [](const std::vector<double>& s, const std::vector<bool>& l, double t) {
+    double tp = 0, tn = 0, p = 0, n = 0;
+    for (size_t i = 0; i < s.size(); ++i) {
+      (l[i] ? p : n) += 1;
+      if (l[i] && s[i] > t) ++tp;
+      if (!l[i] && !(s[i] > t)) ++tn;
+    }
+    return 0.5 * (tp / p + tn / n);
+  };
+  util::Rng rng(7);
+  for (int trial = 0; trial < 300; ++trial) {
+    const size_t n = 2 + rng.below(30);
+    std::vector<double> s(n);
+    std::vector<bool> l(n);
+    for (size_t i = 0; i < n; ++i) {
+      s[i] = std::round(rng.uniform(-3, 3) * 2) / 2;  // many ties
+      l[i] = rng.uniform(0, 1) < 0.3 + 0.4 * (s[i] > 0);
+    }
+    l[0] = true;
+    l[1] = false;
+    const double t = baselines::balanced_threshold(s, l, 0.0);
+    double best = 0;
+    for (double c = -4; c <= 4; c += 0.25) best = std::max(best, bacc(s, l, c));
+    EXPECT_NEAR(bacc(s, l, t), best, 1e-12) << "trial " << trial;
+  }
+  // Already optimal at the preferred threshold: it is kept exactly.
+  EXPECT_EQ(baselines::balanced_threshold({-2, -1, 1, 2}, {false, false, true, true}, 0.0), 0.0);
+  // A target scored below the preferred threshold moves it down to just under that target.
+  EXPECT_DOUBLE_EQ(baselines::balanced_threshold({-3, -2, -1, 2}, {false, false, true, true}, 0.0), -1.5);
+  EXPECT_THROW(baselines::balanced_threshold({1, 2}, {true, true}, 0.0), util::InputError);
+  EXPECT_THROW(baselines::balanced_threshold({1, NAN}, {true, false}, 0.0), util::InputError);
+}

@@ -300,6 +300,74 @@ TEST(ClassifierDefaults, AutoTrainingTrialsReachEveryLabelledImage) {
   EXPECT_TRUE(c.perceptron.predict(x(images[59])));
 }
 
+// --baseline-threshold cv: a minority class whose images share one weak percept ("door", a small
+// area) and each carry one of their own. As trained, the SVM and the perceptron call a new
+// target, unseen but for its door, non-target (the class sizes set their bias); held-out blocks
+// of the training images show that, and the cross-validated thresholds call it target while a
+// new non-target stays non-target. Only the biases move.
+TEST(ClassifierDefaults, CrossValidatedThresholdsRecallAnUnseenMinorityImage) {
+  std::vector<wm::VotingImage> images;
+  std::vector<std::string> vocab = {"door", "wall"};
+  for (int i = 0; i < 40; ++i) {
+    const bool t = i % 8 == 3;  // 5 targets among 40
+    const std::string own = "own" + std::to_string(100 + i);
+    vocab.push_back(own);
+    if (t) images.push_back({{"door", own, "wall"}, true, {0.1, 0.5, 0.4}});
+    else images.push_back({{own, "wall"}, false, {0.5, 0.5}});
+  }
+  vocab.push_back("own_new");
+  std::sort(vocab.begin(), vocab.end());
+  pipeline::ClassifierOptions o;
+  o.labels_csv = "labels.csv";
+  o.target_column = "target";
+  const std::vector<double> idf(vocab.size(), 1.0);
+  const pipeline::VotingClassifiers fitted = pipeline::train_voting_classifiers(vocab, images, o, 1, idf);
+  o.baseline_threshold = "cv";
+  EXPECT_NO_THROW(o.Check());
+  const pipeline::VotingClassifiers cv = pipeline::train_voting_classifiers(vocab, images, o, 1, idf);
+  auto x = [&](const wm::VotingImage& im) { return baselines::input_vector(im, vocab, o.baseline_input, idf); };
+  const wm::VotingImage new_target{{"door", "own_new", "wall"}, true, {0.1, 0.5, 0.4}};
+  const wm::VotingImage new_other{{"own_new", "wall"}, false, {0.5, 0.5}};
+  EXPECT_FALSE(fitted.svm.predict(x(new_target))) << "the set no longer shows the bias it is made for";
+  EXPECT_TRUE(cv.svm.predict(x(new_target)));
+  EXPECT_FALSE(cv.svm.predict(x(new_other)));
+  EXPECT_TRUE(cv.perceptron.predict(x(new_target)));
+  EXPECT_FALSE(cv.perceptron.predict(x(new_other))) << fitted.perceptron.net(x(new_target)) << " " << fitted.perceptron.net(x(new_other)) << " cv " << cv.perceptron.net(x(new_target)) << " " << cv.perceptron.net(x(new_other)) << " svm " << fitted.svm.decision(x(new_target)) << " " << fitted.svm.decision(x(new_other)) << " " << cv.svm.decision(x(new_target)) << " " << cv.svm.decision(x(new_other));
+  EXPECT_EQ(cv.svm.weights(), fitted.svm.weights());
+  EXPECT_EQ(cv.perceptron.weights(), fitted.perceptron.weights());
+  EXPECT_NE(cv.svm.bias(), fitted.svm.bias());
+  auto vo = [&](const std::vector<wm::VotingImage>& ims) {
+    wm::VotingOptions v = pipeline::voting_options(vocab, o, 1);
+    v.train_trials = pipeline::train_trials_for(0, ims);
+    return v;
+  };
+  EXPECT_EQ(pipeline::cross_validated_thresholds(vocab, images, vo(images), o, idf, 1).folds, 5);
+  // --wm-threshold cv: the joint rule's margin threshold is the folds' (the count rule has none).
+  o.wm_threshold = "cv";
+  o.wm_vote_rule = "joint";
+  pipeline::VotingClassifiers wm_cv = pipeline::train_voting_classifiers(vocab, images, o, 1, idf);
+  const pipeline::BaselineThresholds t = pipeline::cross_validated_thresholds(vocab, images, vo(images), o, idf, 1);
+  EXPECT_NE(t.wm, 0.0);
+  EXPECT_EQ(wm_cv.voter.rules().margin_threshold, t.wm);
+  wm_cv.voter.set_learning(false);
+  EXPECT_TRUE(wm_cv.voter.vote(new_target.percepts, new_target.areas).target);
+  EXPECT_FALSE(wm_cv.voter.vote(new_other.percepts, new_other.areas).target);
+  o.wm_vote_rule = "count";
+  EXPECT_EQ(pipeline::train_voting_classifiers(vocab, images, o, 1, idf).voter.rules().margin_threshold, 0.0);
+  o.wm_vote_rule.reset();
+  o.wm_threshold = "fitted";
+  // One image of a class: no folds, no shift.
+  std::vector<wm::VotingImage> one = {images[3], images[0], images[1]};
+  const pipeline::BaselineThresholds none = pipeline::cross_validated_thresholds(vocab, one, vo(one), o, idf, 1);
+  EXPECT_EQ(none.folds, 0);
+  EXPECT_EQ(none.svm, 0.0);
+  o.baseline_threshold = "median";
+  test_support::expect_input_error([&] { o.Check(); }, "--baseline-threshold", "fitted or cv");
+  o.baseline_threshold = "cv";
+  o.wm_threshold = "zero";
+  test_support::expect_input_error([&] { o.Check(); }, "--wm-threshold", "fitted or cv");
+}
+
 // The voter's rules reach the trained voter from the options (full information: the mode's
 // unless given); bad values are refused by name.
 TEST(ClassifierDefaults, TheVoterRulesComeFromTheOptions) {

@@ -113,6 +113,7 @@ void expect_same_model(const model::Model& a, const model::Model& b) {
   if (a.voter) {
     const wm::WorkingMemory &wa = a.voter->wm(), &wb = b.voter->wm();
     EXPECT_EQ(a.voter->percepts(), b.voter->percepts());
+    EXPECT_TRUE(a.voter->rules() == b.voter->rules());
     EXPECT_EQ(wa.feature_names(), wb.feature_names());
     EXPECT_EQ(wa.options().capacity, wb.options().capacity);
     EXPECT_EQ(wa.options().chunk_size, wb.options().chunk_size);
@@ -336,6 +337,16 @@ TEST_F(ModelTest, VoterRulesAndTheVersionBeforeThem) {
   ASSERT_TRUE(v3.voter.has_value());
   EXPECT_TRUE(v3.voter->rules() == wm::VoterRules{});
   EXPECT_HAS(load_error(mutated("v4bare.h5", strip)), "vote_rule");
+  // The margin threshold (--wm-threshold cv): absent is 0; stored, it must be finite.
+  EXPECT_EQ(model_->voter->rules().margin_threshold, 0.0);
+  auto threshold = [&](double t) {
+    return [t](hid_t r) {
+      h5::Handle g(H5Gopen2(r, "classifiers/wm", H5P_DEFAULT));
+      h5::write_attr(g.id(), "margin_threshold", t);
+    };
+  };
+  EXPECT_EQ(model::load_model(mutated("thr.h5", threshold(-0.25))).voter->rules().margin_threshold, -0.25);
+  EXPECT_HAS(load_error(mutated("thrnan.h5", threshold(std::nan("")))), "margin_threshold");
 }
 
 // Version 1 had no assignment attributes: such a file loads with no gate and every percept
@@ -595,6 +606,7 @@ TEST_F(ModelTest, IsolatedLoadKeepsEveryField) {
     auto& w = rich.voter->wm();
     w.set_weight(w.conj_offset() + u, 0.5 + 0.01 * static_cast<double>(u));
   }
+  rich.voter->set_margin_threshold(0.0125);  // --wm-threshold cv
   rich.perceptron.emplace(names);
   rich.perceptron->train({1, 0, 1}, true);
   rich.perceptron->train({0, 1, 0}, false);

@@ -1081,6 +1081,20 @@ TEST(WmLearning, JointVoteWeighsItsTermsAndTheyLearnTogether) {
   EXPECT_TRUE(vote.target);
   EXPECT_EQ(vote.lead_blob, 0) << "A's term 0.28 pushed hardest toward target (B's -0.18 against)";
   EXPECT_NEAR(vote.lead_term, 0.28, 1e-12);
+  // A margin threshold (--wm-threshold cv) above the margin turns the vote non-target; its
+  // score is the margin less the threshold. The learning below is that of the vote at 0.
+  {
+    wm::Voter shifted = v;
+    shifted.set_learning(false);  // its votes leave the values as they are
+    shifted.set_margin_threshold(0.15);
+    const wm::Vote high = shifted.vote({"A", "B", "B"}, {0.1, 0.2, 0.1});
+    EXPECT_NEAR(high.margin, 0.10, 1e-12);
+    EXPECT_FALSE(high.target);
+    EXPECT_NEAR(high.score(), -0.05, 1e-12);
+    shifted.set_margin_threshold(0.05);
+    EXPECT_TRUE(shifted.vote({"A", "B", "B"}, {0.1, 0.2, 0.1}).target);
+    EXPECT_THROW(shifted.set_margin_threshold(std::nan("")), util::InputError);
+  }
   v.feedback(false);
   EXPECT_NEAR(m.weight(unit(0)), 0.9 - 0.5 * 0.54 * 0.4 / 0.52, 1e-12);
   EXPECT_NEAR(m.weight(unit(2)), 0.3 - 0.5 * 0.54 * 0.6 / 0.52, 1e-12);

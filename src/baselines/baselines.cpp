@@ -112,12 +112,13 @@ Perceptron::Perceptron(const std::vector<std::string>& percepts, const Perceptro
   for (size_t i = 0; i < percepts.size(); ++i) w_.push_back(rng.uniform(-1, 1) * o.init_spread);
   bias_ = rng.uniform(-1, 1) * o.init_spread;
 }
-double Perceptron::output(const std::vector<double>& x) const {
+double Perceptron::net(const std::vector<double>& x) const {
   check_x(x, w_.size(), "perceptron input");
-  double net = bias_;
-  for (size_t i = 0; i < x.size(); ++i) net += w_[i] * x[i];
-  return 1.0 / (1.0 + std::exp(-net));
+  double n = bias_;
+  for (size_t i = 0; i < x.size(); ++i) n += w_[i] * x[i];
+  return n;
 }
+double Perceptron::output(const std::vector<double>& x) const { return 1.0 / (1.0 + std::exp(-net(x))); }
 void Perceptron::train(const std::vector<double>& x, bool label) {
   const double err = (label ? 1.0 : 0.0) - output(x);
   for (size_t i = 0; i < x.size(); ++i) w_[i] += opt_.alpha * err * x[i];
@@ -193,6 +194,42 @@ LinearSvm LinearSvm::from_stored(double c, const std::vector<std::string>& perce
   s.w_ = std::move(weights);
   s.b_ = bias[0];
   return s;
+}
+
+double balanced_threshold(const std::vector<double>& scores, const std::vector<bool>& labels, double preferred) {
+  util::require(scores.size() == labels.size(), "balanced threshold", "needs one label a score");
+  std::vector<std::pair<double, bool>> v;
+  size_t pos = 0;
+  for (size_t i = 0; i < scores.size(); ++i) {
+    util::require(std::isfinite(scores[i]), "balanced threshold", "a score is not finite");
+    v.emplace_back(scores[i], labels[i]);
+    pos += labels[i];
+  }
+  const size_t neg = v.size() - pos;
+  util::require(pos > 0 && neg > 0, "balanced threshold", "needs both classes");
+  std::sort(v.begin(), v.end());
+  // Below every score: all called positive. Walking up, each passed score turns negative; on the
+  // interval between two neighbouring scores the threshold is `preferred` when it lies there,
+  // else the midpoint.
+  double best_t = 0, best_acc = -1;
+  size_t fn = 0, tn = 0;  // scores <= t
+  auto consider = [&](double lo, double hi) {
+    const double t = preferred > lo && preferred < hi ? preferred : 0.5 * (lo + hi);
+    const double acc = 0.5 * (double(pos - fn) / double(pos) + double(tn) / double(neg));
+    if (acc > best_acc + 1e-12 || (std::abs(acc - best_acc) <= 1e-12 && std::abs(t - preferred) < std::abs(best_t - preferred))) {
+      best_acc = acc;
+      best_t = t;
+    }
+  };
+  const double span = 1.0 + v.back().first - v.front().first;
+  consider(v.front().first - span, v.front().first);
+  for (size_t i = 0; i < v.size();) {
+    size_t j = i;
+    for (; j < v.size() && v[j].first == v[i].first; ++j) (v[j].second ? fn : tn) += 1;
+    consider(v[i].first, j < v.size() ? v[j].first : v.back().first + span);
+    i = j;
+  }
+  return best_t;
 }
 
 BaselineResult run_perceptron_experiment(const std::vector<wm::VotingImage>& images,

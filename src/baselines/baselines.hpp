@@ -37,6 +37,8 @@ class Perceptron {
  public:
   Perceptron(const std::vector<std::string>& percepts, const PerceptronOptions& o = {});
   double output(const std::vector<double>& x) const;  // eq. 7, sigmoid
+  double net(const std::vector<double>& x) const;     // its argument: w . x + bias
+  void shift_bias(double d) { bias_ += d; }           // moves the 0.5 threshold (threshold_for)
   bool predict(const std::vector<double>& x) const { return output(x) > 0.5; }
   void train(const std::vector<double>& x, bool label);  // eqs. 8-9
   const std::vector<double>& weights() const { return w_; }
@@ -70,6 +72,7 @@ class LinearSvm {
   void train(const std::vector<std::vector<double>>& xs, const std::vector<bool>& labels);
   double decision(const std::vector<double>& x) const;
   bool predict(const std::vector<double>& x) const { return decision(x) > 0; }
+  void shift_bias(double d) { b_ += d; }  // moves the 0 threshold (threshold_for)
   const std::vector<double>& weights() const { return w_; }
   double bias() const { return b_; }
   const std::vector<std::string>& percepts() const { return percepts_; }
@@ -85,6 +88,12 @@ class LinearSvm {
   std::vector<double> w_;
   double b_ = 0.0;
 };
+
+// The threshold t on scores that maximises the balanced accuracy of "score > t" against labels:
+// a midpoint between two neighbouring distinct scores, or just beyond the extremes; among equal
+// balanced accuracies the one nearest `preferred`. InputError unless both classes are present
+// and every score is finite. (The baselines' cross-validated threshold, docs/wm.md.)
+double balanced_threshold(const std::vector<double>& scores, const std::vector<bool>& labels, double preferred);
 
 struct BaselineResult {
   std::vector<uint8_t> train_correct, test_correct;  // per trial (train: before the update)

@@ -45,6 +45,11 @@ void ClassifierOptions::Check() const {
                 "must be 0 (auto) or in 2..1000000");
   wm::mode_from_string(wm_mode, "--wm-mode");
   baselines::check_input(baseline_input, "--baseline-input");
+  util::require(baseline_threshold == "fitted" || baseline_threshold == "cv", "--baseline-threshold",
+                "must be fitted or cv, not '" + baseline_threshold + "'");
+  util::require(wm_threshold == "fitted" || wm_threshold == "cv", "--wm-threshold",
+                "must be fitted or cv, not '" + wm_threshold + "'");
+  util::require(std::isfinite(svm_c) && svm_c > 0 && svm_c <= 1e6, "--svm-c", "must be in (0, 1e6]");
   util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
   wm::or_code_from_string(wm_or_code, "--wm-or-code");
   wm::vote_rule_from_string(vote_rule(), "--wm-vote-rule");
@@ -595,7 +600,9 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
     opts["classifiers"] = {{"labels", o.classifiers.labels_csv}, {"target", o.classifiers.target_column},
                            {"wm_size", o.classifiers.wm_size}, {"epsilon", o.classifiers.epsilon},
                            {"alpha", o.classifiers.alpha}, {"train_trials", o.classifiers.train_trials},
-                           {"wm_mode", o.classifiers.wm_mode}, {"baseline_input", o.classifiers.baseline_input}};
+                           {"wm_mode", o.classifiers.wm_mode}, {"baseline_input", o.classifiers.baseline_input},
+                           {"svm_c", o.classifiers.svm_c}, {"baseline_threshold", o.classifiers.baseline_threshold},
+                           {"wm_threshold", o.classifiers.wm_threshold}};
     end_stage("classifiers");
   }
   m.provenance.options = opts.dump();
@@ -711,6 +718,55 @@ int train_trials_for(int requested, const std::vector<wm::VotingImage>& images) 
   return static_cast<int>(std::clamp<size_t>(2 * larger, kPaperTrainTrials, 1000000));
 }
 
+BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& percepts,
+                                              const std::vector<wm::VotingImage>& images, const wm::VotingOptions& vo,
+                                              const ClassifierOptions& o, const std::vector<double>& idf, uint64_t seed) {
+  const std::vector<size_t> trained = wm::voting_schedule(images, vo).train;
+  std::vector<size_t> cls[2];  // the distinct images trained on, of each class, in file order
+  {
+    std::vector<uint8_t> seen(images.size(), 0);
+    for (size_t i : trained) seen.at(i) = 1;
+    for (size_t i = 0; i < images.size(); ++i)
+      if (seen[i]) cls[images[i].target].push_back(i);
+  }
+  BaselineThresholds r;
+  const size_t k = std::min<size_t>({5, cls[0].size(), cls[1].size()});
+  if (k < 2) return r;
+  std::vector<int> fold(images.size(), -1);
+  for (const auto& c : cls)
+    for (size_t j = 0; j < c.size(); ++j) fold[c[j]] = static_cast<int>(j * k / c.size());
+  // Each fold trains as the full set does (the same number of trials), its thresholds as fitted.
+  ClassifierOptions fo = o;
+  fo.baseline_threshold = "fitted";
+  fo.wm_threshold = "fitted";
+  fo.train_trials = vo.train_trials;
+  std::vector<double> pct_scores, svm_scores, wm_scores;
+  std::vector<bool> labels;
+  for (size_t f = 0; f < k; ++f) {
+    std::vector<wm::VotingImage> sub;
+    std::vector<size_t> held;
+    for (size_t i = 0; i < images.size(); ++i) {
+      if (fold[i] == int(f)) held.push_back(i);
+      else if (fold[i] >= 0) sub.push_back(images[i]);
+    }
+    VotingClassifiers c = train_voting_classifiers(percepts, sub, fo, seed, idf);
+    c.voter.set_learning(false);
+    c.voter.wm().set_epsilon(0.0);
+    for (size_t i : held) {
+      const auto x = baselines::input_vector(images[i], percepts, o.baseline_input, idf);
+      pct_scores.push_back(c.perceptron.net(x));
+      svm_scores.push_back(c.svm.decision(x));
+      wm_scores.push_back(c.voter.vote(images[i].percepts, images[i].areas).margin);
+      labels.push_back(images[i].target);
+    }
+  }
+  r.perceptron = baselines::balanced_threshold(pct_scores, labels, 0.0);
+  r.svm = baselines::balanced_threshold(svm_scores, labels, 0.0);
+  r.wm = baselines::balanced_threshold(wm_scores, labels, 0.0);
+  r.folds = static_cast<int>(k);
+  return r;
+}
+
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
                                            const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
                                            uint64_t seed, const std::vector<double>& idf) {
@@ -719,7 +775,7 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
   VotingClassifiers c{wm::Voter(vo.percepts, vo.wm, vo.state_value, wm::area_levels(images, vo.percepts, vo.area_levels),
                                 vo.rules),
-                       baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts)};
+                       baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts, {o.svm_c})};
   if (!idf.empty()) c.voter.set_term_idf(idf);  // the joint rule's term weights
   std::vector<std::vector<double>> xs;
   std::vector<bool> ys;
@@ -742,6 +798,14 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   c.voter.flush();
   if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);
   c.svm.train(xs, ys);
+  if (o.baseline_threshold == "cv" || o.wm_threshold == "cv") {
+    const BaselineThresholds t = cross_validated_thresholds(vo.percepts, images, vo, o, idf, seed);
+    if (o.baseline_threshold == "cv") {
+      c.perceptron.shift_bias(-t.perceptron);
+      c.svm.shift_bias(-t.svm);
+    }
+    if (o.wm_threshold == "cv" && vo.rules.rule != wm::VoteRule::kCount) c.voter.set_margin_threshold(t.wm);
+  }
   c.trials = vo.train_trials;
   return c;
 }

@@ -60,6 +60,16 @@ struct ClassifierOptions {
   // Perceptron / SVM input (baselines::input_vector): tfidf (default: measured better on held-out
   // real frames, docs/results/percepts.md) | area | presence (the paper's Experiment 5).
   std::string baseline_input = "tfidf";
+  // The perceptron's and SVM's thresholds: fitted (the paper: 0.5 on the perceptron's output, 0
+  // on the SVM's decision, as trained) | cv (each moved to the one that maximises balanced
+  // accuracy over blocked, stratified k-fold held-out scores of the training images:
+  // cross_validated_thresholds).
+  std::string baseline_threshold = "fitted";
+  // The WM's margin threshold under a summed rule (sum, joint): fitted (0, the rule as written) |
+  // cv (cross_validated_thresholds, as the baselines').
+  std::string wm_threshold = "fitted";
+  // The SVM's penalty C of eq. 10 (baselines::SvmOptions; 1: the paper's MATLAB default).
+  double svm_c = 1.0;
   // > 1: the WM's chunk types are percept x area level (wm::AreaLevels: quantiles of each
   // percept's chunk areas over the training images); 1 = the paper's percept types.
   int wm_area_levels = 1;
@@ -243,6 +253,22 @@ struct VotingClassifiers {
 // The training trials of ClassifierOptions::train_trials for these images: the number given, or
 // for 0 max(80, 2 x the images of the larger class). InputError unless both classes have images.
 int train_trials_for(int requested, const std::vector<wm::VotingImage>& images);
+// The baselines' cross-validated thresholds (ClassifierOptions::baseline_threshold "cv"): the
+// distinct training images of each class are cut into k = min(5, smaller class) contiguous
+// blocks (file order: a block is a stretch of the pass); fold f trains a perceptron and an SVM
+// on the images outside block f of either class, with vo's schedule and trial count (so its
+// perceptron learns as long as the full one), and scores the block's images.
+// Returned: the perceptron's net input and the SVM's decision thresholds that maximise balanced
+// accuracy over every held-out score (baselines::balanced_threshold, ties nearest 0); {0, 0}
+// when a class has fewer than 2 images.
+struct BaselineThresholds {
+  double perceptron = 0, svm = 0, wm = 0;  // wm: the voter's margin (its summed rules)
+  int folds = 0;
+};
+BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& percepts,
+                                              const std::vector<wm::VotingImage>& images, const wm::VotingOptions& vo,
+                                              const ClassifierOptions& options, const std::vector<double>& idf,
+                                              uint64_t seed);
 // idf: per vocabulary percept, for the baselines' tfidf code and the WM's joint-rule term weights
 // (Model::idf_weights; empty: idf 1 for the voter).
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,

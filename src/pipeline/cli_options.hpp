@@ -158,6 +158,11 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
       "WM learning: on = every one-chunk content of a frame also learns the reward it would have earned; off (the paper): only the held content (default on with --wm-mode reliable, off with faithful)");
   app.add_option("--baseline-input", c.baseline_input,
                  "perceptron / SVM input: tfidf (default: idf-weighted percept areas), area or presence (the paper)");
+  app.add_option("--baseline-threshold", c.baseline_threshold,
+                 "perceptron / SVM thresholds: fitted (the paper: as trained) or cv (moved to the best balanced accuracy over held-out blocks of the training images)");
+  app.add_option("--wm-threshold", c.wm_threshold,
+                 "WM margin threshold of the summed rules (sum, joint): fitted (0, the rule as written) or cv (as --baseline-threshold cv)");
+  app.add_option("--svm-c", c.svm_c, "the SVM's penalty C (eq. 10), > 0; 1 = the paper's");
 }
 
 }  // namespace wmscene::pipeline

@@ -236,7 +236,8 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
       v.margin += term;
       terms.push_back(term);
     }
-    v.target = v.margin > 0;
+    v.threshold = rules_.margin_threshold;
+    v.target = v.margin > v.threshold;
     v.summed = true;
     // The lead: the term that pushed hardest toward the decision.
     for (size_t i = 0; i < terms.size(); ++i)
@@ -284,6 +285,11 @@ void Voter::feedback(bool label, bool replayed) {
 
 void Voter::flush() { wm_.end_episode(); }
 
+void Voter::set_margin_threshold(double t) {
+  util::require(std::isfinite(t), "voter margin threshold", "must be finite");
+  rules_.margin_threshold = t;
+}
+
 void Voter::set_learning(bool on) {
   if (on == learning_) return;
   if (!on) alpha_ = wm_.options().alpha;
@@ -300,6 +306,7 @@ Voter Voter::from_stored(WorkingMemory wm, std::vector<std::string> percepts, do
                     " area levels, chunk_size is " + std::to_string(wm.options().chunk_size));
   util::require(wm.options().state_size == 1, where + " state_size", "a voter has one state");
   util::require(std::isfinite(sv), where + " state_value", "must be finite");
+  util::require(std::isfinite(rules.margin_threshold), where + " margin_threshold", "must be finite");
   levels.Check(percepts.size(), where);
   return Voter(std::move(percepts), std::move(wm), sv, std::move(levels), rules);
 }

@@ -62,7 +62,12 @@ struct VoterRules {
   // the held content only, so they correct the memory's own choices. Off: only the held
   // content learns (the paper).
   bool full_information = false;
-  bool operator==(const VoterRules& o) const { return rule == o.rule && full_information == o.full_information; }
+  // Summed rules (kSum, kJoint): target when the margin is > this (0: the rule as written; a
+  // cross-validated value: pipeline::cross_validated_thresholds). kCount ignores it.
+  double margin_threshold = 0.0;
+  bool operator==(const VoterRules& o) const {
+    return rule == o.rule && full_information == o.full_information && margin_threshold == o.margin_threshold;
+  }
 };
 
 // The reliable mode's replay: passes over the training trials (VotingOptions::set_mode; 20
@@ -126,8 +131,10 @@ struct Vote {
   // non-target one), and that term; -1 and 0 otherwise or without chunks.
   int64_t lead_blob = -1;
   double lead_term = 0.0;
-  // What the decision thresholds at 0 (target when > 0): the margin, or _L minus _NL held.
-  double score() const { return summed ? margin : double(landmark - non_landmark); }
+  // What the decision thresholds at 0 (target when > 0): the margin less the threshold, or _L
+  // minus _NL held.
+  double threshold = 0.0;                 // summed: the voter's margin threshold (VoterRules)
+  double score() const { return summed ? margin - threshold : double(landmark - non_landmark); }
 };
 
 // The online voter: one episode with one tick per image.
@@ -161,6 +168,7 @@ class Voter {
   const AreaLevels& area_levels() const { return levels_; }
   double state_value() const { return state_value_; }
   const VoterRules& rules() const { return rules_; }
+  void set_margin_threshold(double t);  // VoterRules::margin_threshold (finite, else InputError)
   // The value of the one-chunk content of chunk code `code` (0..2 K levels - 1; type t's
   // t_L is 2 t, its t_NL 2 t + 1), the terms of VoteRule::kSum.
   double single_value(int code) const;
