@@ -99,3 +99,72 @@ TEST(Baselines, BalancedThresholdIsTheBruteForceBest) {
   EXPECT_THROW(baselines::balanced_threshold({1, 2}, {true, true}, 0.0), util::InputError);
   EXPECT_THROW(baselines::balanced_threshold({1, NAN}, {true, false}, 0.0), util::InputError);
 }
+
+// The SVM solved in the span of its training vectors is the SVM solved in the percepts'
+// coordinates: random sparse tfidf-like sets with repeated trials, more percepts than images
+// (and once fewer, where auto keeps the percepts). Rule: the decisions of every training and
+// fresh vector agree wherever the direct margin is beyond 1e-3, and w and b agree within 2e-3 of
+// the largest weight (both solved in float by OpenCV, to its 1e-7 tolerance).
+TEST(Baselines, SvmInTheSpanOfItsVectorsIsTheDirectSvm) {
+  util::Rng rng(11);
+  for (int trial = 0; trial < 6; ++trial) {
+    const size_t images = 12 + rng.below(30), k = trial == 5 ? 8 : 60 + rng.below(300);
+    std::vector<std::string> names;
+    for (size_t j = 0; j < k; ++j) names.push_back("p" + std::to_string(j));
+    auto random_x = [&](bool target) {
+      std::vector<double> x(k, 0.0);
+      for (int e = 0; e < 6; ++e) x[rng.below(k)] = rng.uniform(0.1, 1.0);
+      if (target) x[0] = rng.uniform(0.05, 0.3);  // a weak shared cue, as a landmark percept
+      double n = 0;
+      for (double v : x) n += v * v;
+      for (double& v : x) v /= std::sqrt(n);
+      return x;
+    };
+    std::vector<std::vector<double>> xs;
+    std::vector<bool> is_target;
+    for (size_t i = 0; i < images; ++i) {
+      is_target.push_back(i % 4 == 1);
+      xs.push_back(random_x(is_target.back()));
+    }
+    std::vector<size_t> order;  // alternating trials, the minority repeated
+    std::vector<bool> labels;
+    for (size_t t = 0; t < 2 * images; ++t) {
+      size_t i = rng.below(images);
+      while (is_target[i] != (t % 2 == 0)) i = rng.below(images);
+      order.push_back(i);
+      labels.push_back(is_target[i]);
+    }
+    baselines::SvmOptions direct_o, span_o;
+    direct_o.coordinates = "percepts";
+    span_o.coordinates = "span";
+    for (double c : {1.0, 100.0}) {
+      direct_o.c = span_o.c = c;
+      baselines::LinearSvm direct(names, direct_o), span(names, span_o), automatic(names, {c});
+      direct.train(xs, order, labels);
+      span.train(xs, order, labels);
+      automatic.train(xs, order, labels);
+      double top = std::abs(direct.bias());
+      for (double w : direct.weights()) top = std::max(top, std::abs(w));
+      for (size_t j = 0; j < k; ++j) EXPECT_NEAR(span.weights()[j], direct.weights()[j], 2e-3 * top) << trial << " " << j;
+      EXPECT_NEAR(span.bias(), direct.bias(), 2e-3 * top) << trial;
+      std::vector<std::vector<double>> probe = xs;
+      for (int f = 0; f < 20; ++f) probe.push_back(random_x(f % 2 == 0));
+      int compared = 0;
+      for (const auto& x : probe)
+        if (std::abs(direct.decision(x)) > 1e-3) {
+          ++compared;
+          EXPECT_EQ(span.predict(x), direct.predict(x)) << trial;
+        }
+      EXPECT_GT(compared, int(probe.size()) / 2);
+      // auto: the span when the images are fewer than the percepts, else the percepts.
+      const baselines::LinearSvm& expected = images < k ? span : direct;
+      EXPECT_EQ(automatic.weights(), expected.weights()) << trial;
+      EXPECT_EQ(automatic.bias(), expected.bias()) << trial;
+    }
+  }
+  baselines::SvmOptions bad;
+  bad.coordinates = "pca";
+  EXPECT_THROW(bad.Check(), util::InputError);
+  baselines::LinearSvm s({"a", "b"});
+  EXPECT_THROW(s.train({{1, 0}, {0, 1}}, {0, 2}, {true, false}), util::InputError);  // no vector 2
+}

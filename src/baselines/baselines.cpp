@@ -1,6 +1,7 @@
 #include "baselines/baselines.hpp"
 
 #include <algorithm>
+#include <tuple>
 #include <unordered_map>
 #include <string_view>
 #include <limits>
@@ -103,6 +104,8 @@ void PerceptronOptions::Check() const {
 }
 void SvmOptions::Check() const {
   util::require(std::isfinite(c) && c > 0, "svm.c", "must be > 0");
+  util::require(coordinates == "auto" || coordinates == "percepts" || coordinates == "span", "svm.coordinates",
+                "must be auto, percepts or span, not '" + coordinates + "'");
 }
 
 Perceptron::Perceptron(const std::vector<std::string>& percepts, const PerceptronOptions& o)
@@ -143,39 +146,114 @@ LinearSvm::LinearSvm(const std::vector<std::string>& percepts, const SvmOptions&
   o.Check();
 }
 void LinearSvm::train(const std::vector<std::vector<double>>& xs, const std::vector<bool>& labels) {
-  util::require(xs.size() == labels.size() && !xs.empty(), "svm training", "needs vectors and labels");
-  bool pos = false, neg = false;
-  for (bool l : labels) (l ? pos : neg) = true;
-  util::require(pos && neg, "svm training", "needs both target and non-target images");
-  const int k = static_cast<int>(percepts_.size());
-  cv::Mat data(static_cast<int>(xs.size()), k, CV_32F), resp(static_cast<int>(xs.size()), 1, CV_32S);
-  for (size_t i = 0; i < xs.size(); ++i) {
-    check_x(xs[i], size_t(k), "svm input");
-    for (int j = 0; j < k; ++j) data.at<float>(int(i), j) = static_cast<float>(xs[i][size_t(j)]);
-    resp.at<int>(int(i)) = labels[i] ? 1 : 0;
-  }
+  std::vector<size_t> order(xs.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  train(xs, order, labels);
+}
+
+namespace {
+// OpenCV's C-SVC with a linear kernel on the rows of `data` (one per training trial): w (in the
+// columns of data) and b, with "> 0" aligned to the class predict() calls target.
+std::pair<std::vector<double>, double> solve_linear_svc(const cv::Mat& data, const cv::Mat& resp, double c) {
   auto svm = cv::ml::SVM::create();
   svm->setType(cv::ml::SVM::C_SVC);
   svm->setKernel(cv::ml::SVM::LINEAR);
-  svm->setC(opt_.c);
+  svm->setC(c);
   svm->setTermCriteria(cv::TermCriteria(cv::TermCriteria::MAX_ITER + cv::TermCriteria::EPS, 10000, 1e-7));
   if (!svm->train(data, cv::ml::ROW_SAMPLE, resp)) throw util::Error("svm training: OpenCV failed");
   const cv::Mat sv = svm->getSupportVectors();  // linear: one compressed vector
   cv::Mat alpha, idx;
   const double rho = svm->getDecisionFunction(0, alpha, idx);
-  for (int j = 0; j < k; ++j) w_[size_t(j)] = sv.at<float>(0, j) * alpha.at<double>(0);
-  b_ = -rho;
+  std::vector<double> w(size_t(data.cols));
+  for (int j = 0; j < data.cols; ++j) w[size_t(j)] = sv.at<float>(0, j) * alpha.at<double>(0);
+  double b = -rho;
   // OpenCV's sign convention: align "> 0" with the class predict() calls target.
   int agree = 0;
-  for (size_t i = 0; i < xs.size(); ++i) {
-    const float p = svm->predict(data.row(int(i)));
-    agree += ((decision(xs[i]) > 0) == (p > 0.5f)) ? 1 : -1;
+  for (int i = 0; i < data.rows; ++i) {
+    double d = b;
+    for (int j = 0; j < data.cols; ++j) d += w[size_t(j)] * data.at<float>(i, j);
+    const float p = svm->predict(data.row(i));
+    agree += ((d > 0) == (p > 0.5f)) ? 1 : -1;
   }
   if (agree < 0) {
-    for (auto& v : w_) v = -v;
-    b_ = -b_;
+    for (auto& v : w) v = -v;
+    b = -b;
   }
+  return {std::move(w), b};
 }
+}  // namespace
+
+void LinearSvm::train(const std::vector<std::vector<double>>& xs, const std::vector<size_t>& order,
+                      const std::vector<bool>& labels) {
+  util::require(order.size() == labels.size() && !order.empty(), "svm training", "needs vectors and labels");
+  bool pos = false, neg = false;
+  for (bool l : labels) (l ? pos : neg) = true;
+  util::require(pos && neg, "svm training", "needs both target and non-target images");
+  const size_t k = percepts_.size();
+  for (size_t i : order) {
+    util::require(i < xs.size(), "svm training", "a trial names no vector");
+    check_x(xs[i], k, "svm input");
+  }
+  cv::Mat resp(static_cast<int>(order.size()), 1, CV_32S);
+  for (size_t t = 0; t < order.size(); ++t) resp.at<int>(int(t)) = labels[t] ? 1 : 0;
+  // The vectors the trials use, each once, by their nonzero entries.
+  std::vector<size_t> used(order);
+  std::sort(used.begin(), used.end());
+  used.erase(std::unique(used.begin(), used.end()), used.end());
+  const bool span = opt_.coordinates == "span" || (opt_.coordinates == "auto" && used.size() < k);
+  if (!span) {
+    cv::Mat data(static_cast<int>(order.size()), static_cast<int>(k), CV_32F);
+    for (size_t t = 0; t < order.size(); ++t)
+      for (size_t j = 0; j < k; ++j) data.at<float>(int(t), int(j)) = static_cast<float>(xs[order[t]][j]);
+    std::tie(w_, b_) = solve_linear_svc(data, resp, opt_.c);
+    return;
+  }
+  // The same problem in the span of the vectors: the linear kernel depends only on their dot
+  // products, G = X X^T = V L V^T, and the rows of Z = V L^(1/2) have those dot products. The
+  // solver's w_z in those coordinates is w = X^T V L^(-1/2) w_z in the percepts' (docs/performance.md, "The SVM in the span").
+  const size_t n = used.size();
+  std::vector<std::vector<std::pair<uint32_t, double>>> nz(n);
+  for (size_t a = 0; a < n; ++a)
+    for (size_t j = 0; j < k; ++j)
+      if (xs[used[a]][j] != 0.0) nz[a].emplace_back(uint32_t(j), xs[used[a]][j]);
+  cv::Mat g(static_cast<int>(n), static_cast<int>(n), CV_64F);
+  std::vector<double> dense(k, 0.0);
+  for (size_t a = 0; a < n; ++a) {
+    for (const auto& [j, v] : nz[a]) dense[j] = v;
+    for (size_t bb = a; bb < n; ++bb) {
+      double d = 0.0;
+      for (const auto& [j, v] : nz[bb]) d += dense[j] * v;
+      g.at<double>(int(a), int(bb)) = g.at<double>(int(bb), int(a)) = d;
+    }
+    for (const auto& [j, v] : nz[a]) dense[j] = 0.0;
+  }
+  cv::Mat lambda, vt;  // eigenvalues descending, eigenvectors as rows
+  cv::eigen(g, lambda, vt);
+  const double top = std::max(lambda.at<double>(0), 0.0);
+  int r = 0;  // the rank: eigenvalues above rounding
+  while (r < lambda.rows && lambda.at<double>(r) > top * 1e-10) ++r;
+  if (r == 0) r = 1;  // every vector zero: any single coordinate (all zero) will do
+  std::vector<size_t> row_of(xs.size(), 0);
+  for (size_t a = 0; a < n; ++a) row_of[used[a]] = a;
+  cv::Mat data(static_cast<int>(order.size()), r, CV_32F);
+  for (size_t t = 0; t < order.size(); ++t)
+    for (int e = 0; e < r; ++e)
+      data.at<float>(int(t), e) = static_cast<float>(vt.at<double>(e, int(row_of[order[t]])) *
+                                                     std::sqrt(std::max(lambda.at<double>(e), 0.0)));
+  auto [wz, b] = solve_linear_svc(data, resp, opt_.c);
+  std::vector<double> coef(n, 0.0);  // c = V L^(-1/2) w_z
+  for (int e = 0; e < r; ++e) {
+    const double l = lambda.at<double>(e);
+    if (l <= 0.0) continue;
+    const double s = wz[size_t(e)] / std::sqrt(l);
+    for (size_t a = 0; a < n; ++a) coef[a] += vt.at<double>(e, int(a)) * s;
+  }
+  std::fill(w_.begin(), w_.end(), 0.0);
+  for (size_t a = 0; a < n; ++a)
+    for (const auto& [j, v] : nz[a]) w_[j] += coef[a] * v;
+  b_ = b;
+}
+
 double LinearSvm::decision(const std::vector<double>& x) const {
   check_x(x, w_.size(), "svm input");
   double d = b_;

@@ -61,6 +61,11 @@ class Perceptron {
 
 struct SvmOptions {
   double c = 1.0;  // penalty C of eq. 10, > 0
+  // The coordinates the solver works in: percepts (one column a percept), span (the span of the
+  // training vectors, exact: the linear kernel depends only on their dot products; far fewer
+  // columns when the vocabulary is larger than the images) or auto (span when there are fewer
+  // distinct training vectors than percepts). Not stored: the trained w and b are the same.
+  std::string coordinates = "auto";
   void Check() const;
 };
 
@@ -70,6 +75,9 @@ class LinearSvm {
   LinearSvm(const std::vector<std::string>& percepts, const SvmOptions& o = {});
   // xs: one presence vector per training image. InputError when one class is missing.
   void train(const std::vector<std::vector<double>>& xs, const std::vector<bool>& labels);
+  // The same with trial t's vector xs[order[t]] (a trial repeats an image without a copy).
+  void train(const std::vector<std::vector<double>>& xs, const std::vector<size_t>& order,
+             const std::vector<bool>& labels);
   double decision(const std::vector<double>& x) const;
   bool predict(const std::vector<double>& x) const { return decision(x) > 0; }
   void shift_bias(double d) { b_ += d; }  // moves the 0 threshold (threshold_for)

@@ -770,6 +770,7 @@ BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& pe
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
                                            const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
                                            uint64_t seed, const std::vector<double>& idf) {
+  util::Stopwatch clock;
   wm::VotingOptions vo = voting_options(percepts, o, seed);
   vo.train_trials = train_trials_for(o.train_trials, images);
   const wm::VotingSchedule schedule = wm::voting_schedule(images, vo);
@@ -777,16 +778,15 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
                                 vo.rules),
                        baselines::Perceptron(vo.percepts), baselines::LinearSvm(vo.percepts, {o.svm_c})};
   if (!idf.empty()) c.voter.set_term_idf(idf);  // the joint rule's term weights
-  std::vector<std::vector<double>> xs;
+  std::vector<std::vector<double>> xs(images.size());  // each image's code, made once
   std::vector<bool> ys;
   for (size_t i : schedule.train) {
     const auto& img = images[i];
     const wm::Vote v = c.voter.vote(img.percepts, img.areas);
     c.correct_while_training += v.target == img.target;
     c.voter.feedback(img.target);
-    const auto x = baselines::input_vector(img, vo.percepts, o.baseline_input, idf);
-    c.perceptron.train(x, img.target);
-    xs.push_back(x);
+    if (xs[i].empty()) xs[i] = baselines::input_vector(img, vo.percepts, o.baseline_input, idf);
+    c.perceptron.train(xs[i], img.target);
     ys.push_back(img.target);
   }
   // Replay (the reliable mode): the WM sees the training trials again; the baselines once.
@@ -797,7 +797,11 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
     }
   c.voter.flush();
   if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);
-  c.svm.train(xs, ys);
+  const double wm_s = clock.seconds();
+  clock.restart();
+  c.svm.train(xs, schedule.train, ys);
+  util::log().debug("classifiers: WM and perceptron {:.2f} s, SVM {:.2f} s ({} trials x {} percepts)", wm_s,
+                    clock.seconds(), schedule.train.size(), vo.percepts.size());
   if (o.baseline_threshold == "cv" || o.wm_threshold == "cv") {
     const BaselineThresholds t = cross_validated_thresholds(vo.percepts, images, vo, o, idf, seed);
     if (o.baseline_threshold == "cv") {
