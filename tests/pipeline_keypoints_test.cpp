@@ -135,6 +135,37 @@ TEST(KeypointUnits, RowsAreOrbDescriptorsAndTheDistanceIsRootHamming) {
   test_support::expect_input_error([&] { features::pack_bits(bad, "the set"); }, "the set", "a count of 2");
 }
 
+// --keypoint-side: a frame above the side is detected on its INTER_AREA reduction. A frame that
+// is another one enlarged 3 x (each pixel a 3 x 3 block) reduces to it exactly, so with the side
+// at the small frame's width it has the small frame's descriptors, at the enlarged pixel
+// centres; a frame within the side is detected as it is; the side is kept through the files.
+TEST(KeypointUnits, FramesAboveTheKeypointSideAreDetectedAtIt) {
+  const cv::Mat small = scene_image(3);  // 320 x 240
+  cv::Mat big;
+  cv::resize(small, big, cv::Size(), 3, 3, cv::INTER_NEAREST);
+  features::FeatureParams p = orb_params();
+  p.keypoint_side = 320;
+  p.Check();
+  const features::FrameFeatures fs = features::extract_keypoints(small, p), fb = features::extract_keypoints(big, p);
+  ASSERT_GT(fs.set.rows(), 50u);
+  EXPECT_EQ(fb.grid.cols, big.cols) << "the grid stays the frame's";
+  ASSERT_EQ(fb.set.rows(), fs.set.rows());
+  EXPECT_EQ(features::pack_bits(fb.set, "big"), features::pack_bits(fs.set, "small"));
+  for (size_t i = 0; i < fs.points.size(); ++i) EXPECT_NEAR(fb.points[i], 3 * fs.points[i] + 1, 1e-3) << i;
+  features::FeatureParams as_is = p;
+  as_is.keypoint_side = 0;
+  const features::FrameFeatures fa = features::extract_keypoints(big, as_is);
+  EXPECT_NE(features::pack_bits(fa.set, "as is"), features::pack_bits(fb.set, "big")) << "the side must matter here";
+  const features::FrameFeatures within = features::extract_keypoints(small, as_is);
+  EXPECT_EQ(within.points, fs.points);
+  EXPECT_EQ(features::pack_bits(within.set, "within"), features::pack_bits(fs.set, "small"));
+  EXPECT_EQ(features::FeatureParams{}.keypoint_side, 720);
+  EXPECT_FALSE(p == as_is);
+  features::FeatureParams bad = p;
+  bad.keypoint_side = 10;
+  test_support::expect_input_error([&] { bad.Check(); }, "keypoint_side", "64..100000");
+}
+
 // The popcount Prim gives the tree of the FeatureSet's exact MST (same total weight) and of a
 // brute-force Kruskal; two threads give the edges of one.
 TEST(KeypointUnits, HammingMstIsTheExactTree) {
@@ -285,6 +316,18 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
   const model::Model back = model::load_model_in_process(path);
   EXPECT_TRUE(back.params.keypoint_units());
   EXPECT_EQ(back.params.keypoints, 300);
+  EXPECT_EQ(back.params.keypoint_side, features::kDefaultKeypointSide);
+  {  // A keypoint file written before --keypoint-side: its frames were detected as they were.
+    const std::string old = (dir / "kp-noside.h5").string();
+    fs::copy_file(path, old);
+    {
+      util::h5::Handle f(H5Fopen(old.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+      ASSERT_TRUE(f.valid());
+      util::h5::Handle g(H5Gopen2(f.id(), "features", H5P_DEFAULT));
+      ASSERT_GE(H5Adelete(g.id(), "keypoint_side"), 0);
+    }
+    EXPECT_EQ(model::load_model(old).params.keypoint_side, 0);
+  }
   EXPECT_EQ(back.assignment.reach, m.assignment.reach);
   EXPECT_EQ(back.labels, m.labels);
   ASSERT_TRUE(m.keypoint_rows);

@@ -13,6 +13,7 @@ void write_params(hid_t obj, const FeatureParams& p) {
   if (p.keypoint_units()) {  // absent: windows
     h5::write_attr(obj, "units", p.units);
     h5::write_attr(obj, "keypoints", int64_t(p.keypoints));
+    h5::write_attr(obj, "keypoint_side", int64_t(p.keypoint_side));
   }
   h5::write_attr(obj, "window", int64_t(p.window));
   h5::write_attr(obj, "shift", int64_t(p.shift));
@@ -54,6 +55,8 @@ FeatureParams read_params(hid_t obj, const std::string& where) {
   if (h5::has_attr(obj, "units")) {  // absent in files written before it existed: windows
     p.units = h5::read_attr_string(obj, "units", where);
     p.keypoints = small_int("keypoints");
+    // Absent in files written before it existed: their frames were described as they were.
+    p.keypoint_side = h5::has_attr(obj, "keypoint_side") ? small_int("keypoint_side") : 0;
   }
   p.window = small_int("window");
   p.shift = small_int("shift");

@@ -24,6 +24,7 @@ template <class IO, class P>
 void wire_fields(IO& io, P& p) {
   io(p.units);
   io(p.keypoints);
+  io(p.keypoint_side);
   io(p.window);
   io(p.shift);
   io(p.h_bins);

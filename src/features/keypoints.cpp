@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <string>
 
@@ -84,6 +85,17 @@ FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params
   f.set.window_pixels = params.window_pixels();
   cv::Mat grey, desc;
   cv::cvtColor(bgr8, grey, cv::COLOR_BGR2GRAY);
+  double sx = 1.0, sy = 1.0;  // detection pixels per frame pixel
+  const int side = std::max(grey.cols, grey.rows);
+  if (params.keypoint_side > 0 && side > params.keypoint_side) {
+    const double scale = double(params.keypoint_side) / double(side);
+    const cv::Size to(std::max(1, int(std::lround(grey.cols * scale))), std::max(1, int(std::lround(grey.rows * scale))));
+    sx = double(to.width) / grey.cols;
+    sy = double(to.height) / grey.rows;
+    cv::Mat small;
+    cv::resize(grey, small, to, 0, 0, cv::INTER_AREA);
+    grey = small;
+  }
   std::vector<cv::KeyPoint> keypoints;
   cv::ORB::create(params.keypoints)->detectAndCompute(grey, cv::noArray(), keypoints, desc);
   if (desc.empty()) return f;  // no keypoint (a flat or tiny frame)
@@ -92,8 +104,14 @@ FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params
                 "extract_keypoints", "cv::ORB returned descriptors of an unexpected shape");
   for (int i = 0; i < desc.rows; ++i) {
     append_bits_row(f.set, bits_of_descriptor(desc.ptr<uint8_t>(i)));
-    f.points.push_back(keypoints[size_t(i)].pt.x);
-    f.points.push_back(keypoints[size_t(i)].pt.y);
+    const cv::Point2f pt = keypoints[size_t(i)].pt;
+    if (sx == 1.0 && sy == 1.0) {
+      f.points.push_back(pt.x);
+      f.points.push_back(pt.y);
+    } else {  // back to the frame's pixels (pixel centres: (x + 0.5) / s - 0.5)
+      f.points.push_back(float((pt.x + 0.5) / sx - 0.5));
+      f.points.push_back(float((pt.y + 0.5) / sy - 0.5));
+    }
   }
   return f;
 }

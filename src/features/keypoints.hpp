@@ -29,7 +29,9 @@ using OrbBits = std::array<uint64_t, kOrbWords>;
 // The ORB keypoints of an 8-bit BGR frame (cv::ORB with nfeatures = params.keypoints and
 // OpenCV's other defaults: 8 levels, scale 1.2, FAST threshold 20, patch 31), one row each in
 // OpenCV's order; points holds each keypoint's x, y. The grid is the frame's pixel grid (window 1,
-// shift 1), so chunk boxes are in pixels. A frame too small for a keypoint has no rows.
+// shift 1), so chunk boxes are in pixels. A frame too small for a keypoint has no rows. A frame
+// whose longer side exceeds params.keypoint_side is detected on its INTER_AREA reduction to that
+// side; the points are mapped back to the frame's pixels.
 FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params);
 
 // The bits of row r of a keypoint set (bit b: word b / 64, bit b % 64). InputError naming where

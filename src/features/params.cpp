@@ -59,6 +59,8 @@ void GradientParams::Check() const {
 void FeatureParams::Check() const {
   require(units == "windows" || units == "orb", "units", "must be windows or orb, got '" + units + "'");
   require(keypoints >= 1 && keypoints <= 100000, "keypoints", "must be in 1..100000, got " + std::to_string(keypoints));
+  require(keypoint_side == 0 || (keypoint_side >= 64 && keypoint_side <= 100000), "keypoint_side",
+          "must be 0 (frames as they are) or in 64..100000, got " + std::to_string(keypoint_side));
   require(!keypoint_units() || (segments == "none" && gradient.kind == "none" && colour_norm == "none"), "units",
           "orb describes keypoints, not windows: --segments, --gradient and --colour-norm do not apply");
   require(window >= 1 && window <= 255, "window", "must be in 1..255, got " + std::to_string(window));
@@ -109,7 +111,7 @@ void parse_bins(const std::string& text, FeatureParams& p) {
 }
 
 bool FeatureParams::operator==(const FeatureParams& o) const {
-  return units == o.units && (!keypoint_units() || keypoints == o.keypoints) && window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
+  return units == o.units && (!keypoint_units() || (keypoints == o.keypoints && keypoint_side == o.keypoint_side)) && window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
          v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm &&
          segments == o.segments && (segments == "none" || segment == o.segment) && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
          border == o.border && texture_norm == o.texture_norm && gradient == o.gradient;
@@ -120,6 +122,7 @@ std::string FeatureParams::describe() const {
   std::ostringstream s;
   if (keypoint_units()) {
     s << "units=orb keypoints=" << keypoints;
+    if (keypoint_side != kDefaultKeypointSide) s << " side=" << (keypoint_side > 0 ? std::to_string(keypoint_side) : "any");
     return s.str();
   }
   s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins

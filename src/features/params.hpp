@@ -59,6 +59,8 @@ struct GradientParams {
   }
 };
 
+constexpr int kDefaultKeypointSide = 720;
+
 struct FeatureParams {
   // What the percepts are learned from (docs/features.md "Keypoint units"): windows (the grid of
   // N x N windows, the paper) or orb (an ORB descriptor at each of up to `keypoints` detected
@@ -67,6 +69,12 @@ struct FeatureParams {
   // fields then describe nothing).
   std::string units = "windows";
   int keypoints = 500;  // orb: the most keypoints a frame (cv::ORB's nfeatures)
+  // orb: the longest frame side ORB sees. A larger frame is shrunk to it (INTER_AREA) before the
+  // detection, so a keypoint's patch covers the same share of the scene at any camera resolution
+  // (docs/results/percepts.md, nineteenth round); the points stay in the frame's pixels. 0: every
+  // frame as it is (the keypoint models written before it). Frames of the simulator (720 x 480)
+  // and of the shared real set (512 x 384) are within the default.
+  int keypoint_side = kDefaultKeypointSide;
   int window = 15;  // N: window side in pixels
   int shift = 10;   // M: step between windows in pixels
   int h_bins = 100, s_bins = 10, v_bins = 10;

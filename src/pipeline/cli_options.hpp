@@ -24,6 +24,9 @@ inline void add_feature_options(CLI::App& app, features::FeatureParams& p) {
                  "what the percepts are learned from: windows (the paper's grid) or orb (ORB descriptors at keypoints; "
                  "docs/percepts.md \"Keypoint percepts\"); default " + p.units);
   app.add_option("--keypoints", p.keypoints, "--units orb: the most keypoints a frame (default 500)");
+  app.add_option("--keypoint-side", p.keypoint_side,
+                 "--units orb: a frame whose longer side is above this is shrunk to it before the detection (default " +
+                     std::to_string(features::kDefaultKeypointSide) + "; 0: frames as they are)");
   app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
   app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
   app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");
