@@ -237,12 +237,22 @@ class ModuleTest(unittest.TestCase):
             np.testing.assert_array_equal(np.flatnonzero(bits), indices[indptr[r]:indptr[r + 1]])
         with self.assertRaisesRegex(ValueError, "keypoints"):
             wmscene.keypoints(frame, keypoints=0)
+        # keypoint_side: the frame enlarged 3 x (3 x 3 blocks) and reduced to its side is the frame.
+        big = np.ascontiguousarray(np.repeat(np.repeat(frame, 3, axis=0), 3, axis=1))
+        side = max(frame.shape[:2])
+        big_points, big_desc = wmscene.keypoints(big, keypoints=200, keypoint_side=side)
+        small_points, small_desc = wmscene.keypoints(frame, keypoints=200, keypoint_side=side)
+        np.testing.assert_array_equal(big_desc, small_desc)
+        np.testing.assert_allclose(big_points, 3 * small_points + 1, atol=1e-3)
+        with self.assertRaisesRegex(ValueError, "keypoint_side"):
+            wmscene.keypoints(frame, keypoint_side=5)
 
     def test_a_keypoint_model_is_built_and_runs(self):
         m = wmscene.build_model(WORK + "/train.csv", WORK + "/orb.h5", units="orb", keypoints=300,
                                 labels=WORK + "/wm.csv", target="target")
         self.assertEqual(m.params["units"], "orb")
         self.assertEqual(m.params["keypoints"], 300)
+        self.assertEqual(m.params["keypoint_side"], 720)
         self.assertGreater(len(m.percepts), 0)
         self.assertEqual(m.classifiers["max_chunks"], 0)  # keypoint units offer every percept present
         rt = wmscene.Runtime(wmscene.load_model(WORK + "/orb.h5"))
