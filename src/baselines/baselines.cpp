@@ -299,6 +299,7 @@ double balanced_threshold(const std::vector<double>& scores, const std::vector<b
       best_t = t;
     }
   };
+  if (v.empty()) return preferred;  // (the require above already refused it)
   const double span = 1.0 + v.back().first - v.front().first;
   consider(v.front().first - span, v.front().first);
   for (size_t i = 0; i < v.size();) {
