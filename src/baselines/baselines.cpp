@@ -190,16 +190,14 @@ void LinearSvm::train(const std::vector<std::vector<double>>& xs, const std::vec
   for (bool l : labels) (l ? pos : neg) = true;
   util::require(pos && neg, "svm training", "needs both target and non-target images");
   const size_t k = percepts_.size();
-  for (size_t i : order) {
-    util::require(i < xs.size(), "svm training", "a trial names no vector");
-    check_x(xs[i], k, "svm input");
-  }
-  cv::Mat resp(static_cast<int>(order.size()), 1, CV_32S);
-  for (size_t t = 0; t < order.size(); ++t) resp.at<int>(int(t)) = labels[t] ? 1 : 0;
-  // The vectors the trials use, each once, by their nonzero entries.
+  // The vectors the trials use, each once (checked once).
   std::vector<size_t> used(order);
   std::sort(used.begin(), used.end());
   used.erase(std::unique(used.begin(), used.end()), used.end());
+  util::require(used.back() < xs.size(), "svm training", "a trial names no vector");
+  for (size_t i : used) check_x(xs[i], k, "svm input");
+  cv::Mat resp(static_cast<int>(order.size()), 1, CV_32S);
+  for (size_t t = 0; t < order.size(); ++t) resp.at<int>(int(t)) = labels[t] ? 1 : 0;
   const bool span = opt_.coordinates == "span" || (opt_.coordinates == "auto" && used.size() < k);
   if (!span) {
     cv::Mat data(static_cast<int>(order.size()), static_cast<int>(k), CV_32F);
@@ -211,7 +209,7 @@ void LinearSvm::train(const std::vector<std::vector<double>>& xs, const std::vec
   // The same problem in the span of the vectors: the linear kernel depends only on their dot
   // products, G = X X^T = V L V^T, and the rows of Z = V L^(1/2) have those dot products. The
   // solver's w_z in those coordinates is w = X^T V L^(-1/2) w_z in the percepts' (docs/performance.md, "The SVM in the span").
-  const size_t n = used.size();
+  const size_t n = used.size();  // by their nonzero entries
   std::vector<std::vector<std::pair<uint32_t, double>>> nz(n);
   for (size_t a = 0; a < n; ++a)
     for (size_t j = 0; j < k; ++j)
