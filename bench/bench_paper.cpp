@@ -10,6 +10,7 @@
 
 #include "util/cli.hpp"
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -23,6 +24,7 @@
 
 #include "features/cli_options.hpp"
 #include "baselines/baselines.hpp"
+#include "eval/masks.hpp"
 #include "io/image.hpp"
 #include "io/labels.hpp"
 #include "model/model.hpp"
@@ -49,7 +51,9 @@ namespace {
 // ------------------------------------------------------------------------------------------
 // Small helpers
 
+// printf of one number; "-" for NaN (a figure not measured).
 std::string fmt(const char* f, double v) {
+  if (std::isnan(v)) return "-";
   char b[64];
   std::snprintf(b, sizeof b, f, v);
   return b;
@@ -106,12 +110,50 @@ std::string paper_symbol(int cls) {
 struct PerceptNames {
   std::map<std::string, std::string> by_model_name;  // percept_03 -> BlackStripe
   std::vector<std::string> rows;                     // table rows for the report
+  std::vector<double> purity;                        // per percept: the share of its named class
+  std::vector<int> cls;                              // per percept: the class it is named after
 };
 
-PerceptNames name_percepts(const model::Model& m) {
+// The names from per-percept class counts of their training units.
+PerceptNames names_from_counts(const model::Model& m, const std::vector<std::array<int64_t, sim::kNumClasses>>& counts) {
+  PerceptNames out;
+  std::map<std::string, int> used;
+  for (size_t p = 0; p < m.percepts.size(); ++p) {
+    const auto& c = counts[p];
+    const int best = int(std::max_element(c.begin(), c.end()) - c.begin());
+    const int64_t total = std::accumulate(c.begin(), c.end(), int64_t(0));
+    std::string name = sim::class_name(sim::ClassId(best));
+    const int k = ++used[name];
+    if (k > 1) name += "#" + std::to_string(k);
+    out.by_model_name[m.percepts[p].name] = name;
+    const double purity = total ? double(c[size_t(best)]) / double(total) : 0.0;
+    out.purity.push_back(purity);
+    out.cls.push_back(best);
+    std::string sym = paper_symbol(best);
+    out.rows.push_back("| " + m.percepts[p].name + " | " + name + " | " + (sym.empty() ? "-" : sym) + " | " +
+                       std::to_string(m.percepts[p].size) + " | " + fmt("%.0f%%", 100 * purity) + " |");
+  }
+  return out;
+}
+
+PerceptNames name_percepts(const model::Model& m, pipeline::Perceiver& perceiver) {
   const size_t P = m.percepts.size();
   std::vector<std::array<int64_t, sim::kNumClasses>> counts(P);
   for (auto& c : counts) c.fill(0);
+  if (m.params.keypoint_units()) {
+    // Keypoint models: each training frame perceived again (its keypoints find their own rows),
+    // a keypoint's class the majority class of the 15 x 15 pixels around it (as evaluate --masks).
+    for (const auto& file : m.provenance.files) {
+      const cv::Mat mask = load_mask(file);
+      const pipeline::Perception p = perceiver.perceive(io::load_image(file), file);
+      const auto truth = eval::point_truth(mask, p.points);
+      for (size_t u = 0; u < truth.size(); ++u) {
+        const int32_t l = p.labels.labels[u];
+        if (l > 0) ++counts[size_t(l - 1)][size_t(std::min(truth[u].cls, sim::kNumClasses - 1))];
+      }
+    }
+    return names_from_counts(m, counts);
+  }
   size_t row = 0;
   const size_t n = m.labels.size();
   for (size_t f = 0; f < m.provenance.files.size() && row < n; ++f) {
@@ -124,22 +166,7 @@ PerceptNames name_percepts(const model::Model& m) {
       if (l > 0) ++counts[size_t(l - 1)][size_t(cls[size_t(w)])];
     }
   }
-  PerceptNames out;
-  std::map<std::string, int> used;
-  for (size_t p = 0; p < P; ++p) {
-    const auto& c = counts[p];
-    const int best = int(std::max_element(c.begin(), c.end()) - c.begin());
-    const int64_t total = std::accumulate(c.begin(), c.end(), int64_t(0));
-    std::string name = sim::class_name(sim::ClassId(best));
-    const int k = ++used[name];
-    if (k > 1) name += "#" + std::to_string(k);
-    out.by_model_name[m.percepts[p].name] = name;
-    const double purity = total ? double(c[size_t(best)]) / double(total) : 0.0;
-    std::string sym = paper_symbol(best);
-    out.rows.push_back("| " + m.percepts[p].name + " | " + name + " | " + (sym.empty() ? "-" : sym) + " | " +
-                       std::to_string(m.percepts[p].size) + " | " + fmt("%.0f%%", 100 * purity) + " |");
-  }
-  return out;
+  return names_from_counts(m, counts);
 }
 
 // "percept_03_NL" -> "BlackStripe_NL" with the names; other strings unchanged.
@@ -474,6 +501,7 @@ struct RunStats {
   std::vector<double> conj_weights;  // seed 1: every conjunctive weight in unit order
   double mean() const { return std::accumulate(totals.begin(), totals.end(), 0.0) / double(totals.size()); }
   std::string cell() const {
+    if (totals.empty()) return "-";  // not run (capacity_fits)
     const auto [lo, hi] = std::minmax_element(totals.begin(), totals.end());
     if (totals.size() == 1) return std::to_string(totals[0]);
     return fmt("%.0f", mean()) + " (" + std::to_string(*lo) + "-" + std::to_string(*hi) + ")";
@@ -493,11 +521,32 @@ wm::VotingOptions voting_options(const std::vector<std::string>& vocab, int W, d
   return vo;
 }
 
+// The most conjunctive units a run of the voting experiment here may hold: (2 x percepts + 1)^W
+// weights. A keypoint model's vocabulary (hundreds of percepts) passes it at W = 2, not at W = 3
+// (about 2e9 units, 14 GiB of weights).
+constexpr uint64_t kMaxBenchConjUnits = uint64_t(1) << 25;
+
+bool capacity_fits(size_t percepts, int W) {
+  wm::Options o;
+  o.capacity = W;
+  o.chunk_size = int(2 * percepts);
+  const uint64_t units = o.conj_units();
+  return units > 0 && units <= kMaxBenchConjUnits;
+}
+
 // The voting experiment over seeds; for seed 1 also the learned weights (the same trials
-// replayed through a Voter, checked against run_voting_experiment's totals).
+// replayed through a Voter, checked against run_voting_experiment's totals). Empty (a "-" cell)
+// where the capacity's conjunctive code does not fit (capacity_fits).
 RunStats run_wm(const std::vector<wm::VotingImage>& images, const std::vector<std::string>& vocab, int W,
                 double eps, double alpha, int seeds) {
   RunStats s;
+  if (!capacity_fits(vocab.size(), W)) {
+    static std::set<std::pair<size_t, int>> told;  // one warning per vocabulary size and capacity
+    if (told.insert({vocab.size(), W}).second)
+      util::log().warn("voting: W = {} over {} percepts is more than {} conjunctive units; not run", W, vocab.size(),
+                     kMaxBenchConjUnits);
+    return s;
+  }
   for (int sd = 1; sd <= seeds; ++sd) {
     const auto vo = voting_options(vocab, W, eps, alpha, uint64_t(sd));
     auto r = wm::run_voting_experiment(images, vo);
@@ -609,14 +658,40 @@ struct VotingRuns {
 // The heading and the percept table.
 void write_percepts(std::ostringstream& md, const VotingArgs& a, const model::Model& m,
                     const pipeline::BuildReport& rep, double build_s, const PerceptNames& names) {
+  const bool kp = m.params.keypoint_units();
   md << "## " << a.title << "\n\n"
      << "One model learned from `percepts/train` (" << m.params.describe() << ", " << m.percepts.size()
      << " percepts; " << (rep.stages.empty() ? "loaded" : "built") << " in " << fmt("%.1f", build_s)
-     << " s); every frame of `exp2`, `exp3` and `exp4` perceived through it (4-connected blobs, "
-        "every blob a chunk). Percepts are named by the majority ground-truth class of their "
-        "training windows (the paper's symbols beside):\n\n"
-     << "| percept | named | paper | training windows | purity |\n|---|---|---|---|---|\n";
-  for (auto& r : names.rows) md << r << "\n";
+     << " s); every frame of `exp2`, `exp3` and `exp4` perceived through it ("
+     << (kp ? "one chunk per percept present" : "4-connected blobs, every blob a chunk")
+     << "). Percepts are named by the majority ground-truth class of their training "
+     << (kp ? "keypoints (each read over the 15 x 15 pixels around it; " : "windows (")
+     << "the paper's symbols beside)";
+  if (names.rows.size() <= 40) {
+    md << ":\n\n| percept | named | paper | training " << (kp ? "keypoints" : "windows")
+       << " | purity |\n|---|---|---|---|---|\n";
+    for (auto& r : names.rows) md << r << "\n";
+    return;
+  }
+  // Many small percepts (keypoints): one row per class they are named after.
+  struct ClassRow {
+    int percepts = 0, pure = 0;
+    int64_t units = 0;
+  };
+  std::map<int, ClassRow> by_class;
+  for (size_t p = 0; p < names.cls.size(); ++p) {
+    ClassRow& r = by_class[names.cls[p]];
+    ++r.percepts;
+    r.pure += names.purity[p] >= 0.8;
+    r.units += m.percepts[p].size;
+  }
+  md << "; " << names.rows.size() << " percepts, summed per class:\n\n"
+     << "| named after | paper | percepts | of them >= 80% pure | training rows |\n|---|---|---|---|---|\n";
+  for (const auto& [c, r] : by_class) {
+    const std::string sym = paper_symbol(c);
+    md << "| " << sim::class_name(sim::ClassId(c)) << " | " << (sym.empty() ? "-" : sym) << " | " << r.percepts << " | "
+       << r.pure << " | " << r.units << " |\n";
+  }
 }
 
 // Chunks per image.
@@ -742,7 +817,9 @@ void write_figures(std::ostringstream& md, const VotingArgs& a, const std::vecto
     std::vector<cv::Mat> panels;
     for (int W = 1; W <= 3; ++W) {
       const auto& rs = runs[e][size_t((W - 1) * 2)];
-      plot::PlotOptions po2 = panel(exps[e].name + ": WM weights, W = " + std::to_string(W), "conjunctive unit", "weight");
+      plot::PlotOptions po2 = panel(exps[e].name + ": WM weights, W = " + std::to_string(W) +
+                                        (rs.totals.empty() ? " (not run: too many units)" : ""),
+                                    "conjunctive unit", "weight");
       plot::Series s;
       s.y = rs.conj_weights;
       s.thickness = 1;
@@ -1004,27 +1081,38 @@ void write_run_time(std::ostringstream& md, const VotingArgs& a, const std::vect
   for (int W = 1; W <= 3; ++W) {
     std::vector<double> v;
     for (size_t e = 0; e < 3; ++e) v.push_back(runs[e][size_t((W - 1) * 2)].first.ms_per_trial);
-    wm_ms.push_back(util::median(v));
+    wm_ms.push_back(runs[0][size_t((W - 1) * 2)].totals.empty() ? NAN : util::median(v));
   }
   double w4 = 0;
   {
     auto vo = voting_options(vocab, 4, 0.0, a.alpha, 1);
     vo.test_trials = 300;
-    w4 = wm::run_voting_experiment(exps[0].data.images, vo).ms_per_trial;
+    w4 = capacity_fits(vocab.size(), 4) ? wm::run_voting_experiment(exps[0].data.images, vo).ms_per_trial : NAN;
   }
   const double feat = util::median(all.feat_ms), lab = util::median(all.lab_ms), blob = util::median(all.blob_ms);
+  const bool kp = perceiver.extractor().params().keypoint_units();
   md << "\n## Section 4.3: run time per frame\n\n"
-     << "Medians over the 240 frames of exp2-4 (720 x 480, 3337 windows), feature device "
+     << "Medians over the 240 frames of exp2-4 (720 x 480, "
+     << (kp ? "up to 500 ORB keypoints a frame" : "3337 windows") << "), feature device "
      << perceiver.extractor().device_name() << ", 2 threads for the searches, on the shared 2-core "
-        "machine (other builds were running). The HSV / Gabor split is the extractor's own stage "
-        "timing (device events on OpenCL), the rest wall-clock. WM: median ms per trial (one "
+        "machine of the run. "
+     << (kp ? "Times are wall-clock." : "The HSV / Gabor split is the extractor's own stage timing (device events on OpenCL), "
+                                        "the rest wall-clock.")
+     << " WM: median ms per trial (one "
         "episode, one tick) of the seed-1, eps-0 runs (median over the three experiments); W = 4 "
         "on Experiment 2 with 300 test trials.\n\n"
-     << "| stage | ours (ms) | paper (ms) |\n|---|---|---|\n"
-     << "| HSV colour histograms | " << fmt("%.1f", util::median(all.hist_ms)) << " | < 1000 |\n"
-     << "| Gabor texture (filters + window means) | " << fmt("%.1f", util::median(all.gabor_ms)) << " | about 10 000 |\n"
-     << "| features total (incl. upload / packing) | " << fmt("%.1f", feat) << " | - |\n"
-     << "| labels through the search tree (3337 windows) | " << fmt("%.1f", lab) << " | < 2000 |\n"
+     << "| stage | ours (ms) | paper (ms) |\n|---|---|---|\n";
+  if (kp) {
+    md << "| ORB keypoints and descriptors (the paper: colour histograms + Gabor texture) | " << fmt("%.1f", feat)
+       << " | about 11 000 |\n"
+       << "| labels: each keypoint's nearest training descriptor (exact) | " << fmt("%.1f", lab) << " | < 2000 |\n";
+  } else {
+    md << "| HSV colour histograms | " << fmt("%.1f", util::median(all.hist_ms)) << " | < 1000 |\n"
+       << "| Gabor texture (filters + window means) | " << fmt("%.1f", util::median(all.gabor_ms)) << " | about 10 000 |\n"
+       << "| features total (incl. upload / packing) | " << fmt("%.1f", feat) << " | - |\n"
+       << "| labels through the search tree (3337 windows) | " << fmt("%.1f", lab) << " | < 2000 |\n";
+  }
+  md
      << "| blobs and chunks | " << fmt("%.2f", blob) << " | - |\n"
      << "| segmentation + chunks (features + labels + blobs) | " << fmt("%.1f", feat + lab + blob) << " | about 14 000 |\n"
      << "| WM vote, W = 1 | " << fmt("%.4f", wm_ms[0]) << " | 0.6 |\n"
@@ -1041,6 +1129,76 @@ void write_run_time(std::ostringstream& md, const VotingArgs& a, const std::vect
   }
 }
 
+// Experiments 2-4 through the project's defaults: the chunks build-model's perception gives a
+// frame of the model's units (with their areas), and the classifiers build-model trains by
+// default for those units (pipeline::apply_unit_defaults), on the paper's 80 training trials.
+// They are tested on the test draws of the same schedule (5000 images drawn at random from the
+// set): frozen, and for the WM also learning on throughout as in Table 6.
+void write_default_classifiers(std::ostringstream& md, const VotingArgs& a, const model::Model& m) {
+  pipeline::BuildOptions bo;
+  bo.params = m.params;
+  pipeline::apply_unit_defaults(bo, true, false);
+  bo.perceive.device = a.device;
+  pipeline::ClassifierOptions co = bo.classifiers;
+  co.train_trials = pipeline::kPaperTrainTrials;
+  pipeline::Perceiver perceiver(m, bo.perceive);
+  const std::vector<std::string> vocab = m.percept_names();
+  const std::vector<double> idf = m.idf_weights();
+  const std::string dirs[3] = {a.exp2, a.exp3, a.exp4};
+  RunStats wm_frozen[3], wm_learning[3], pct[3], svm[3];
+  std::vector<double> chunks[3];
+  int test_trials = 0;
+  for (size_t e = 0; e < 3; ++e) {
+    const io::LabelTable t = io::read_labels(dirs[e] + "/labels.csv");
+    const auto target = t.binary_column("target");
+    std::vector<wm::VotingImage> images;
+    for (size_t i = 0; i < t.paths.size(); ++i) {
+      const pipeline::Perception p = perceiver.perceive(io::load_image(t.paths[i]), t.paths[i]);
+      images.push_back({perceiver.chunk_percepts(p), target[i] == 1, pipeline::Perceiver::chunk_areas(p)});
+      chunks[e].push_back(double(images.back().percepts.size()));
+    }
+    for (int sd = 1; sd <= a.seeds; ++sd) {
+      pipeline::VotingClassifiers frozen = pipeline::train_voting_classifiers(vocab, images, co, uint64_t(sd), idf);
+      pipeline::VotingClassifiers learning = pipeline::train_voting_classifiers(vocab, images, co, uint64_t(sd), idf);
+      wm::VotingOptions vo = pipeline::voting_options(vocab, co, uint64_t(sd));
+      vo.train_trials = frozen.trials;
+      const wm::VotingSchedule sched = wm::voting_schedule(images, vo);
+      test_trials = int(sched.test.size());
+      frozen.voter.set_learning(false);
+      int w = 0, wl = 0, pc = 0, sv = 0;
+      for (size_t i : sched.test) {
+        const auto& img = images[i];
+        w += frozen.voter.vote(img.percepts, img.areas).target == img.target;
+        wl += learning.voter.vote(img.percepts, img.areas).target == img.target;
+        learning.voter.feedback(img.target);
+        const auto x = baselines::input_vector(img, vocab, co.baseline_input, idf);
+        pc += frozen.perceptron.predict(x) == img.target;
+        sv += frozen.svm.predict(x) == img.target;
+      }
+      learning.voter.flush();
+      wm_frozen[e].totals.push_back(w);
+      wm_learning[e].totals.push_back(wl);
+      pct[e].totals.push_back(pc);
+      svm[e].totals.push_back(sv);
+    }
+  }
+  md << "\n### The project's default classifiers on the same chunks\n\n"
+     << "The classifiers `build-model` trains by default for these units: the WM "
+     << co.wm_mode << ", W = " << co.wm_size << ", vote rule " << co.vote_rule()
+     << ", the perceptron and the SVM on the " << co.baseline_input << " code, over the chunks of the model's default "
+     << "perception (" << (m.params.keypoint_units() ? "one per percept present, with its area" : "blobs with their areas, the "
+     + std::to_string(bo.perceive.max_chunks) + " of largest area x idf") << "). "
+     << "The paper's protocol otherwise: 80 training trials alternating target / non-target, then " << test_trials
+     << " test images drawn at random from the set; frozen after training (the WM also learning on throughout, as in "
+        "Table 6). Mean (min-max) over seeds 1-" << a.seeds << " (the seed sets the schedule, the test draws and the WM's "
+        "initial weights). Issue 12's goal for the learned percepts: SVM >= 4950, perceptron >= 4900, WM >= 4800.\n\n"
+     << "| set | chunks per image (median) | WM frozen | WM learning | perceptron | SVM |\n|---|---|---|---|---|---|\n";
+  const char* names[3] = {"Experiment 2", "Experiment 3", "Experiment 4"};
+  for (size_t e = 0; e < 3; ++e)
+    md << "| " << names[e] << " | " << fmt("%.0f", util::median(chunks[e])) << " | " << wm_frozen[e].cell() << " | "
+       << wm_learning[e].cell() << " | " << pct[e].cell() << " | " << svm[e].cell() << " |\n";
+}
+
 int run_voting(const VotingArgs& a) {
   util::make_dirs(a.images);
   util::make_dirs(a.work);
@@ -1054,10 +1212,10 @@ int run_voting(const VotingArgs& a) {
     m = build(a.train, out, features::FeatureParams{}, a.device, &rep);
   }
   const double build_s = build_sw.seconds();
-  const PerceptNames names = name_percepts(m);
   const auto vocab = m.percept_names();
   const pipeline::PerceiveOptions po = paper_perceive(a.device);
   pipeline::Perceiver perceiver(m, po);
+  const PerceptNames names = name_percepts(m, perceiver);
   std::vector<VotingSet> exps = {{"Experiment 2", perceive_dir(perceiver, a.exp2)},
                                 {"Experiment 3", perceive_dir(perceiver, a.exp3)},
                                 {"Experiment 4", perceive_dir(perceiver, a.exp4)}};
@@ -1068,6 +1226,7 @@ int run_voting(const VotingArgs& a) {
   const VotingRuns runs = run_tables(exps, vocab, a);
   write_table6(md, a, runs);
   write_table10(md, runs);
+  write_default_classifiers(md, a, m);
   write_tables7to9(md, exps, runs, names);
   write_figures(md, a, exps, vocab, runs);
   if (a.variants) write_distractor_variants(md, a, exps, vocab, names, perceiver, po);
