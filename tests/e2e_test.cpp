@@ -342,9 +342,13 @@ TEST(ClassifierDefaults, CrossValidatedThresholdsRecallAnUnseenMinorityImage) {
     return v;
   };
   EXPECT_EQ(pipeline::cross_validated_thresholds(vocab, images, vo(images), o, idf, 1).folds, 5);
-  // --wm-threshold cv: the joint rule's margin threshold is the folds' (the count rule has none).
-  o.wm_threshold = "cv";
+  // --wm-threshold cv (the default since 2026-12-24): the joint rule's margin threshold is the
+  // folds' (the count rule has none); fitted keeps the rule's 0.
+  EXPECT_EQ(pipeline::ClassifierOptions{}.wm_threshold, "cv");
   o.wm_vote_rule = "joint";
+  o.wm_threshold = "fitted";
+  EXPECT_EQ(pipeline::train_voting_classifiers(vocab, images, o, 1, idf).voter.rules().margin_threshold, 0.0);
+  o.wm_threshold = "cv";
   pipeline::VotingClassifiers wm_cv = pipeline::train_voting_classifiers(vocab, images, o, 1, idf);
   const pipeline::BaselineThresholds t = pipeline::cross_validated_thresholds(vocab, images, vo(images), o, idf, 1);
   EXPECT_NE(t.wm, 0.0);

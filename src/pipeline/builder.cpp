@@ -802,13 +802,14 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   c.svm.train(xs, schedule.train, ys);
   util::log().debug("classifiers: WM and perceptron {:.2f} s, SVM {:.2f} s ({} trials x {} percepts)", wm_s,
                     clock.seconds(), schedule.train.size(), vo.percepts.size());
-  if (o.baseline_threshold == "cv" || o.wm_threshold == "cv") {
+  const bool wm_cv = o.wm_threshold == "cv" && vo.rules.rule != wm::VoteRule::kCount;  // count: no margin
+  if (o.baseline_threshold == "cv" || wm_cv) {
     const BaselineThresholds t = cross_validated_thresholds(vo.percepts, images, vo, o, idf, seed);
     if (o.baseline_threshold == "cv") {
       c.perceptron.shift_bias(-t.perceptron);
       c.svm.shift_bias(-t.svm);
     }
-    if (o.wm_threshold == "cv" && vo.rules.rule != wm::VoteRule::kCount) c.voter.set_margin_threshold(t.wm);
+    if (wm_cv) c.voter.set_margin_threshold(t.wm);
   }
   c.trials = vo.train_trials;
   return c;

@@ -65,9 +65,13 @@ struct ClassifierOptions {
   // accuracy over blocked, stratified k-fold held-out scores of the training images:
   // cross_validated_thresholds).
   std::string baseline_threshold = "fitted";
-  // The WM's margin threshold under a summed rule (sum, joint): fitted (0, the rule as written) |
-  // cv (cross_validated_thresholds, as the baselines').
-  std::string wm_threshold = "fitted";
+  // The WM's margin threshold under a summed rule (sum, joint): cv (cross_validated_thresholds,
+  // as the baselines'; the default since 2026-12-24) | fitted (0, the rule as written). The count
+  // rule has no margin and ignores it. Measured (docs/results/wm-learning.md, thirteenth and
+  // fifteenth rounds): level on held-out frames of the place's own building (the real
+  // leave-one-out, the simulator's second passes and drives, the real frames under other light),
+  // and frames of another building called a place 10 times instead of 62 in 366 decisions.
+  std::string wm_threshold = "cv";
   // The SVM's penalty C of eq. 10 (baselines::SvmOptions; 1: the paper's MATLAB default).
   double svm_c = 1.0;
   // > 1: the WM's chunk types are percept x area level (wm::AreaLevels: quantiles of each

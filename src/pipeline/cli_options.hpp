@@ -164,7 +164,7 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
   app.add_option("--baseline-threshold", c.baseline_threshold,
                  "perceptron / SVM thresholds: fitted (the paper: as trained) or cv (moved to the best balanced accuracy over held-out blocks of the training images)");
   app.add_option("--wm-threshold", c.wm_threshold,
-                 "WM margin threshold of the summed rules (sum, joint): fitted (0, the rule as written) or cv (as --baseline-threshold cv)");
+                 "WM margin threshold of the summed rules (sum, joint): cv (default: as --baseline-threshold cv) or fitted (0, the rule as written); the count rule has none");
   app.add_option("--svm-c", c.svm_c, "the SVM's penalty C (eq. 10), > 0; 1 = the paper's");
 }
 
