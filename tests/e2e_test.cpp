@@ -380,6 +380,12 @@ TEST(ClassifierDefaults, TheVoterRulesComeFromTheOptions) {
   o.target_column = "target";
   const wm::VotingOptions reliable = pipeline::voting_options({"a", "b"}, o, 1);
   EXPECT_EQ(reliable.rules.rule, wm::VoteRule::kCount);
+  EXPECT_EQ(reliable.train_passes, wm::kReliableTrainPasses) << "the count rule replays";
+  {
+    pipeline::ClassifierOptions j = o;
+    j.wm_vote_rule = "joint";
+    EXPECT_EQ(pipeline::voting_options({"a", "b"}, j, 1).train_passes, 1) << "the joint rule does not replay";
+  }
   EXPECT_TRUE(reliable.rules.full_information) << "the reliable mode's";
   pipeline::ClassifierOptions faithful = o;
   faithful.wm_mode = "faithful";
@@ -402,6 +408,9 @@ TEST(ClassifierDefaults, TheVoterRulesComeFromTheOptions) {
     j.wm_vote_rule = "joint";
     const auto joint = pipeline::train_voting_classifiers({"a", "b", "c"}, images, j, 1, {0.7, 0.7, 0.0});
     EXPECT_EQ(joint.voter.rules().rule, wm::VoteRule::kJoint);
+    // One episode a training trial (80), none replayed; the sum rule above replays them.
+    EXPECT_EQ(joint.voter.wm().episodes(), uint64_t(joint.trials));
+    EXPECT_GT(trained.voter.wm().episodes(), uint64_t(trained.trials));
     EXPECT_EQ(joint.voter.term_idf(), (std::vector<double>{0.7, 0.7, 0.0}));
     auto f = joint.voter;
     f.set_learning(false);

@@ -705,6 +705,10 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.test_prior = o.test_prior();
   vo.rules.rule = wm::vote_rule_from_string(o.vote_rule(), "--wm-vote-rule");
   vo.rules.full_information = o.full_information();
+  // The joint rule teaches its terms once a trial, and a replayed trial teaches only the held
+  // content, whose updates change no decision measured (docs/results/wm-learning.md, sixteenth
+  // round: every protocol within 0.002) while taking 95% of the training: no replay.
+  if (vo.rules.rule == wm::VoteRule::kJoint) vo.train_passes = 1;
   return vo;
 }
 

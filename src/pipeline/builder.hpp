@@ -280,7 +280,8 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
                                            const ClassifierOptions& options, uint64_t seed,
                                            const std::vector<double>& idf = {});
 // The voting options of options (capacity, alpha, epsilon, init, fix flag, trials, seed) over
-// the vocabulary percepts: what train_voting_classifiers uses.
+// the vocabulary percepts: what train_voting_classifiers uses. The joint rule gets one training
+// pass whatever the mode (its replays changed nothing; docs/wm.md "The joint rule").
 wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const ClassifierOptions& options,
                                  uint64_t seed);
 
