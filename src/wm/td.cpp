@@ -107,8 +107,7 @@ void WorkingMemory::td_update(double delta) {
     const uint64_t g = t.first;
     if (opt_.freeze_shared && (g < S_ || g == bias_index())) continue;
     // visit_decay: alpha / (1 + (n - 1) alpha) with n = this weight's visits (this one included).
-    const double n = double(std::max<uint64_t>(visits(g), 1));
-    const double d = opt_.visit_decay ? opt_.alpha / (1.0 + (n - 1.0) * opt_.alpha) * delta * t.second
+    const double d = opt_.visit_decay ? decayed_alpha(std::max<uint64_t>(visits(g), 1) - 1) * delta * t.second
                                       : step * t.second;
     if (g < S_)
       small_w_[g] += d;

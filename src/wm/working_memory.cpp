@@ -151,10 +151,13 @@ uint64_t WorkingMemory::visits(uint64_t g) const {
   return uint64_t(small_visits_[g < S_ ? g : g - U_]);
 }
 
+double WorkingMemory::decayed_alpha(uint64_t earlier_visits) const {
+  return opt_.alpha / (1.0 + double(earlier_visits) * opt_.alpha);
+}
+
 double WorkingMemory::step_size(uint64_t g) const {
   if (!opt_.visit_decay) return opt_.alpha;
-  // The next update counts as a visit: n = visits + 1.
-  return opt_.alpha / (1.0 + double(visits(g)) * opt_.alpha);
+  return decayed_alpha(visits(g));  // the next update counts as a visit: n = visits + 1
 }
 
 void WorkingMemory::count_visits(const Input& x) {

@@ -315,6 +315,9 @@ class WorkingMemory {
   bool has_learning_changes() const;
 
  private:
+  // The visit-decayed step alpha / (1 + m alpha) of a weight updated m times before (step_size
+  // and td_update share it).
+  double decayed_alpha(uint64_t earlier_visits) const;
   struct Input {  // a sparse input vector: global index -> value (bias included)
     std::vector<std::pair<uint64_t, double>> entries;
   };
