@@ -1159,7 +1159,7 @@ void write_default_classifiers(std::ostringstream& md, const VotingArgs& a, cons
     }
     for (int sd = 1; sd <= a.seeds; ++sd) {
       pipeline::VotingClassifiers frozen = pipeline::train_voting_classifiers(vocab, images, co, uint64_t(sd), idf);
-      pipeline::VotingClassifiers learning = pipeline::train_voting_classifiers(vocab, images, co, uint64_t(sd), idf);
+      wm::Voter learning = frozen.voter;  // the same trained memory, learning on along the test
       wm::VotingOptions vo = pipeline::voting_options(vocab, co, uint64_t(sd));
       vo.train_trials = frozen.trials;
       const wm::VotingSchedule sched = wm::voting_schedule(images, vo);
@@ -1169,13 +1169,13 @@ void write_default_classifiers(std::ostringstream& md, const VotingArgs& a, cons
       for (size_t i : sched.test) {
         const auto& img = images[i];
         w += frozen.voter.vote(img.percepts, img.areas).target == img.target;
-        wl += learning.voter.vote(img.percepts, img.areas).target == img.target;
-        learning.voter.feedback(img.target);
+        wl += learning.vote(img.percepts, img.areas).target == img.target;
+        learning.feedback(img.target);
         const auto x = baselines::input_vector(img, vocab, co.baseline_input, idf);
         pc += frozen.perceptron.predict(x) == img.target;
         sv += frozen.svm.predict(x) == img.target;
       }
-      learning.voter.flush();
+      learning.flush();
       wm_frozen[e].totals.push_back(w);
       wm_learning[e].totals.push_back(wl);
       pct[e].totals.push_back(pc);
