@@ -706,8 +706,8 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.rules.rule = wm::vote_rule_from_string(o.vote_rule(), "--wm-vote-rule");
   vo.rules.full_information = o.full_information();
   // The joint rule teaches its terms once a trial, and a replayed trial teaches only the held
-  // content, whose updates change no decision measured (docs/results/wm-learning.md, sixteenth
-  // round: every protocol within 0.002) while taking 95% of the training: no replay.
+  // content, whose updates moved no protocol's figures by more than 0.002 (one revisit place by
+  // 0.01; docs/results/wm-learning.md, sixteenth round) while taking 95% of the training: no replay.
   if (vo.rules.rule == wm::VoteRule::kJoint) vo.train_passes = 1;
   return vo;
 }
