@@ -353,6 +353,21 @@ TEST(ClassifierDefaults, CrossValidatedThresholdsRecallAnUnseenMinorityImage) {
   const pipeline::BaselineThresholds t = pipeline::cross_validated_thresholds(vocab, images, vo(images), o, idf, 1);
   EXPECT_NE(t.wm, 0.0);
   EXPECT_EQ(wm_cv.voter.rules().margin_threshold, t.wm);
+  EXPECT_NE(t.svm, 0.0);
+  {  // The folds train only what is cross-validated; each threshold is the same as when both are.
+    pipeline::ClassifierOptions only = o;
+    only.baseline_threshold = "fitted";
+    const pipeline::BaselineThresholds w = pipeline::cross_validated_thresholds(vocab, images, vo(images), only, idf, 1);
+    EXPECT_EQ(w.wm, t.wm);
+    EXPECT_EQ(w.svm, 0.0);
+    EXPECT_EQ(w.perceptron, 0.0);
+    only.baseline_threshold = "cv";
+    only.wm_threshold = "fitted";
+    const pipeline::BaselineThresholds b = pipeline::cross_validated_thresholds(vocab, images, vo(images), only, idf, 1);
+    EXPECT_EQ(b.svm, t.svm);
+    EXPECT_EQ(b.perceptron, t.perceptron);
+    EXPECT_EQ(b.wm, 0.0);
+  }
   wm_cv.voter.set_learning(false);
   EXPECT_TRUE(wm_cv.voter.vote(new_target.percepts, new_target.areas).target);
   EXPECT_FALSE(wm_cv.voter.vote(new_other.percepts, new_other.areas).target);

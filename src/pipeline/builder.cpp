@@ -722,6 +722,20 @@ int train_trials_for(int requested, const std::vector<wm::VotingImage>& images) 
   return static_cast<int>(std::clamp<size_t>(2 * larger, kPaperTrainTrials, 1000000));
 }
 
+namespace {
+
+// Which classifiers a training run makes: all three for a model; a cross-validation fold trains
+// only those whose threshold it is to set.
+struct Trainees {
+  bool wm = true, baselines = true;
+};
+
+VotingClassifiers train_classifiers(const std::vector<std::string>& percepts,
+                                    const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
+                                    uint64_t seed, const std::vector<double>& idf, Trainees which);
+
+}  // namespace
+
 BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& percepts,
                                               const std::vector<wm::VotingImage>& images, const wm::VotingOptions& vo,
                                               const ClassifierOptions& o, const std::vector<double>& idf, uint64_t seed) {
@@ -744,6 +758,7 @@ BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& pe
   fo.baseline_threshold = "fitted";
   fo.wm_threshold = "fitted";
   fo.train_trials = vo.train_trials;
+  const Trainees which{o.wm_threshold == "cv" && vo.rules.rule != wm::VoteRule::kCount, o.baseline_threshold == "cv"};
   std::vector<double> pct_scores, svm_scores, wm_scores;
   std::vector<bool> labels;
   for (size_t f = 0; f < k; ++f) {
@@ -753,20 +768,24 @@ BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& pe
       if (fold[i] == int(f)) held.push_back(i);
       else if (fold[i] >= 0) sub.push_back(images[i]);
     }
-    VotingClassifiers c = train_voting_classifiers(percepts, sub, fo, seed, idf);
+    VotingClassifiers c = train_classifiers(percepts, sub, fo, seed, idf, which);
     c.voter.set_learning(false);
     c.voter.wm().set_epsilon(0.0);
     for (size_t i : held) {
-      const auto x = baselines::input_vector(images[i], percepts, o.baseline_input, idf);
-      pct_scores.push_back(c.perceptron.net(x));
-      svm_scores.push_back(c.svm.decision(x));
-      wm_scores.push_back(c.voter.vote(images[i].percepts, images[i].areas).margin);
+      if (which.baselines) {
+        const auto x = baselines::input_vector(images[i], percepts, o.baseline_input, idf);
+        pct_scores.push_back(c.perceptron.net(x));
+        svm_scores.push_back(c.svm.decision(x));
+      }
+      if (which.wm) wm_scores.push_back(c.voter.vote(images[i].percepts, images[i].areas).margin);
       labels.push_back(images[i].target);
     }
   }
-  r.perceptron = baselines::balanced_threshold(pct_scores, labels, 0.0);
-  r.svm = baselines::balanced_threshold(svm_scores, labels, 0.0);
-  r.wm = baselines::balanced_threshold(wm_scores, labels, 0.0);
+  if (which.baselines) {
+    r.perceptron = baselines::balanced_threshold(pct_scores, labels, 0.0);
+    r.svm = baselines::balanced_threshold(svm_scores, labels, 0.0);
+  }
+  if (which.wm) r.wm = baselines::balanced_threshold(wm_scores, labels, 0.0);
   r.folds = static_cast<int>(k);
   return r;
 }
@@ -774,6 +793,14 @@ BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& pe
 VotingClassifiers train_voting_classifiers(const std::vector<std::string>& percepts,
                                            const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
                                            uint64_t seed, const std::vector<double>& idf) {
+  return train_classifiers(percepts, images, o, seed, idf, Trainees{});
+}
+
+namespace {
+
+VotingClassifiers train_classifiers(const std::vector<std::string>& percepts,
+                                    const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
+                                    uint64_t seed, const std::vector<double>& idf, Trainees which) {
   util::Stopwatch clock;
   wm::VotingOptions vo = voting_options(percepts, o, seed);
   vo.train_trials = train_trials_for(o.train_trials, images);
@@ -786,24 +813,29 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   std::vector<bool> ys;
   for (size_t i : schedule.train) {
     const auto& img = images[i];
-    const wm::Vote v = c.voter.vote(img.percepts, img.areas);
-    c.correct_while_training += v.target == img.target;
-    c.voter.feedback(img.target);
+    if (which.wm) {
+      const wm::Vote v = c.voter.vote(img.percepts, img.areas);
+      c.correct_while_training += v.target == img.target;
+      c.voter.feedback(img.target);
+    }
+    if (!which.baselines) continue;
     if (xs[i].empty()) xs[i] = baselines::input_vector(img, vo.percepts, o.baseline_input, idf);
     c.perceptron.train(xs[i], img.target);
     ys.push_back(img.target);
   }
-  // Replay (the reliable mode): the WM sees the training trials again; the baselines once.
-  for (int pass = 1; pass < vo.train_passes; ++pass)
-    for (size_t i : schedule.train) {
-      c.voter.vote(images[i].percepts, images[i].areas);
-      c.voter.feedback(images[i].target, true);  // replayed
-    }
-  c.voter.flush();
-  if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);
+  if (which.wm) {
+    // Replay (the reliable mode): the WM sees the training trials again; the baselines once.
+    for (int pass = 1; pass < vo.train_passes; ++pass)
+      for (size_t i : schedule.train) {
+        c.voter.vote(images[i].percepts, images[i].areas);
+        c.voter.feedback(images[i].target, true);  // replayed
+      }
+    c.voter.flush();
+    if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);
+  }
   const double wm_s = clock.seconds();
   clock.restart();
-  c.svm.train(xs, schedule.train, ys);
+  if (which.baselines) c.svm.train(xs, schedule.train, ys);
   util::log().debug("classifiers: WM and perceptron {:.2f} s, SVM {:.2f} s ({} trials x {} percepts)", wm_s,
                     clock.seconds(), schedule.train.size(), vo.percepts.size());
   const bool wm_cv = o.wm_threshold == "cv" && vo.rules.rule != wm::VoteRule::kCount;  // count: no margin
@@ -818,6 +850,8 @@ VotingClassifiers train_voting_classifiers(const std::vector<std::string>& perce
   c.trials = vo.train_trials;
   return c;
 }
+
+}  // namespace
 
 void train_classifiers_on(model::Model& m, const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
                           uint64_t seed) {

@@ -264,7 +264,9 @@ int train_trials_for(int requested, const std::vector<wm::VotingImage>& images);
 // perceptron learns as long as the full one), and scores the block's images.
 // Returned: the perceptron's net input and the SVM's decision thresholds that maximise balanced
 // accuracy over every held-out score (baselines::balanced_threshold, ties nearest 0); {0, 0}
-// when a class has fewer than 2 images.
+// when a class has fewer than 2 images. The folds train only the classifiers whose threshold
+// options asks to cross-validate (baseline_threshold "cv": the perceptron and the SVM;
+// wm_threshold "cv" under a summed rule: the WM); the others' thresholds stay 0.
 struct BaselineThresholds {
   double perceptron = 0, svm = 0, wm = 0;  // wm: the voter's margin (its summed rules)
   int folds = 0;
