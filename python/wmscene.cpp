@@ -78,6 +78,7 @@ features::FeatureParams feature_params(features::FeatureParams p, const py::kwar
     if (k == "units") p.units = v.cast<std::string>();
     else if (k == "keypoints") p.keypoints = v.cast<int>();
     else if (k == "keypoint_side") p.keypoint_side = v.cast<int>();
+    else if (k == "fast_threshold") p.fast_threshold = v.cast<int>();
     else if (k == "window") p.window = v.cast<int>();
     else if (k == "shift") p.shift = v.cast<int>();
     else if (k == "bins") features::parse_bins(v.cast<std::string>(), p);
@@ -167,6 +168,7 @@ py::dict params_dict(const features::FeatureParams& p) {
   if (p.keypoint_units()) {
     d["keypoints"] = p.keypoints;
     d["keypoint_side"] = p.keypoint_side;
+    d["fast_threshold"] = p.fast_threshold;
   }
   d["window"] = p.window, d["shift"] = p.shift;
   d["bins"] = std::to_string(p.h_bins) + "x" + std::to_string(p.s_bins) + "x" + std::to_string(p.v_bins);
@@ -258,11 +260,12 @@ PYBIND11_MODULE(wmscene, mod) {
 
   mod.def(
       "keypoints",
-      [](const py::handle& frame, int keypoints, int keypoint_side) {
+      [](const py::handle& frame, int keypoints, int keypoint_side, int fast_threshold) {
         features::FeatureParams p;
         p.units = "orb";
         p.keypoints = keypoints;
         p.keypoint_side = keypoint_side;
+        p.fast_threshold = fast_threshold;
         p.Check();
         FrameView v = frame_view(frame, "frame");
         features::FrameFeatures f;
@@ -285,8 +288,9 @@ PYBIND11_MODULE(wmscene, mod) {
         return py::make_tuple(points, desc);
       },
       py::arg("frame"), py::arg("keypoints") = 500, py::arg("keypoint_side") = features::kDefaultKeypointSide,
+      py::arg("fast_threshold") = features::kDefaultFastThreshold,
       "The keypoint units of a BGR uint8 frame (units='orb'; a frame whose longer side is above keypoint_side is "
-      "detected on its reduction to it, 0: as it is): (points, descriptors), the keypoints' x, y in "
+      "detected on its reduction to it, 0: as it is; fast_threshold: FAST's corner threshold in grey levels): (points, descriptors), the keypoints' x, y in "
       "pixels (n x 2, float32) and their ORB descriptors (n x 32, uint8; bit b is bit b % 8 of byte b / 8), in "
       "the order of the rows extract_features(frame, units='orb') gives.");
 

@@ -166,6 +166,36 @@ TEST(KeypointUnits, FramesAboveTheKeypointSideAreDetectedAtIt) {
   test_support::expect_input_error([&] { bad.Check(); }, "keypoint_side", "64..100000");
 }
 
+// --fast-threshold: FAST's threshold is absolute, so a frame at 40% of the light gives fewer
+// keypoints at cv::ORB's 20 than as it is, and at a threshold scaled with the light (8) about as
+// many as the frame as it is at 20; the default is OpenCV's, and its range is checked.
+TEST(KeypointUnits, TheFastThresholdDecidesTheCornersOfADarkFrame) {
+  const cv::Mat frame = scene_image(5);
+  cv::Mat dark;
+  frame.convertTo(dark, -1, 0.4, 0.0);
+  features::FeatureParams p = orb_params(2000);
+  EXPECT_EQ(p.fast_threshold, 20);
+  const size_t as_is = features::extract_keypoints(frame, p).set.rows();
+  const size_t dark20 = features::extract_keypoints(dark, p).set.rows();
+  features::FeatureParams low = p;
+  low.fast_threshold = 8;
+  low.Check();
+  const size_t dark8 = features::extract_keypoints(dark, low).set.rows();
+  ASSERT_GT(as_is, 50u);
+  EXPECT_LT(dark20, as_is * 3 / 4) << "the light must cost corners at 20";
+  EXPECT_GT(dark8, as_is * 4 / 5);
+  EXPECT_LT(dark8, as_is * 6 / 5);
+  EXPECT_GT(features::extract_keypoints(frame, low).set.rows(), as_is) << "a lower threshold finds more corners";
+  EXPECT_FALSE(p == low);
+  EXPECT_NE(low.describe().find("fast=8"), std::string::npos) << low.describe();
+  EXPECT_EQ(p.describe().find("fast="), std::string::npos) << "the default is not named";
+  for (int bad : {0, 256}) {
+    features::FeatureParams b = p;
+    b.fast_threshold = bad;
+    test_support::expect_input_error([&] { b.Check(); }, "fast_threshold", "1..255");
+  }
+}
+
 // The popcount Prim gives the tree of the FeatureSet's exact MST (same total weight) and of a
 // brute-force Kruskal; two threads give the edges of one.
 TEST(KeypointUnits, HammingMstIsTheExactTree) {
@@ -327,6 +357,24 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
       ASSERT_GE(H5Adelete(g.id(), "keypoint_side"), 0);
     }
     EXPECT_EQ(model::load_model(old).params.keypoint_side, 0);
+  }
+  EXPECT_EQ(back.params.fast_threshold, 20);
+  {  // Written before --fast-threshold: detected at cv::ORB's 20; another threshold is kept.
+    const std::string old = (dir / "kp-nofast.h5").string();
+    fs::copy_file(path, old);
+    {
+      util::h5::Handle f(H5Fopen(old.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+      ASSERT_TRUE(f.valid());
+      util::h5::Handle g(H5Gopen2(f.id(), "features", H5P_DEFAULT));
+      ASSERT_GE(H5Adelete(g.id(), "fast_threshold"), 0);
+    }
+    EXPECT_EQ(model::load_model(old).params.fast_threshold, 20);
+    model::Model low = m;
+    low.params.fast_threshold = 9;
+    const std::string lp = (dir / "kp-fast9.h5").string();
+    model::save_model(low, lp);
+    EXPECT_EQ(model::load_model_in_process(lp).params.fast_threshold, 9);
+    EXPECT_EQ(model::load_model(lp).params.fast_threshold, 9) << "through the isolated reader's wire too";
   }
   EXPECT_EQ(back.assignment.reach, m.assignment.reach);
   EXPECT_EQ(back.labels, m.labels);

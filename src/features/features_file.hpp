@@ -25,6 +25,7 @@ void wire_fields(IO& io, P& p) {
   io(p.units);
   io(p.keypoints);
   io(p.keypoint_side);
+  io(p.fast_threshold);
   io(p.window);
   io(p.shift);
   io(p.h_bins);

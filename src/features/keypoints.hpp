@@ -26,8 +26,9 @@ namespace wmscene::features {
 constexpr int kOrbWords = FeatureParams::kOrbBits / 64;
 using OrbBits = std::array<uint64_t, kOrbWords>;
 
-// The ORB keypoints of an 8-bit BGR frame (cv::ORB with nfeatures = params.keypoints and
-// OpenCV's other defaults: 8 levels, scale 1.2, FAST threshold 20, patch 31), one row each in
+// The ORB keypoints of an 8-bit BGR frame (cv::ORB with nfeatures = params.keypoints, FAST
+// threshold params.fast_threshold and OpenCV's other defaults: 8 levels, scale 1.2, Harris
+// ranking, patch 31), one row each in
 // OpenCV's order; points holds each keypoint's x, y. The grid is the frame's pixel grid (window 1,
 // shift 1), so chunk boxes are in pixels. A frame too small for a keypoint has no rows. A frame
 // whose longer side exceeds params.keypoint_side is detected on its INTER_AREA reduction to that

@@ -61,6 +61,8 @@ void FeatureParams::Check() const {
   require(keypoints >= 1 && keypoints <= 100000, "keypoints", "must be in 1..100000, got " + std::to_string(keypoints));
   require(keypoint_side == 0 || (keypoint_side >= 64 && keypoint_side <= 100000), "keypoint_side",
           "must be 0 (frames as they are) or in 64..100000, got " + std::to_string(keypoint_side));
+  require(fast_threshold >= 1 && fast_threshold <= 255, "fast_threshold",
+          "must be in 1..255 grey levels, got " + std::to_string(fast_threshold));
   require(!keypoint_units() || (segments == "none" && gradient.kind == "none" && colour_norm == "none"), "units",
           "orb describes keypoints, not windows: --segments, --gradient and --colour-norm do not apply");
   require(window >= 1 && window <= 255, "window", "must be in 1..255, got " + std::to_string(window));
@@ -111,7 +113,8 @@ void parse_bins(const std::string& text, FeatureParams& p) {
 }
 
 bool FeatureParams::operator==(const FeatureParams& o) const {
-  return units == o.units && (!keypoint_units() || (keypoints == o.keypoints && keypoint_side == o.keypoint_side)) && window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
+  return units == o.units && (!keypoint_units() || (keypoints == o.keypoints && keypoint_side == o.keypoint_side &&
+                                                             fast_threshold == o.fast_threshold)) && window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
          v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm &&
          segments == o.segments && (segments == "none" || segment == o.segment) && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
          border == o.border && texture_norm == o.texture_norm && gradient == o.gradient;
@@ -123,6 +126,7 @@ std::string FeatureParams::describe() const {
   if (keypoint_units()) {
     s << "units=orb keypoints=" << keypoints;
     if (keypoint_side != kDefaultKeypointSide) s << " side=" << (keypoint_side > 0 ? std::to_string(keypoint_side) : "any");
+    if (fast_threshold != kDefaultFastThreshold) s << " fast=" << fast_threshold;
     return s.str();
   }
   s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins

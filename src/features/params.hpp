@@ -60,6 +60,7 @@ struct GradientParams {
 };
 
 constexpr int kDefaultKeypointSide = 720;
+constexpr int kDefaultFastThreshold = 20;  // cv::ORB's
 
 struct FeatureParams {
   // What the percepts are learned from (docs/features.md "Keypoint units"): windows (the grid of
@@ -75,6 +76,11 @@ struct FeatureParams {
   // frame as it is (the keypoint models written before it). Frames of the simulator (720 x 480)
   // and of the shared real set (512 x 384) are within the default.
   int keypoint_side = kDefaultKeypointSide;
+  // orb: FAST's threshold, in grey levels: a pixel is a corner when an arc of its circle is this
+  // much brighter or darker than it. It is absolute, so a darker or blurred frame gives fewer
+  // keypoints (docs/results/percepts.md, twentieth and twenty-first rounds); cv::ORB's 20 is
+  // the default, 1..255.
+  int fast_threshold = kDefaultFastThreshold;
   int window = 15;  // N: window side in pixels
   int shift = 10;   // M: step between windows in pixels
   int h_bins = 100, s_bins = 10, v_bins = 10;

@@ -27,6 +27,9 @@ inline void add_feature_options(CLI::App& app, features::FeatureParams& p) {
   app.add_option("--keypoint-side", p.keypoint_side,
                  "--units orb: a frame whose longer side is above this is shrunk to it before the detection (default " +
                      std::to_string(features::kDefaultKeypointSide) + "; 0: frames as they are)");
+  app.add_option("--fast-threshold", p.fast_threshold,
+                 "--units orb: FAST's corner threshold in grey levels, 1..255 (default " +
+                     std::to_string(features::kDefaultFastThreshold) + ", cv::ORB's; lower finds corners in darker frames)");
   app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
   app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
   app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");

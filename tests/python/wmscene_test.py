@@ -246,6 +246,12 @@ class ModuleTest(unittest.TestCase):
         np.testing.assert_allclose(big_points, 3 * small_points + 1, atol=1e-3)
         with self.assertRaisesRegex(ValueError, "keypoint_side"):
             wmscene.keypoints(frame, keypoint_side=5)
+        # fast_threshold: a lower FAST threshold finds more corners; out of 1..255 is refused by name.
+        low_points, _ = wmscene.keypoints(frame, keypoints=5000, fast_threshold=5)
+        default_points, _ = wmscene.keypoints(frame, keypoints=5000)
+        self.assertGreater(len(low_points), len(default_points))
+        with self.assertRaisesRegex(ValueError, "fast_threshold"):
+            wmscene.keypoints(frame, fast_threshold=0)
 
     def test_a_keypoint_model_is_built_and_runs(self):
         m = wmscene.build_model(WORK + "/train.csv", WORK + "/orb.h5", units="orb", keypoints=300,
@@ -253,6 +259,7 @@ class ModuleTest(unittest.TestCase):
         self.assertEqual(m.params["units"], "orb")
         self.assertEqual(m.params["keypoints"], 300)
         self.assertEqual(m.params["keypoint_side"], 720)
+        self.assertEqual(m.params["fast_threshold"], 20)
         self.assertGreater(len(m.percepts), 0)
         self.assertEqual(m.classifiers["max_chunks"], 0)  # keypoint units offer every percept present
         rt = wmscene.Runtime(wmscene.load_model(WORK + "/orb.h5"))
