@@ -69,25 +69,13 @@ void write_text(const std::string& path, const std::string& text) {
 }
 
 // Mask of a frame written by make-hallway: DIR/masks/<stem>.png next to DIR/<stem>.jpg.
-cv::Mat load_mask(const std::string& image_path) {
-  const fs::path p(image_path);
-  const std::string mp = (p.parent_path() / "masks" / (p.stem().string() + ".png")).string();
-  cv::Mat m = cv::imread(mp, cv::IMREAD_UNCHANGED);
-  if (m.empty() || m.type() != CV_8UC1) throw util::InputError(mp + ": missing or not an 8-bit class mask");
-  return m;
-}
+cv::Mat load_mask(const std::string& image_path) { return eval::read_mask(eval::mask_path(image_path)); }
 
-// Per window: the majority class of its pixels (ties to the smaller id).
+// Per window: the majority class of its pixels (eval::window_truth; ties to the smaller id), a
+// value past the named classes counted as the last.
 std::vector<int> window_classes(const cv::Mat& mask, const features::WindowGrid& g) {
-  std::vector<int> out(size_t(g.count()));
-  for (int w = 0; w < g.count(); ++w) {
-    int counts[sim::kNumClasses] = {};
-    for (int y = g.y(w); y < g.y(w) + g.window; ++y) {
-      const uint8_t* row = mask.ptr<uint8_t>(y);
-      for (int x = g.x(w); x < g.x(w) + g.window; ++x) ++counts[std::min<int>(row[x], sim::kNumClasses - 1)];
-    }
-    out[size_t(w)] = int(std::max_element(counts, counts + sim::kNumClasses) - counts);
-  }
+  std::vector<int> out;
+  for (const eval::UnitTruth& t : eval::window_truth(mask, g)) out.push_back(std::min(t.cls, sim::kNumClasses - 1));
   return out;
 }
 
@@ -1209,7 +1197,9 @@ int run_voting(const VotingArgs& a) {
     m = model::load_model(a.model);
   } else {
     const std::string out = a.model.empty() ? a.work + "/percepts-model.h5" : a.model;
-    m = build(a.train, out, features::FeatureParams{}, a.device, &rep);
+    const features::FeatureParams paper;  // the paper's windows; a named object, not a temporary (GCC 12
+                                          // warns of its strings as maybe uninitialised when inlined)
+    m = build(a.train, out, paper, a.device, &rep);
   }
   const double build_s = build_sw.seconds();
   const auto vocab = m.percept_names();

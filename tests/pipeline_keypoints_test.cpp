@@ -159,7 +159,8 @@ TEST(KeypointUnits, FramesAboveTheKeypointSideAreDetectedAtIt) {
   const features::FrameFeatures within = features::extract_keypoints(small, as_is);
   EXPECT_EQ(within.points, fs.points);
   EXPECT_EQ(features::pack_bits(within.set, "within"), features::pack_bits(fs.set, "small"));
-  EXPECT_EQ(features::FeatureParams{}.keypoint_side, 720);
+  const features::FeatureParams defaults;  // named: GCC 12 warns of a temporary's strings as maybe uninitialised
+  EXPECT_EQ(defaults.keypoint_side, 720);
   EXPECT_FALSE(p == as_is);
   features::FeatureParams bad = p;
   bad.keypoint_side = 10;
@@ -347,28 +348,21 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
   EXPECT_TRUE(back.params.keypoint_units());
   EXPECT_EQ(back.params.keypoints, 300);
   EXPECT_EQ(back.params.keypoint_side, features::kDefaultKeypointSide);
-  {  // A keypoint file written before --keypoint-side: its frames were detected as they were.
-    const std::string old = (dir / "kp-noside.h5").string();
+  // A copy of the model without one of its feature attributes (a file written before it).
+  auto without = [&](const char* attribute, const std::string& name) {
+    const std::string old = (dir / name).string();
     fs::copy_file(path, old);
-    {
-      util::h5::Handle f(H5Fopen(old.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
-      ASSERT_TRUE(f.valid());
-      util::h5::Handle g(H5Gopen2(f.id(), "features", H5P_DEFAULT));
-      ASSERT_GE(H5Adelete(g.id(), "keypoint_side"), 0);
-    }
-    EXPECT_EQ(model::load_model(old).params.keypoint_side, 0);
-  }
+    util::h5::Handle f(H5Fopen(old.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+    util::h5::Handle g(f.valid() ? H5Gopen2(f.id(), "features", H5P_DEFAULT) : -1);
+    const bool deleted = g.valid() && H5Adelete(g.id(), attribute) >= 0;
+    EXPECT_TRUE(deleted) << attribute;
+    return old;
+  };
+  // Written before --keypoint-side: its frames were detected as they were.
+  EXPECT_EQ(model::load_model(without("keypoint_side", "kp-noside.h5")).params.keypoint_side, 0);
   EXPECT_EQ(back.params.fast_threshold, 20);
   {  // Written before --fast-threshold: detected at cv::ORB's 20; another threshold is kept.
-    const std::string old = (dir / "kp-nofast.h5").string();
-    fs::copy_file(path, old);
-    {
-      util::h5::Handle f(H5Fopen(old.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
-      ASSERT_TRUE(f.valid());
-      util::h5::Handle g(H5Gopen2(f.id(), "features", H5P_DEFAULT));
-      ASSERT_GE(H5Adelete(g.id(), "fast_threshold"), 0);
-    }
-    EXPECT_EQ(model::load_model(old).params.fast_threshold, 20);
+    EXPECT_EQ(model::load_model(without("fast_threshold", "kp-nofast.h5")).params.fast_threshold, 20);
     model::Model low = m;
     low.params.fast_threshold = 9;
     const std::string lp = (dir / "kp-fast9.h5").string();

@@ -435,10 +435,22 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   ao.grid_cols = corpus.frames[use.front()].grid.cols;
   for (size_t i : use)
     if (corpus.frames[i].grid.cols != ao.grid_cols || pooled || !kept.empty()) ao.grid_cols = 0;
-  const percepts::Mst mst =
-      keypoints ? percepts::hamming_spanning_tree(features::pack_bits(*clustered, "learn_percepts"), o.threads)
-      : approx  ? percepts::approximate_spanning_tree(*clustered, mo, ao)
-                : percepts::minimum_spanning_tree(*clustered, mo);
+  // Keypoint units: the training descriptors as bits, packed once for the MST and the model
+  // (the MST packs its own only when it runs over a subset of them).
+  std::shared_ptr<const std::vector<features::OrbBits>> db_bits;
+  std::vector<features::OrbBits> subset_bits;
+  const std::vector<features::OrbBits>* mst_bits = nullptr;
+  if (keypoints) {
+    db_bits = std::make_shared<const std::vector<features::OrbBits>>(features::pack_bits(*db, "the training keypoints"));
+    mst_bits = db_bits.get();
+    if (clustered.get() != db.get()) {
+      subset_bits = features::pack_bits(*clustered, "learn_percepts");
+      mst_bits = &subset_bits;
+    }
+  }
+  const percepts::Mst mst = keypoints ? percepts::hamming_spanning_tree(*mst_bits, o.threads)
+                            : approx  ? percepts::approximate_spanning_tree(*clustered, mo, ao)
+                                      : percepts::minimum_spanning_tree(*clustered, mo);
   if (approx)
     util::log().info("mst: approximate (--mst {}, k {}): kNN graph {:.2f} s{}, {} pieces joined exactly, total weight {:.6g}",
                      o.mst, ao.k, mst.stats.knn_seconds,
@@ -501,7 +513,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   m.tree_options = o.tree;
   m.tree_options.seed = o.seed;
   if (keypoints)
-    m.keypoint_rows = std::make_shared<const std::vector<features::OrbBits>>(features::pack_bits(*db, "the training keypoints"));
+    m.keypoint_rows = db_bits;
   else
     m.database = db;
   if (!keypoints) {  // keypoint models search their descriptors exactly (Perceiver)
