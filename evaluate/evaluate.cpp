@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
     bool json = false;
     cli.bind(app);
     app.add_flag("--json", json, "print one JSON object instead of the table");
-    app.add_option("--report", report, "write report.md, pr-curves.png and decisions.png into this folder");
+    app.add_option("--report", report, "write report.md, pr-curves.png, decisions.png and decisions.csv into this folder");
     app.add_option("--log-level", log_level, "quiet (default: warnings only), info or debug");
     if (int rc = 0; !util::parse_command_line(app, argc, argv, "evaluate", rc)) return rc;
     util::set_log_level(log_level);

@@ -242,7 +242,8 @@ PYBIND11_MODULE(wmscene, mod) {
       "extract_features",
       [](const py::handle& frame, const py::kwargs& kw) {
         std::string device = "auto";
-        const features::FeatureParams p = feature_params({}, kw, &device, nullptr);
+        const features::FeatureParams library_defaults;  // named: GCC 12 warns of a temporary's strings
+        const features::FeatureParams p = feature_params(library_defaults, kw, &device, nullptr);
         FrameView v = frame_view(frame, "frame");
         features::FrameFeatures f;
         {

@@ -6,7 +6,10 @@
 
 #include <sys/wait.h>
 
+#include <array>
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -120,6 +123,26 @@ TEST(LandmarkPercept, TheLargestPresenceGapOnHandMadeImages) {
   EXPECT_FALSE(lm.meets_goal());
 }
 
+// decisions.csv quotes a field with a comma, a quote or a line break (RFC 4180) and writes a
+// missing score as nan.
+TEST(EvaluateReport, DecisionsCsvQuotesWhatNeedsIt) {
+  eval::EvaluationResult r;
+  r.scored_files = {"plain.jpg", "a,b \"c\".jpg"};
+  eval::TargetResult t;
+  t.column = "door";
+  t.truth = {true, false};
+  eval::MethodResult m;
+  m.name = "svm";
+  m.decisions = {true, true};
+  m.values = {0.5, std::nan("")};
+  t.classifiers.push_back(m);
+  r.targets.push_back(t);
+  EXPECT_EQ(eval::decisions_csv(r),
+            "target,frame,file,truth,group,method,decision,score\n"
+            "door,0,plain.jpg,1,classifier,svm,1,0.5\n"
+            "door,1,\"a,b \"\"c\"\".jpg\",0,classifier,svm,1,nan\n");
+}
+
 TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
   ASSERT_GE(places_.size(), 2u) << "the revisit preset has two or more place columns";
   const fs::path report = dir_ / "report";
@@ -169,9 +192,42 @@ TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
     // Both classes are present in the scored frames, so balanced accuracy is defined.
     EXPECT_TRUE(tj.at("classifiers").at("svm").at("balanced_accuracy").is_number());
   }
-  for (const char* f : {"report.md", "pr-curves.png", "decisions.png"}) EXPECT_TRUE(fs::exists(report / f)) << f;
+  for (const char* f : {"report.md", "pr-curves.png", "decisions.png", "decisions.csv"}) EXPECT_TRUE(fs::exists(report / f)) << f;
   const std::string md = read_text(report / "report.md");
   EXPECT_NE(md.find("two-pass"), std::string::npos);
+  {  // decisions.csv: a row per place, scored frame and method; its decisions give the JSON's confusions.
+    std::istringstream csv(read_text(report / "decisions.csv"));
+    std::string line;
+    ASSERT_TRUE(std::getline(csv, line));
+    EXPECT_EQ(line, "target,frame,file,truth,group,method,decision,score");
+    std::map<std::string, std::array<size_t, 4>> confusion;  // "place group method": tp fp tn fn
+    size_t rows = 0;
+    while (std::getline(csv, line)) {
+      std::vector<std::string> f;
+      std::stringstream ss(line);
+      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+      ASSERT_EQ(f.size(), 8u) << line;  // these files' names hold no comma
+      const bool truth = f[3] == "1", decision = f[6] == "1";
+      auto& c = confusion[f[0] + " " + f[4] + " " + f[5]];
+      ++c[truth ? (decision ? 0 : 3) : (decision ? 1 : 2)];
+      ++rows;
+    }
+    size_t methods = 0;
+    for (const auto& place : places_) {
+      const auto& tj = j.at("targets").at(place);
+      for (const auto& [group, key] : {std::pair<std::string, std::string>{"classifier", "classifiers"}, {"learn", "learn"}, {"peer", "peers"}})
+        for (const auto& [name, m] : tj.at(key).items()) {
+          ++methods;
+          if (m.value("seeds", 1) > 1 || name.rfind("wm", 0) == 0) continue;  // the WM's JSON figures are over seeds
+          const auto& c = m.at("confusion");
+          EXPECT_EQ(confusion[place + " " + group + " " + name],
+                    (std::array<size_t, 4>{c.at("tp").get<size_t>(), c.at("fp").get<size_t>(), c.at("tn").get<size_t>(),
+                                           c.at("fn").get<size_t>()}))
+              << place << " " << group << " " << name;
+        }
+    }
+    EXPECT_EQ(rows, methods * scored);
+  }
   // The revisit set has make-hallway's masks: the percepts are measured against them.
   EXPECT_TRUE(j.at("masks").is_object());
   EXPECT_NE(md.find("## Percepts against the masks"), std::string::npos);

@@ -146,8 +146,14 @@ EvaluationResult evaluate(const EvaluateOptions& options);
 
 // DIR/report.md (tables, settings, timings; command is quoted at the top when given),
 // DIR/pr-curves.png (per target: every classifier's and peer's precision-recall curve) and
-// DIR/decisions.png (per target: the decisions along the scored frames beside the truth).
-// Written atomically file by file; DIR is created.
+// DIR/decisions.png (per target: the decisions along the scored frames beside the truth) and
+// DIR/decisions.csv (decisions_csv). Written atomically file by file; DIR is created.
 void write_report(const EvaluationResult& result, const std::string& dir, const std::string& command = "");
+// Every decision of result as CSV, one row per target, scored frame and method (the first seed's
+// for the WM, as decisions.png): target,frame,file,truth,group,method,decision,score, with
+// frame the scored frame's index (0-based, scored_files' order), group classifier, learn or
+// peer, truth and decision 0 / 1, and score the value behind the PR curve ("nan" when none).
+// A field holding a comma, a quote or a line break is quoted (RFC 4180).
+std::string decisions_csv(const EvaluationResult& result);
 
 }  // namespace wmscene::eval

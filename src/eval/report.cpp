@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <string>
+#include <utility>
 
 #include <opencv2/imgproc.hpp>
 
@@ -92,7 +94,35 @@ cv::Mat decision_strip(const TargetResult& t) {
   return img;
 }
 
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
 }  // namespace
+
+std::string decisions_csv(const EvaluationResult& r) {
+  std::ostringstream csv;
+  csv << "target,frame,file,truth,group,method,decision,score\n";
+  for (const auto& t : r.targets) {
+    const std::pair<const char*, const std::vector<MethodResult>*> groups[] = {
+        {"classifier", &t.classifiers}, {"learn", &t.learned}, {"peer", &t.peers}};
+    for (const auto& [group, methods] : groups)
+      for (const auto& m : *methods)
+        for (size_t i = 0; i < t.truth.size(); ++i) {
+          char score[32];
+          const double v = i < m.values.size() ? m.values[i] : std::nan("");
+          std::snprintf(score, sizeof score, "%.9g", v);
+          csv << csv_field(t.column) << ',' << i << ',' << csv_field(i < r.scored_files.size() ? r.scored_files[i] : "")
+              << ',' << int(t.truth[i]) << ',' << group << ',' << csv_field(m.name) << ','
+              << (i < m.decisions.size() ? std::to_string(int(m.decisions[i])) : "") << ',' << (std::isnan(v) ? "nan" : score)
+              << '\n';
+        }
+  }
+  return csv.str();
+}
 
 void write_report(const EvaluationResult& r, const std::string& dir, const std::string& command) {
   util::make_dirs(dir);
@@ -169,11 +199,13 @@ void write_report(const EvaluationResult& r, const std::string& dir, const std::
     }
     md << ".\n\n";
   }
-  md << "Figures: `pr-curves.png` (precision-recall per target), `decisions.png` (the decisions along the scored frames).\n\n"
+  md << "Figures: `pr-curves.png` (precision-recall per target), `decisions.png` (the decisions along the scored frames); "
+     << "every decision and score per frame in `decisions.csv`.\n\n"
      << "Scored frames, in order: ";
   for (size_t i = 0; i < r.scored_files.size(); ++i) md << (i ? ", " : "") << r.scored_files[i];
   md << ".\n";
   util::write_file_atomically(dir + "/report.md", md.str());
+  util::write_file_atomically(dir + "/decisions.csv", decisions_csv(r));
 
   std::vector<cv::Mat> panels, strips;
   for (const auto& t : r.targets) {
