@@ -363,6 +363,16 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
   EXPECT_EQ(back.params.fast_threshold, 20);
   {  // Written before --fast-threshold: detected at cv::ORB's 20; another threshold is kept.
     EXPECT_EQ(model::load_model(without("fast_threshold", "kp-nofast.h5")).params.fast_threshold, 20);
+    {  // A hostile threshold is refused by name.
+      const std::string bad = without("fast_threshold", "kp-fast0.h5");
+      {
+        util::h5::Handle f(H5Fopen(bad.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+        util::h5::Handle g(f.valid() ? H5Gopen2(f.id(), "features", H5P_DEFAULT) : -1);
+        ASSERT_TRUE(g.valid());
+        util::h5::write_attr(g.id(), "fast_threshold", int64_t(0));
+      }
+      test_support::expect_input_error([&] { model::load_model(bad); }, "fast_threshold", "1..255");
+    }
     model::Model low = m;
     low.params.fast_threshold = 9;
     const std::string lp = (dir / "kp-fast9.h5").string();
