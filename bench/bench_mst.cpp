@@ -26,7 +26,8 @@ static features::FeatureSet load_frames(const std::string& dir, int max_frames, 
   std::sort(files.begin(), files.end());
   if (max_frames > 0 && files.size() > static_cast<size_t>(max_frames)) files.resize(max_frames);
   util::require(!files.empty(), "--images", "no .jpg/.png frames in " + dir);
-  features::Extractor ex(features::FeatureParams{}, features::DeviceSpec::parse(device));
+  const features::FeatureParams paper;  // named: GCC 12 warns of a temporary's strings
+  features::Extractor ex(paper, features::DeviceSpec::parse(device));
   features::FeatureSet all;
   for (size_t i = 0; i < files.size(); ++i) {
     const cv::Mat img = cv::imread(files[i]);

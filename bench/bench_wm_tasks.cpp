@@ -40,6 +40,7 @@
 #include <sstream>
 
 #include "baselines/baselines.hpp"
+#include "eval/masks.hpp"
 #include "features/params.hpp"
 #include "scene/blobs.hpp"
 #include "sim/classes.hpp"
@@ -65,17 +66,12 @@ struct Task {
 // class of its pixels (ties to the smaller id), 4-connected blobs of equal class, one chunk per
 // blob of a class 1-9.
 std::vector<std::string> blob_chunks(const cv::Mat& mask) {
-  const auto g = features::WindowGrid::of(mask.cols, mask.rows, features::FeatureParams{});
+  const features::FeatureParams paper;  // named: GCC 12 warns of a temporary's strings
+  const auto g = features::WindowGrid::of(mask.cols, mask.rows, paper);
   scene::LabelGrid lg;
   lg.cols = g.cols;
   lg.rows = g.rows;
-  for (int w = 0; w < g.count(); ++w) {
-    int counts[sim::kNumClasses] = {};
-    for (int y = g.y(w); y < g.y(w) + g.window; ++y)
-      for (int x = g.x(w); x < g.x(w) + g.window; ++x)
-        ++counts[std::min<int>(mask.at<uint8_t>(y, x), sim::kNumClasses - 1)];
-    lg.labels.push_back(int32_t(std::max_element(counts, counts + sim::kNumClasses) - counts));
-  }
+  for (const eval::UnitTruth& t : eval::window_truth(mask, g)) lg.labels.push_back(std::min(t.cls, sim::kNumClasses - 1));
   std::vector<std::string> out;
   for (const auto& ch : scene::find_chunks(lg, scene::BlobOptions{}))
     if (ch.percept < int(sim::ClassId::Door)) out.push_back(sim::class_name(sim::ClassId(ch.percept)));

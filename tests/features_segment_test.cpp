@@ -74,7 +74,9 @@ TEST(Segment, EdgesAscendByWeightThenIndex) {
   ASSERT_EQ(edges.size(), size_t(19 * 15 + 20 * 14 + 2 * 19 * 14));  // right, down, two diagonals
   for (size_t i = 1; i < edges.size(); ++i) {
     ASSERT_LE(edges[i - 1].w, edges[i].w);
-    if (edges[i - 1].w == edges[i].w) ASSERT_LE(edges[i - 1].a, edges[i].a);
+    if (edges[i - 1].w == edges[i].w) {
+      ASSERT_LE(edges[i - 1].a, edges[i].a);
+    }
   }
 }
 

@@ -23,6 +23,10 @@ using namespace wmscene::features;
 
 namespace {
 
+// The library's default parameters, named once: GCC 12 warns of a FeatureParams temporary's
+// strings as maybe uninitialised.
+const FeatureParams kDefaults;
+
 int bin(int b, int g, int r) { return hsv_bin(b, g, r, 100, 10, 10, false); }
 
 cv::Mat random_frame(int w, int h, uint64_t seed) {
@@ -152,7 +156,7 @@ TEST(WindowGrid, CountsForDesignAndTable2) {
     EXPECT_LE(g.x(g.count() - 1) + n[i], 720);  // no window crosses the border
     EXPECT_GT(g.x(g.count() - 1) + m[i] + n[i], 720);  // and no further window fits
   }
-  p = FeatureParams{};
+  p = kDefaults;
   EXPECT_THROW(WindowGrid::of(14, 100, p), util::InputError);
   EXPECT_EQ(WindowGrid::of(15, 15, p).count(), 1);
 }
@@ -166,7 +170,7 @@ TEST(Params, BadValuesNameTheField) {
   } catch (const util::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("window"), std::string::npos);
   }
-  p = FeatureParams{};
+  p = kDefaults;
   p.gabor_set = 4;
   EXPECT_THROW(p.Check(), util::InputError);
   EXPECT_THROW(DeviceSpec::parse("gpu"), util::InputError);
@@ -187,7 +191,7 @@ TEST(Params, BinsOption) {
       ADD_FAILURE() << bad;
     } catch (const util::InputError& e) {
       EXPECT_NE(std::string(e.what()).find("--bins"), std::string::npos) << e.what();
-      EXPECT_EQ(q, FeatureParams{}) << "a bad --bins must leave the parameters as they were";
+      EXPECT_EQ(q, kDefaults) << "a bad --bins must leave the parameters as they were";
     }
   }
   FeatureParams big;  // 16-bit bin indices, 0xFFFF reserved
@@ -361,7 +365,7 @@ TEST(Gabor, MagnitudeDoesNotDependOnPhase) {
   b.phi0 = -M_PI / 4;
   GaborBank ba(a), bb(b);
   cv::Mat bins, grey;
-  hsv_bins_and_grey(pattern_frame(40, 30), FeatureParams{}, bins, grey);
+  hsv_bins_and_grey(pattern_frame(40, 30), kDefaults, bins, grey);
   cv::Mat r0, r1, s0, s1;
   const auto& f = ba.filters()[7];
   gabor_real_responses(gabor_complex_response(grey, f), a.phi0, r0, r1);
@@ -545,7 +549,7 @@ TEST(OpenCL, MatchesScalarOnRealHallwayFrames) {
   ASSERT_FALSE(files.empty());
   for (size_t i = 0; i < files.size(); i += files.size() / 3 + 1) {
     const cv::Mat img = cv::imread(files[i].string(), cv::IMREAD_COLOR);
-    expect_paths_agree(img, FeatureParams{}, files[i].filename().string());
+    expect_paths_agree(img, kDefaults, files[i].filename().string());
     FeatureParams seg;
     seg.segments = "graph";
     expect_paths_agree(img, seg, files[i].filename().string() + " with segments");
@@ -554,7 +558,7 @@ TEST(OpenCL, MatchesScalarOnRealHallwayFrames) {
 
 TEST(OpenCL, BatchEqualsSingleFrames) {
   if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
-  Extractor ex(FeatureParams{}, DeviceSpec::parse("opencl"));
+  Extractor ex(kDefaults, DeviceSpec::parse("opencl"));
   std::vector<cv::Mat> frames = {random_frame(80, 60, 1), pattern_frame(100, 70), random_frame(80, 60, 2)};
   const auto batch = ex.extract_batch(frames);
   ASSERT_EQ(batch.size(), 3u);

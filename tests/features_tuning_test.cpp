@@ -76,7 +76,9 @@ TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
       for (bool isolate : {false, true})
         EXPECT_NE((tuning_defines(t, k, isolate) + " ").find(" -D " + up + "=" + std::to_string(t.*p.field) + " "), std::string::npos)
             << p.name << " in " << k << ": " << tuning_defines(t, k, isolate);
-    if (n == 0) EXPECT_EQ(tuning_defines(t, "gabor_rows").find(up), std::string::npos) << p.name;
+    if (n == 0) {
+      EXPECT_EQ(tuning_defines(t, "gabor_rows").find(up), std::string::npos) << p.name;
+    }
   }
 }
 

@@ -124,7 +124,9 @@ TEST(SearchTree, GatedSearchIsExactOverTheReachedLeaf) {
     EXPECT_GT(pure_answers, 0u) << "no pure-leaf shortcut was taken: the test proves nothing";
     for (size_t r = 0; r < q->rows(); ++r) {
       const auto plain = tree.search(*q, r), g = tree.search(*q, r, 1, 0.0);
-      if (spill == 0.0) EXPECT_EQ(g.label, plain.label) << "query " << r;  // one leaf, pure or searched
+      if (spill == 0.0) {
+        EXPECT_EQ(g.label, plain.label) << "query " << r;  // one leaf, pure or searched
+      }
       EXPECT_LE(g.distance, plain.distance) << "query " << r;
       EXPECT_GE(g.distance, exact.search(*q, r).distance) << "query " << r;
     }

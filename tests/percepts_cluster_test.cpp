@@ -163,7 +163,9 @@ TEST(ClusterGate, AssignsNearestCoreExceptTheFarthestShare) {
     EXPECT_GE(left, refuse);
     EXPECT_LE(left, refuse + 2);  // distance ties only
     EXPECT_EQ(cl.joined, outside.size() - left);
-    if (share == 0.0) EXPECT_TRUE(std::isinf(cl.gate));
+    if (share == 0.0) {
+      EXPECT_TRUE(std::isinf(cl.gate));
+    }
   }
 }
 

@@ -172,7 +172,9 @@ TEST(Mst, ForcedForestOfASupersetGivesTheSubsetsMst) {
       const auto mst = percepts::minimum_spanning_tree(sub, o);
       ASSERT_EQ(mst.edges.size(), sub.rows() - 1);
       EXPECT_NEAR(mst.total_weight, total(ref), 1e-9 * total(ref)) << "seed " << seed << " threads " << threads;
-      if (distinct.size() == ref.size()) EXPECT_EQ(edge_set(mst.edges), edge_set(ref));
+      if (distinct.size() == ref.size()) {
+        EXPECT_EQ(edge_set(mst.edges), edge_set(ref));
+      }
       // The forced pieces joined without a scan of their own: fewer pairs than a fresh Prim.
       EXPECT_LT(mst.stats.pairs, percepts::minimum_spanning_tree(sub).stats.pairs);
     }
@@ -471,7 +473,8 @@ TEST(Mst, RealFramesFilterExactAndSelective) {
   for (const char* name : {"01.jpg", "02.jpg"}) {
     const cv::Mat img = cv::imread(dir + name);
     if (img.empty()) GTEST_SKIP() << "real frames not found in " << dir;
-    auto f = features::extract_scalar(img, features::FeatureParams{});
+    const features::FeatureParams paper;  // named: GCC 12 warns of a temporary's strings
+    auto f = features::extract_scalar(img, paper);
     if (first) s = f.set, first = false;
     else s.append(f.set);
   }

@@ -91,7 +91,9 @@ TEST(PerceiverGate, EqualRowsTakeTheirPerceptFarWindowsStayUnassigned) {
     const pipeline::Perception far = perceiver.perceive_features(other, "other");
     size_t assigned = 0;
     for (int32_t l : far.labels.labels) assigned += l != 0;
-    if (std::isinf(gate)) EXPECT_EQ(assigned, other.set.rows());
+    if (std::isinf(gate)) {
+      EXPECT_EQ(assigned, other.set.rows());
+    }
     else EXPECT_EQ(assigned, 0u) << "gate " << gate;
   }
 }
@@ -156,7 +158,9 @@ TEST(PerceiverDefaults, TheThreeBlobsOfLargestAreaTimesIdf) {
   for (size_t r = 0; r < p.blob_ids.size(); ++r) {
     const int32_t b = every.blob_ids[r];
     const auto at = std::find(kept.begin(), kept.end(), static_cast<size_t>(b));
-    if (b >= 0 && at != kept.end()) EXPECT_EQ(p.blob_ids[r], at - kept.begin()) << "row " << r;
+    if (b >= 0 && at != kept.end()) {
+      EXPECT_EQ(p.blob_ids[r], at - kept.begin()) << "row " << r;
+    }
     else EXPECT_EQ(p.blob_ids[r], -1) << "row " << r << " of a blob not kept";
   }
 }

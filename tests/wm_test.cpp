@@ -796,7 +796,9 @@ TEST(WmAreaLevels, OnlyLevelsTellALargeLandmarkFromASmallOne) {
       worst = std::min(worst, got);
       best = std::max(best, got);
     }
-    if (levels == 1) EXPECT_LE(best, 300) << "without levels the two classes look the same";
+    if (levels == 1) {
+      EXPECT_LE(best, 300) << "without levels the two classes look the same";
+    }
     else EXPECT_EQ(worst, 500) << "with two levels the large A tells the target";
   }
   // The voter names the level in the chunk type and needs the areas.

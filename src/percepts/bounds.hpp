@@ -82,6 +82,11 @@ inline float float_above(double x) {
 // four SSE registers, whatever the target has).
 typedef float Lanes16 __attribute__((vector_size(64)));
 typedef double Lanes8d __attribute__((vector_size(64)));
+// Without AVX-512 (the sanitizer and fuzz builds) the compilers note that these helpers pass
+// 64-byte vectors by another ABI than an AVX-512 build would. They are inline and every unit of
+// the project is compiled with the same target flags, so no call crosses the two ABIs.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"
 inline Lanes16 load16(const float* p) {
   Lanes16 v;
   __builtin_memcpy(&v, p, sizeof v);
@@ -301,6 +306,8 @@ inline void lane_bounds_half(const uint16_t* __restrict block, const float* __re
   store16(lb, (h * inv_pixels + t) * keep - kBoundAbsSlack - sl);
 #endif
 }
+
+#pragma GCC diagnostic pop
 
 }  // namespace detail
 
