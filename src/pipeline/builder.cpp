@@ -742,6 +742,12 @@ struct Trainees {
   bool wm = true, baselines = true;
 };
 
+// Whether the WM's margin threshold is cross-validated: asked for, and a summed rule (the count
+// rule has no margin).
+bool cross_validates_wm(const ClassifierOptions& o, wm::VoteRule rule) {
+  return o.wm_threshold == "cv" && rule != wm::VoteRule::kCount;
+}
+
 VotingClassifiers train_classifiers(const std::vector<std::string>& percepts,
                                     const std::vector<wm::VotingImage>& images, const ClassifierOptions& o,
                                     uint64_t seed, const std::vector<double>& idf, Trainees which);
@@ -770,7 +776,7 @@ BaselineThresholds cross_validated_thresholds(const std::vector<std::string>& pe
   fo.baseline_threshold = "fitted";
   fo.wm_threshold = "fitted";
   fo.train_trials = vo.train_trials;
-  const Trainees which{o.wm_threshold == "cv" && vo.rules.rule != wm::VoteRule::kCount, o.baseline_threshold == "cv"};
+  const Trainees which{cross_validates_wm(o, vo.rules.rule), o.baseline_threshold == "cv"};
   std::vector<double> pct_scores, svm_scores, wm_scores;
   std::vector<bool> labels;
   for (size_t f = 0; f < k; ++f) {
@@ -850,7 +856,7 @@ VotingClassifiers train_classifiers(const std::vector<std::string>& percepts,
   if (which.baselines) c.svm.train(xs, schedule.train, ys);
   util::log().debug("classifiers: WM and perceptron {:.2f} s, SVM {:.2f} s ({} trials x {} percepts)", wm_s,
                     clock.seconds(), schedule.train.size(), vo.percepts.size());
-  const bool wm_cv = o.wm_threshold == "cv" && vo.rules.rule != wm::VoteRule::kCount;  // count: no margin
+  const bool wm_cv = cross_validates_wm(o, vo.rules.rule);
   if (o.baseline_threshold == "cv" || wm_cv) {
     const BaselineThresholds t = cross_validated_thresholds(vo.percepts, images, vo, o, idf, seed);
     if (o.baseline_threshold == "cv") {
