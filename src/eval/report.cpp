@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "eval/evaluate.hpp"
+#include "io/labels.hpp"
 #include "util/error.hpp"
 #include "util/fs.hpp"
 #include "util/plot.hpp"
@@ -94,13 +95,6 @@ cv::Mat decision_strip(const TargetResult& t) {
   return img;
 }
 
-std::string csv_field(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string q = "\"";
-  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return q + "\"";
-}
-
 }  // namespace
 
 std::string decisions_csv(const EvaluationResult& r) {
@@ -115,8 +109,8 @@ std::string decisions_csv(const EvaluationResult& r) {
           char score[32];
           const double v = i < m.values.size() ? m.values[i] : std::nan("");
           std::snprintf(score, sizeof score, "%.9g", v);
-          csv << csv_field(t.column) << ',' << i << ',' << csv_field(i < r.scored_files.size() ? r.scored_files[i] : "")
-              << ',' << int(t.truth[i]) << ',' << group << ',' << csv_field(m.name) << ','
+          csv << io::csv_field(t.column) << ',' << i << ',' << io::csv_field(i < r.scored_files.size() ? r.scored_files[i] : "")
+              << ',' << int(t.truth[i]) << ',' << group << ',' << io::csv_field(m.name) << ','
               << (i < m.decisions.size() ? std::to_string(int(m.decisions[i])) : "") << ',' << (std::isnan(v) ? "nan" : score)
               << '\n';
         }

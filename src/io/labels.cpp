@@ -159,4 +159,11 @@ LabelTable read_labels(const std::string& csv_path, bool check_files) {
   return t;
 }
 
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
 }  // namespace wmscene::io

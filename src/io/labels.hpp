@@ -41,4 +41,8 @@ LabelTable parse_labels(const std::string& text, const std::string& csv_path, bo
 // file: a FIFO is refused before it is opened); logs the rows outside the CSV's folder.
 LabelTable read_labels(const std::string& csv_path, bool check_files = true);
 
+// One CSV field as written: a field holding a comma, a quote or a line break is quoted, its
+// quotes doubled (RFC 4180); parse_labels reads it back as it was.
+std::string csv_field(const std::string& s);
+
 }  // namespace wmscene::io
