@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "eval/cli_options.hpp"
+#include "eval/conditions.hpp"
 #include "eval/evaluate.hpp"
 #include "features/extract.hpp"
 #include "features/keypoints.hpp"
@@ -309,6 +310,48 @@ PYBIND11_MODULE(wmscene, mod) {
         return out;
       },
       py::arg("path"), "An image file as the runtime reads it, as a BGR uint8 array.");
+
+  mod.def(
+      "apply_condition",
+      [](const py::handle& frame, const std::string& condition, uint64_t seed) {
+        const eval::Condition c = eval::Condition::parse(condition);
+        FrameView v = frame_view(frame, "frame");
+        cv::Mat img;
+        {
+          py::gil_scoped_release nogil;
+          img = eval::apply_condition(v.mat, c, seed);
+        }
+        py::array_t<uint8_t> out({img.rows, img.cols, 3});
+        img.copyTo(cv::Mat(img.rows, img.cols, CV_8UC3, out.mutable_data()));
+        return out;
+      },
+      py::arg("frame"), py::arg("condition"), py::arg("seed") = 1,
+      "A BGR uint8 frame under an imaging condition, as make-conditions writes it (none, dark, dark3, bright, "
+      "blur, noise, warm, gain=G, gamma=E, blur=S, noise=S; seed: the noise's).");
+
+  mod.def(
+      "make_conditions",
+      [](const std::string& labels, const std::string& out, const std::vector<std::string>& conditions,
+         const std::string& rows, uint64_t seed) {
+        std::vector<eval::Condition> cs;
+        for (const auto& n : conditions.empty() ? eval::standard_conditions() : conditions)
+          cs.push_back(eval::Condition::parse(n));
+        const eval::RowSelection r = eval::parse_rows(rows);
+        py::dict written;
+        for (const auto& c : cs) {
+          eval::ConditionSetResult res;
+          {
+            py::gil_scoped_release nogil;
+            res = eval::write_condition_set(labels, out, c, r, seed);
+          }
+          written[py::str(c.name)] = res.labels_csv;
+        }
+        return written;
+      },
+      py::arg("labels"), py::arg("out"), py::arg("conditions") = std::vector<std::string>{}, py::arg("rows") = "all",
+      py::arg("seed") = 1,
+      "make-conditions: the frames of a label CSV under each condition (default: the six of the robustness "
+      "protocol) into OUT/<condition>/ with a labels.csv; rows all, odd or even. Returns {condition: labels.csv}.");
 
   py::class_<PyModel>(mod, "Model", "A wmscene model (load_model)")
       .def_property_readonly("params", [](const PyModel& m) { return params_dict(m.m->params); })

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "eval/masks.hpp"
+#include "features/extract.hpp"
 #include "io/image.hpp"
 #include "io/labels.hpp"
 #include "util/error.hpp"
@@ -150,11 +151,7 @@ ConditionSetResult write_condition_set(const std::string& labels_csv, const std:
       name = stem + lower_extension(src);
       util::write_file_atomically(dir + "/" + name, read_bytes(src));
     } else {
-      cv::Mat bgr = frame;
-      if (frame.depth() != CV_8U) frame.convertTo(bgr, CV_8U, 1.0 / 257.0);
-      if (bgr.channels() == 1) cv::cvtColor(bgr, bgr, cv::COLOR_GRAY2BGR);
-      if (bgr.channels() == 4) cv::cvtColor(bgr, bgr, cv::COLOR_BGRA2BGR);
-      const cv::Mat changed = apply_condition(bgr, c, seed + k);
+      const cv::Mat changed = apply_condition(features::to_bgr8(frame, src), c, seed + k);
       const bool jpeg = io::format_of_extension(src) == io::ImageFormat::Jpeg;
       name = stem + (jpeg ? ".jpg" : ".png");
       std::vector<uchar> bytes;

@@ -56,7 +56,7 @@ class ModuleTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         try:
-            for exe in ("make-hallway", "build-model", "runtime", "evaluate"):
+            for exe in ("make-hallway", "build-model", "runtime", "evaluate", "make-conditions"):
                 if not os.path.exists(os.path.join(BIN, exe)):
                     raise RuntimeError("%s not found in WMSCENE_BIN='%s'" % (exe, BIN))
             shutil.rmtree(WORK, ignore_errors=True)
@@ -340,6 +340,39 @@ class ModuleTest(unittest.TestCase):
     def test_a_missing_model_raises_value_error_naming_it(self):
         with self.assertRaisesRegex(ValueError, "no-such-model.h5"):
             wmscene.load_model(WORK + "/no-such-model.h5")
+
+    # ---- imaging conditions ------------------------------------------------------------------
+
+    def test_make_conditions_writes_what_the_executable_writes(self):
+        out_py, out_cli = WORK + "/cond-py", WORK + "/cond-cli"
+        for d in (out_py, out_cli):
+            shutil.rmtree(d, ignore_errors=True)
+        got = wmscene.make_conditions(WORK + "/test.csv", out_py, conditions=["dark", "noise=5"], rows="odd", seed=4)
+        self.assertEqual(sorted(got), ["dark", "noise=5"])
+        run("make-conditions", "--labels", WORK + "/test.csv", "--out", out_cli, "--conditions", "dark,noise=5",
+            "--rows", "odd", "--seed", "4", "--log-level", "quiet")
+        for c in ("dark", "noise=5"):
+            with open(got[c]) as a, open(os.path.join(out_cli, c, "labels.csv")) as b:
+                rows = a.read()
+                self.assertEqual(rows, b.read(), c)
+            names = [line.split(",")[0] for line in rows.splitlines()[1:]]
+            self.assertEqual(len(names), 6, c)  # the odd rows of 12
+            for n in names:
+                with open(os.path.join(out_py, c, n), "rb") as a, open(os.path.join(out_cli, c, n), "rb") as b:
+                    self.assertEqual(a.read(), b.read(), n)
+        with self.assertRaisesRegex(ValueError, "sepia"):
+            wmscene.make_conditions(WORK + "/test.csv", out_py, conditions=["sepia"])
+
+    def test_apply_condition_follows_its_definition(self):
+        frame = np.tile(np.arange(0, 250, 2, dtype=np.uint8)[None, :, None], (8, 1, 3))
+        dark = wmscene.apply_condition(frame, "gain=0.5")
+        self.assertEqual(dark.shape, frame.shape)
+        self.assertLessEqual(np.abs(dark.astype(float) - frame * 0.5).max(), 0.501)
+        a = wmscene.apply_condition(frame, "noise", seed=3)
+        self.assertTrue(np.array_equal(a, wmscene.apply_condition(frame, "noise", seed=3)))
+        self.assertFalse(np.array_equal(a, wmscene.apply_condition(frame, "noise", seed=4)))
+        with self.assertRaisesRegex(ValueError, "gain=9"):
+            wmscene.apply_condition(frame, "gain=9")
 
     # ---- evaluate ----------------------------------------------------------------------------
 
