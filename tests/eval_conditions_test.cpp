@@ -2,7 +2,7 @@
 // frames (gain, gamma, blur, seeded noise, warm tint), the parser's names, values and refusals,
 // and a written set: the rows chosen, the labels carried, the frames transformed (a byte copy
 // for none), a simulator mask carried along, and a missing frame refused by name with no
-// labels.csv left behind.
+// labels.csv left behind; a set that would overwrite its own input CSV is refused.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -167,4 +167,18 @@ TEST_F(ConditionSet, AMissingFrameIsNamedAndLeavesNoLabels) {
       [&] { write_condition_set(csv(), (dir_ / "out").string(), Condition::parse("dark"), RowSelection::All, 1); },
       "c.png", "missing frame");
   EXPECT_FALSE(fs::exists(dir_ / "out" / "dark" / "labels.csv"));
+}
+
+TEST_F(ConditionSet, ASetThatWouldOverwriteItsInputIsRefused) {
+  fs::create_directories(dir_ / "none");
+  fs::copy_file(dir_ / "in" / "a.png", dir_ / "none" / "a.png");
+  std::ofstream((dir_ / "none" / "labels.csv").string()) << "file,place\na.png,1\n";
+  const std::string before = bytes_of(dir_ / "none" / "labels.csv");
+  expect_input_error(
+      [&] {
+        write_condition_set((dir_ / "none" / "labels.csv").string(), dir_.string(), Condition::parse("none"),
+                            RowSelection::All, 1);
+      },
+      "would overwrite", "output onto the input");
+  EXPECT_EQ(bytes_of(dir_ / "none" / "labels.csv"), before);
 }

@@ -133,6 +133,10 @@ ConditionSetResult write_condition_set(const std::string& labels_csv, const std:
   const io::LabelTable table = io::read_labels(labels_csv);
   ConditionSetResult result;
   const std::string dir = out_dir + "/" + c.name;
+  std::error_code ec;
+  if (std::filesystem::weakly_canonical(dir + "/labels.csv", ec) == std::filesystem::weakly_canonical(labels_csv, ec))
+    throw util::InputError(out_dir + ": the set of condition " + c.name + " would overwrite its own input " + labels_csv +
+                           " (choose another --out)");
   util::make_dirs(dir);
   std::ostringstream csv;
   csv << "file";

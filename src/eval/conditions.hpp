@@ -56,7 +56,8 @@ struct ConditionSetResult {
 // for a JPEG input, PNG otherwise; the noise's seed for it is seed + k. Every file is written
 // atomically and labels.csv last, so a folder with a labels.csv is complete. InputError naming
 // the CSV, the frame or the folder: an unreadable CSV or frame, a folder that cannot be written,
-// no row selected.
+// no row selected, an OUT/<name>/labels.csv that is the input CSV itself (refused before anything
+// is written).
 ConditionSetResult write_condition_set(const std::string& labels_csv, const std::string& out_dir,
                                        const Condition& c, RowSelection rows, uint64_t seed);
 
