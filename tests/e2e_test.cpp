@@ -385,6 +385,14 @@ TEST(ClassifierDefaults, CrossValidatedThresholdsRecallAnUnseenMinorityImage) {
   o.baseline_threshold = "cv";
   o.wm_threshold = "zero";
   test_support::expect_input_error([&] { o.Check(); }, "--wm-threshold", "fitted or cv");
+  o.wm_threshold = "cv";
+  o.wm_solver = "exact";
+  test_support::expect_input_error([&] { o.Check(); }, "--wm-solver", "lstd or online");
+  o.wm_solver = "lstd";
+  for (double bad : {0.0, -1.0, std::nan(""), 2e6}) {
+    o.wm_ridge = bad;
+    test_support::expect_input_error([&] { o.Check(); }, "--wm-ridge", "ridge out of range");
+  }
 }
 
 // The voter's rules reach the trained voter from the options (full information: the mode's

@@ -246,7 +246,7 @@ TEST_F(Evaluate, KeypointUnitsRecogniseEveryPlaceOfTheSecondPass) {
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_NE(j.at("settings").get<std::string>().find("units=orb"), std::string::npos) << j.at("settings");
   EXPECT_NE(j.at("settings").get<std::string>().find("min cluster rows 4"), std::string::npos) << j.at("settings");
-  EXPECT_NE(j.at("settings").get<std::string>().find("vote joint threshold cv, seeds"), std::string::npos) << j.at("settings");
+  EXPECT_NE(j.at("settings").get<std::string>().find("vote joint threshold cv least-squares TD ridge 20, seeds"), std::string::npos) << j.at("settings");
   EXPECT_GT(j.at("percepts").get<double>(), 10.0);
   const double unassigned = j.at("unassigned").get<double>();
   EXPECT_GT(unassigned, 0.0);  // the reach leaves the view-specific keypoints out

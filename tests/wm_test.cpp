@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 #include <string>
 
+#include "expect_input_error.hpp"
 #include "util/error.hpp"
 #include "util/rng.hpp"
 #include "wm/voting.hpp"
@@ -1121,6 +1123,123 @@ TEST(WmLearning, JointVoteWeighsItsTermsAndTheyLearnTogether) {
   EXPECT_THROW(v.set_term_idf({1.0, std::nan("")}), util::InputError);
   EXPECT_EQ(wm::vote_rule_from_string("joint", "x"), wm::VoteRule::kJoint);
   EXPECT_EQ(wm::to_string(wm::VoteRule::kJoint), "joint");
+}
+
+// Least-squares TD for the joint rule (Voter::fit_joint_lstd) against a brute force: random
+// trials over six percepts (random subsets, areas, idf and labels), the normal equations
+// (P^T P + lambda I) d = P^T h solved by Gaussian elimination here, lambda = ridge x mean |p|^2,
+// h = +-1/2 (rewards 1 / 0). Every type's V({t_L}) - V({t_NL}) must be 2 d_t within 1e-9 and
+// the two values must sum to 1 (c = 1/2 each); a type no trial holds keeps its values.
+TEST(WmLearning, LeastSquaresTdIsTheRidgeSolutionOfTheTrials) {
+  const std::vector<std::string> vocab = {"A", "B", "C", "D", "E", "F", "G"};  // G: in no trial
+  wm::VoterRules rules;
+  rules.rule = wm::VoteRule::kJoint;
+  wm::Voter v(vocab, rules_options(0.7), 1.0, {}, rules);
+  v.set_term_idf({1.0, 2.0, 0.5, 1.5, 0.0, 3.0, 1.0});  // E weighs 0: its terms carry nothing
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.05, 1.0);
+  std::vector<wm::VotingImage> images(40);
+  for (auto& img : images) {
+    for (int k = 0; k < 6; ++k)
+      if (rng() % 2) {
+        img.percepts.push_back(vocab[size_t(k)]);
+        img.areas.push_back(u(rng));
+      }
+    if (img.percepts.empty()) img.percepts = {"E"}, img.areas = {0.5};  // a frame of weight 0 only
+    img.target = rng() % 3 == 0;
+  }
+  std::vector<const wm::VotingImage*> trials;
+  for (const auto& img : images) trials.push_back(&img);
+  const double ridge = 0.5;
+  const double g_before = v.single_value(12);
+  const wm::Voter::LstdFit fit = v.fit_joint_lstd(trials, ridge);
+  // The brute force over the columns A..F (E's column stays 0: weight 0).
+  const int m = 6;
+  std::vector<std::vector<double>> a(m, std::vector<double>(m + 1, 0.0));
+  double norm2 = 0.0;
+  int rows = 0;
+  for (const auto& img : images) {
+    const wm::Voter::Terms t = v.joint_terms(img.percepts, img.areas);
+    if (t.types.empty()) continue;
+    ++rows;
+    std::vector<double> p(m, 0.0);
+    for (size_t k = 0; k < t.types.size(); ++k) p[size_t(t.types[k])] = t.weights[k], norm2 += t.weights[k] * t.weights[k];
+    const double h = img.target ? 0.5 : -0.5;
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < m; ++j) a[size_t(i)][size_t(j)] += p[size_t(i)] * p[size_t(j)];
+      a[size_t(i)][size_t(m)] += p[size_t(i)] * h;
+    }
+  }
+  ASSERT_GT(rows, 30);
+  const double lambda = ridge * norm2 / rows;
+  for (int i = 0; i < m; ++i) a[size_t(i)][size_t(i)] += lambda;
+  for (int c = 0; c < m; ++c)  // elimination; the matrix is positive definite
+    for (int r = 0; r < m; ++r)
+      if (r != c) {
+        const double f = a[size_t(r)][size_t(c)] / a[size_t(c)][size_t(c)];
+        for (int k = 0; k <= m; ++k) a[size_t(r)][size_t(k)] -= f * a[size_t(c)][size_t(k)];
+      }
+  EXPECT_LT(fit.residual, 1e-10);
+  EXPECT_GT(fit.iterations, 0);
+  for (int t = 0; t < m; ++t) {
+    const double d = a[size_t(t)][size_t(m)] / a[size_t(t)][size_t(t)];
+    EXPECT_NEAR(v.single_value(2 * t) - v.single_value(2 * t + 1), 2.0 * d, 1e-9) << vocab[size_t(t)];
+    EXPECT_NEAR(v.single_value(2 * t) + v.single_value(2 * t + 1), 1.0, 1e-12) << vocab[size_t(t)];
+  }
+  EXPECT_EQ(v.single_value(12), g_before) << "G is in no trial";
+  // A vote's margin is then 2 p . d: the weighted mean of its terms.
+  const wm::Voter::Terms t0 = v.joint_terms(images[0].percepts, images[0].areas);
+  double expect = 0.0;
+  for (size_t k = 0; k < t0.types.size(); ++k)
+    expect += t0.weights[k] * (v.single_value(2 * t0.types[k]) - v.single_value(2 * t0.types[k] + 1));
+  v.set_learning(false);
+  EXPECT_NEAR(v.vote(images[0].percepts, images[0].areas).margin, expect, 1e-12);
+  for (double bad : {0.0, -1.0, std::nan("")})
+    test_support::expect_input_error([&] { v.fit_joint_lstd(trials, bad); }, "ridge", "bad ridge");
+  const wm::VotingImage empty{{"E"}, true, {1.0}};
+  test_support::expect_input_error([&] { v.fit_joint_lstd({&empty}, 1.0); }, "no training trial", "no terms");
+}
+
+// What the fit is for: a place told by a small object (B) in a stretch (A) that is also seen
+// without it. One online pass of the joint rule credits A with what the frames holding it
+// earned, and calls {A} alone target; the least-squares solution explains the A-only frames
+// away and calls {A} non-target, {A, B} target. A larger ridge shrinks every margin.
+TEST(WmLearning, LeastSquaresTdExplainsAwayAPerceptSeenWithAndWithoutThePlace) {
+  wm::VoterRules rules;
+  rules.rule = wm::VoteRule::kJoint;
+  wm::Options o = rules_options(0.5);
+  o.alpha = 0.1;
+  std::vector<wm::VotingImage> images;
+  for (int i = 0; i < 12; ++i) {
+    images.push_back({{"A", "B"}, true, {0.9, 0.1}});    // the stretch with the small object
+    images.push_back({{"A"}, false, {1.0}});             // the stretch without it
+    images.push_back({{"A", "B"}, true, {0.9, 0.1}});
+    images.push_back({{"C"}, false, {1.0}});             // elsewhere
+  }
+  std::vector<const wm::VotingImage*> trials;
+  for (const auto& img : images) trials.push_back(&img);
+  auto margin = [](wm::Voter& v, const wm::VotingImage& img) {
+    v.set_learning(false);
+    const double m = v.vote(img.percepts, img.areas).margin;
+    v.set_learning(true);
+    return m;
+  };
+  wm::Voter online({"A", "B", "C"}, o, 1.0, {}, rules);
+  for (const auto& img : images) {
+    online.vote(img.percepts, img.areas);
+    online.feedback(img.target);
+  }
+  online.flush();
+  EXPECT_GT(margin(online, images[1]), 0.0) << "one online pass: A alone looks like the place";
+  wm::Voter fitted = online;
+  fitted.fit_joint_lstd(trials, 0.1);
+  EXPECT_GT(margin(fitted, images[0]), 0.0);
+  EXPECT_LT(margin(fitted, images[1]), 0.0);
+  EXPECT_LT(margin(fitted, images[3]), 0.0);
+  wm::Voter shrunk = online;
+  shrunk.fit_joint_lstd(trials, 10.0);
+  EXPECT_LT(std::abs(margin(shrunk, images[0])), std::abs(margin(fitted, images[0])));
+  EXPECT_LT(std::abs(margin(shrunk, images[1])), std::abs(margin(fitted, images[1])));
 }
 
 // The summed vote: the sign of sum_t V({t_L}) - V({t_NL}) over the image's distinct types,

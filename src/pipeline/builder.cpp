@@ -50,6 +50,9 @@ void ClassifierOptions::Check() const {
   util::require(wm_threshold == "fitted" || wm_threshold == "cv", "--wm-threshold",
                 "must be fitted or cv, not '" + wm_threshold + "'");
   util::require(std::isfinite(svm_c) && svm_c > 0 && svm_c <= 1e6, "--svm-c", "must be in (0, 1e6]");
+  util::require(wm_solver == "lstd" || wm_solver == "online", "--wm-solver",
+                "must be lstd or online, not '" + wm_solver + "'");
+  util::require(std::isfinite(wm_ridge) && wm_ridge > 0 && wm_ridge <= 1e6, "--wm-ridge", "must be in (0, 1e6]");
   util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
   wm::or_code_from_string(wm_or_code, "--wm-or-code");
   wm::vote_rule_from_string(vote_rule(), "--wm-vote-rule");
@@ -614,7 +617,8 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
                            {"alpha", o.classifiers.alpha}, {"train_trials", o.classifiers.train_trials},
                            {"wm_mode", o.classifiers.wm_mode}, {"baseline_input", o.classifiers.baseline_input},
                            {"svm_c", o.classifiers.svm_c}, {"baseline_threshold", o.classifiers.baseline_threshold},
-                           {"wm_threshold", o.classifiers.wm_threshold}};
+                           {"wm_threshold", o.classifiers.wm_threshold}, {"wm_solver", o.classifiers.wm_solver},
+                           {"wm_ridge", o.classifiers.wm_ridge}};
     end_stage("classifiers");
   }
   m.provenance.options = opts.dump();
@@ -721,6 +725,7 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   // content, whose updates moved no protocol's figures by more than 0.002 (one revisit place by
   // 0.01; docs/results/wm-learning.md, sixteenth round) while taking 95% of the training: no replay.
   if (vo.rules.rule == wm::VoteRule::kJoint) vo.train_passes = 1;
+  vo.joint_lstd_ridge = o.wm_solver == "lstd" ? o.wm_ridge : 0.0;
   return vo;
 }
 
@@ -850,6 +855,13 @@ VotingClassifiers train_classifiers(const std::vector<std::string>& percepts,
       }
     c.voter.flush();
     if (!std::isnan(vo.test_prior)) c.voter.wm().rebase_prior(vo.test_prior);
+    if (vo.joint_lstd_ridge > 0.0 && vo.rules.rule == wm::VoteRule::kJoint) {
+      std::vector<const wm::VotingImage*> trials;
+      for (size_t i : schedule.train) trials.push_back(&images[i]);
+      const wm::Voter::LstdFit fit = c.voter.fit_joint_lstd(trials, vo.joint_lstd_ridge);
+      util::log().debug("classifiers: least-squares TD over {} trials, {} types, {} iterations, residual {:.1e}",
+                        trials.size(), fit.types, fit.iterations, fit.residual);
+    }
   }
   const double wm_s = clock.seconds();
   clock.restart();

@@ -72,6 +72,13 @@ struct ClassifierOptions {
   // leave-one-out, the simulator's second passes and drives, the real frames under other light),
   // and frames of another building called a place 10 times instead of 62 in 366 decisions.
   std::string wm_threshold = "cv";
+  // How the joint rule's values are learned (docs/wm.md "Least-squares TD"): lstd (after the
+  // online pass, the ridge-regularised least-squares TD solution over the training trials,
+  // wm::Voter::fit_joint_lstd) | online (the normalised TD steps of one pass only). Other rules
+  // learn online whatever it says.
+  std::string wm_solver = "lstd";
+  // lstd: the ridge, relative to the training trials' mean squared term norm (> 0).
+  double wm_ridge = 20.0;
   // The SVM's penalty C of eq. 10 (baselines::SvmOptions; 1: the paper's MATLAB default).
   double svm_c = 1.0;
   // > 1: the WM's chunk types are percept x area level (wm::AreaLevels: quantiles of each

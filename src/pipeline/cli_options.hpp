@@ -168,6 +168,10 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
                  "perceptron / SVM thresholds: fitted (the paper: as trained) or cv (moved to the best balanced accuracy over held-out blocks of the training images)");
   app.add_option("--wm-threshold", c.wm_threshold,
                  "WM margin threshold of the summed rules (sum, joint): cv (default: as --baseline-threshold cv) or fitted (0, the rule as written); the count rule has none");
+  app.add_option("--wm-solver", c.wm_solver,
+                 "joint rule's learning: lstd (default: after the online pass, the ridge-regularised least-squares TD solution over the training trials) or online (the TD steps of one pass only)");
+  app.add_option("--wm-ridge", c.wm_ridge,
+                 "--wm-solver lstd: the ridge, relative to the trials' mean squared term norm, > 0 (default 20)");
   app.add_option("--svm-c", c.svm_c, "the SVM's penalty C (eq. 10), > 0; 1 = the paper's");
 }
 

@@ -237,6 +237,17 @@ WorkingMemory::Input WorkingMemory::one_hot_input(int code, const std::string& w
 
 double WorkingMemory::one_hot_value(int code) const { return value_of(one_hot_input(code, "content")); }
 
+void WorkingMemory::set_one_hot_value(int code, double v) {
+  util::require(std::isfinite(v), "one-hot value", "must be finite");
+  const Input x = one_hot_input(code, "one-hot value");
+  for (auto& e : x.entries)
+    if (e.first >= S_ && e.first < S_ + U_) {  // the content's own unit (input 1)
+      set_weight(e.first, weight(e.first) + (v - value_of(x)) / e.second);
+      return;
+    }
+  throw util::Error("one-hot value: the content of code " + std::to_string(code) + " has no conjunctive unit");
+}
+
 double WorkingMemory::learn_content(const std::vector<Chunk>& slots, double target) {
   return learn_input(content_input(slots, "learned content"), target);
 }

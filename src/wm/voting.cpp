@@ -17,6 +17,8 @@ void VotingOptions::Check() const {
   util::require(test_epsilon <= 1, "voting.test_epsilon", "must be <= 1 (< 0 = wm.epsilon)");
   util::require(std::isfinite(state_value), "voting.state_value", "must be finite");
   util::require(train_passes >= 1, "voting.train_passes", "must be at least 1");
+  util::require(std::isfinite(joint_lstd_ridge) && joint_lstd_ridge >= 0.0, "voting.joint_lstd_ridge",
+                "must be finite and >= 0 (0: off)");
   util::require(area_levels >= 1 && area_levels <= 64, "voting.area_levels", "must be 1..64");
   util::require(std::isnan(test_prior) || (std::isfinite(test_prior) && wm.visit_decay), "voting.test_prior",
                 "must be finite and needs visit_decay (NaN: off)");
@@ -175,19 +177,65 @@ void Voter::set_term_idf(std::vector<double> idf) {
   term_idf_ = std::move(idf);
 }
 
-Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) {
-  const int C = wm_.options().chunk_size;
+std::vector<int> Voter::blob_types(const std::vector<std::string>& blob_percepts,
+                                  const std::vector<double>& areas) const {
   const int q = levels_.levels;
   util::require(q == 1 || areas.size() == blob_percepts.size(), "voter",
                 "chunks by area level need one area per blob");
-  std::vector<Chunk> cands;
-  cands.reserve(2 * blob_percepts.size());
-  last_types_.clear();
+  std::vector<int> types;
+  types.reserve(blob_percepts.size());
   for (size_t b = 0; b < blob_percepts.size(); ++b) {
     const int id = percept_id(blob_percepts[b]);
-    const int l = levels_.level(size_t(id), q == 1 ? 0.0 : areas[b]);
-    const int type = id * q + l;
-    last_types_.push_back(type);
+    types.push_back(id * q + levels_.level(size_t(id), q == 1 ? 0.0 : areas[b]));
+  }
+  return types;
+}
+
+void Voter::distinct_terms(const std::vector<int>& types, const std::vector<double>& areas, std::vector<int>& out_types,
+                           std::vector<double>& out_weights, std::vector<size_t>* first_blob) const {
+  struct Typed {
+    int type;
+    size_t blob;
+    double area;
+  };
+  std::vector<Typed> typed;
+  for (size_t b = 0; b < types.size(); ++b) typed.push_back({types[b], b, areas.empty() ? 1.0 : areas[b]});
+  std::sort(typed.begin(), typed.end(), [](const Typed& a, const Typed& b) { return a.type != b.type ? a.type < b.type : a.blob < b.blob; });
+  out_types.clear();
+  out_weights.clear();
+  if (first_blob) first_blob->clear();
+  for (const Typed& t : typed) {
+    if (out_types.empty() || out_types.back() != t.type) {
+      out_types.push_back(t.type);
+      out_weights.push_back(0.0);
+      if (first_blob) first_blob->push_back(t.blob);
+    }
+    out_weights.back() += t.area;
+  }
+  const int q = levels_.levels;
+  for (size_t i = 0; i < out_types.size(); ++i)
+    out_weights[i] *= term_idf_.empty() ? 1.0 : term_idf_[size_t(out_types[i] / q)];
+}
+
+Voter::Terms Voter::joint_terms(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) const {
+  Terms t;
+  distinct_terms(blob_types(blob_percepts, areas), areas, t.types, t.weights, nullptr);
+  double total = 0.0;
+  for (double w : t.weights) total += w;
+  if (!(total > 0.0)) return {};
+  for (double& w : t.weights) w /= total;
+  return t;
+}
+
+Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) {
+  const int C = wm_.options().chunk_size;
+  const int q = levels_.levels;
+  std::vector<Chunk> cands;
+  cands.reserve(2 * blob_percepts.size());
+  last_types_ = blob_types(blob_percepts, areas);
+  for (size_t b = 0; b < blob_percepts.size(); ++b) {
+    const int type = last_types_[b];
+    const int l = type % q;
     cands.push_back(Chunk::one_hot(type_name(blob_percepts[b], l, q, true), C, 2 * type, int64_t(b)));
     cands.push_back(Chunk::one_hot(type_name(blob_percepts[b], l, q, false), C, 2 * type + 1, int64_t(b)));
   }
@@ -202,27 +250,9 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
     v.selected_blobs.push_back(c.tag);
   }
   // The distinct types, ascending, and their term weights (the joint rule's; docs/wm.md).
-  struct Typed {
-    int type;
-    size_t blob;
-    double area;
-  };
-  std::vector<Typed> typed;
-  for (size_t b = 0; b < last_types_.size(); ++b) typed.push_back({last_types_[b], b, areas.empty() ? 1.0 : areas[b]});
-  std::sort(typed.begin(), typed.end(), [](const Typed& a, const Typed& b) { return a.type != b.type ? a.type < b.type : a.blob < b.blob; });
-  last_types_.clear();
-  last_weights_.clear();
   std::vector<size_t> first_blob;  // per distinct type: its first blob
-  for (const Typed& t : typed) {
-    if (last_types_.empty() || last_types_.back() != t.type) {
-      last_types_.push_back(t.type);
-      last_weights_.push_back(0.0);
-      first_blob.push_back(t.blob);
-    }
-    last_weights_.back() += t.area;
-  }
-  for (size_t i = 0; i < last_types_.size(); ++i)
-    last_weights_[i] *= term_idf_.empty() ? 1.0 : term_idf_[size_t(last_types_[i] / q)];
+  const std::vector<int> per_blob = std::move(last_types_);
+  distinct_terms(per_blob, areas, last_types_, last_weights_, &first_blob);
   const bool contents_vote = v.landmark > v.non_landmark;
   v.target = contents_vote;
   if (rules_.rule != VoteRule::kCount) {
@@ -283,6 +313,74 @@ void Voter::feedback(bool label, bool replayed) {
   last_types_.clear();  // once per vote
 }
 
+Voter::LstdFit Voter::fit_joint_lstd(const std::vector<const VotingImage*>& trials, double ridge) {
+  util::require(std::isfinite(ridge) && ridge > 0.0, "least-squares TD ridge", "must be finite and > 0");
+  // The trials' rows over the types they hold (columns numbered in order of appearance).
+  std::unordered_map<int, size_t> column;
+  std::vector<int> types;
+  std::vector<std::vector<std::pair<size_t, double>>> rows;
+  std::vector<double> h;
+  const double wrong = wm_.options().signed_reward ? -1.0 : 0.0;
+  double norm2 = 0.0;
+  for (const VotingImage* img : trials) {
+    const Terms t = joint_terms(img->percepts, img->areas);
+    if (t.types.empty()) continue;
+    std::vector<std::pair<size_t, double>> row;
+    for (size_t k = 0; k < t.types.size(); ++k) {
+      const auto it = column.emplace(t.types[k], types.size()).first;
+      if (it->second == types.size()) types.push_back(t.types[k]);
+      row.emplace_back(it->second, t.weights[k]);
+      norm2 += t.weights[k] * t.weights[k];
+    }
+    rows.push_back(std::move(row));
+    h.push_back((img->target ? 1.0 : -1.0) * (1.0 - wrong) / 2.0);
+  }
+  util::require(!rows.empty(), "least-squares TD", "no training trial has a term");
+  const double lambda = ridge * norm2 / double(rows.size());
+  const size_t m = types.size();
+  // (P^T P + lambda I) d = P^T h by conjugate gradients, P applied row by row.
+  auto normal = [&](const std::vector<double>& x, std::vector<double>& out) {
+    out.assign(m, 0.0);
+    for (const auto& row : rows) {
+      double px = 0.0;
+      for (const auto& [j, w] : row) px += w * x[j];
+      for (const auto& [j, w] : row) out[j] += w * px;
+    }
+    for (size_t j = 0; j < m; ++j) out[j] += lambda * x[j];
+  };
+  std::vector<double> b(m, 0.0), d(m, 0.0), r, p, ap;
+  for (size_t i = 0; i < rows.size(); ++i)
+    for (const auto& [j, w] : rows[i]) b[j] += w * h[i];
+  auto dot = [](const std::vector<double>& x, const std::vector<double>& y) {
+    double s = 0.0;
+    for (size_t j = 0; j < x.size(); ++j) s += x[j] * y[j];
+    return s;
+  };
+  const double bnorm = std::sqrt(dot(b, b));
+  r = b;
+  p = r;
+  double rr = dot(r, r);
+  LstdFit fit;
+  fit.types = m;
+  const int max_iterations = int(std::min<size_t>(10 * m + 10, 100000));
+  while (bnorm > 0.0 && std::sqrt(rr) > 1e-12 * bnorm && fit.iterations < max_iterations) {
+    normal(p, ap);
+    const double step = rr / dot(p, ap);
+    for (size_t j = 0; j < m; ++j) d[j] += step * p[j], r[j] -= step * ap[j];
+    const double rr_next = dot(r, r);
+    for (size_t j = 0; j < m; ++j) p[j] = r[j] + (rr_next / rr) * p[j];
+    rr = rr_next;
+    ++fit.iterations;
+  }
+  fit.residual = bnorm > 0.0 ? std::sqrt(rr) / bnorm : 0.0;
+  const double c = (1.0 + wrong) / 2.0;
+  for (size_t j = 0; j < m; ++j) {
+    wm_.set_one_hot_value(2 * types[j], c + d[j]);
+    wm_.set_one_hot_value(2 * types[j] + 1, c - d[j]);
+  }
+  return fit;
+}
+
 void Voter::flush() { wm_.end_episode(); }
 
 void Voter::set_margin_threshold(double t) {
@@ -330,6 +428,12 @@ VotingResult run_voting_experiment(const std::vector<VotingImage>& images,
   };
   for (int pass = 0; pass < options.train_passes; ++pass)
     for (size_t i : sched.train) res.train_correct.push_back(trial(i, pass > 0));
+  if (options.joint_lstd_ridge > 0.0 && options.rules.rule == VoteRule::kJoint) {
+    voter.flush();  // the last training reward first
+    std::vector<const VotingImage*> trials;
+    for (size_t i : sched.train) trials.push_back(&images[i]);
+    voter.fit_joint_lstd(trials, options.joint_lstd_ridge);
+  }
   if (!std::isnan(options.test_prior)) {
     voter.flush();  // the last training reward first
     voter.wm().rebase_prior(options.test_prior);

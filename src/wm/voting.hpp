@@ -90,6 +90,12 @@ struct VotingOptions {
   // Replay (a learning change, docs/wm.md): the training trials are presented this many times
   // in the same order before testing (1 = once, the paper's protocol).
   int train_passes = 1;
+  // Least-squares TD for the joint rule (a learning change, docs/wm.md "Least-squares TD"):
+  // > 0: after the training passes the one-chunk values are set to the ridge-regularised
+  // least-squares solution over the training trials, this ridge relative to the trials' mean
+  // squared term norm (Voter::fit_joint_lstd); 0 (the default here): the online steps only.
+  // Other rules ignore it.
+  double joint_lstd_ridge = 0.0;
   // Chunk types by percept and area level (AreaLevels, computed from the images); 1 = the paper.
   int area_levels = 1;
   // The decision rule and full-information learning; the defaults are the paper's.
@@ -148,6 +154,31 @@ class Voter {
   // areas: per blob, its share of the frame (needed with more than one area level).
   // InputError for a percept outside the vocabulary or missing areas.
   Vote vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas = {});
+  // The joint rule's terms of an image (whatever the voter's rule): its distinct chunk types,
+  // ascending, and their term weights (idf x summed area, set_term_idf) normalised to sum 1;
+  // both empty when the weights sum to 0. Learns nothing. InputError as vote.
+  struct Terms {
+    std::vector<int> types;
+    std::vector<double> weights;
+  };
+  Terms joint_terms(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas = {}) const;
+  // Least-squares TD for the joint rule (docs/wm.md "Least-squares TD"; Bradtke & Barto 1996,
+  // Boyan 2002, here with a ridge). Each trial i is one step: vote target earns r_i (1 on a
+  // target, the wrong reward otherwise), vote non-target the other. With the term weights p_i
+  // of its image, the values are V({t_L}) = c + d_t and V({t_NL}) = c - d_t, c the mean of the
+  // two rewards, and d minimises
+  //   sum_i (h_i - p_i . d)^2 + lambda |d|^2,  h_i = +-(1 - wrong) / 2,  lambda = ridge x mean_i |p_i|^2,
+  // the TD fixed point of the two votes' linear critic, shrunk toward equal values. Solved by
+  // conjugate gradients on the normal equations (sparse rows: linear in the trials' terms).
+  // Every type of the trials gets its values set (set_one_hot_value); other types keep theirs.
+  // The margin of a frame is then 2 p . d. InputError for a ridge that is not finite and > 0,
+  // or no trial with terms.
+  struct LstdFit {
+    size_t types = 0;      // the types whose values were set
+    int iterations = 0;    // conjugate-gradient iterations
+    double residual = 0;   // |normal-equation residual| / |right-hand side| at the end
+  };
+  LstdFit fit_joint_lstd(const std::vector<const VotingImage*>& trials, double ridge);
   // Reward 1 / 0 (or 1 / -1 with Options::signed_reward) for what the last vote's contents
   // voted (more _L than _NL: target) against the image's label; applied at the next vote (or
   // flush()), as the toolkit does. With full_information and learning on, the image's other
@@ -189,6 +220,11 @@ class Voter {
   Voter(std::vector<std::string> percepts, WorkingMemory wm, double state_value, AreaLevels levels,
         VoterRules rules);
   int percept_id(const std::string& p) const;
+  // The image's chunk types per blob (percept x area level).
+  std::vector<int> blob_types(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) const;
+  // Distinct types ascending, their raw term weights (idf x summed area) and first blobs.
+  void distinct_terms(const std::vector<int>& types, const std::vector<double>& areas, std::vector<int>& out_types,
+                      std::vector<double>& out_weights, std::vector<size_t>* first_blob) const;
   std::vector<std::string> percepts_;
   std::unordered_map<std::string, int> percept_index_;  // name -> index in percepts_
   WorkingMemory wm_;

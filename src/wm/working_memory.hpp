@@ -235,6 +235,10 @@ class WorkingMemory {
   // chunk (the voter's sum rule and full information, per frame type). InputError off range.
   double one_hot_value(int code) const;
   double learn_one_hot(int code, double target);
+  // Sets that content's value: its conjunctive weight moves so that one_hot_value(code) == v
+  // (the other weights, the visit counts and the traces stay). The voter's least-squares fit
+  // (Voter::fit_joint_lstd). InputError off range or for a v that is not finite.
+  void set_one_hot_value(int code, double v);
   // The joint update of several one-chunk contents (the voter's joint rule, docs/wm.md): their
   // mean value Q = mean over codes of one_hot_value(code) is the critic's value of one action,
   // delta = target - Q, and each content's conjunctive weight moves by its step size (alpha, or
