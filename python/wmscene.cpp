@@ -69,6 +69,13 @@ FrameView frame_view(const py::handle& obj, const std::string& what) {
   return v;
 }
 
+// An 8-bit BGR image as a new H x W x 3 uint8 array (a copy).
+py::array_t<uint8_t> bgr_array(const cv::Mat& img) {
+  py::array_t<uint8_t> out({img.rows, img.cols, 3});
+  img.copyTo(cv::Mat(img.rows, img.cols, CV_8UC3, out.mutable_data()));
+  return out;
+}
+
 // FeatureParams from keyword arguments (the names of build-model's options, '_' for '-').
 features::FeatureParams feature_params(features::FeatureParams p, const py::kwargs& kw, std::string* device,
                                        std::vector<std::string>* used) {
@@ -211,9 +218,7 @@ class PyRuntime {
       py::gil_scoped_release nogil;
       img = rt_.overlay(v.mat, last_);
     }
-    py::array_t<uint8_t> out({img.rows, img.cols, 3});
-    img.copyTo(cv::Mat(img.rows, img.cols, CV_8UC3, out.mutable_data()));
-    return std::move(out);
+    return bgr_array(img);
   }
   pipeline::Runtime rt_;
   pipeline::FrameResult last_;
@@ -305,9 +310,7 @@ PYBIND11_MODULE(wmscene, mod) {
       "load_image",
       [](const std::string& path) {
         const cv::Mat img = features::to_bgr8(io::load_image(path), path);
-        py::array_t<uint8_t> out({img.rows, img.cols, 3});
-        img.copyTo(cv::Mat(img.rows, img.cols, CV_8UC3, out.mutable_data()));
-        return out;
+        return bgr_array(img);
       },
       py::arg("path"), "An image file as the runtime reads it, as a BGR uint8 array.");
 
@@ -321,9 +324,7 @@ PYBIND11_MODULE(wmscene, mod) {
           py::gil_scoped_release nogil;
           img = eval::apply_condition(v.mat, c, seed);
         }
-        py::array_t<uint8_t> out({img.rows, img.cols, 3});
-        img.copyTo(cv::Mat(img.rows, img.cols, CV_8UC3, out.mutable_data()));
-        return out;
+        return bgr_array(img);
       },
       py::arg("frame"), py::arg("condition"), py::arg("seed") = 1,
       "A BGR uint8 frame under an imaging condition, as make-conditions writes it (none, dark, dark3, bright, "

@@ -123,9 +123,10 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
   if (o.classifier.vote_rule() != "count") s << " vote " << o.classifier.vote_rule();
   if (o.classifier.full_information() && o.classifier.vote_rule() != "joint") s << " full information";  // joint replaces it
   if (o.classifier.vote_rule() != "count") s << " threshold " << o.classifier.wm_threshold;  // count: no margin
-  if (o.classifier.vote_rule() == "joint")
-    s << (o.classifier.wm_solver == "lstd" ? " least-squares TD ridge " : " online TD");
-  if (o.classifier.vote_rule() == "joint" && o.classifier.wm_solver == "lstd") s << o.classifier.wm_ridge;
+  if (o.classifier.vote_rule() == "joint") {
+    if (o.classifier.wm_solver == "lstd") s << " least-squares TD ridge " << o.classifier.wm_ridge;
+    else s << " online TD";
+  }
   s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
   if (o.classifier.baseline_threshold != "fitted") s << " thresholds " << o.classifier.baseline_threshold;
   if (o.classifier.svm_c != 1.0) s << " SVM C " << o.classifier.svm_c;
