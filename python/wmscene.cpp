@@ -453,6 +453,7 @@ PYBIND11_MODULE(wmscene, mod) {
           else if (k == "baseline_threshold") o.classifiers.baseline_threshold = v.cast<std::string>();
           else if (k == "wm_solver") o.classifiers.wm_solver = v.cast<std::string>();
           else if (k == "wm_ridge") o.classifiers.wm_ridge = v.cast<double>();
+          else if (k == "wm_mean") o.classifiers.wm_mean = v.cast<std::string>();
           else if (k == "svm_c") o.classifiers.svm_c = v.cast<double>();
           else if (k == "min_blob_size") o.perceive.blobs.min_blob_size = v.cast<int>();
           else if (k == "max_chunks") o.perceive.max_chunks = v.cast<int>();
@@ -479,7 +480,7 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("images"), py::arg("out"),
       "build-model --images IMAGES --out OUT with options as keywords (units, keypoints, window, shift, bins, achromatic, colour_norm, "
       "gabor_set, device, seed, threads, clusters, min_cluster_size, min_cluster_rows, labels, target, wm_size, epsilon, wm_mode, "
-      "wm_test_prior, wm_vote_rule, wm_full_information, wm_threshold, wm_solver, wm_ridge, baseline_threshold, svm_c, min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); "
+      "wm_test_prior, wm_vote_rule, wm_full_information, wm_threshold, wm_solver, wm_ridge, wm_mean, baseline_threshold, svm_c, min_blob_size, max_chunks, chunks, max_df, min_persistence, percept_rows); "
       "returns the model it wrote.");
 
   mod.def(

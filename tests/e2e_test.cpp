@@ -393,6 +393,11 @@ TEST(ClassifierDefaults, CrossValidatedThresholdsRecallAnUnseenMinorityImage) {
     o.wm_ridge = bad;
     test_support::expect_input_error([&] { o.Check(); }, "--wm-ridge", "ridge out of range");
   }
+  o.wm_ridge = 20.0;
+  o.wm_mean = "window";
+  test_support::expect_input_error([&] { o.Check(); }, "--wm-mean", "frame or chunks");
+  o.wm_mean = "chunks";
+  o.Check();
 }
 
 // The voter's rules reach the trained voter from the options (full information: the mode's

@@ -359,11 +359,12 @@ TEST(WmVoting, JointRuleSurvivesSaveAndLoad) {
 
 // The voter's rules: kept through HDF5 and the wire; a file of model format 3 or older has
 // none (the paper's rules); a format 4 voter without them, or with an unknown rule, is refused
-// by name.
+// by name; one without the joint mean (before 2026-12-24) takes the mean over the chunks.
 TEST(WmVoting, RulesSurviveSaveAndLoad) {
   wm::VoterRules rules;
   rules.rule = wm::VoteRule::kSum;
   rules.full_information = true;
+  rules.frame_mean = true;
   Options o;
   o.set_mode(wm::Mode::kReliable);
   o.alpha = 0.1;
@@ -389,7 +390,20 @@ TEST(WmVoting, RulesSurviveSaveAndLoad) {
     auto g = util::h5::open_group(f.id(), "voter", "voter");
     EXPECT_TRUE(model::load_voter(g.id(), "voter", false).rules() == wm::VoterRules{});  // format <= 3
   }
+  {
+    hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    hid_t g = H5Gopen2(f, "voter", H5P_DEFAULT);
+    H5Adelete(g, "joint_mean");
+    const wm::VoterRules old = model::load_voter(g, "voter", true).rules();
+    EXPECT_FALSE(old.frame_mean);
+    EXPECT_EQ(old.rule, rules.rule);
+    EXPECT_TRUE(old.full_information);
+    H5Gclose(g);
+    H5Fclose(f);
+  }
+  expect_voter_refused(path, [](hid_t g) { util::h5::write_attr(g, "joint_mean", std::string("window")); }, "joint_mean");
   expect_voter_refused(path, [](hid_t g) {
+    H5Adelete(g, "joint_mean");
     H5Adelete(g, "vote_rule");
     util::h5::write_attr(g, "vote_rule", std::string("median"));
   }, "vote_rule");

@@ -1200,6 +1200,46 @@ TEST(WmLearning, LeastSquaresTdIsTheRidgeSolutionOfTheTrials) {
   test_support::expect_input_error([&] { v.fit_joint_lstd({&empty}, 1.0); }, "no training trial", "no terms");
 }
 
+// The joint rule's mean over the frame (VoterRules::frame_mean): the term weights of the mean
+// over the chunks times the share of the frame the chunks cover (their summed areas, at most
+// 1; 1 without areas), so the windows no chunk holds are terms of value 0. Hand-computed:
+// {A 0.3, B 0.1, A 0.2} with idf (1, 2): weights (0.5, 0.2) / 0.7 over the chunks, times 0.6.
+TEST(WmVoting, FrameMeanCountsTheUnassignedWindowsAsTermsOfValueZero) {
+  wm::VoterRules rules;
+  rules.rule = wm::VoteRule::kJoint;
+  wm::Voter chunks({"A", "B"}, rules_options(0.7), 1.0, {}, rules);
+  rules.frame_mean = true;
+  wm::Voter frame({"A", "B"}, rules_options(0.7), 1.0, {}, rules);
+  for (wm::Voter* v : {&chunks, &frame}) v->set_term_idf({1.0, 2.0});
+  const std::vector<std::string> img = {"A", "B", "A"};
+  const std::vector<double> areas = {0.3, 0.1, 0.2};
+  const wm::Voter::Terms c = chunks.joint_terms(img, areas), f = frame.joint_terms(img, areas);
+  ASSERT_EQ(c.types, (std::vector<int>{0, 1}));
+  ASSERT_EQ(f.types, c.types);
+  EXPECT_NEAR(c.weights[0], 0.5 / 0.7, 1e-12);
+  EXPECT_NEAR(c.weights[1], 0.2 / 0.7, 1e-12);
+  EXPECT_NEAR(f.weights[0], 0.6 * 0.5 / 0.7, 1e-12);
+  EXPECT_NEAR(f.weights[1], 0.6 * 0.2 / 0.7, 1e-12);
+  EXPECT_NEAR(frame.covered_share(areas), 0.6, 1e-12);
+  EXPECT_EQ(chunks.covered_share(areas), 1.0);
+  EXPECT_EQ(frame.covered_share({0.7, 0.6}), 1.0) << "at most the whole frame";
+  EXPECT_EQ(frame.covered_share({}), 1.0) << "no areas: every chunk weighs 1, as over the chunks";
+  EXPECT_EQ(frame.joint_terms(img).weights, chunks.joint_terms(img).weights);
+  // The vote's margin is the same weighted sum of the terms: the chunks' margin times 0.6.
+  const double values[4] = {0.9, 0.2, 0.1, 0.6};  // A_L, A_NL, B_L, B_NL
+  for (int code = 0; code < 4; ++code)
+    for (wm::Voter* v : {&chunks, &frame}) v->wm().set_one_hot_value(code, values[code]);
+  frame.set_learning(false);
+  chunks.set_learning(false);
+  const double vf = frame.vote(img, areas).margin, vc = chunks.vote(img, areas).margin;
+  double expect = 0.0;
+  for (size_t k = 0; k < f.types.size(); ++k)
+    expect += f.weights[k] * (frame.single_value(2 * f.types[k]) - frame.single_value(2 * f.types[k] + 1));
+  EXPECT_NEAR(vf, expect, 1e-12);
+  EXPECT_NEAR(vc, (0.5 * 0.7 - 0.2 * 0.5) / 0.7, 1e-12);
+  EXPECT_NEAR(vf, 0.6 * vc, 1e-12);
+}
+
 // What the fit is for: a place told by a small object (B) in a stretch (A) that is also seen
 // without it. One online pass of the joint rule credits A with what the frames holding it
 // earned, and calls {A} alone target; the least-squares solution explains the A-only frames

@@ -126,6 +126,7 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
   if (o.classifier.vote_rule() == "joint") {
     if (o.classifier.wm_solver == "lstd") s << " least-squares TD ridge " << o.classifier.wm_ridge;
     else s << " online TD";
+    if (o.classifier.wm_mean != "frame") s << " mean over the chunks";
   }
   s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
   if (o.classifier.baseline_threshold != "fitted") s << " thresholds " << o.classifier.baseline_threshold;

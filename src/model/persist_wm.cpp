@@ -187,6 +187,7 @@ void save_voter(hid_t group, const wm::Voter& v) {
   h5::write_attr(group, "vote_rule", wm::to_string(v.rules().rule));
   h5::write_attr(group, "full_information", int64_t(v.rules().full_information ? 1 : 0));
   if (v.rules().margin_threshold != 0.0) h5::write_attr(group, "margin_threshold", v.rules().margin_threshold);
+  if (v.rules().frame_mean) h5::write_attr(group, "joint_mean", std::string("frame"));
   const wm::AreaLevels& levels = v.area_levels();
   if (levels.levels > 1) {  // a voter without levels is stored as before
     h5::write_attr(group, "area_levels", int64_t(levels.levels));
@@ -206,6 +207,11 @@ wm::Voter load_voter(hid_t group, const std::string& where, bool has_rules) {
     const int64_t fi = h5::read_attr_int(group, "full_information", where);
     util::require(fi == 0 || fi == 1, where + " full_information", std::to_string(fi) + " is not 0 or 1");
     rules.full_information = fi == 1;
+    if (h5::has_attr(group, "joint_mean")) {  // absent: the mean over the chunks (models before 2026-12-24)
+      const std::string mean = h5::read_attr_string(group, "joint_mean", where);
+      util::require(mean == "frame" || mean == "chunks", where + " joint_mean", "'" + mean + "' is not frame or chunks");
+      rules.frame_mean = mean == "frame";
+    }
   }
   if (h5::has_attr(group, "margin_threshold")) {  // absent: 0, the rule as written
     rules.margin_threshold = h5::read_attr_double(group, "margin_threshold", where);
@@ -231,6 +237,7 @@ void write_voter(util::wire::Writer& w, const wm::Voter& v) {
   w(static_cast<int32_t>(v.rules().rule));
   w(v.rules().full_information);
   w(v.rules().margin_threshold);
+  w(v.rules().frame_mean);
 }
 
 wm::Voter read_voter(util::wire::Reader& r, const std::string& where) {
@@ -250,6 +257,7 @@ wm::Voter read_voter(util::wire::Reader& r, const std::string& where) {
   rules.rule = static_cast<wm::VoteRule>(rule);
   r(rules.full_information);
   r(rules.margin_threshold);
+  r(rules.frame_mean);
   return wm::Voter::from_stored(std::move(m), std::move(percepts), sv, std::move(levels), rules, where);
 }
 

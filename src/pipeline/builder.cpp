@@ -53,6 +53,7 @@ void ClassifierOptions::Check() const {
   util::require(wm_solver == "lstd" || wm_solver == "online", "--wm-solver",
                 "must be lstd or online, not '" + wm_solver + "'");
   util::require(std::isfinite(wm_ridge) && wm_ridge > 0 && wm_ridge <= 1e6, "--wm-ridge", "must be in (0, 1e6]");
+  util::require(wm_mean == "frame" || wm_mean == "chunks", "--wm-mean", "must be frame or chunks, not '" + wm_mean + "'");
   util::require(wm_area_levels >= 1 && wm_area_levels <= 8, "--wm-area-levels", "must be in 1..8");
   wm::or_code_from_string(wm_or_code, "--wm-or-code");
   wm::vote_rule_from_string(vote_rule(), "--wm-vote-rule");
@@ -618,7 +619,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
                            {"wm_mode", o.classifiers.wm_mode}, {"baseline_input", o.classifiers.baseline_input},
                            {"svm_c", o.classifiers.svm_c}, {"baseline_threshold", o.classifiers.baseline_threshold},
                            {"wm_threshold", o.classifiers.wm_threshold}, {"wm_solver", o.classifiers.wm_solver},
-                           {"wm_ridge", o.classifiers.wm_ridge}};
+                           {"wm_ridge", o.classifiers.wm_ridge}, {"wm_mean", o.classifiers.wm_mean}};
     end_stage("classifiers");
   }
   m.provenance.options = opts.dump();
@@ -721,6 +722,7 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.test_prior = o.test_prior();
   vo.rules.rule = wm::vote_rule_from_string(o.vote_rule(), "--wm-vote-rule");
   vo.rules.full_information = o.full_information();
+  vo.rules.frame_mean = o.wm_mean == "frame";
   // The joint rule teaches its terms once a trial, and a replayed trial teaches only the held
   // content, whose updates moved no protocol's figures by more than 0.002 (one revisit place by
   // 0.01; docs/results/wm-learning.md, sixteenth round) while taking 95% of the training: no replay.

@@ -79,6 +79,11 @@ struct ClassifierOptions {
   std::string wm_solver = "lstd";
   // lstd: the ridge, relative to the training trials' mean squared term norm (> 0).
   double wm_ridge = 20.0;
+  // The joint rule's weighted mean (wm::VoterRules::frame_mean): frame (the frame's unassigned
+  // windows count as terms of value 0) | chunks (the mean over the chunks only). Measured
+  // (docs/results/wm-learning.md, twentieth round): frames of another building called a place
+  // 7 times instead of 18 in 366 decisions, the frames of the place's own building level.
+  std::string wm_mean = "frame";
   // The SVM's penalty C of eq. 10 (baselines::SvmOptions; 1: the paper's MATLAB default).
   double svm_c = 1.0;
   // > 1: the WM's chunk types are percept x area level (wm::AreaLevels: quantiles of each

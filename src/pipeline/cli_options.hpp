@@ -172,6 +172,8 @@ inline void add_classifier_options(CLI::App& app, ClassifierOptions& c) {
                  "joint rule's learning: lstd (default: after the online pass, the ridge-regularised least-squares TD solution over the training trials) or online (the TD steps of one pass only)");
   app.add_option("--wm-ridge", c.wm_ridge,
                  "--wm-solver lstd: the ridge, relative to the trials' mean squared term norm, > 0 (default 20)");
+  app.add_option("--wm-mean", c.wm_mean,
+                 "joint rule's weighted mean: frame (default: over the frame, its unassigned windows terms of value 0) or chunks (over the chunks only)");
   app.add_option("--svm-c", c.svm_c, "the SVM's penalty C (eq. 10), > 0; 1 = the paper's");
 }
 

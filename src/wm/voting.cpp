@@ -223,8 +223,16 @@ Voter::Terms Voter::joint_terms(const std::vector<std::string>& blob_percepts, c
   double total = 0.0;
   for (double w : t.weights) total += w;
   if (!(total > 0.0)) return {};
-  for (double& w : t.weights) w /= total;
+  const double share = covered_share(areas);
+  for (double& w : t.weights) w = w / total * share;
   return t;
+}
+
+double Voter::covered_share(const std::vector<double>& areas) const {
+  if (!rules_.frame_mean || areas.empty()) return 1.0;
+  double share = 0.0;
+  for (double a : areas) share += a;
+  return std::min(1.0, share);
 }
 
 Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas) {
@@ -256,12 +264,13 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
   const bool contents_vote = v.landmark > v.non_landmark;
   v.target = contents_vote;
   if (rules_.rule != VoteRule::kCount) {
-    double total = 0.0;  // kJoint: the weighted mean of the terms
+    double total = 0.0;  // kJoint: the weighted mean of the terms (over the frame: times its covered share)
     for (double w : last_weights_) total += w;
+    const double share = covered_share(areas);
     std::vector<double> terms;
     for (size_t i = 0; i < last_types_.size(); ++i) {
       const int type = last_types_[i];
-      const double w = rules_.rule == VoteRule::kJoint ? (total > 0.0 ? last_weights_[i] / total : 0.0) : 1.0;
+      const double w = rules_.rule == VoteRule::kJoint ? (total > 0.0 ? last_weights_[i] / total * share : 0.0) : 1.0;
       const double term = w * (single_value(2 * type) - single_value(2 * type + 1));
       v.margin += term;
       terms.push_back(term);

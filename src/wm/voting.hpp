@@ -65,8 +65,15 @@ struct VoterRules {
   // Summed rules (kSum, kJoint): target when the margin is > this (0: the rule as written; a
   // cross-validated value: pipeline::cross_validated_thresholds). kCount ignores it.
   double margin_threshold = 0.0;
+  // kJoint: the weighted mean over the frame instead of over its chunks. The frame's windows
+  // that no chunk holds (unassigned) count as terms of value 0, so the term weights sum to the
+  // share of the frame the chunks cover (their areas, at most 1), not to 1: a frame the model
+  // recognises little of has a margin near 0 (docs/wm.md "Decision rules"). Off: the mean over
+  // the chunks (before 2026-12-24).
+  bool frame_mean = false;
   bool operator==(const VoterRules& o) const {
-    return rule == o.rule && full_information == o.full_information && margin_threshold == o.margin_threshold;
+    return rule == o.rule && full_information == o.full_information && margin_threshold == o.margin_threshold &&
+           frame_mean == o.frame_mean;
   }
 };
 
@@ -155,13 +162,17 @@ class Voter {
   // InputError for a percept outside the vocabulary or missing areas.
   Vote vote(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas = {});
   // The joint rule's terms of an image (whatever the voter's rule): its distinct chunk types,
-  // ascending, and their term weights (idf x summed area, set_term_idf) normalised to sum 1;
-  // both empty when the weights sum to 0. Learns nothing. InputError as vote.
+  // ascending, and their term weights (idf x summed area, set_term_idf) normalised to sum 1,
+  // times covered_share(areas) with VoterRules::frame_mean; both empty when the weights sum
+  // to 0. Learns nothing. InputError as vote.
   struct Terms {
     std::vector<int> types;
     std::vector<double> weights;
   };
   Terms joint_terms(const std::vector<std::string>& blob_percepts, const std::vector<double>& areas = {}) const;
+  // What the joint rule's term weights sum to: with VoterRules::frame_mean the share of the
+  // frame the chunks cover (the sum of their areas, at most 1; 1 without areas), else 1.
+  double covered_share(const std::vector<double>& areas) const;
   // Least-squares TD for the joint rule (docs/wm.md "Least-squares TD"; Bradtke & Barto 1996,
   // Boyan 2002, here with a ridge). Each trial i is one step: vote target earns r_i (1 on a
   // target, the wrong reward otherwise), vote non-target the other. With the term weights p_i
