@@ -341,6 +341,9 @@ class ModuleTest(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "--wm-ridge"):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", labels=WORK + "/wm.csv",
                                 target="target", wm_ridge=0.0)
+        with self.assertRaisesRegex(ValueError, "--wm-mean"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", labels=WORK + "/wm.csv",
+                                target="target", wm_mean="window")
         self.assertFalse(os.path.exists(WORK + "/bad.h5"))
 
     def test_a_missing_model_raises_value_error_naming_it(self):
