@@ -430,12 +430,16 @@ TEST(ClassifierDefaults, TheVoterRulesComeFromTheOptions) {
   o.baseline_input = "presence";
   const auto trained = pipeline::train_voting_classifiers({"a", "b", "c"}, images, o, 1);
   EXPECT_EQ(trained.voter.rules().rule, wm::VoteRule::kSum);
+  EXPECT_FALSE(trained.voter.rules().frame_mean) << "the frame mean is the joint rule's only";
   EXPECT_TRUE(trained.voter.term_idf().empty()) << "no idf given";
   {
     pipeline::ClassifierOptions j = o;
     j.wm_vote_rule = "joint";
     const auto joint = pipeline::train_voting_classifiers({"a", "b", "c"}, images, j, 1, {0.7, 0.7, 0.0});
     EXPECT_EQ(joint.voter.rules().rule, wm::VoteRule::kJoint);
+    EXPECT_TRUE(joint.voter.rules().frame_mean) << "--wm-mean frame, the default";
+    j.wm_mean = "chunks";
+    EXPECT_FALSE(pipeline::voting_options({"a", "b", "c"}, j, 1).rules.frame_mean);
     // One episode a training trial (80), none replayed; the sum rule above replays them.
     EXPECT_EQ(joint.voter.wm().episodes(), uint64_t(joint.trials));
     EXPECT_GT(trained.voter.wm().episodes(), uint64_t(trained.trials));

@@ -722,7 +722,7 @@ wm::VotingOptions voting_options(const std::vector<std::string>& percepts, const
   vo.test_prior = o.test_prior();
   vo.rules.rule = wm::vote_rule_from_string(o.vote_rule(), "--wm-vote-rule");
   vo.rules.full_information = o.full_information();
-  vo.rules.frame_mean = o.wm_mean == "frame";
+  vo.rules.frame_mean = o.wm_mean == "frame" && vo.rules.rule == wm::VoteRule::kJoint;  // the joint rule's only
   // The joint rule teaches its terms once a trial, and a replayed trial teaches only the held
   // content, whose updates moved no protocol's figures by more than 0.002 (one revisit place by
   // 0.01; docs/results/wm-learning.md, sixteenth round) while taking 95% of the training: no replay.
