@@ -223,9 +223,18 @@ Voter::Terms Voter::joint_terms(const std::vector<std::string>& blob_percepts, c
   double total = 0.0;
   for (double w : t.weights) total += w;
   if (!(total > 0.0)) return {};
-  const double share = covered_share(areas);
-  for (double& w : t.weights) w = w / total * share;
+  t.weights = joint_weights(t.weights, areas);
   return t;
+}
+
+std::vector<double> Voter::joint_weights(const std::vector<double>& raw, const std::vector<double>& areas) const {
+  double total = 0.0;
+  for (double w : raw) total += w;
+  const double share = covered_share(areas);
+  std::vector<double> out;
+  out.reserve(raw.size());
+  for (double w : raw) out.push_back(total > 0.0 ? w / total * share : 0.0);
+  return out;
 }
 
 double Voter::covered_share(const std::vector<double>& areas) const {
@@ -264,13 +273,13 @@ Vote Voter::vote(const std::vector<std::string>& blob_percepts, const std::vecto
   const bool contents_vote = v.landmark > v.non_landmark;
   v.target = contents_vote;
   if (rules_.rule != VoteRule::kCount) {
-    double total = 0.0;  // kJoint: the weighted mean of the terms (over the frame: times its covered share)
-    for (double w : last_weights_) total += w;
-    const double share = covered_share(areas);
+    // kJoint: the weighted mean of the terms (over the frame: times its covered share); kSum: their sum.
+    const std::vector<double> joint = rules_.rule == VoteRule::kJoint ? joint_weights(last_weights_, areas)
+                                                                       : std::vector<double>(last_types_.size(), 1.0);
     std::vector<double> terms;
     for (size_t i = 0; i < last_types_.size(); ++i) {
       const int type = last_types_[i];
-      const double w = rules_.rule == VoteRule::kJoint ? (total > 0.0 ? last_weights_[i] / total * share : 0.0) : 1.0;
+      const double w = joint[i];
       const double term = w * (single_value(2 * type) - single_value(2 * type + 1));
       v.margin += term;
       terms.push_back(term);

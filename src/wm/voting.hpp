@@ -68,7 +68,7 @@ struct VoterRules {
   // kJoint: the weighted mean over the frame instead of over its chunks. The frame's windows
   // that no chunk holds (unassigned) count as terms of value 0, so the term weights sum to the
   // share of the frame the chunks cover (their areas, at most 1), not to 1: a frame the model
-  // recognises little of has a margin near 0 (docs/wm.md "Decision rules"). Off: the mean over
+  // recognises little of has a margin near 0 (docs/wm.md "The joint rule"). Off: the mean over
   // the chunks (before 2026-12-24).
   bool frame_mean = false;
   bool operator==(const VoterRules& o) const {
@@ -236,6 +236,9 @@ class Voter {
   // Distinct types ascending, their raw term weights (idf x summed area) and first blobs.
   void distinct_terms(const std::vector<int>& types, const std::vector<double>& areas, std::vector<int>& out_types,
                       std::vector<double>& out_weights, std::vector<size_t>* first_blob) const;
+  // The joint rule's weights of raw term weights: each / their sum x covered_share(areas); all
+  // 0 when they sum to 0.
+  std::vector<double> joint_weights(const std::vector<double>& raw, const std::vector<double>& areas) const;
   std::vector<std::string> percepts_;
   std::unordered_map<std::string, int> percept_index_;  // name -> index in percepts_
   WorkingMemory wm_;
