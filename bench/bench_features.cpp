@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -75,6 +76,7 @@ int main(int argc, char** argv) {
     bool json = false, tune = false;
     double tune_budget = 150;
     int start_cost = 0;
+    std::vector<std::string> compare;
     app.add_option("--frames", frames, "frames for the OpenCL path")->check(CLI::Range(1, 100000));
     app.add_option("--scalar-frames", scalar_frames, "frames for the (slow) scalar path")->check(CLI::Range(0, 1000));
     app.add_option("--opencv-frames", cv_frames, "frames for OpenCV filter2D")->check(CLI::Range(0, 1000));
@@ -88,6 +90,10 @@ int main(int argc, char** argv) {
     app.add_option("--tune-file", tune_file, "--tune: the tuning file to write; without --tune: the one to read");
     app.add_option("--start-cost", start_cost, "also time R engine starts (construction + the first frame of --size) with "
                    "the tuning file's entry and with the defaults")->check(CLI::Range(0, 100));
+    app.add_option("--compare", compare,
+                   "time these tuning files' entries for the device (\"defaults\": the default tuning) frame by frame "
+                   "in turn, so that all see the same load (OpenCV filter2D in the first --opencv-frames rounds); one row each")
+        ->delimiter(',');
     features::FeatureParams params;
     features::add_segment_options(app, params);  // segment-aware windows: the segmentation counts in the upload stage
     features::add_gradient_options(app, params);  // the gradient block: on the host, in the total
@@ -144,14 +150,16 @@ int main(int argc, char** argv) {
         masks.push_back(m);
       }
     std::vector<double> cvt;
-    for (int i = 0; i < cv_frames; ++i) {
+    auto time_opencv = [&](const cv::Mat& frame) {
       cv::Mat grey, out;
-      cv::cvtColor(input[i], grey, cv::COLOR_BGR2GRAY);
+      cv::cvtColor(frame, grey, cv::COLOR_BGR2GRAY);
       grey.convertTo(grey, CV_32F, 1.0 / 255);
       util::Stopwatch c;
       for (const auto& m : masks) cv::filter2D(grey, out, CV_32F, m, cv::Point(-1, -1), 0, cv::BORDER_REFLECT_101);
       cvt.push_back(c.ms());
-    }
+    };
+    if (compare.empty())
+      for (int i = 0; i < cv_frames; ++i) time_opencv(input[i]);
     // OpenCL path: warm-up (program build), per-stage times, then batch throughput.
     // Engine starts: construction (tuning looked up, programs built) + the first frame.
     std::vector<double> start_ms[2], construct_ms[2];  // [0] tuned (the file's entry), [1] the defaults
@@ -165,6 +173,52 @@ int main(int argc, char** argv) {
         e.extract(input[0]);
         start_ms[which].push_back(c.ms());
       }
+    }
+    if (!compare.empty()) {  // the tunings in turn, a frame each, --frames rounds
+      std::vector<std::unique_ptr<features::Extractor>> engines;
+      for (const auto& f : compare) {
+        features::EngineTuning t;
+        if (f == "defaults") t.fixed = features::Tuning{};
+        else t.file = f;
+        engines.push_back(std::make_unique<features::Extractor>(params, spec, t));
+        engines.back()->extract(input[0]);  // builds its programs
+      }
+      std::vector<std::vector<double>> total(engines.size()), gabor(engines.size()), hist(engines.size()), tex(engines.size()),
+          prep(engines.size());
+      for (int i = 0; i < frames; ++i) {
+        if (i < cv_frames) time_opencv(input[i]);  // the peer in the same rounds: the same load
+        for (size_t n = 0; n < engines.size(); ++n) {  // each round starts at the next one: no engine always follows the peer
+          const size_t e = (n + i) % engines.size();
+          engines[e]->extract(input[i]);
+          const auto& t = engines[e]->last_times();
+          total[e].push_back(t.total_ms), gabor[e].push_back(t.gabor_ms), hist[e].push_back(t.hist_ms);
+          tex[e].push_back(t.texture_ms), prep[e].push_back(t.prepare_ms);
+        }
+      }
+      const double cv_ms = util::median(cvt);
+      nlohmann::json rows = nlohmann::json::array();
+      for (size_t e = 0; e < engines.size(); ++e) {
+        const double ms = util::median(total[e]);
+        rows.push_back({{"tuning", compare[e]}, {"source", engines[e]->tuning_source()}, {"ms", ms},
+                        {"ms_vs_first", ms / util::median(total[0])}, {"speedup_vs_opencv", cv_frames ? cv_ms / ms : 0.0},
+                        {"stages_ms", {{"prepare", util::median(prep[e])}, {"histograms", util::median(hist[e])},
+                                       {"gabor", util::median(gabor[e])}, {"window_texture", util::median(tex[e])}}}});
+      }
+      nlohmann::json j = {{"size", size}, {"device", engines[0]->device_name()}, {"frames", frames}, {"opencv_filter2d_ms", cv_ms},
+                          {"compare", rows}};
+      if (json) {
+        std::cout << j.dump() << "\n";
+      } else {
+        std::printf("bench-features --compare: %s frames, device %s, %d rounds; OpenCV filter2D %.1f ms\n", size.c_str(),
+                    engines[0]->device_name().c_str(), frames, cv_ms);
+        for (const auto& r : rows)
+          std::printf("  %-40s %8.2f ms a frame (%.3f x the first)  %5.1fx OpenCV  gabor %.2f  histograms %.2f  texture %.2f  prepare %.2f\n",
+                      r["tuning"].get<std::string>().c_str(), r["ms"].get<double>(), r["ms_vs_first"].get<double>(),
+                      r["speedup_vs_opencv"].get<double>(), r["stages_ms"]["gabor"].get<double>(),
+                      r["stages_ms"]["histograms"].get<double>(), r["stages_ms"]["window_texture"].get<double>(),
+                      r["stages_ms"]["prepare"].get<double>());
+      }
+      return 0;
     }
     features::Extractor ex(params, spec, engine_tuning);
     ex.extract(input[0]);

@@ -10,10 +10,10 @@
 
 // Tunables (-D, legal values in src/features/tuning.cpp): GABOR_VEC (4, 8, 16 pixels a
 // work-item), GABOR_ROWS_WG_X/Y and GABOR_COLS_WG_X/Y (work-group shapes; 0: the runtime
-// chooses). The host runs the frame in bands of rows (tunable gabor_band): a band's row pass,
+// chooses), GABOR_COLS_ROWS (1, 2, 4 output rows a column-pass work-item). The host runs the frame in bands of rows (tunable gabor_band): a band's row pass,
 // then its column pass; row0 / nrows / plane_rows below.
 #if !defined(GABOR_VEC) || !defined(GABOR_ROWS_WG_X) || !defined(GABOR_ROWS_WG_Y) || !defined(GABOR_COLS_WG_X) || \
-    !defined(GABOR_COLS_WG_Y)
+    !defined(GABOR_COLS_WG_Y) || !defined(GABOR_COLS_ROWS)
 #error "a tunable is missing from the build options (src/features/tuning.hpp)"
 #endif
 #define VEC GABOR_VEC
@@ -91,16 +91,123 @@ __kernel ROWS_ATTR void gabor_rows(__global const float* grey, const int stride,
   for (int p = 0; p < NPLANES; ++p) vstoreV(acc[p], 0, rows + p * plane + (size_t)b * stride + x);
 }
 
-// One band: global (stride / VEC, nrows) for the output rows y = row0 + b, from the band's
+// The column pass of KR consecutive output rows (KR = GABOR_COLS_ROWS > 1): each row of a
+// plane is loaded once and serves the KR outputs whose taps cover it, so a work-item loads
+// TAPS + KR - 1 rows a plane instead of KR x TAPS. The filters run one group at a time
+// (theta 0 and pi/2 together, then each pair) to keep the accumulators in registers. Every
+// output sums its taps in the same order as the one-row kernel (t = 0..TAPS-1, fma from 0), so
+// the magnitudes are the same floats.
+#define KR GABOR_COLS_ROWS
+#if KR > 1
+#define KSPAN (TAPS + KR - 1)
+void gabor_cols_block(__global const float* base, const int stride, const size_t plane, __constant float* taps,
+                      __constant int* out_index, __global float* o, const size_t out_plane) {
+#if HAS0
+  __global const float* q0r = base;
+  __global const float* q0i = base + plane;
+  __global const float* qp = base + 2 * plane;
+#else
+  __global const float* qp = base;
+#endif
+#if HAS0 || HAS90
+  {
+    floatV a0r[KR], a0i[KR], a9r[KR], a9i[KR];
+#pragma unroll
+    for (int k = 0; k < KR; ++k) a0r[k] = a0i[k] = a9r[k] = a9i[k] = (floatV)(0.0f);
+#pragma unroll
+    for (int i = 0; i < KSPAN; ++i) {
+      const int off = i * stride;
+#if HAS0
+      const floatV v0r = vloadV(0, q0r + off), v0i = vloadV(0, q0i + off);
+#endif
+#if HAS90
+      const floatV v9 = vloadV(0, qp + (2 * NPAIR) * plane + off);
+#endif
+#pragma unroll
+      for (int k = 0; k < KR; ++k) {
+        const int t = i - k;
+        if (t >= 0 && t < TAPS) {
+          __constant float* c = taps + t * COLTAP;
+#if HAS0
+          a0r[k] = fma((floatV)(c[0]), v0r, a0r[k]);
+          a0i[k] = fma((floatV)(c[0]), v0i, a0i[k]);
+#endif
+#if HAS90
+          a9r[k] = fma((floatV)(c[HAS0 + 2 * NPAIR]), v9, a9r[k]);
+          a9i[k] = fma((floatV)(c[HAS0 + 2 * NPAIR + 1]), v9, a9i[k]);
+#endif
+        }
+      }
+    }
+#pragma unroll
+    for (int k = 0; k < KR; ++k) {
+#if HAS0
+      vstoreV(sqrt(a0r[k] * a0r[k] + a0i[k] * a0i[k]), 0, o + k * stride + out_index[0] * out_plane);
+#endif
+#if HAS90
+      vstoreV(sqrt(a9r[k] * a9r[k] + a9i[k] * a9i[k]), 0, o + k * stride + out_index[HAS0 + 2 * NPAIR] * out_plane);
+#endif
+    }
+  }
+#endif
+  for (int j = 0; j < NPAIR; ++j) {
+    __global const float* qr = qp + (2 * j) * plane;
+    __global const float* qi = qp + (2 * j + 1) * plane;
+    floatV P[KR], Q[KR], U[KR], V[KR];
+#pragma unroll
+    for (int k = 0; k < KR; ++k) P[k] = Q[k] = U[k] = V[k] = (floatV)(0.0f);
+#pragma unroll
+    for (int i = 0; i < KSPAN; ++i) {
+      const floatV rr = vloadV(0, qr + i * stride), ri = vloadV(0, qi + i * stride);
+#pragma unroll
+      for (int k = 0; k < KR; ++k) {
+        const int t = i - k;
+        if (t >= 0 && t < TAPS) {
+          __constant float* c = taps + t * COLTAP + HAS0 + 2 * j;
+          const floatV br = (floatV)(c[0]), bi = (floatV)(c[1]);
+          P[k] = fma(br, rr, P[k]);
+          Q[k] = fma(bi, ri, Q[k]);
+          U[k] = fma(br, ri, U[k]);
+          V[k] = fma(bi, rr, V[k]);
+        }
+      }
+    }
+#pragma unroll
+    for (int k = 0; k < KR; ++k) {
+      const floatV cr = P[k] - Q[k], ci = U[k] + V[k];   // theta
+      const floatV dr = P[k] + Q[k], di = V[k] - U[k];   // pi - theta
+      vstoreV(sqrt(cr * cr + ci * ci), 0, o + k * stride + out_index[HAS0 + 2 * j] * out_plane);
+      vstoreV(sqrt(dr * dr + di * di), 0, o + k * stride + out_index[HAS0 + 2 * j + 1] * out_plane);
+    }
+  }
+}
+#endif
+
+// One band: global (stride / VEC, ceil(nrows / KR)) for the output rows y = row0 + b, from the band's
 // row planes (their row b is padded row row0 + b). Writes |C| of each filter into mag plane
 // out_index[slot] (slots: theta 0, then pairs (t, pi - t), then theta pi/2).
 __kernel COLS_ATTR void gabor_cols(__global const float* rows, const int stride, const int height,
                                    __constant float* taps, __constant int* out_index,
                                    __global float* mag, const int row0, const int nrows,
                                    const int plane_rows) {
-  const int x = get_global_id(0) * VEC, b = get_global_id(1);
+#if KR > 1
+  const int bk = get_global_id(1) * KR;
+  if (get_global_id(0) * VEC >= stride || bk >= nrows) return;
+  if (bk + KR <= nrows) {
+    const size_t pl = (size_t)stride * plane_rows;
+    gabor_cols_block(rows + (size_t)bk * stride + get_global_id(0) * VEC, stride, pl, taps, out_index,
+                     mag + (size_t)(row0 + bk) * stride + get_global_id(0) * VEC, (size_t)stride * height);
+    return;
+  }
+  // The last rows of a band that does not divide by KR: one at a time, as below.
+  for (int b = bk; b < nrows; ++b) {
+#else
+  {
+    const int b = get_global_id(1);
+    if (get_global_id(0) * VEC >= stride || b >= nrows) return;
+#endif
+  const int x = get_global_id(0) * VEC;
   const int y = row0 + b;
-  if (x >= stride || b >= nrows) return;
   const size_t plane = (size_t)stride * plane_rows;
   __global const float* base = rows + (size_t)b * stride + x;
   // Plane pointers, fixed for the whole tap loop.
@@ -167,4 +274,5 @@ __kernel COLS_ATTR void gabor_cols(__global const float* rows, const int stride,
 #if HAS90
   vstoreV(sqrt(a9r * a9r + a9i * a9i), 0, o + out_index[slot++] * out_plane);
 #endif
+  }
 }

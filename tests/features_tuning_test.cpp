@@ -49,7 +49,7 @@ struct TempDir {
   }
 };
 
-const DeviceKey kKey{"Some Platform", "Some Device", "1.0", "medium"};
+const DeviceKey kKey{"Some Platform", "Some Device", "1.0", "medium", ""};
 
 }  // namespace
 
@@ -61,7 +61,7 @@ TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
     EXPECT_TRUE(std::is_sorted(p.legal.begin(), p.legal.end())) << p.name;
     EXPECT_TRUE(std::binary_search(p.legal.begin(), p.legal.end(), Tuning{}.*p.field)) << p.name << ": the default is not legal";
   }
-  EXPECT_EQ(names.size(), 15u);
+  EXPECT_EQ(names.size(), 16u);
   // Every tunable of a kernel reaches it as a -D with its value; the host-only one (the bands)
   // reaches none.
   Tuning t;
@@ -197,6 +197,70 @@ TEST(Tuning, CachePathFollowsXdg) {
   else ::unsetenv("XDG_CACHE_HOME");
 }
 
+// A CPU device's key carries the host processor: an entry for another processor is not used,
+// the most specific fitting entry is, and an entry without a processor (older files, GPUs)
+// fits any.
+TEST(Tuning, TheProcessorsOwnEntryWinsAndAnotherProcessorsIsNotUsed) {
+  TempDir dir;
+  const std::string path = (dir.path / "tuning.json").string();
+  auto entry = [](const std::string& cpu, int texture_wg) {
+    TuningEntry e;
+    e.key = kKey;
+    e.key.cpu = cpu;
+    e.tuning.texture_wg = texture_wg;
+    return e;
+  };
+  for (const auto& e : {entry("", 16), entry("VendorX family 6", 32), entry("VendorX family 6 model 85", 64),
+                        entry("VendorX family 60", 128)})
+    store_tuning(path, e);
+  ASSERT_EQ(read_tuning_file(path).size(), 4u);  // four processors, four entries
+  auto picked = [&](const std::string& cpu) {
+    DeviceKey k = kKey;
+    k.cpu = cpu;
+    const TuningLookup l = lookup_tuning(k, path);
+    EXPECT_TRUE(l.tuned()) << cpu;
+    return l.tuning.texture_wg;
+  };
+  EXPECT_EQ(picked("VendorX family 6 model 85"), 64);  // its own
+  EXPECT_EQ(picked("VendorX family 6 model 106"), 32);  // its family's
+  EXPECT_EQ(picked("VendorX family 60 model 1"), 128);  // not "family 6": a word boundary
+  EXPECT_EQ(picked("VendorY family 6 model 85"), 16);   // another vendor: the entry for any
+  EXPECT_EQ(picked(""), 16);                            // a GPU
+  // The processor is written and read back; an entry without one reads as "".
+  const auto back = read_tuning_file(path);
+  EXPECT_EQ(back[2].key.cpu, "VendorX family 6 model 85");
+  EXPECT_EQ(back[0].key.cpu, "");
+  // Without the entry for any processor, another processor's entries give the defaults.
+  std::vector<TuningEntry> specific(back.begin() + 1, back.end());
+  write_tuning_file(path, specific);
+  DeviceKey other = kKey;
+  other.cpu = "VendorY family 6 model 85";
+  EXPECT_FALSE(lookup_tuning(other, path).tuned());
+  EXPECT_EQ(key_fit(specific[0].key, other, true), -1);
+  EXPECT_GT(key_fit(specific[1].key, DeviceKey{kKey.platform, kKey.device, kKey.driver, kKey.size_class, "VendorX family 6 model 85"}, true),
+            key_fit(specific[0].key, DeviceKey{kKey.platform, kKey.device, kKey.driver, kKey.size_class, "VendorX family 6 model 85"}, true));
+}
+
+TEST(Tuning, HostProcessorIdNamesVendorFamilyAndModel) {
+  const std::string id = host_cpu_id();
+  std::ifstream cpuinfo("/proc/cpuinfo");
+  std::string text((std::istreambuf_iterator<char>(cpuinfo)), std::istreambuf_iterator<char>());
+  if (text.find("vendor_id") == std::string::npos || text.find("cpu family") == std::string::npos) {
+    EXPECT_EQ(id, "") << "this processor's /proc/cpuinfo has no vendor_id / cpu family";
+    return;
+  }
+  std::istringstream words(id);
+  std::string vendor, family, f, model, m, rest;
+  words >> vendor >> family >> f >> model >> m;
+  EXPECT_FALSE(vendor.empty()) << id;
+  EXPECT_EQ(family, "family") << id;
+  EXPECT_EQ(model, "model") << id;
+  EXPECT_FALSE(f.empty() || m.empty()) << id;
+  EXPECT_TRUE(std::all_of(f.begin(), f.end(), ::isdigit) && std::all_of(m.begin(), m.end(), ::isdigit)) << id;
+  EXPECT_FALSE(words >> rest) << id;
+  EXPECT_NE(text.find(vendor), std::string::npos) << id;
+}
+
 TEST(Tuning, ShippedTableIsLegalAndHasOneEntryAKey) {
   std::set<std::string> keys;
   for (const auto& e : shipped_tunings()) {
@@ -254,6 +318,31 @@ TEST(TuningOpenCL, EverySampledCandidateGivesTheScalarResult) {
   }
 }
 
+// The column pass over several output rows a work-item sums each output's taps in the one-row
+// kernel's order: the same texture values, bit for bit, for every band (heights that no band
+// and no row count divides) and vector width; and the scalar path's within 1e-5.
+TEST(TuningOpenCL, ColumnPassRowsGiveTheOneRowResultExactly) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  auto ctx = std::make_shared<ocl::Context>(first_device());
+  const cv::Mat frame = patch_frame(101, 79, 5);
+  FeatureParams params;
+  const FeatureSet ref = extract_scalar(frame, params).set;
+  for (int band : {0, 16, 64})
+    for (int vec : {8, 16}) {
+      Tuning one;
+      one.gabor_band = band, one.gabor_vec = vec;
+      const FeatureSet a = OclEngine(params, ctx, fixed(one, true)).extract(frame, nullptr).set;
+      EXPECT_EQ(features_difference(a, ref), "") << one.str();
+      for (int rows : {2, 4}) {
+        Tuning t = one;
+        t.gabor_cols_rows = rows;
+        const FeatureSet b = OclEngine(params, ctx, fixed(t, true)).extract(frame, nullptr).set;
+        EXPECT_EQ(features_difference(b, a, 0.0), "") << t.str();
+        EXPECT_EQ(b.texture, a.texture) << t.str();
+      }
+    }
+}
+
 // The local-memory histograms for every group size, on window sizes whose sort slots (NP)
 // are smaller than, equal to and larger than the group.
 TEST(TuningOpenCL, LocalMemoryHistogramsEqualTheScalarPath) {
@@ -297,7 +386,7 @@ TEST(TuningOpenCL, AHistogramGroupTooLargeForAStackIsRefused) {
   TempDir dir;
   const std::string path = (dir.path / "tuning.json").string();
   TuningEntry entry;
-  entry.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, "medium"};  // chosen at construction
+  entry.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, "medium", ""};  // chosen at construction
   entry.tuning = big;
   write_tuning_file(path, {entry});
   EngineTuning from_file;
@@ -317,7 +406,8 @@ TEST(TuningOpenCL, EngineLoadsItsEntryAndFallsBackWithAWarning) {
   EngineTuning from_file;
   from_file.file = path;
   TuningEntry entry;
-  entry.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, "medium"};
+  entry.key = OclEngine(p, dev, fixed(Tuning{})).key(720, 480);  // with the host processor on a CPU device
+  EXPECT_EQ(entry.key.cpu, dev.type == "CPU" ? host_cpu_id() : "");
   // Without a usable file: the shipped table's entry for this device where there is one, else the defaults.
   const TuningLookup fallback = lookup_tuning(entry.key, "");
   EXPECT_EQ(fallback.source == "default", fallback.tuning == Tuning{});

@@ -78,7 +78,7 @@ class Extractor {
 
   bool uses_opencl() const { return engine_ != nullptr; }
   std::string device_name() const;
-  // Where the OpenCL engine's tuning came from ("file PATH", "shipped table", "fixed",
+  // Where the OpenCL engine's tuning came from ("file PATH", "shipped table[, CPU]", "fixed",
   // "default"); "scalar" on the scalar path.
   std::string tuning_source() const;
   const FeatureParams& params() const { return params_; }

@@ -220,7 +220,7 @@ struct OclEngine::Impl {
 
   DeviceKey key_for(const std::string& cls) const {
     const auto& d = ctx.device();
-    return DeviceKey{d.platform_name, d.device_name, d.driver, cls};
+    return DeviceKey{d.platform_name, d.device_name, d.driver, cls, d.type == "CPU" ? host_cpu_id() : ""};
   }
 
   // Chooses and builds the tuning for frames of size class cls.
@@ -392,7 +392,7 @@ struct OclEngine::Impl {
               {size_t(tn.gabor_rows_wg_x), size_t(tn.gabor_rows_wg_y)});
           cols.arg(0, d_rows).arg(1, stride).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag)
               .arg(6, y0).arg(7, nout).arg(8, plane_rows);
-          run(cols, {static_cast<size_t>(stride / tn.gabor_vec), static_cast<size_t>(nout)},
+          run(cols, {static_cast<size_t>(stride / tn.gabor_vec), static_cast<size_t>((nout + tn.gabor_cols_rows - 1) / tn.gabor_cols_rows)},
               {size_t(tn.gabor_cols_wg_x), size_t(tn.gabor_cols_wg_y)});
         }
       }

@@ -39,7 +39,8 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
   const auto devs = ocl::list_devices();
   const ocl::DeviceInfo& dev = choose_device(devs, opt.device_index);
   auto ctx = std::make_shared<ocl::Context>(dev);
-  res.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, frame_size_class(frame.cols, frame.rows)};
+  res.key = DeviceKey{dev.platform_name, dev.device_name, dev.driver, frame_size_class(frame.cols, frame.rows),
+                      dev.type == "CPU" ? host_cpu_id() : ""};
   const FeatureSet reference = extract_scalar(frame, opt.params).set;
   auto note = [&](const std::string& line) {
     res.log.push_back(line);

@@ -61,6 +61,7 @@ const std::vector<TunableParam>& tunables() {
       {"gabor_rows_wg_y", "gabor_rows", &Tuning::gabor_rows_wg_y, {1, 2, 4, 8, 16}, "work-group height in rows (> 1 only with a width)"},
       {"gabor_cols_wg_x", "gabor_cols", &Tuning::gabor_cols_wg_x, {0, 1, 2, 4, 8, 16, 32, 64}, "work-group width in work-items (0: the runtime's choice)"},
       {"gabor_cols_wg_y", "gabor_cols", &Tuning::gabor_cols_wg_y, {1, 2, 4, 8, 16}, "work-group height in rows (> 1 only with a width)"},
+      {"gabor_cols_rows", "gabor_cols", &Tuning::gabor_cols_rows, {1, 2, 4}, "output rows a work-item computes: a plane row is loaded once for every output its taps reach (TAPS + ROWS - 1 loads instead of ROWS x TAPS)"},
       {"colsum_vec", "window_column_sums", &Tuning::colsum_vec, {4, 8, 16}, "columns a work-item sums (floatN)"},
       {"colsum_wg_x", "window_column_sums", &Tuning::colsum_wg_x, {0, 4, 8, 16, 32, 64}, "work-group width (0: the runtime's choice)"},
       {"texture_wg", "window_texture window_texture_masked", &Tuning::texture_wg, {0, 16, 32, 64, 128, 256}, "work-group size (0: the runtime's choice)"},
@@ -108,7 +109,39 @@ std::string tuning_defines(const Tuning& t, const std::string& kernel, bool isol
   return s;
 }
 
-std::string DeviceKey::str() const { return platform + " / " + device + " / " + driver + " / " + size_class; }
+std::string DeviceKey::str() const {
+  return platform + " / " + device + " / " + driver + " / " + size_class + (cpu.empty() ? "" : " / " + cpu);
+}
+
+std::string host_cpu_id() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line, vendor, family, model;
+  auto value = [](const std::string& l) {
+    const auto colon = l.find(':');
+    std::string v = colon == std::string::npos ? "" : l.substr(colon + 1);
+    v.erase(0, v.find_first_not_of(" \t"));
+    return v;
+  };
+  while (std::getline(in, line) && line.find_first_not_of(" \t") != std::string::npos) {  // the first processor
+    const std::string name = line.substr(0, line.find_first_of(":\t"));
+    if (name == "vendor_id") vendor = value(line);
+    else if (name == "cpu family") family = value(line);
+    else if (name == "model") model = value(line);
+  }
+  if (vendor.empty() || family.empty() || model.empty() || vendor.size() + family.size() + model.size() > 64) return "";
+  return vendor + " family " + family + " model " + model;
+}
+
+int key_fit(const DeviceKey& entry, const DeviceKey& key, bool any_driver) {
+  if (entry.platform != key.platform || entry.device != key.device || entry.size_class != key.size_class) return -1;
+  const bool exact_driver = entry.driver == key.driver;
+  if (!exact_driver && !(any_driver && entry.driver.empty())) return -1;
+  const bool cpu_fits = entry.cpu.empty() || entry.cpu == key.cpu ||
+                        (key.cpu.size() > entry.cpu.size() && key.cpu.compare(0, entry.cpu.size(), entry.cpu) == 0 &&
+                         key.cpu[entry.cpu.size()] == ' ');
+  if (!cpu_fits) return -1;
+  return (exact_driver ? 1000 : 0) + static_cast<int>(entry.cpu.size());
+}
 
 std::string frame_size_class(int width, int height) {
   const long px = static_cast<long>(width) * height;
@@ -158,6 +191,7 @@ TuningEntry parse_entry(const nlohmann::json& e, const std::string& where) {
   out.key.device = key_string(e, "device", where);
   out.key.driver = key_string(e, "driver", where);
   out.key.size_class = key_string(e, "size_class", where);
+  if (e.contains("cpu")) out.key.cpu = key_string(e, "cpu", where);  // absent (older files): any processor
   if (out.key.size_class != "small" && out.key.size_class != "medium" && out.key.size_class != "large")
     throw util::InputError(where + ".size_class: '" + out.key.size_class + "' is not small, medium or large");
   if (!e.contains("tuning") || !e["tuning"].is_object()) throw util::InputError(where + ".tuning: missing or not an object");
@@ -182,9 +216,19 @@ TuningEntry parse_entry(const nlohmann::json& e, const std::string& where) {
   return out;
 }
 
-bool key_matches(const DeviceKey& entry, const DeviceKey& key, bool any_driver) {
-  return entry.platform == key.platform && entry.device == key.device && entry.size_class == key.size_class &&
-         (entry.driver == key.driver || (any_driver && entry.driver.empty()));
+bool same_key(const DeviceKey& a, const DeviceKey& b) {
+  return a.platform == b.platform && a.device == b.device && a.driver == b.driver && a.size_class == b.size_class && a.cpu == b.cpu;
+}
+
+// The best-fitting entry of entries for key (key_fit), nullptr when none fits.
+const TuningEntry* best_fit(const std::vector<TuningEntry>& entries, const DeviceKey& key, bool any_driver) {
+  const TuningEntry* best = nullptr;
+  int best_fit = -1;
+  for (const auto& e : entries) {
+    const int f = key_fit(e.key, key, any_driver);
+    if (f > best_fit && e.tuning.problem().empty()) best = &e, best_fit = f;
+  }
+  return best;
 }
 
 }  // namespace
@@ -221,8 +265,10 @@ void write_tuning_file(const std::string& path, const std::vector<TuningEntry>& 
   for (const auto& e : entries) {
     nlohmann::json t = nlohmann::json::object();
     for (const auto& p : tunables()) t[p.name] = e.tuning.*p.field;
-    j["entries"].push_back({{"platform", e.key.platform}, {"device", e.key.device}, {"driver", e.key.driver},
-                            {"size_class", e.key.size_class}, {"tuning", t}, {"tuned_ms", e.tuned_ms}, {"default_ms", e.default_ms}});
+    nlohmann::json entry = {{"platform", e.key.platform}, {"device", e.key.device}, {"driver", e.key.driver},
+                            {"size_class", e.key.size_class}, {"tuning", t}, {"tuned_ms", e.tuned_ms}, {"default_ms", e.default_ms}};
+    if (!e.key.cpu.empty()) entry["cpu"] = e.key.cpu;
+    j["entries"].push_back(entry);
   }
   const auto slash = path.rfind('/');
   if (slash != std::string::npos && slash > 0) util::make_dirs(path.substr(0, slash));
@@ -236,7 +282,7 @@ void store_tuning(const std::string& path, const TuningEntry& e) {
   } catch (const util::InputError& err) {
     util::log().warn("replacing the malformed tuning file: {}", err.what());
   }
-  entries.erase(std::remove_if(entries.begin(), entries.end(), [&](const TuningEntry& x) { return key_matches(x.key, e.key, false); }),
+  entries.erase(std::remove_if(entries.begin(), entries.end(), [&](const TuningEntry& x) { return same_key(x.key, e.key); }),
                 entries.end());
   entries.push_back(e);
   write_tuning_file(path, entries);
@@ -246,29 +292,27 @@ TuningLookup lookup_tuning(const DeviceKey& key, const std::string& path) {
   TuningLookup out;
   if (!path.empty()) {
     try {
-      for (const auto& e : read_tuning_file(path))
-        if (key_matches(e.key, key, false)) {
-          out.tuning = e.tuning;
-          out.source = "file " + path;
-          return out;
-        }
+      const auto entries = read_tuning_file(path);
+      if (const TuningEntry* e = best_fit(entries, key, false)) {
+        out.tuning = e->tuning;
+        out.source = "file " + path;
+        return out;
+      }
     } catch (const std::exception& err) {
       out.warning = err.what();
     }
   }
-  for (const auto& e : shipped_tunings())
-    if (key_matches(e.key, key, true) && e.tuning.problem().empty()) {
-      out.tuning = e.tuning;
-      out.source = "shipped table";
-      break;
-    }
+  if (const TuningEntry* e = best_fit(shipped_tunings(), key, true)) {
+    out.tuning = e->tuning;
+    out.source = e->key.cpu.empty() ? "shipped table" : "shipped table, " + e->key.cpu;
+  }
   if (!out.warning.empty())
     out.warning = std::string("tuning file ignored, ") + (out.tuned() ? "the shipped table's tuning" : "defaults") + " used: " + out.warning;
   return out;
 }
 
 const std::vector<std::string>& tuning_groups() {
-  static const std::vector<std::string> groups = {"gabor_vec", "gabor_band", "gabor_rows_wg", "gabor_cols_wg", "hist_lanes",
+  static const std::vector<std::string> groups = {"gabor_vec", "gabor_band", "gabor_rows_wg", "gabor_cols_rows", "gabor_cols_wg", "hist_lanes",
                                                   "hist_wg", "hist_local", "colsum", "texture_wg", "prepare"};
   return groups;
 }
@@ -298,6 +342,7 @@ std::vector<Tuning> tuning_candidates(const std::string& group, const Tuning& ba
   if (group == "gabor_vec") vary(&Tuning::gabor_vec, {16, 8, 4});
   else if (group == "gabor_band") vary(&Tuning::gabor_band, {0, 32, 64, 128});
   else if (group == "gabor_rows_wg") vary_shape(&Tuning::gabor_rows_wg_x, &Tuning::gabor_rows_wg_y, false);
+  else if (group == "gabor_cols_rows") vary(&Tuning::gabor_cols_rows, {1, 2, 4});
   else if (group == "gabor_cols_wg") vary_shape(&Tuning::gabor_cols_wg_x, &Tuning::gabor_cols_wg_y, false);
   else if (group == "hist_lanes") {
     for (int lanes : {16, 8, 4, 2}) {

@@ -29,6 +29,7 @@ struct Tuning {
   int gabor_band = 0;       // output rows per row-pass / column-pass band (0: the whole frame in one band)
   int gabor_rows_wg_x = 0, gabor_rows_wg_y = 1;  // gabor_rows work-group shape
   int gabor_cols_wg_x = 0, gabor_cols_wg_y = 1;  // gabor_cols work-group shape
+  int gabor_cols_rows = 1;  // gabor_cols: output rows a work-item (each plane row loaded once for all of them)
   int colsum_vec = 16;      // window_column_sums: columns a work-item
   int colsum_wg_x = 0;      // window_column_sums: work-group width
   int texture_wg = 0;       // window_texture (and the masked twin): work-group size
@@ -66,11 +67,23 @@ const std::vector<TunableParam>& tunables();
 // Host-only tunables (gabor_band) are no defines.
 std::string tuning_defines(const Tuning& t, const std::string& kernel, bool isolate = false);
 
-// The key a tuning is stored under. size_class: frame_size_class(w, h).
+// The key a tuning is stored under. size_class: frame_size_class(w, h). cpu: for a CPU
+// device, the host processor (host_cpu_id()), since a CPU runtime's device name need not tell
+// two micro-architectures apart (PoCL names a Zen 4 and a Zen 5 EPYC alike); "" for other
+// devices, and in an entry: any processor.
 struct DeviceKey {
-  std::string platform, device, driver, size_class;
-  std::string str() const;  // "platform / device / driver / class"
+  std::string platform, device, driver, size_class, cpu;
+  std::string str() const;  // "platform / device / driver / class[ / cpu]"
 };
+// "VENDOR family F model M" of the host processor (/proc/cpuinfo: vendor_id, cpu family,
+// model); "" when it cannot be read.
+std::string host_cpu_id();
+// How well an entry's key fits a device's key: -1 when it does not (another platform, device
+// or size class; another driver unless any_driver and the entry's is ""; another processor
+// unless the entry's cpu is "" or the device's up to a word boundary, "AuthenticAMD family
+// 26" fitting "AuthenticAMD family 26 model 2"), else higher for an exact driver and a longer
+// cpu. Lookups take the best-fitting entry.
+int key_fit(const DeviceKey& entry, const DeviceKey& key, bool any_driver);
 // "small" (<= 320x240 pixels), "medium" (<= 1024x768), "large".
 std::string frame_size_class(int width, int height);
 
@@ -125,7 +138,7 @@ struct EngineTuning {
 };
 
 // The tuner's coordinates, in search order: gabor_vec, gabor_band, gabor_rows_wg,
-// gabor_cols_wg, hist_lanes, hist_wg, hist_local, colsum, texture_wg, prepare.
+// gabor_cols_rows, gabor_cols_wg, hist_lanes, hist_wg, hist_local, colsum, texture_wg, prepare.
 const std::vector<std::string>& tuning_groups();
 // The pruned grid of one coordinate as whole Tunings derived from base (base first). Every
 // candidate passes problem().

@@ -24,7 +24,9 @@ const std::vector<TuningEntry>& shipped_tunings() {
     // measurement on quiet cores says it is better: `bench-features --tune` writes it to the
     // user's tuning file meanwhile.
 
-    // PoCL on the 2-core AMD EPYC with AVX-512 (`pthread-skylake-avx512-AMD EPYC`, 2026-12-18):
+    // PoCL on the 2-core AMD EPYC with AVX-512 (`pthread-skylake-avx512-AMD EPYC`, 2026-12-18;
+    // a Zen 4, family 25, by its AVX-512 and its caches; keyed on no processor, so it also serves
+    // AVX-512 EPYCs without an entry of their own):
     // the tuner's entry (48 s). Histogram work-groups of 4 work-items: each holds its 16
     // windows' sort slots in 8 KiB of private memory, so a group's 32 KiB stay in the L1 data
     // cache where the runtime's larger groups did not (histograms 9.7 -> 5.0 ms a 720x480
@@ -33,13 +35,36 @@ const std::vector<TuningEntry>& shipped_tunings() {
     // 23.9 / 24.8 ms tuned (docs/performance.md).
     {
       TuningEntry e;
-      e.key = {"Portable Computing Language", "pthread-skylake-avx512-AMD EPYC", "", "medium"};
+      e.key = {"Portable Computing Language", "pthread-skylake-avx512-AMD EPYC", "", "medium", ""};
       e.tuning.hist_wg = 4;
       e.tuning.texture_wg = 64;
       e.tuning.colsum_wg_x = 32;
       e.tuning.gabor_rows_wg_x = 4;
       e.tuned_ms = 23.89;
       e.default_ms = 29.84;
+      t.push_back(e);
+    }
+    // PoCL on the 2-core AMD EPYC of family 26 (Zen 5) with AVX-512 (2026-12-24): PoCL names it
+    // as it names the Zen 4 part above, so the entry is keyed on the processor family too
+    // (DeviceKey::cpu). Here the row planes do not stay in cache between the passes: bands of
+    // 128 rows (the Gabor stage 22 -> 17 ms a 720x480 frame) and four output rows a column-pass
+    // work-item (a plane row loaded once for the four, 17 -> 15 ms). The tuner's first entry on
+    // this CPU with gabor_cols_rows 4 added; five bench-features --compare runs, 30 rounds each:
+    // 0.83-0.92 x the Zen 4 entry's time a frame, 0.89-0.95 x for the tuner's own second entry
+    // (docs/performance.md "Tuning").
+    {
+      TuningEntry e;
+      e.key = {"Portable Computing Language", "pthread-skylake-avx512-AMD EPYC", "", "medium", "AuthenticAMD family 26"};
+      e.tuning.prepare_wg_x = 32;
+      e.tuning.hist_wg = 4;
+      e.tuning.gabor_band = 128;
+      e.tuning.gabor_rows_wg_x = 16;
+      e.tuning.gabor_cols_wg_x = 16, e.tuning.gabor_cols_wg_y = 4;
+      e.tuning.gabor_cols_rows = 4;
+      e.tuning.colsum_wg_x = 32;
+      e.tuning.texture_wg = 16;
+      e.tuned_ms = 29.1;
+      e.default_ms = 42.2;
       t.push_back(e);
     }
     return t;
