@@ -1,13 +1,15 @@
 // Feature kernels of wmscene (DESIGN.md "default feature definition").
 // Build options (-D): H_BINS S_BINS V_BINS ACHROMATIC (0/1)  WIN (N)  SHIFT (M)  NN (= WIN * WIN)
 //   SEGMENTS (0/1): segment-aware windows, only the pixels whose label equals the centre's
+//   GBLOCK: gcd(WIN, SHIFT), the rows of the column pass's block sums (GABOR_SUMS)
 // Scalar twins: src/features/hsv.hpp (hsv_bin) and src/features/extract.cpp.
 // Tunables (-D, legal values in src/features/tuning.cpp): PREPARE_WG_X PREPARE_WG_Y HIST_MEM
 //   HIST_LANES HIST_WG HIST_LOCAL_WG COLSUM_VEC COLSUM_WG_X TEXTURE_WG (a work-group size of 0:
-//   the runtime chooses, no reqd_work_group_size).
+//   the runtime chooses, no reqd_work_group_size), GABOR_SUMS (shared with gabor.cl).
 
 #if !defined(PREPARE_WG_X) || !defined(PREPARE_WG_Y) || !defined(HIST_MEM) || !defined(HIST_LANES) || \
-    !defined(HIST_WG) || !defined(HIST_LOCAL_WG) || !defined(COLSUM_VEC) || !defined(COLSUM_WG_X) || !defined(TEXTURE_WG)
+    !defined(HIST_WG) || !defined(HIST_LOCAL_WG) || !defined(COLSUM_VEC) || !defined(COLSUM_WG_X) || !defined(TEXTURE_WG) || \
+    !defined(GABOR_SUMS) || !defined(GBLOCK)
 #error "a tunable is missing from the build options (src/features/tuning.hpp)"
 #endif
 
@@ -270,7 +272,8 @@ __kernel HIST_ATTR void hist_windows(__global const ushort* bins, const int widt
 
 // Texture window means in two passes. First the vertical sums of every window row,
 // COLSUM_VEC columns per work-item (stride is a multiple of 16): global (stride / COLSUM_VEC,
-// window rows, T); sums[k][r][x] = sum over dy < WIN of mag[k][r*SHIFT + dy][x].
+// window rows, T); sums[k][r][x] = sum over dy < WIN of mag[k][r*SHIFT + dy][x] (with
+// GABOR_SUMS, the sum of the window's WIN / GBLOCK block sums).
 #if COLSUM_VEC == 4
 #define floatC float4
 #define vloadC vload4
@@ -290,9 +293,16 @@ __kernel COLSUM_ATTR void window_column_sums(__global const float* mag, const in
                                              const int grid_rows, __global float* sums) {
   const int x = get_global_id(0) * COLSUM_VEC, r = get_global_id(1), k = get_global_id(2);
   if (x >= stride || r >= grid_rows) return;
-  __global const float* m = mag + ((size_t)k * height + (size_t)r * SHIFT) * stride + x;
   floatC s = 0.0f;
+#if GABOR_SUMS
+  // mag holds the column pass's sums of GBLOCK rows, `height` blocks a plane: a window's rows
+  // are WIN / GBLOCK whole blocks.
+  __global const float* m = mag + ((size_t)k * height + (size_t)r * (SHIFT / GBLOCK)) * stride + x;
+  for (int j = 0; j < WIN / GBLOCK; ++j) s += vloadC(0, m + (size_t)j * stride);
+#else
+  __global const float* m = mag + ((size_t)k * height + (size_t)r * SHIFT) * stride + x;
   for (int dy = 0; dy < WIN; ++dy) s += vloadC(0, m + (size_t)dy * stride);
+#endif
   vstoreC(s, 0, sums + ((size_t)k * grid_rows + r) * stride + x);
 }
 

@@ -10,10 +10,12 @@
 
 // Tunables (-D, legal values in src/features/tuning.cpp): GABOR_VEC (4, 8, 16 pixels a
 // work-item), GABOR_ROWS_WG_X/Y and GABOR_COLS_WG_X/Y (work-group shapes; 0: the runtime
-// chooses), GABOR_COLS_ROWS (1, 2, 4 output rows a column-pass work-item). The host runs the frame in bands of rows (tunable gabor_band): a band's row pass,
+// chooses), GABOR_COLS_ROWS (1, 2, 4 output rows a column-pass work-item), GABOR_SUMS (1: the
+// column pass writes the sums of blocks of GBLOCK rows instead of every row's magnitude).
+// GBLOCK (not a tunable): gcd(window, shift), so that every window's rows are whole blocks. The host runs the frame in bands of rows (tunable gabor_band): a band's row pass,
 // then its column pass; row0 / nrows / plane_rows below.
 #if !defined(GABOR_VEC) || !defined(GABOR_ROWS_WG_X) || !defined(GABOR_ROWS_WG_Y) || !defined(GABOR_COLS_WG_X) || \
-    !defined(GABOR_COLS_WG_Y) || !defined(GABOR_COLS_ROWS)
+    !defined(GABOR_COLS_WG_Y) || !defined(GABOR_COLS_ROWS) || !defined(GABOR_SUMS) || !defined(GBLOCK)
 #error "a tunable is missing from the build options (src/features/tuning.hpp)"
 #endif
 #define VEC GABOR_VEC
@@ -91,17 +93,36 @@ __kernel ROWS_ATTR void gabor_rows(__global const float* grey, const int stride,
   for (int p = 0; p < NPLANES; ++p) vstoreV(acc[p], 0, rows + p * plane + (size_t)b * stride + x);
 }
 
-// The column pass of KR consecutive output rows (KR = GABOR_COLS_ROWS > 1): each row of a
-// plane is loaded once and serves the KR outputs whose taps cover it, so a work-item loads
-// TAPS + KR - 1 rows a plane instead of KR x TAPS. The filters run one group at a time
-// (theta 0 and pi/2 together, then each pair) to keep the accumulators in registers. Every
-// output sums its taps in the same order as the one-row kernel (t = 0..TAPS-1, fma from 0), so
-// the magnitudes are the same floats.
+// The column pass of CR consecutive output rows: each row of a plane is loaded once and
+// serves the CR outputs whose taps cover it, so a work-item loads TAPS + CR - 1 rows a plane
+// instead of CR x TAPS. The filters run one group at a time (theta 0 and pi/2 together, then
+// each pair) to keep the accumulators in registers. Every output sums its taps in the same
+// order as the one-row kernel (t = 0..TAPS-1, fma from 0), so the magnitudes are the same
+// floats. CR is KR (GABOR_COLS_ROWS) when the magnitudes are stored; with GABOR_SUMS the rows
+// of a block: GBLOCK itself up to 6 rows, else KR where it divides GBLOCK, else 1. With
+// GABOR_SUMS each output's magnitude is added to sum[slot] (rows in order) instead of stored.
 #define KR GABOR_COLS_ROWS
-#if KR > 1
-#define KSPAN (TAPS + KR - 1)
+#define NOUT (HAS0 + 2 * NPAIR + HAS90)
+#if GABOR_SUMS
+#if GBLOCK <= 6
+#define CR GBLOCK
+#elif GBLOCK % KR == 0
+#define CR KR
+#else
+#define CR 1
+#endif
+#else
+#define CR KR
+#endif
+#if CR > 1 || GABOR_SUMS
+#define KSPAN (TAPS + CR - 1)
+#if GABOR_SUMS
+#define PUT(v, k, slot) sum[slot] += (v)
+#else
+#define PUT(v, k, slot) vstoreV((v), 0, o + (k) * stride + out_index[slot] * out_plane)
+#endif
 void gabor_cols_block(__global const float* base, const int stride, const size_t plane, __constant float* taps,
-                      __constant int* out_index, __global float* o, const size_t out_plane) {
+                      __constant int* out_index, __global float* o, const size_t out_plane, floatV* sum) {
 #if HAS0
   __global const float* q0r = base;
   __global const float* q0i = base + plane;
@@ -111,9 +132,9 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
 #endif
 #if HAS0 || HAS90
   {
-    floatV a0r[KR], a0i[KR], a9r[KR], a9i[KR];
+    floatV a0r[CR], a0i[CR], a9r[CR], a9i[CR];
 #pragma unroll
-    for (int k = 0; k < KR; ++k) a0r[k] = a0i[k] = a9r[k] = a9i[k] = (floatV)(0.0f);
+    for (int k = 0; k < CR; ++k) a0r[k] = a0i[k] = a9r[k] = a9i[k] = (floatV)(0.0f);
 #pragma unroll
     for (int i = 0; i < KSPAN; ++i) {
       const int off = i * stride;
@@ -124,7 +145,7 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
       const floatV v9 = vloadV(0, qp + (2 * NPAIR) * plane + off);
 #endif
 #pragma unroll
-      for (int k = 0; k < KR; ++k) {
+      for (int k = 0; k < CR; ++k) {
         const int t = i - k;
         if (t >= 0 && t < TAPS) {
           __constant float* c = taps + t * COLTAP;
@@ -140,27 +161,28 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
       }
     }
 #pragma unroll
-    for (int k = 0; k < KR; ++k) {
+    for (int k = 0; k < CR; ++k) {
 #if HAS0
-      vstoreV(sqrt(a0r[k] * a0r[k] + a0i[k] * a0i[k]), 0, o + k * stride + out_index[0] * out_plane);
+      PUT(sqrt(a0r[k] * a0r[k] + a0i[k] * a0i[k]), k, 0);
 #endif
 #if HAS90
-      vstoreV(sqrt(a9r[k] * a9r[k] + a9i[k] * a9i[k]), 0, o + k * stride + out_index[HAS0 + 2 * NPAIR] * out_plane);
+      PUT(sqrt(a9r[k] * a9r[k] + a9i[k] * a9i[k]), k, HAS0 + 2 * NPAIR);
 #endif
     }
   }
 #endif
+#pragma unroll
   for (int j = 0; j < NPAIR; ++j) {
     __global const float* qr = qp + (2 * j) * plane;
     __global const float* qi = qp + (2 * j + 1) * plane;
-    floatV P[KR], Q[KR], U[KR], V[KR];
+    floatV P[CR], Q[CR], U[CR], V[CR];
 #pragma unroll
-    for (int k = 0; k < KR; ++k) P[k] = Q[k] = U[k] = V[k] = (floatV)(0.0f);
+    for (int k = 0; k < CR; ++k) P[k] = Q[k] = U[k] = V[k] = (floatV)(0.0f);
 #pragma unroll
     for (int i = 0; i < KSPAN; ++i) {
       const floatV rr = vloadV(0, qr + i * stride), ri = vloadV(0, qi + i * stride);
 #pragma unroll
-      for (int k = 0; k < KR; ++k) {
+      for (int k = 0; k < CR; ++k) {
         const int t = i - k;
         if (t >= 0 && t < TAPS) {
           __constant float* c = taps + t * COLTAP + HAS0 + 2 * j;
@@ -173,11 +195,11 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
       }
     }
 #pragma unroll
-    for (int k = 0; k < KR; ++k) {
+    for (int k = 0; k < CR; ++k) {
       const floatV cr = P[k] - Q[k], ci = U[k] + V[k];   // theta
       const floatV dr = P[k] + Q[k], di = V[k] - U[k];   // pi - theta
-      vstoreV(sqrt(cr * cr + ci * ci), 0, o + k * stride + out_index[HAS0 + 2 * j] * out_plane);
-      vstoreV(sqrt(dr * dr + di * di), 0, o + k * stride + out_index[HAS0 + 2 * j + 1] * out_plane);
+      PUT(sqrt(cr * cr + ci * ci), k, HAS0 + 2 * j);
+      PUT(sqrt(dr * dr + di * di), k, HAS0 + 2 * j + 1);
     }
   }
 }
@@ -190,13 +212,30 @@ __kernel COLS_ATTR void gabor_cols(__global const float* rows, const int stride,
                                    __constant float* taps, __constant int* out_index,
                                    __global float* mag, const int row0, const int nrows,
                                    const int plane_rows) {
+#if GABOR_SUMS
+  // global (stride / VEC, nrows / GBLOCK): block m of the band; mag holds `height` blocks a plane.
+  {
+    const int m = get_global_id(1), x = get_global_id(0) * VEC;
+    if (x >= stride || (m + 1) * GBLOCK > nrows) return;
+    const size_t pl = (size_t)stride * plane_rows;
+    floatV sum[NOUT];
+#pragma unroll
+    for (int s = 0; s < NOUT; ++s) sum[s] = (floatV)(0.0f);
+    for (int c = 0; c < GBLOCK / CR; ++c)
+      gabor_cols_block(rows + (size_t)(m * GBLOCK + c * CR) * stride + x, stride, pl, taps, out_index, 0, 0, sum);
+    const int blk = row0 / GBLOCK + m;
+#pragma unroll
+    for (int s = 0; s < NOUT; ++s) vstoreV(sum[s], 0, mag + ((size_t)out_index[s] * height + blk) * stride + x);
+    return;
+  }
+#else
 #if KR > 1
   const int bk = get_global_id(1) * KR;
   if (get_global_id(0) * VEC >= stride || bk >= nrows) return;
   if (bk + KR <= nrows) {
     const size_t pl = (size_t)stride * plane_rows;
     gabor_cols_block(rows + (size_t)bk * stride + get_global_id(0) * VEC, stride, pl, taps, out_index,
-                     mag + (size_t)(row0 + bk) * stride + get_global_id(0) * VEC, (size_t)stride * height);
+                     mag + (size_t)(row0 + bk) * stride + get_global_id(0) * VEC, (size_t)stride * height, 0);
     return;
   }
   // The last rows of a band that does not divide by KR: one at a time, as below.
@@ -275,4 +314,5 @@ __kernel COLS_ATTR void gabor_cols(__global const float* rows, const int stride,
   vstoreV(sqrt(a9r * a9r + a9i * a9i), 0, o + out_index[slot++] * out_plane);
 #endif
   }
+#endif  // GABOR_SUMS
 }

@@ -61,7 +61,7 @@ TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
     EXPECT_TRUE(std::is_sorted(p.legal.begin(), p.legal.end())) << p.name;
     EXPECT_TRUE(std::binary_search(p.legal.begin(), p.legal.end(), Tuning{}.*p.field)) << p.name << ": the default is not legal";
   }
-  EXPECT_EQ(names.size(), 16u);
+  EXPECT_EQ(names.size(), 17u);
   // Every tunable of a kernel reaches it as a -D with its value; the host-only one (the bands)
   // reaches none.
   Tuning t;
@@ -320,27 +320,46 @@ TEST(TuningOpenCL, EverySampledCandidateGivesTheScalarResult) {
 
 // The column pass over several output rows a work-item sums each output's taps in the one-row
 // kernel's order: the same texture values, bit for bit, for every band (heights that no band
-// and no row count divides) and vector width; and the scalar path's within 1e-5.
-TEST(TuningOpenCL, ColumnPassRowsGiveTheOneRowResultExactly) {
+// and no row count divides) and vector width; and the scalar path's within 1e-5. The block sums
+// (gabor_sums) add the same magnitudes in another order: within 1e-6 of the magnitudes' path,
+// with bands that are no multiple of the block (16 rows, blocks of 5) and a frame whose last
+// rows no window covers (79 rows: 7 window rows reach row 75).
+TEST(TuningOpenCL, ColumnPassRowsAndBlockSumsGiveTheOneRowResult) {
   if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
   auto ctx = std::make_shared<ocl::Context>(first_device());
   const cv::Mat frame = patch_frame(101, 79, 5);
   FeatureParams params;
   const FeatureSet ref = extract_scalar(frame, params).set;
-  for (int band : {0, 16, 64})
-    for (int vec : {8, 16}) {
-      Tuning one;
-      one.gabor_band = band, one.gabor_vec = vec;
-      const FeatureSet a = OclEngine(params, ctx, fixed(one, true)).extract(frame, nullptr).set;
-      EXPECT_EQ(features_difference(a, ref), "") << one.str();
-      for (int rows : {2, 4}) {
-        Tuning t = one;
-        t.gabor_cols_rows = rows;
-        const FeatureSet b = OclEngine(params, ctx, fixed(t, true)).extract(frame, nullptr).set;
-        EXPECT_EQ(features_difference(b, a, 0.0), "") << t.str();
-        EXPECT_EQ(b.texture, a.texture) << t.str();
-      }
+  for (auto [band, vec] : std::vector<std::pair<int, int>>{{0, 16}, {16, 16}, {64, 16}, {0, 8}}) {
+    Tuning one;
+    one.gabor_band = band, one.gabor_vec = vec;
+    const FeatureSet a = OclEngine(params, ctx, fixed(one, true)).extract(frame, nullptr).set;
+    EXPECT_EQ(features_difference(a, ref), "") << one.str();
+    for (int rows : {2, 4}) {
+      Tuning t = one;
+      t.gabor_cols_rows = rows;
+      const FeatureSet b = OclEngine(params, ctx, fixed(t, true)).extract(frame, nullptr).set;
+      EXPECT_EQ(features_difference(b, a, 0.0), "") << t.str();
+      EXPECT_EQ(b.texture, a.texture) << t.str();
     }
+    for (int rows : {1, 4}) {
+      Tuning t = one;
+      t.gabor_sums = 1, t.gabor_cols_rows = rows;
+      const FeatureSet c = OclEngine(params, ctx, fixed(t, true)).extract(frame, nullptr).set;
+      EXPECT_EQ(features_difference(c, a, 1e-6), "") << t.str();
+      EXPECT_EQ(features_difference(c, ref), "") << t.str();
+    }
+  }
+  // A window and shift whose gcd is 1 (blocks of one row) and one whose gcd is 8 (blocks of 8
+  // rows at 4 rows a work-item).
+  for (auto [win, shift] : std::vector<std::pair<int, int>>{{15, 8}, {16, 8}}) {
+    FeatureParams p = params;
+    p.window = win, p.shift = shift;
+    const FeatureSet r = extract_scalar(frame, p).set;
+    Tuning t;
+    t.gabor_sums = 1, t.gabor_cols_rows = 4, t.gabor_band = 16;
+    EXPECT_EQ(features_difference(OclEngine(p, ctx, fixed(t, true)).extract(frame, nullptr).set, r), "") << win << "/" << shift;
+  }
 }
 
 // The local-memory histograms for every group size, on window sizes whose sort slots (NP)

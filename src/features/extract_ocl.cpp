@@ -1,6 +1,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <numeric>
 
 #include "features/gabor.hpp"
 #include "features/gradient.hpp"
@@ -111,6 +112,7 @@ struct OclEngine::Impl {
   TunedKernels k;
   std::string common;        // the -D options of features.cl that are not tunables
   int np = 1;                // slots of a window's sort (power of two >= N * N)
+  int gblock = 1;            // rows of a block sum (gabor_sums): gcd(N, M)
   std::vector<int> has;      // per wavelength: has0, has90, npair (gabor.cl options)
   bool segments = false;  // segment-aware windows: labels from segment_graph on the host
   int pad = 0;
@@ -131,6 +133,8 @@ struct OclEngine::Impl {
              " -D SHIFT=" + std::to_string(p.shift) + " -D NN=" + std::to_string(nn) + " -D NP=" + std::to_string(np) +
              " -D SEGMENTS=" + (p.segments != "none" ? "1" : "0");
     segments = p.segments != "none";
+    gblock = std::gcd(p.window, p.shift);
+    common += " -D GBLOCK=" + std::to_string(gblock);
     if (p.gabor_set != 0) make_taps();
     select(frame_size_class(720, 480));  // the design's frame; another size class re-selects at its first frame
   }
@@ -190,9 +194,15 @@ struct OclEngine::Impl {
   }
 
   // Builds every kernel for tuning t (programs come from the context's cache when built before).
-  TunedKernels build(const Tuning& t) {
+  // Whether the column pass writes block sums: asked for, and no segment-aware windows (whose
+  // masked texture reads every pixel's magnitude).
+  bool block_sums(const Tuning& t) const { return t.gabor_sums == 1 && !segments; }
+
+  TunedKernels build(const Tuning& asked) {
     TunedKernels out;
-    out.tuning = t;
+    out.tuning = asked;
+    Tuning t = asked;
+    t.gabor_sums = block_sums(asked) ? 1 : 0;
     const auto& dev = ctx.device();
     auto features_kernel = [&](const char* name) { return ocl::Kernel(ctx.kernel("features.cl", common + tuning_defines(t, name, request.program_per_kernel), name)); };
     out.prepare = features_kernel("prepare");
@@ -207,7 +217,7 @@ struct OclEngine::Impl {
     check_group(out.texture, dev, "window_texture", sizes[5].second);
     if (segments) check_group(out.texture_masked, dev, "window_texture_masked", sizes[5].second);
     for (const auto& pass : passes) {
-      const std::string opts = "-cl-mad-enable -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
+      const std::string opts = "-cl-mad-enable -D GBLOCK=" + std::to_string(gblock) + " -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
                                std::to_string(2 * pass.radius + 1) + " -D NPAIR=" + std::to_string(has[2]) +
                                " -D HAS0=" + std::to_string(has[0]) + " -D HAS90=" + std::to_string(has[1]);
       out.gabor.emplace_back(ocl::Kernel(ctx.kernel("gabor.cl", opts + tuning_defines(t, "gabor_rows", request.program_per_kernel), "gabor_rows")),
@@ -270,7 +280,19 @@ struct OclEngine::Impl {
     return b;
   }
 
-  int band_rows(int h) const { return k.tuning.gabor_band == 0 ? h : std::min(k.tuning.gabor_band, h); }
+  // The rows the column pass computes: all of them, or with block sums those the windows cover
+  // (a multiple of gblock).
+  int gabor_rows_needed(int h) const {
+    if (!block_sums(k.tuning)) return h;
+    const WindowGrid grid = WindowGrid::of(width, h, params);
+    return (grid.rows - 1) * params.shift + params.window;
+  }
+  // Output rows a band: the tuning's (with block sums a multiple of gblock), at most the rows needed.
+  int band_rows(int h) const {
+    const int need = gabor_rows_needed(h);
+    const int b = k.tuning.gabor_band == 0 ? need : std::min(k.tuning.gabor_band, need);
+    return block_sums(k.tuning) ? std::max(gblock, b / gblock * gblock) : b;
+  }
 
   void ensure_size(int w, int h) {
     if (!request.fixed && frame_size_class(w, h) != size_class) select(frame_size_class(w, h));
@@ -295,7 +317,8 @@ struct OclEngine::Impl {
       for (const auto& p : passes) max_planes = std::max(max_planes, p.planes), max_r = std::max(max_r, p.radius);
       plane_rows = band_rows(h) + 2 * max_r;
       d_rows = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(max_planes) * stride * plane_rows * sizeof(float));
-      d_mag = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * stride * h * sizeof(float));
+      const int mag_rows = block_sums(k.tuning) ? gabor_rows_needed(h) / gblock : h;  // a plane's rows, or its blocks
+      d_mag = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * stride * mag_rows * sizeof(float));
       d_sums = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * grid.rows * stride * sizeof(float));
       d_tex = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, static_cast<size_t>(grid.count()) * t * sizeof(float));
     }
@@ -380,24 +403,27 @@ struct OclEngine::Impl {
     mark(&StageTimes::hist_ms);
     const int t = params.gabor_dims();
     if (t > 0) {
-      const int band = band_rows(h);
+      const int band = band_rows(h), need = gabor_rows_needed(h);
+      const bool sums = block_sums(tn);
+      const int mag_rows = sums ? need / gblock : h;  // a magnitude plane's rows, or its blocks
       for (size_t l = 0; l < passes.size(); ++l) {
         const auto& pass = passes[l];
         auto& [rows, cols] = k.gabor[l];
-        for (int y0 = 0; y0 < h; y0 += band) {  // a band's row pass, then its column pass
-          const int nout = std::min(band, h - y0);
+        for (int y0 = 0; y0 < need; y0 += band) {  // a band's row pass, then its column pass
+          const int nout = std::min(band, need - y0);
           rows.arg(0, d_grey).arg(1, stride).arg(2, h).arg(3, pad).arg(4, pw).arg(5, pass.row_taps).arg(6, d_rows)
               .arg(7, y0).arg(8, nout + 2 * pass.radius).arg(9, plane_rows);
           run(rows, {static_cast<size_t>(stride / tn.gabor_vec), static_cast<size_t>(nout + 2 * pass.radius)},
               {size_t(tn.gabor_rows_wg_x), size_t(tn.gabor_rows_wg_y)});
-          cols.arg(0, d_rows).arg(1, stride).arg(2, h).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag)
+          cols.arg(0, d_rows).arg(1, stride).arg(2, mag_rows).arg(3, pass.col_taps).arg(4, pass.out_index).arg(5, d_mag)
               .arg(6, y0).arg(7, nout).arg(8, plane_rows);
-          run(cols, {static_cast<size_t>(stride / tn.gabor_vec), static_cast<size_t>((nout + tn.gabor_cols_rows - 1) / tn.gabor_cols_rows)},
+          const int per_item = sums ? gblock : tn.gabor_cols_rows;  // output rows a work-item
+          run(cols, {static_cast<size_t>(stride / tn.gabor_vec), static_cast<size_t>((nout + per_item - 1) / per_item)},
               {size_t(tn.gabor_cols_wg_x), size_t(tn.gabor_cols_wg_y)});
         }
       }
       mark(&StageTimes::gabor_ms);
-      k.column_sums.arg(0, d_mag).arg(1, stride).arg(2, h).arg(3, st.grid.rows).arg(4, d_sums);
+      k.column_sums.arg(0, d_mag).arg(1, stride).arg(2, mag_rows).arg(3, st.grid.rows).arg(4, d_sums);
       run(k.column_sums, {static_cast<size_t>(stride / tn.colsum_vec), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)},
           {size_t(tn.colsum_wg_x), 1, 1});
       k.texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);

@@ -1,19 +1,20 @@
 // The tuner of the OpenCL feature engine (bench-features --tune).
 //
 // Search: coordinate descent over a pruned grid (tuning_groups, tuning_candidates): one
-// coordinate at a time, in order, the Gabor vector width, band rows, row-pass and column-pass
-// work-group shapes, the histogram lanes, work-group and local-memory variant, the window
-// texture's vector width and work-groups, prepare's shape; every value of the coordinate's
-// grid is tried with the others at their best so far and judged by its own stage's time
-// (median over timing_frames frames, each stage waited for) against the best so far, measured
-// again at the start of the coordinate. A candidate must beat the best by 3% to replace it
-// (the cores may be shared: noise). Kernels whose tunables did not change
-// reuse their programs (the context's cache), so a candidate costs the builds of the kernels
-// it changes. Before it is timed, every candidate's features on the frame are compared with
-// the scalar path's (histograms identical, texture within 1e-5): a candidate that differs, or
-// fails to build or run, is discarded and logged. Finally the best and the defaults are timed interleaved on
-// whole frames; the defaults are kept unless the best is faster. The budget is checked before
-// each candidate.
+// coordinate at a time, in order, the Gabor vector width, band rows, row-pass work-group
+// shape, column-pass rows a work-item, block sums and work-group shape, the histogram lanes,
+// work-group and local-memory variant, the window texture's vector width and work-groups,
+// prepare's shape; every value of the coordinate's grid is tried with the others at their best
+// so far. A candidate and the best so far run in turn, a frame each, for timing_frames rounds
+// (the first of the two alternating), so that both see the same load, and the candidate is
+// judged by its own stage's median (gabor_sums, which moves work between two stages: the whole
+// frame's): it must beat the best by 3% to replace it (the cores may be shared: noise). Kernels
+// whose tunables did not change reuse their programs (the context's cache), so a candidate
+// costs the builds of the kernels it changes. Before it is timed, every candidate's features
+// on the frame are compared with the scalar path's (histograms identical, texture within 1e-5):
+// a candidate that differs, or fails to build or run, is discarded and logged. Finally the best
+// and the defaults are timed in turn on whole frames; the defaults are kept unless the best is
+// faster. The budget is checked before each candidate.
 #pragma once
 #include <string>
 #include <vector>
@@ -29,7 +30,7 @@ struct TuneOptions {
   FeatureParams params;      // the features tuned for (the default definition)
   int device_index = -1;     // opencl:N; -1: the Extractor's choice (a GPU first)
   double budget_s = 150;     // wall-clock budget of the whole search
-  int timing_frames = 3;     // frames timed per candidate (median)
+  int timing_frames = 5;     // rounds a candidate and the best so far are timed in (medians)
   int final_frames = 7;      // frames each of best and defaults, interleaved, at the end
   std::string file = default_tuning_path();  // where the best is stored ("": nowhere)
 };

@@ -25,6 +25,7 @@ const ocl::DeviceInfo& choose_device(const std::vector<ocl::DeviceInfo>& devs, i
 
 // The stage that judges a coordinate of the search (tuning_groups()).
 double StageTimes::*judge(const std::string& group) {
+  if (group == "gabor_sums") return &StageTimes::total_ms;  // moves work from the texture stage to the Gabor stage
   if (group.rfind("gabor", 0) == 0) return &StageTimes::gabor_ms;
   if (group.rfind("hist", 0) == 0) return &StageTimes::hist_ms;
   if (group == "prepare") return &StageTimes::prepare_ms;
@@ -47,62 +48,67 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
     util::log().debug("tune: {}", line);
   };
 
-  // Verifies t on the frame (which also warms it up: work-group functions are compiled at
-  // their first run), then times it: the median of each stage over the timing frames. false
-  // (logged) when it fails to build, to run, or to agree with the scalar path.
-  auto measure = [&](const Tuning& t, int frames, StageTimes& median) -> bool {
+  // Builds t and verifies it on the frame (which also warms it up: work-group functions are
+  // compiled at their first run); nullptr (logged) when it fails to build, to run, or to agree
+  // with the scalar path.
+  auto make = [&](const Tuning& t) -> std::unique_ptr<OclEngine> {
     ++res.tried;
     try {
       EngineTuning fixed;
       fixed.fixed = t;
       fixed.program_per_kernel = true;
-      OclEngine engine(opt.params, ctx, fixed);
-      const std::string diff = features_difference(engine.extract(frame, nullptr).set, reference);
-      if (!diff.empty()) {
-        ++res.rejected;
-        note("rejected (differs from the scalar path: " + diff + "): " + t.str());
-        return false;
-      }
-      std::vector<StageTimes> runs(static_cast<size_t>(frames));
-      for (auto& r : runs) engine.extract(frame, &r);
-      for (double StageTimes::*f : {&StageTimes::upload_ms, &StageTimes::prepare_ms, &StageTimes::hist_ms, &StageTimes::gabor_ms,
-                                    &StageTimes::texture_ms, &StageTimes::download_ms, &StageTimes::total_ms}) {
-        std::vector<double> v;
-        for (const auto& r : runs) v.push_back(r.*f);
-        median.*f = util::median(v);
-      }
-      return true;
+      auto engine = std::make_unique<OclEngine>(opt.params, ctx, fixed);
+      const std::string diff = features_difference(engine->extract(frame, nullptr).set, reference);
+      if (diff.empty()) return engine;
+      ++res.rejected;
+      note("rejected (differs from the scalar path: " + diff + "): " + t.str());
     } catch (const std::exception& e) {
       ++res.rejected;
       std::string why = e.what();
       note("rejected (" + why.substr(0, why.find('\n')) + "): " + t.str());
-      return false;
+    }
+    return nullptr;
+  };
+  // Times engines a and b in turn, a frame each, for `frames` rounds (b first in every other
+  // round), so that both see the same load: the median of each stage.
+  auto time_pair = [&](OclEngine& a, OclEngine& b, StageTimes& ma, StageTimes& mb) {
+    std::vector<StageTimes> ra(static_cast<size_t>(opt.timing_frames)), rb(ra.size());
+    for (size_t i = 0; i < ra.size(); ++i) {
+      if (i % 2 == 0) a.extract(frame, &ra[i]), b.extract(frame, &rb[i]);
+      else b.extract(frame, &rb[i]), a.extract(frame, &ra[i]);
+    }
+    for (double StageTimes::*f : {&StageTimes::upload_ms, &StageTimes::prepare_ms, &StageTimes::hist_ms, &StageTimes::gabor_ms,
+                                  &StageTimes::texture_ms, &StageTimes::download_ms, &StageTimes::total_ms}) {
+      std::vector<double> va, vb;
+      for (size_t i = 0; i < ra.size(); ++i) va.push_back(ra[i].*f), vb.push_back(rb[i].*f);
+      ma.*f = util::median(va), mb.*f = util::median(vb);
     }
   };
 
   Tuning best;
-  StageTimes best_times;
-  if (!measure(best, opt.timing_frames, best_times))
-    throw util::Error("tune: the default tuning fails on " + dev.device_name + ": " + res.log.back());
-  note("defaults: " + std::to_string(best_times.total_ms) + " ms a frame");
+  std::unique_ptr<OclEngine> best_engine = make(best);
+  if (!best_engine) throw util::Error("tune: the default tuning fails on " + dev.device_name + ": " + res.log.back());
+  {
+    StageTimes a, b;
+    time_pair(*best_engine, *best_engine, a, b);
+    note("defaults: " + std::to_string(a.total_ms) + " ms a frame");
+  }
   for (const std::string& g : tuning_groups()) {
     const auto stage = judge(g);
-    // The best so far, measured again beside this coordinate's candidates (the load drifts).
-    if (StageTimes again; clock.seconds() <= opt.budget_s) {
-      if (measure(best, opt.timing_frames, again)) best_times = again;
-      --res.tried;  // not a new candidate
-    }
     for (const Tuning& cand : tuning_candidates(g, best)) {
       if (cand == best) continue;
       if (clock.seconds() > opt.budget_s) {
         res.budget_exhausted = true;
         break;
       }
-      StageTimes t;
-      if (!measure(cand, opt.timing_frames, t)) continue;
-      const bool better = t.*stage < 0.97 * (best_times.*stage);
-      note(g + " " + std::to_string(t.*stage) + " ms" + (better ? " (best so far)" : "") + ": " + cand.str());
-      if (better) best = cand, best_times = t;
+      auto engine = make(cand);
+      if (!engine) continue;
+      StageTimes tb, tc;  // the best so far and the candidate, in the same rounds
+      time_pair(*best_engine, *engine, tb, tc);
+      const bool better = tc.*stage < 0.97 * (tb.*stage);
+      note(g + " " + std::to_string(tc.*stage) + " ms against " + std::to_string(tb.*stage) + (better ? " (best so far)" : "") +
+           ": " + cand.str());
+      if (better) best = cand, best_engine = std::move(engine);
     }
     if (res.budget_exhausted) {
       note("budget of " + std::to_string(opt.budget_s) + " s spent during " + g);
@@ -118,14 +124,13 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
     OclEngine tuned(opt.params, ctx, a), plain(opt.params, ctx, b);
     tuned.extract(frame, nullptr);
     plain.extract(frame, nullptr);
-    for (int i = 0; i < opt.final_frames; ++i) {
-      util::Stopwatch c;
-      tuned.extract(frame, nullptr);
-      tuned_ms.push_back(c.ms());
-      c.restart();
-      plain.extract(frame, nullptr);
-      default_ms.push_back(c.ms());
-    }
+    for (int i = 0; i < opt.final_frames; ++i)
+      for (int j = 0; j < 2; ++j) {  // each first in every other round
+        const bool t = (i + j) % 2 == 0;
+        util::Stopwatch c;
+        (t ? tuned : plain).extract(frame, nullptr);
+        (t ? tuned_ms : default_ms).push_back(c.ms());
+      }
   }
   res.tuned_ms = util::median(tuned_ms);
   res.default_ms = util::median(default_ms);

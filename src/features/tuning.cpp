@@ -62,6 +62,7 @@ const std::vector<TunableParam>& tunables() {
       {"gabor_cols_wg_x", "gabor_cols", &Tuning::gabor_cols_wg_x, {0, 1, 2, 4, 8, 16, 32, 64}, "work-group width in work-items (0: the runtime's choice)"},
       {"gabor_cols_wg_y", "gabor_cols", &Tuning::gabor_cols_wg_y, {1, 2, 4, 8, 16}, "work-group height in rows (> 1 only with a width)"},
       {"gabor_cols_rows", "gabor_cols", &Tuning::gabor_cols_rows, {1, 2, 4}, "output rows a work-item computes: a plane row is loaded once for every output its taps reach (TAPS + ROWS - 1 loads instead of ROWS x TAPS)"},
+      {"gabor_sums", "gabor_cols window_column_sums", &Tuning::gabor_sums, {0, 1}, "1: the column pass sums its magnitudes over blocks of gcd(N, M) rows and writes those (1/5 of the magnitude planes at N = 15, M = 10), which the window texture adds up; segment-aware windows, which need every pixel's magnitude, keep 0"},
       {"colsum_vec", "window_column_sums", &Tuning::colsum_vec, {4, 8, 16}, "columns a work-item sums (floatN)"},
       {"colsum_wg_x", "window_column_sums", &Tuning::colsum_wg_x, {0, 4, 8, 16, 32, 64}, "work-group width (0: the runtime's choice)"},
       {"texture_wg", "window_texture window_texture_masked", &Tuning::texture_wg, {0, 16, 32, 64, 128, 256}, "work-group size (0: the runtime's choice)"},
@@ -100,10 +101,16 @@ std::string Tuning::str() const {
 }
 
 std::string tuning_defines(const Tuning& t, const std::string& kernel, bool isolate) {
-  const bool gabor_file = kernel.rfind("gabor_", 0) == 0;
+  // gabor.cl holds the kernels named gabor_*, features.cl the others; a tunable is a define of
+  // every file one of its kernels is in.
+  auto in_gabor_file = [](const std::string& k) { return k.rfind("gabor_", 0) == 0; };
+  const bool gabor_file = in_gabor_file(kernel);
   std::string s;
   for (const auto& p : tunables()) {
-    if (*p.kernel == '\0' || (std::string(p.name).rfind("gabor_", 0) == 0) != gabor_file) continue;  // host-only, or the other file
+    std::istringstream names(p.kernel);
+    bool this_file = false;
+    for (std::string k; names >> k;) this_file = this_file || in_gabor_file(k) == gabor_file;
+    if (!this_file) continue;  // host-only, or the other file's
     s += " -D " + upper(p.name) + "=" + std::to_string(!isolate || shapes(p, kernel) ? t.*p.field : Tuning{}.*p.field);
   }
   return s;
@@ -312,7 +319,7 @@ TuningLookup lookup_tuning(const DeviceKey& key, const std::string& path) {
 }
 
 const std::vector<std::string>& tuning_groups() {
-  static const std::vector<std::string> groups = {"gabor_vec", "gabor_band", "gabor_rows_wg", "gabor_cols_rows", "gabor_cols_wg", "hist_lanes",
+  static const std::vector<std::string> groups = {"gabor_vec", "gabor_band", "gabor_rows_wg", "gabor_cols_rows", "gabor_sums", "gabor_cols_wg", "hist_lanes",
                                                   "hist_wg", "hist_local", "colsum", "texture_wg", "prepare"};
   return groups;
 }
@@ -343,6 +350,7 @@ std::vector<Tuning> tuning_candidates(const std::string& group, const Tuning& ba
   else if (group == "gabor_band") vary(&Tuning::gabor_band, {0, 32, 64, 128});
   else if (group == "gabor_rows_wg") vary_shape(&Tuning::gabor_rows_wg_x, &Tuning::gabor_rows_wg_y, false);
   else if (group == "gabor_cols_rows") vary(&Tuning::gabor_cols_rows, {1, 2, 4});
+  else if (group == "gabor_sums") vary(&Tuning::gabor_sums, {0, 1});
   else if (group == "gabor_cols_wg") vary_shape(&Tuning::gabor_cols_wg_x, &Tuning::gabor_cols_wg_y, false);
   else if (group == "hist_lanes") {
     for (int lanes : {16, 8, 4, 2}) {

@@ -30,6 +30,7 @@ struct Tuning {
   int gabor_rows_wg_x = 0, gabor_rows_wg_y = 1;  // gabor_rows work-group shape
   int gabor_cols_wg_x = 0, gabor_cols_wg_y = 1;  // gabor_cols work-group shape
   int gabor_cols_rows = 1;  // gabor_cols: output rows a work-item (each plane row loaded once for all of them)
+  int gabor_sums = 0;       // gabor_cols + window_column_sums: 1, the column pass writes sums of gcd(N, M)-row blocks, not magnitudes
   int colsum_vec = 16;      // window_column_sums: columns a work-item
   int colsum_wg_x = 0;      // window_column_sums: work-group width
   int texture_wg = 0;       // window_texture (and the masked twin): work-group size
@@ -138,7 +139,7 @@ struct EngineTuning {
 };
 
 // The tuner's coordinates, in search order: gabor_vec, gabor_band, gabor_rows_wg,
-// gabor_cols_rows, gabor_cols_wg, hist_lanes, hist_wg, hist_local, colsum, texture_wg, prepare.
+// gabor_cols_rows, gabor_sums, gabor_cols_wg, hist_lanes, hist_wg, hist_local, colsum, texture_wg, prepare.
 const std::vector<std::string>& tuning_groups();
 // The pruned grid of one coordinate as whole Tunings derived from base (base first). Every
 // candidate passes problem().

@@ -46,12 +46,14 @@ const std::vector<TuningEntry>& shipped_tunings() {
     }
     // PoCL on the 2-core AMD EPYC of family 26 (Zen 5) with AVX-512 (2026-12-24): PoCL names it
     // as it names the Zen 4 part above, so the entry is keyed on the processor family too
-    // (DeviceKey::cpu). Here the row planes do not stay in cache between the passes: bands of
-    // 128 rows (the Gabor stage 22 -> 17 ms a 720x480 frame) and four output rows a column-pass
-    // work-item (a plane row loaded once for the four, 17 -> 15 ms). The tuner's first entry on
-    // this CPU with gabor_cols_rows 4 added; five bench-features --compare runs, 30 rounds each:
-    // 0.83-0.92 x the Zen 4 entry's time a frame, 0.89-0.95 x for the tuner's own second entry
-    // (docs/performance.md "Tuning").
+    // (DeviceKey::cpu). Here memory is what the engine waits for: bands of 128 rows (the row
+    // planes stay in cache between the passes: the Gabor stage 22 -> 17 ms a 720x480 frame), four
+    // output rows a column-pass work-item (a plane row loaded once for the four: 17 -> 15 ms), and
+    // the column pass writing sums of 5-row blocks instead of the 40 magnitude planes (56.5 MB a
+    // frame: the texture stage 5.0 -> 2.7 ms, and the Gabor stage 18.5 -> 14.4 ms in the same
+    // runs). The tuner's first entry on this CPU with the last two added; bench-features
+    // --compare, rotated rounds: 0.83-0.98 x the time with one row a work-item, and then
+    // 0.73-0.87 x with the block sums (docs/performance.md "Tuning").
     {
       TuningEntry e;
       e.key = {"Portable Computing Language", "pthread-skylake-avx512-AMD EPYC", "", "medium", "AuthenticAMD family 26"};
@@ -61,6 +63,7 @@ const std::vector<TuningEntry>& shipped_tunings() {
       e.tuning.gabor_rows_wg_x = 16;
       e.tuning.gabor_cols_wg_x = 16, e.tuning.gabor_cols_wg_y = 4;
       e.tuning.gabor_cols_rows = 4;
+      e.tuning.gabor_sums = 1;
       e.tuning.colsum_wg_x = 32;
       e.tuning.texture_wg = 16;
       e.tuned_ms = 29.1;
