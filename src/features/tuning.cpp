@@ -56,7 +56,7 @@ const std::vector<TunableParam>& tunables() {
       {"hist_wg", "hist_windows", &Tuning::hist_wg, {0, 1, 2, 4, 8, 16, 32, 64, 128, 256}, "private: work-group size (0: the runtime's choice)"},
       {"hist_local_wg", "hist_windows", &Tuning::hist_local_wg, {16, 32, 64, 128, 256}, "local: work-items sorting one window"},
       {"gabor_vec", "gabor_rows gabor_cols", &Tuning::gabor_vec, {4, 8, 16}, "pixels of a row a work-item computes (floatN)"},
-      {"gabor_band", "", &Tuning::gabor_band, {0, 16, 32, 64, 128}, "output rows per row/column band: the row pass of a band, then its column pass, so the row planes stay in cache (0: one band)"},
+      {"gabor_band", "", &Tuning::gabor_band, {0, 16, 32, 64, 128, 256}, "output rows per row/column band: the row pass of a band, then its column pass, so the row planes stay in cache (0: one band)"},
       {"gabor_rows_wg_x", "gabor_rows", &Tuning::gabor_rows_wg_x, {0, 1, 2, 4, 8, 16, 32, 64}, "work-group width in work-items (0: the runtime's choice)"},
       {"gabor_rows_wg_y", "gabor_rows", &Tuning::gabor_rows_wg_y, {1, 2, 4, 8, 16}, "work-group height in rows (> 1 only with a width)"},
       {"gabor_cols_wg_x", "gabor_cols", &Tuning::gabor_cols_wg_x, {0, 1, 2, 4, 8, 16, 32, 64}, "work-group width in work-items (0: the runtime's choice)"},
@@ -347,7 +347,7 @@ std::vector<Tuning> tuning_candidates(const std::string& group, const Tuning& ba
   };
   add(base);
   if (group == "gabor_vec") vary(&Tuning::gabor_vec, {16, 8, 4});
-  else if (group == "gabor_band") vary(&Tuning::gabor_band, {0, 32, 64, 128});
+  else if (group == "gabor_band") vary(&Tuning::gabor_band, {0, 32, 64, 128, 256});
   else if (group == "gabor_rows_wg") vary_shape(&Tuning::gabor_rows_wg_x, &Tuning::gabor_rows_wg_y, false);
   else if (group == "gabor_cols_rows") vary(&Tuning::gabor_cols_rows, {1, 2, 4});
   else if (group == "gabor_sums") vary(&Tuning::gabor_sums, {0, 1});
