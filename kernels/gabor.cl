@@ -93,36 +93,24 @@ __kernel ROWS_ATTR void gabor_rows(__global const float* grey, const int stride,
   for (int p = 0; p < NPLANES; ++p) vstoreV(acc[p], 0, rows + p * plane + (size_t)b * stride + x);
 }
 
-// The column pass of CR consecutive output rows: each row of a plane is loaded once and
-// serves the CR outputs whose taps cover it, so a work-item loads TAPS + CR - 1 rows a plane
-// instead of CR x TAPS. The filters run one group at a time (theta 0 and pi/2 together, then
+// The column pass of cr consecutive output rows (cr <= KR = GABOR_COLS_ROWS; a literal at every
+// call, so each call compiles to its own unrolled code): each row of a plane is loaded once and
+// serves the cr outputs whose taps cover it, so a work-item loads TAPS + cr - 1 rows a plane
+// instead of cr x TAPS. The filters run one group at a time (theta 0 and pi/2 together, then
 // each pair) to keep the accumulators in registers. Every output sums its taps in the same
 // order as the one-row kernel (t = 0..TAPS-1, fma from 0), so the magnitudes are the same
-// floats. CR is KR (GABOR_COLS_ROWS) when the magnitudes are stored; with GABOR_SUMS the rows
-// of a block: GBLOCK itself up to 6 rows, else KR where it divides GBLOCK, else 1. With
-// GABOR_SUMS each output's magnitude is added to sum[slot] (rows in order) instead of stored.
+// floats. With GABOR_SUMS each output's magnitude is added to sum[slot] (rows in order)
+// instead of stored, and a block of GBLOCK rows runs as chunks of KR rows and then single rows.
 #define KR GABOR_COLS_ROWS
 #define NOUT (HAS0 + 2 * NPAIR + HAS90)
-#if GABOR_SUMS
-#if GBLOCK <= 6
-#define CR GBLOCK
-#elif GBLOCK % KR == 0
-#define CR KR
-#else
-#define CR 1
-#endif
-#else
-#define CR KR
-#endif
-#if CR > 1 || GABOR_SUMS
-#define KSPAN (TAPS + CR - 1)
+#if KR > 1 || GABOR_SUMS
 #if GABOR_SUMS
 #define PUT(v, k, slot) sum[slot] += (v)
 #else
 #define PUT(v, k, slot) vstoreV((v), 0, o + (k) * stride + out_index[slot] * out_plane)
 #endif
 void gabor_cols_block(__global const float* base, const int stride, const size_t plane, __constant float* taps,
-                      __constant int* out_index, __global float* o, const size_t out_plane, floatV* sum) {
+                      __constant int* out_index, __global float* o, const size_t out_plane, floatV* sum, const int cr) {
 #if HAS0
   __global const float* q0r = base;
   __global const float* q0i = base + plane;
@@ -132,11 +120,11 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
 #endif
 #if HAS0 || HAS90
   {
-    floatV a0r[CR], a0i[CR], a9r[CR], a9i[CR];
+    floatV a0r[KR], a0i[KR], a9r[KR], a9i[KR];
 #pragma unroll
-    for (int k = 0; k < CR; ++k) a0r[k] = a0i[k] = a9r[k] = a9i[k] = (floatV)(0.0f);
+    for (int k = 0; k < KR; ++k) a0r[k] = a0i[k] = a9r[k] = a9i[k] = (floatV)(0.0f);
 #pragma unroll
-    for (int i = 0; i < KSPAN; ++i) {
+    for (int i = 0; i < TAPS + cr - 1; ++i) {
       const int off = i * stride;
 #if HAS0
       const floatV v0r = vloadV(0, q0r + off), v0i = vloadV(0, q0i + off);
@@ -145,9 +133,9 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
       const floatV v9 = vloadV(0, qp + (2 * NPAIR) * plane + off);
 #endif
 #pragma unroll
-      for (int k = 0; k < CR; ++k) {
+      for (int k = 0; k < KR; ++k) {
         const int t = i - k;
-        if (t >= 0 && t < TAPS) {
+        if (k < cr && t >= 0 && t < TAPS) {
           __constant float* c = taps + t * COLTAP;
 #if HAS0
           a0r[k] = fma((floatV)(c[0]), v0r, a0r[k]);
@@ -161,7 +149,8 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
       }
     }
 #pragma unroll
-    for (int k = 0; k < CR; ++k) {
+    for (int k = 0; k < KR; ++k) {
+      if (k >= cr) break;
 #if HAS0
       PUT(sqrt(a0r[k] * a0r[k] + a0i[k] * a0i[k]), k, 0);
 #endif
@@ -175,16 +164,16 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
   for (int j = 0; j < NPAIR; ++j) {
     __global const float* qr = qp + (2 * j) * plane;
     __global const float* qi = qp + (2 * j + 1) * plane;
-    floatV P[CR], Q[CR], U[CR], V[CR];
+    floatV P[KR], Q[KR], U[KR], V[KR];
 #pragma unroll
-    for (int k = 0; k < CR; ++k) P[k] = Q[k] = U[k] = V[k] = (floatV)(0.0f);
+    for (int k = 0; k < KR; ++k) P[k] = Q[k] = U[k] = V[k] = (floatV)(0.0f);
 #pragma unroll
-    for (int i = 0; i < KSPAN; ++i) {
+    for (int i = 0; i < TAPS + cr - 1; ++i) {
       const floatV rr = vloadV(0, qr + i * stride), ri = vloadV(0, qi + i * stride);
 #pragma unroll
-      for (int k = 0; k < CR; ++k) {
+      for (int k = 0; k < KR; ++k) {
         const int t = i - k;
-        if (t >= 0 && t < TAPS) {
+        if (k < cr && t >= 0 && t < TAPS) {
           __constant float* c = taps + t * COLTAP + HAS0 + 2 * j;
           const floatV br = (floatV)(c[0]), bi = (floatV)(c[1]);
           P[k] = fma(br, rr, P[k]);
@@ -195,10 +184,11 @@ void gabor_cols_block(__global const float* base, const int stride, const size_t
       }
     }
 #pragma unroll
-    for (int k = 0; k < CR; ++k) {
-      const floatV cr = P[k] - Q[k], ci = U[k] + V[k];   // theta
+    for (int k = 0; k < KR; ++k) {
+      if (k >= cr) break;
+      const floatV tr = P[k] - Q[k], ti = U[k] + V[k];   // theta
       const floatV dr = P[k] + Q[k], di = V[k] - U[k];   // pi - theta
-      PUT(sqrt(cr * cr + ci * ci), k, HAS0 + 2 * j);
+      PUT(sqrt(tr * tr + ti * ti), k, HAS0 + 2 * j);
       PUT(sqrt(dr * dr + di * di), k, HAS0 + 2 * j + 1);
     }
   }
@@ -221,8 +211,11 @@ __kernel COLS_ATTR void gabor_cols(__global const float* rows, const int stride,
     floatV sum[NOUT];
 #pragma unroll
     for (int s = 0; s < NOUT; ++s) sum[s] = (floatV)(0.0f);
-    for (int c = 0; c < GBLOCK / CR; ++c)
-      gabor_cols_block(rows + (size_t)(m * GBLOCK + c * CR) * stride + x, stride, pl, taps, out_index, 0, 0, sum);
+    int c = 0;
+    for (; c + KR <= GBLOCK; c += KR)
+      gabor_cols_block(rows + (size_t)(m * GBLOCK + c) * stride + x, stride, pl, taps, out_index, 0, 0, sum, KR);
+    for (; c < GBLOCK; ++c)
+      gabor_cols_block(rows + (size_t)(m * GBLOCK + c) * stride + x, stride, pl, taps, out_index, 0, 0, sum, 1);
     const int blk = row0 / GBLOCK + m;
 #pragma unroll
     for (int s = 0; s < NOUT; ++s) vstoreV(sum[s], 0, mag + ((size_t)out_index[s] * height + blk) * stride + x);
@@ -235,7 +228,7 @@ __kernel COLS_ATTR void gabor_cols(__global const float* rows, const int stride,
   if (bk + KR <= nrows) {
     const size_t pl = (size_t)stride * plane_rows;
     gabor_cols_block(rows + (size_t)bk * stride + get_global_id(0) * VEC, stride, pl, taps, out_index,
-                     mag + (size_t)(row0 + bk) * stride + get_global_id(0) * VEC, (size_t)stride * height, 0);
+                     mag + (size_t)(row0 + bk) * stride + get_global_id(0) * VEC, (size_t)stride * height, 0, KR);
     return;
   }
   // The last rows of a band that does not divide by KR: one at a time, as below.

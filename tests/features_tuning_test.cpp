@@ -330,19 +330,21 @@ TEST(TuningOpenCL, ColumnPassRowsAndBlockSumsGiveTheOneRowResult) {
   const cv::Mat frame = patch_frame(101, 79, 5);
   FeatureParams params;
   const FeatureSet ref = extract_scalar(frame, params).set;
-  for (auto [band, vec] : std::vector<std::pair<int, int>>{{0, 16}, {16, 16}, {64, 16}, {0, 8}}) {
+  // (Every program here is compiled on a cold cache in CI: the cases are few. The sampled
+  // candidates above cover the other vector widths and row counts against the scalar path.)
+  for (int band : {0, 16, 64}) {
     Tuning one;
-    one.gabor_band = band, one.gabor_vec = vec;
+    one.gabor_band = band;
     const FeatureSet a = OclEngine(params, ctx, fixed(one, true)).extract(frame, nullptr).set;
     EXPECT_EQ(features_difference(a, ref), "") << one.str();
-    for (int rows : {2, 4}) {
+    {
       Tuning t = one;
-      t.gabor_cols_rows = rows;
+      t.gabor_cols_rows = 4;
       const FeatureSet b = OclEngine(params, ctx, fixed(t, true)).extract(frame, nullptr).set;
       EXPECT_EQ(features_difference(b, a, 0.0), "") << t.str();
       EXPECT_EQ(b.texture, a.texture) << t.str();
     }
-    for (int rows : {1, 4}) {
+    for (int rows : band == 16 ? std::vector<int>{1, 4} : std::vector<int>{4}) {  // blocks of 5: 5 x 1 rows, 4 + 1
       Tuning t = one;
       t.gabor_sums = 1, t.gabor_cols_rows = rows;
       const FeatureSet c = OclEngine(params, ctx, fixed(t, true)).extract(frame, nullptr).set;
@@ -351,7 +353,7 @@ TEST(TuningOpenCL, ColumnPassRowsAndBlockSumsGiveTheOneRowResult) {
     }
   }
   // A window and shift whose gcd is 1 (blocks of one row) and one whose gcd is 8 (blocks of 8
-  // rows at 4 rows a work-item).
+  // rows: two chunks of 4).
   for (auto [win, shift] : std::vector<std::pair<int, int>>{{15, 8}, {16, 8}}) {
     FeatureParams p = params;
     p.window = win, p.shift = shift;
