@@ -193,11 +193,12 @@ struct OclEngine::Impl {
     }
   }
 
-  // Builds every kernel for tuning t (programs come from the context's cache when built before).
   // Whether the column pass writes block sums: asked for, and no segment-aware windows (whose
   // masked texture reads every pixel's magnitude).
   bool block_sums(const Tuning& t) const { return t.gabor_sums == 1 && !segments; }
 
+  // Builds every kernel for tuning `asked` (programs come from the context's cache when built
+  // before); with segment-aware windows the kernels are built without block sums.
   TunedKernels build(const Tuning& asked) {
     TunedKernels out;
     out.tuning = asked;
