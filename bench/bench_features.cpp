@@ -6,6 +6,7 @@
 #include <sys/resource.h>
 
 #include <cmath>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -91,8 +92,9 @@ int main(int argc, char** argv) {
     app.add_option("--start-cost", start_cost, "also time R engine starts (construction + the first frame of --size) with "
                    "the tuning file's entry and with the defaults")->check(CLI::Range(0, 100));
     app.add_option("--compare", compare,
-                   "time these tuning files' entries for the device (\"defaults\": the default tuning) frame by frame "
-                   "in turn, so that all see the same load (OpenCV filter2D in the first --opencv-frames rounds); one row each")
+                   "time these tuning files' entries for the device (\"defaults\": the default tuning; \"shipped\": the "
+                   "shipped table's entry) frame by frame in turn, so that all see the same load (OpenCV filter2D in the "
+                   "first --opencv-frames rounds); one row each")
         ->delimiter(',');
     features::FeatureParams params;
     features::add_segment_options(app, params);  // segment-aware windows: the segmentation counts in the upload stage
@@ -179,6 +181,8 @@ int main(int argc, char** argv) {
       for (const auto& f : compare) {
         features::EngineTuning t;
         if (f == "defaults") t.fixed = features::Tuning{};
+        else if (f == "shipped") t.file = "";  // the shipped table's entry for the device, else the defaults
+        else if (!std::filesystem::is_regular_file(f)) throw util::InputError("--compare: '" + f + "' is not a tuning file (nor defaults, shipped)");
         else t.file = f;
         engines.push_back(std::make_unique<features::Extractor>(params, spec, t));
         engines.back()->extract(input[0]);  // builds its programs
@@ -212,8 +216,8 @@ int main(int argc, char** argv) {
         std::printf("bench-features --compare: %s frames, device %s, %d rounds; OpenCV filter2D %.1f ms\n", size.c_str(),
                     engines[0]->device_name().c_str(), frames, cv_ms);
         for (const auto& r : rows)
-          std::printf("  %-40s %8.2f ms a frame (%.3f x the first)  %5.1fx OpenCV  gabor %.2f  histograms %.2f  texture %.2f  prepare %.2f\n",
-                      r["tuning"].get<std::string>().c_str(), r["ms"].get<double>(), r["ms_vs_first"].get<double>(),
+          std::printf("  %-40s (%s) %8.2f ms a frame (%.3f x the first)  %5.1fx OpenCV  gabor %.2f  histograms %.2f  texture %.2f  prepare %.2f\n",
+                      r["tuning"].get<std::string>().c_str(), r["source"].get<std::string>().c_str(), r["ms"].get<double>(), r["ms_vs_first"].get<double>(),
                       r["speedup_vs_opencv"].get<double>(), r["stages_ms"]["gabor"].get<double>(),
                       r["stages_ms"]["histograms"].get<double>(), r["stages_ms"]["window_texture"].get<double>(),
                       r["stages_ms"]["prepare"].get<double>());
