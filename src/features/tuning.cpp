@@ -230,10 +230,10 @@ bool same_key(const DeviceKey& a, const DeviceKey& b) {
 // The best-fitting entry of entries for key (key_fit), nullptr when none fits.
 const TuningEntry* best_fit(const std::vector<TuningEntry>& entries, const DeviceKey& key, bool any_driver) {
   const TuningEntry* best = nullptr;
-  int best_fit = -1;
+  int best_score = -1;
   for (const auto& e : entries) {
     const int f = key_fit(e.key, key, any_driver);
-    if (f > best_fit && e.tuning.problem().empty()) best = &e, best_fit = f;
+    if (f > best_score && e.tuning.problem().empty()) best = &e, best_score = f;
   }
   return best;
 }
