@@ -87,24 +87,14 @@ __kernel PREPARE_ATTR void prepare(__global const uchar* bgr, const int width, c
 #define LANES HIST_LANES
 #if LANES == 1
 #define ushortL ushort
-#define vloadL(i, p) ((p)[i])
-#define vstoreL(v, i, p) ((p)[i] = (v))
 #elif LANES == 2
 #define ushortL ushort2
-#define vloadL vload2
-#define vstoreL vstore2
 #elif LANES == 4
 #define ushortL ushort4
-#define vloadL vload4
-#define vstoreL vstore4
 #elif LANES == 8
 #define ushortL ushort8
-#define vloadL vload8
-#define vstoreL vstore8
 #elif LANES == 16
 #define ushortL ushort16
-#define vloadL vload16
-#define vstoreL vstore16
 #else
 #error "HIST_LANES must be 1, 2, 4, 8 or 16"
 #endif
@@ -113,7 +103,9 @@ __kernel PREPARE_ATTR void prepare(__global const uchar* bgr, const int width, c
 // One work-item per LANES windows (the lanes of ushortN): the window's N x N bins are sorted by a
 // bitonic network over NP (power of two >= NN) slots, padded with 0xFFFF, then run-length
 // coded: the distinct bins with their counts, ascending, into slots [w * NN, w * NN + len).
-// The network is branch-free across lanes, so it vectorises on CPUs.
+// The network is branch-free across lanes, so it vectorises on CPUs. The slots are an array of
+// vectors indexed directly: vloadN / vstoreN on a private ushort array cost PoCL about 30x more
+// a compare-exchange (a 720x480 frame's histograms 7.7 ms -> 1.5 ms on the family-26 EPYC).
 // With SEGMENTS, a pixel outside the centre's segment enters as 0xFFFF (sorted last, not coded):
 // the counts then sum to the kept pixels, which the host rescales to NN (rescale_counts).
 __kernel HIST_ATTR void hist_windows(__global const ushort* bins, const int width, const int cols,
@@ -122,7 +114,8 @@ __kernel HIST_ATTR void hist_windows(__global const ushort* bins, const int widt
                                      __global const int* labels) {
   const int w0 = get_global_id(0) * LANES;
   if (w0 >= windows) return;
-  ushort k[NP * LANES];
+  ushortL kv[NP];                // slot i of lane l: k[i * LANES + l]
+  ushort* k = (ushort*)kv;
   for (int l = 0; l < LANES; ++l) {
     const int w = min(w0 + l, windows - 1);
     const int x0 = (w % cols) * SHIFT, y0 = (w / cols) * SHIFT;
@@ -143,17 +136,16 @@ __kernel HIST_ATTR void hist_windows(__global const ushort* bins, const int widt
   }
   for (int size = 2; size <= NP; size <<= 1) {
     for (int step = size >> 1; step > 0; step >>= 1) {
-      for (int i = 0; i < NP; ++i) {
-        const int j = i ^ step;
-        if (j <= i) continue;
-        const ushortL a = vloadL(i, k), b = vloadL(j, k);
+      for (int q = 0; q < NP / 2; ++q) {
+        const int i = ((q & ~(step - 1)) << 1) | (q & (step - 1)), j = i + step;  // i ^ step, i < j
+        const ushortL a = kv[i], b = kv[j];
         const ushortL lo = min(a, b), hi = max(a, b);
         if ((i & size) == 0) {
-          vstoreL(lo, i, k);
-          vstoreL(hi, j, k);
+          kv[i] = lo;
+          kv[j] = hi;
         } else {
-          vstoreL(hi, i, k);
-          vstoreL(lo, j, k);
+          kv[i] = hi;
+          kv[j] = lo;
         }
       }
     }
