@@ -68,20 +68,66 @@ int hsv_bin(int b, int g, int r) {
   return (hb * S_BINS + sb) * V_BINS + vb;
 }
 
-// One work-item per pixel of the horizontally padded grey image (padded_width x height):
-// grey = 0.299 R + 0.587 G + 0.114 B on [0, 1], reflect-101 beyond the left/right borders;
-// inside the frame also the pixel's HSV bin.
-__kernel PREPARE_ATTR void prepare(__global const uchar* bgr, const int width, const int height,
-                      const int pad, const int padded_width, __global float* grey,
-                      __global ushort* bins) {
-  const int gx = get_global_id(0), y = get_global_id(1);
-  if (gx >= padded_width || y >= height) return;
+// floor(a / b) for 0 <= a < 2^24 and 0 < b < 2^24, lane by lane and without an integer
+// division (which CPUs do not vectorise): the float quotient is within 1 of it (OpenCL allows a
+// float division 2.5 ulp, as GPUs use; a CPU's correctly rounded one needs no correction here),
+// and the integer tests correct it (a true comparison of vectors is -1). hsv_bin16's numerators are at
+// most 1000 x 1530 (FeatureParams: h_bins <= 1000, s_bins and v_bins <= 100).
+int16 idiv16(const int16 a, const int16 b) {
+  int16 q = convert_int16(convert_float16(a) / convert_float16(b));
+  q += q * b > a;
+  q -= (q + 1) * b <= a;
+  return q;
+}
+
+// hsv_bin of 16 pixels at once, the same integers.
+int16 hsv_bin16(const int16 b, const int16 g, const int16 r) {
+  const int16 mx = max(r, max(g, b)), mn = min(r, min(g, b)), d = mx - mn;
+  int16 xr = g - b;
+  xr = select(xr, xr + 6 * d, xr < 0);
+  const int16 x = select(select(4 * d + (r - g), 2 * d + (b - r), g == mx), xr, r == mx);
+  int16 hb = select((int16)0, min(idiv16(H_BINS * x, max(6 * d, 1)), H_BINS - 1), d > 0);
+  const int16 sb = select((int16)0, min(idiv16(S_BINS * d, max(mx, 1)), S_BINS - 1), mx > 0);
+  const int16 vb = min(idiv16(V_BINS * mx, (int16)255), V_BINS - 1);
+#if ACHROMATIC
+  hb = select(hb, (int16)0, sb == 0);
+#endif
+  return (hb * S_BINS + sb) * V_BINS + vb;
+}
+
+// One pixel of prepare (below): gx a column of the padded grey image.
+void prepare_pixel(__global const uchar* bgr, const int width, const int pad, const int padded_width,
+                   const int gx, const int y, __global float* grey, __global ushort* bins) {
   const int x = reflect101(gx - pad, width);
   __global const uchar* p = bgr + 3 * (y * width + x);
   const int b = p[0], g = p[1], r = p[2];
   grey[y * padded_width + gx] = (0.299f * r + 0.587f * g + 0.114f * b) / 255.0f;
   const int inside = gx - pad;
   if (inside >= 0 && inside < width) bins[y * width + inside] = (ushort)hsv_bin(b, g, r);
+}
+
+// One work-item per 16 pixels of the horizontally padded grey image (padded_width x height):
+// grey = 0.299 R + 0.587 G + 0.114 B on [0, 1], reflect-101 beyond the left/right borders;
+// inside the frame also the pixel's HSV bin. 16 pixels inside the frame go as vectors (the
+// channels deinterleaved by swizzles), the others pixel by pixel; the same arithmetic.
+__kernel PREPARE_ATTR void prepare(__global const uchar* bgr, const int width, const int height,
+                      const int pad, const int padded_width, __global float* grey,
+                      __global ushort* bins) {
+  const int gx0 = get_global_id(0) * 16, y = get_global_id(1);
+  if (gx0 >= padded_width || y >= height) return;
+  const int x0 = gx0 - pad;
+  if (x0 < 0 || x0 + 16 > width || gx0 + 16 > padded_width) {
+    for (int gx = gx0; gx < min(gx0 + 16, padded_width); ++gx) prepare_pixel(bgr, width, pad, padded_width, gx, y, grey, bins);
+    return;
+  }
+  __global const uchar* p = bgr + 3 * (y * width + x0);
+  const uchar16 u = vload16(0, p), v = vload16(1, p), w = vload16(2, p);
+  const uchar16 B = (uchar16)(u.s0, u.s3, u.s6, u.s9, u.sc, u.sf, v.s2, v.s5, v.s8, v.sb, v.se, w.s1, w.s4, w.s7, w.sa, w.sd);
+  const uchar16 G = (uchar16)(u.s1, u.s4, u.s7, u.sa, u.sd, v.s0, v.s3, v.s6, v.s9, v.sc, v.sf, w.s2, w.s5, w.s8, w.sb, w.se);
+  const uchar16 R = (uchar16)(u.s2, u.s5, u.s8, u.sb, u.se, v.s1, v.s4, v.s7, v.sa, v.sd, w.s0, w.s3, w.s6, w.s9, w.sc, w.sf);
+  const float16 bf = convert_float16(B), gf = convert_float16(G), rf = convert_float16(R);
+  vstore16((0.299f * rf + 0.587f * gf + 0.114f * bf) / 255.0f, 0, grey + y * padded_width + gx0);
+  vstore16(convert_ushort16(hsv_bin16(convert_int16(B), convert_int16(G), convert_int16(R))), 0, bins + y * width + x0);
 }
 
 #define LANES HIST_LANES

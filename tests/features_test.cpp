@@ -528,7 +528,9 @@ TEST(OpenCL, EveryColourGetsTheScalarBin) {
   FeatureParams coarse = paper;
   parse_bins("10x5x5", coarse);
   coarse.achromatic = true;
-  for (const auto& [p, what] : {std::pair{paper, "100x10x10"}, std::pair{coarse, "10x5x5 achromatic"}}) {
+  FeatureParams widest = paper;  // the largest numerators of the device's division (kernels/features.cl idiv16)
+  parse_bins("1000x8x8", widest);
+  for (const auto& [p, what] : {std::pair{paper, "100x10x10"}, std::pair{coarse, "10x5x5 achromatic"}, std::pair{widest, "1000x8x8"}}) {
     Extractor ocl(p, DeviceSpec::parse("opencl"));
     const auto a = ocl.extract(frame, what).set, b = extract_scalar(frame, p).set;
     ASSERT_EQ(a.rows(), 65536u) << what;

@@ -49,7 +49,7 @@ bool shapes(const TunableParam& p, const std::string& kernel) {
 
 const std::vector<TunableParam>& tunables() {
   static const std::vector<TunableParam> table = {
-      {"prepare_wg_x", "prepare", &Tuning::prepare_wg_x, {0, 8, 16, 32, 64, 128, 256}, "work-group width (0: the runtime's choice)"},
+      {"prepare_wg_x", "prepare", &Tuning::prepare_wg_x, {0, 8, 16, 32, 64, 128, 256}, "work-group width in work-items of 16 pixels (0: the runtime's choice)"},
       {"prepare_wg_y", "prepare", &Tuning::prepare_wg_y, {1, 2, 4, 8}, "work-group height (> 1 only with a width)"},
       {"hist_mem", "hist_windows", &Tuning::hist_mem, {0, 1}, "0: private-memory bitonic sort of LANES windows a work-item; 1: local memory, a work-group a window"},
       {"hist_lanes", "hist_windows", &Tuning::hist_lanes, {1, 2, 4, 8, 16}, "private: windows a work-item (ushortN lanes; NP * LANES * 2 bytes of private memory)"},
