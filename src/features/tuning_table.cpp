@@ -53,21 +53,23 @@ const std::vector<TuningEntry>& shipped_tunings() {
     // frame: the texture stage 5.0 -> 2.7 ms, and the Gabor stage 18.5 -> 14.4 ms in the same
     // runs). The tuner's first entry on this CPU with the last two added; bench-features
     // --compare, rotated rounds: 0.83-0.98 x the time with one row a work-item, and then
-    // 0.73-0.87 x with the block sums (docs/performance.md "Tuning").
+    // 0.73-0.87 x with the block sums (docs/performance.md "Tuning"). Tuned again after the
+    // histogram and prepare kernels were rewritten (2026-12-24, second session): smaller groups
+    // for the row and column passes and prepare, 0.92-0.97 x the time of the first entry in three
+    // rotated runs.
     {
       TuningEntry e;
       e.key = {"Portable Computing Language", "pthread-skylake-avx512-AMD EPYC", "", "medium", "AuthenticAMD family 26"};
-      e.tuning.prepare_wg_x = 32;
+      e.tuning.prepare_wg_x = 16;
       e.tuning.hist_wg = 4;
       e.tuning.gabor_band = 128;
-      e.tuning.gabor_rows_wg_x = 16;
-      e.tuning.gabor_cols_wg_x = 16, e.tuning.gabor_cols_wg_y = 4;
+      e.tuning.gabor_rows_wg_x = 8;
+      e.tuning.gabor_cols_wg_x = 8, e.tuning.gabor_cols_wg_y = 4;
       e.tuning.gabor_cols_rows = 4;
       e.tuning.gabor_sums = 1;
-      e.tuning.colsum_wg_x = 32;
-      e.tuning.texture_wg = 16;
-      e.tuned_ms = 29.1;
-      e.default_ms = 42.2;
+      e.tuning.texture_wg = 256;
+      e.tuned_ms = 21.9;
+      e.default_ms = 34.9;
       t.push_back(e);
     }
     return t;
