@@ -3,11 +3,11 @@
 //   SEGMENTS (0/1): segment-aware windows, only the pixels whose label equals the centre's
 //   GBLOCK: gcd(WIN, SHIFT), the rows of the column pass's block sums (GABOR_SUMS)
 // Scalar twins: src/features/hsv.hpp (hsv_bin) and src/features/extract.cpp.
-// Tunables (-D, legal values in src/features/tuning.cpp): PREPARE_WG_X PREPARE_WG_Y HIST_MEM
+// Tunables (-D, legal values in src/features/tuning.cpp): PREPARE_WG_X PREPARE_WG_Y PREPARE_PIXELS HIST_MEM
 //   HIST_LANES HIST_WG HIST_LOCAL_WG COLSUM_VEC COLSUM_WG_X TEXTURE_WG (a work-group size of 0:
 //   the runtime chooses, no reqd_work_group_size), GABOR_SUMS (shared with gabor.cl).
 
-#if !defined(PREPARE_WG_X) || !defined(PREPARE_WG_Y) || !defined(HIST_MEM) || !defined(HIST_LANES) || \
+#if !defined(PREPARE_WG_X) || !defined(PREPARE_WG_Y) || !defined(PREPARE_PIXELS) || !defined(HIST_MEM) || !defined(HIST_LANES) || \
     !defined(HIST_WG) || !defined(HIST_LOCAL_WG) || !defined(COLSUM_VEC) || !defined(COLSUM_WG_X) || !defined(TEXTURE_WG) || \
     !defined(GABOR_SUMS) || !defined(GBLOCK)
 #error "a tunable is missing from the build options (src/features/tuning.hpp)"
@@ -106,13 +106,19 @@ void prepare_pixel(__global const uchar* bgr, const int width, const int pad, co
   if (inside >= 0 && inside < width) bins[y * width + inside] = (ushort)hsv_bin(b, g, r);
 }
 
-// One work-item per 16 pixels of the horizontally padded grey image (padded_width x height):
-// grey = 0.299 R + 0.587 G + 0.114 B on [0, 1], reflect-101 beyond the left/right borders;
-// inside the frame also the pixel's HSV bin. 16 pixels inside the frame go as vectors (the
-// channels deinterleaved by swizzles), the others pixel by pixel; the same arithmetic.
+// One work-item per PREPARE_PIXELS (1 or 16) pixels of the horizontally padded grey image
+// (padded_width x height): grey = 0.299 R + 0.587 G + 0.114 B on [0, 1], reflect-101 beyond the
+// left/right borders; inside the frame also the pixel's HSV bin. 16 pixels inside the frame go
+// as vectors (the channels deinterleaved by swizzles), the others pixel by pixel; the same
+// arithmetic, the same results.
 __kernel PREPARE_ATTR void prepare(__global const uchar* bgr, const int width, const int height,
                       const int pad, const int padded_width, __global float* grey,
                       __global ushort* bins) {
+#if PREPARE_PIXELS == 1
+  const int gx = get_global_id(0), y = get_global_id(1);
+  if (gx < padded_width && y < height) prepare_pixel(bgr, width, pad, padded_width, gx, y, grey, bins);
+}
+#elif PREPARE_PIXELS == 16
   const int gx0 = get_global_id(0) * 16, y = get_global_id(1);
   if (gx0 >= padded_width || y >= height) return;
   const int x0 = gx0 - pad;
@@ -129,6 +135,9 @@ __kernel PREPARE_ATTR void prepare(__global const uchar* bgr, const int width, c
   vstore16((0.299f * rf + 0.587f * gf + 0.114f * bf) / 255.0f, 0, grey + y * padded_width + gx0);
   vstore16(convert_ushort16(hsv_bin16(convert_int16(B), convert_int16(G), convert_int16(R))), 0, bins + y * width + x0);
 }
+#else
+#error "PREPARE_PIXELS must be 1 or 16"
+#endif
 
 #define LANES HIST_LANES
 #if LANES == 1

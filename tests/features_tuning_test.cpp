@@ -61,7 +61,7 @@ TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
     EXPECT_TRUE(std::is_sorted(p.legal.begin(), p.legal.end())) << p.name;
     EXPECT_TRUE(std::binary_search(p.legal.begin(), p.legal.end(), Tuning{}.*p.field)) << p.name << ": the default is not legal";
   }
-  EXPECT_EQ(names.size(), 17u);
+  EXPECT_EQ(names.size(), 18u);
   // Every tunable of a kernel reaches it as a -D with its value; the host-only one (the bands)
   // reaches none.
   Tuning t;

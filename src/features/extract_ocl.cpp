@@ -15,7 +15,6 @@ namespace wmscene::features {
 namespace {
 
 constexpr int kStrideAlign = 16;  // row stride: a multiple of every legal gabor_vec and colsum_vec
-constexpr int kPreparePixels = 16;  // prepare: the pixels of a row a work-item computes
 constexpr int kMaxDeviceWindow = 32;  // hist_windows: NP ushort slots a window (private: x LANES)
 constexpr size_t kMaxHistGroupPrivate = size_t(1) << 20;  // hist_windows, private: slots of a chosen group
 // ... and of a group a tuning fixes: a CPU runtime keeps a group's private arrays on one thread's
@@ -395,7 +394,7 @@ struct OclEngine::Impl {
     mark(&StageTimes::upload_ms);
     const Tuning& tn = k.tuning;
     k.prepare.arg(0, d_bgr).arg(1, w).arg(2, h).arg(3, pad).arg(4, pw).arg(5, d_grey).arg(6, d_bins);
-    run(k.prepare, {static_cast<size_t>(pw + kPreparePixels - 1) / kPreparePixels, static_cast<size_t>(h)},
+    run(k.prepare, {static_cast<size_t>(pw + tn.prepare_pixels - 1) / tn.prepare_pixels, static_cast<size_t>(h)},
         {size_t(tn.prepare_wg_x), size_t(tn.prepare_wg_y)});
     mark(&StageTimes::prepare_ms);
     k.hist.arg(0, d_bins).arg(1, w).arg(2, st.grid.cols).arg(3, nwin).arg(4, d_hist_bins).arg(5, d_hist_counts).arg(6, d_hist_len).arg(7, d_labels);

@@ -49,8 +49,9 @@ bool shapes(const TunableParam& p, const std::string& kernel) {
 
 const std::vector<TunableParam>& tunables() {
   static const std::vector<TunableParam> table = {
-      {"prepare_wg_x", "prepare", &Tuning::prepare_wg_x, {0, 8, 16, 32, 64, 128, 256}, "work-group width in work-items of 16 pixels (0: the runtime's choice)"},
+      {"prepare_wg_x", "prepare", &Tuning::prepare_wg_x, {0, 8, 16, 32, 64, 128, 256}, "work-group width in work-items (0: the runtime's choice)"},
       {"prepare_wg_y", "prepare", &Tuning::prepare_wg_y, {1, 2, 4, 8}, "work-group height (> 1 only with a width)"},
+      {"prepare_pixels", "prepare", &Tuning::prepare_pixels, {1, 16}, "pixels of a row a work-item computes: 1, or 16 as vectors (three uchar16 loads, the channels deinterleaved, the HSV bin's divisions as corrected float quotients)"},
       {"hist_mem", "hist_windows", &Tuning::hist_mem, {0, 1}, "0: private-memory bitonic sort of LANES windows a work-item; 1: local memory, a work-group a window"},
       {"hist_lanes", "hist_windows", &Tuning::hist_lanes, {1, 2, 4, 8, 16}, "private: windows a work-item (ushortN lanes; NP * LANES * 2 bytes of private memory)"},
       {"hist_wg", "hist_windows", &Tuning::hist_wg, {0, 1, 2, 4, 8, 16, 32, 64, 128, 256}, "private: work-group size (0: the runtime's choice)"},
@@ -370,7 +371,10 @@ std::vector<Tuning> tuning_candidates(const std::string& group, const Tuning& ba
     vary(&Tuning::colsum_vec, {16, 8, 4});
     vary(&Tuning::colsum_wg_x, {0, 8, 32});
   } else if (group == "texture_wg") vary(&Tuning::texture_wg, {0, 16, 64, 256});
-  else if (group == "prepare") vary_shape(&Tuning::prepare_wg_x, &Tuning::prepare_wg_y, true);
+  else if (group == "prepare") {
+    vary(&Tuning::prepare_pixels, {16, 1});
+    vary_shape(&Tuning::prepare_wg_x, &Tuning::prepare_wg_y, true);
+  }
   else throw util::Error("tuning_candidates: unknown group '" + group + "'");
   return out;
 }

@@ -21,6 +21,7 @@ namespace wmscene::features {
 // chooses (a NULL local size, no reqd_work_group_size).
 struct Tuning {
   int prepare_wg_x = 0, prepare_wg_y = 1;  // prepare: work-group shape
+  int prepare_pixels = 16;  // prepare: pixels of a row a work-item computes (16: as vectors)
   int hist_mem = 0;         // hist_windows: 0 private memory (bitonic over LANES windows), 1 local memory (a work-group a window)
   int hist_lanes = 16;      // private: windows a work-item (the lanes of ushortN)
   int hist_wg = 0;          // private: work-group size (work-items of LANES windows)
