@@ -22,6 +22,22 @@ TEST(Perceptron, OneUpdateFollowsEquationsSevenToNine) {
   EXPECT_NEAR(p.output({1, 0}), 1.0 / (1.0 + std::exp(-0.5)), 1e-15);
 }
 
+// The step scale of evaluate's balanced online steps (EvaluateOptions::online_perceptron): the
+// same rule with alpha x scale; a scale that is not > 0 is refused and changes nothing.
+TEST(Perceptron, AScaledStepMovesByAlphaTimesTheScale) {
+  baselines::Perceptron p({"a", "b"}, {0.5, 0.0, 1});
+  p.train({1, 0}, false, 3.0);  // err = -0.5, step 0.5 x 3 x -0.5 = -0.75
+  EXPECT_DOUBLE_EQ(p.weights()[0], -0.75);
+  EXPECT_DOUBLE_EQ(p.weights()[1], 0.0);
+  EXPECT_DOUBLE_EQ(p.bias(), -0.75);
+  const double out = p.output({0, 1});  // sigmoid(-0.75): the bias alone
+  p.train({0, 1}, true, 0.5);           // err = 1 - out, step 0.25 x err on w_b and the bias
+  EXPECT_DOUBLE_EQ(p.weights()[1], 0.25 * (1.0 - out));
+  EXPECT_DOUBLE_EQ(p.bias(), -0.75 + 0.25 * (1.0 - out));
+  for (double bad : {0.0, -1.0, std::nan("")}) EXPECT_THROW(p.train({1, 1}, true, bad), util::InputError) << bad;
+  EXPECT_DOUBLE_EQ(p.weights()[0], -0.75);
+}
+
 TEST(Baselines, SvmSolvesTheConjunctionTheLinearWayAndPerceptronLearns) {
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     wm::VotingOptions o;

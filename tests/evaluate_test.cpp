@@ -365,9 +365,49 @@ TEST_F(Evaluate, BadOptionsAreRefusedNamingTheOption) {
   r = evaluate_cmd(two_pass_args() + " --wm-mode faithful --wm-test-prior 0.5", dir_);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--wm-test-prior"), std::string::npos) << r.err;
+  r = evaluate_cmd(two_pass_args() + " --learn --online-perceptron weighted", dir_);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--online-perceptron"), std::string::npos) << r.err;
   r = evaluate_cmd("--leave-one-out --target " + places_.front(), dir_);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--labels"), std::string::npos) << r.err;
+}
+
+// --online-perceptron: only the learning perceptron's steps differ. The places are rare in the
+// training pass, so the balanced steps (the default) give it other scores than plain ones; every
+// frozen score and the other learning classifiers' are the same.
+TEST_F(Evaluate, OnlinePerceptronStepsChangeOnlyTheLearningPerceptron) {
+  std::map<std::string, std::map<std::string, std::string>> rows;  // option -> "group,method,target,frame" -> score
+  for (const std::string opt : {"balanced", "plain"}) {
+    const fs::path report = dir_ / ("online-" + opt);
+    const CmdResult r = evaluate_cmd(two_pass_args() + " --wm-sizes 1 --wm-seeds 1 --peers none --learn --online-perceptron " +
+                                         opt + " --report " + report.string(),
+                                     dir_);
+    ASSERT_EQ(r.code, 0) << r.err;
+    std::istringstream csv(read_text(report / "decisions.csv"));
+    std::string line;
+    std::getline(csv, line);  // header: target,frame,file,truth,group,method,decision,score
+    while (std::getline(csv, line)) {
+      std::vector<std::string> f;
+      std::stringstream ss(line);
+      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+      ASSERT_EQ(f.size(), 8u) << line;  // these files' names hold no comma
+      rows[opt][f[4] + "," + f[5] + "," + f[0] + "," + f[1]] = f[7];
+    }
+  }
+  ASSERT_EQ(rows["balanced"].size(), rows["plain"].size());
+  size_t differ = 0, learning_perceptron = 0;
+  for (const auto& [key, score] : rows["balanced"]) {
+    ASSERT_TRUE(rows["plain"].count(key)) << key;
+    if (key.rfind("learn,perceptron,", 0) == 0) {
+      ++learning_perceptron;
+      differ += score != rows["plain"][key];
+    } else {
+      EXPECT_EQ(score, rows["plain"][key]) << key;
+    }
+  }
+  EXPECT_GT(learning_perceptron, 0u);
+  EXPECT_GT(differ, 0u) << "balanced steps left every learning perceptron score as the plain ones";
 }
 
 // The percepts against make-hallway's masks (--masks, default auto): measured on every scored

@@ -122,10 +122,11 @@ double Perceptron::net(const std::vector<double>& x) const {
   return n;
 }
 double Perceptron::output(const std::vector<double>& x) const { return 1.0 / (1.0 + std::exp(-net(x))); }
-void Perceptron::train(const std::vector<double>& x, bool label) {
-  const double err = (label ? 1.0 : 0.0) - output(x);
-  for (size_t i = 0; i < x.size(); ++i) w_[i] += opt_.alpha * err * x[i];
-  bias_ += opt_.alpha * err;
+void Perceptron::train(const std::vector<double>& x, bool label, double step_scale) {
+  util::require(std::isfinite(step_scale) && step_scale > 0.0, "perceptron training", "the step scale must be > 0");
+  const double step = opt_.alpha * step_scale * ((label ? 1.0 : 0.0) - output(x));
+  for (size_t i = 0; i < x.size(); ++i) w_[i] += step * x[i];
+  bias_ += step;
 }
 Perceptron Perceptron::from_stored(double alpha, const std::vector<std::string>& percepts,
                                    std::vector<double> weights, const std::vector<double>& bias,

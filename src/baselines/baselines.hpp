@@ -40,7 +40,8 @@ class Perceptron {
   double net(const std::vector<double>& x) const;     // its argument: w . x + bias
   void shift_bias(double d) { bias_ += d; }           // moves the 0.5 threshold (threshold_for)
   bool predict(const std::vector<double>& x) const { return output(x) > 0.5; }
-  void train(const std::vector<double>& x, bool label);  // eqs. 8-9
+  // eqs. 8-9, the step alpha x step_scale (1: the paper's)
+  void train(const std::vector<double>& x, bool label, double step_scale = 1.0);
   const std::vector<double>& weights() const { return w_; }
   double bias() const { return bias_; }
   const std::vector<std::string>& percepts() const { return percepts_; }

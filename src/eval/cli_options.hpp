@@ -51,6 +51,9 @@ struct EvaluateCli {
                    "read what the memory holds)");
     app.add_option("--wm-seeds", o.wm_seeds, "WM seeds per capacity; the scores are their mean (default 3)");
     app.add_flag("--learn", o.learn, "two passes: also learn online from the test labels (the paper's protocol)");
+    app.add_option("--online-perceptron", o.online_perceptron,
+                   "with --learn, the perceptron's online step: balanced (default: alpha x 0.5 / the training share of "
+                   "the frame's class) or plain (alpha, the paper's)");
     app.add_option("--peers", peers, "peers, comma-separated, or none (default orb,orb_bow,hsv,percepts_tfidf,window_nn)");
     app.add_option("--orb-features", o.peer.orb_features, "ORB features a frame for the orb peers (default 1000)");
     app.add_option("--masks", o.masks,

@@ -49,6 +49,8 @@ void EvaluateOptions::Check() const {
     util::require(std::find(names.begin(), names.end(), p) != names.end(), "--peers", "unknown peer '" + p + "'");
   }
   util::require(masks == "auto" || masks == "on" || masks == "off", "--masks", "must be auto, on or off");
+  util::require(online_perceptron == "balanced" || online_perceptron == "plain", "--online-perceptron",
+                "must be balanced or plain, not '" + online_perceptron + "'");
   peer.Check();
   build.params.Check();
   build.cluster.Check();

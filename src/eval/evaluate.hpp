@@ -52,6 +52,11 @@ struct EvaluateOptions {
   bool wm_sizes_given = true;
   int wm_seeds = 3;                      // WM initial-weight seeds per capacity (metrics: their mean)
   bool learn = false;                    // two passes: also learn online from the test labels
+  // With learn, the perceptron's online step: balanced (alpha x 0.5 / the share of the frame's
+  // class among the training images, so that the rarer class, a place, is not outweighed along
+  // the test pass) or plain (alpha, the paper's eqs. 8-9). The paper's protocol of bench-paper
+  // is unchanged (its draws are balanced).
+  std::string online_perceptron = "balanced";
   std::vector<std::string> peers{"orb", "orb_bow", "hsv", "percepts_tfidf"};
   PeerOptions peer;
   // The percepts against make-hallway's masks (DIR/masks/<name>.png beside each scored frame;

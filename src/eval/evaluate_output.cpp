@@ -131,6 +131,7 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
   s << ", seeds " << o.wm_seeds << "; baselines on " << o.classifier.baseline_input;
   if (o.classifier.baseline_threshold != "fitted") s << " thresholds " << o.classifier.baseline_threshold;
   if (o.classifier.svm_c != 1.0) s << " SVM C " << o.classifier.svm_c;
+  if (o.learn && o.online_perceptron != "balanced") s << ", online perceptron " << o.online_perceptron;
   if (o.build.perceive.max_chunks > 0) s << ", max chunks " << o.build.perceive.max_chunks;
   if (o.build.perceive.blobs.merge_percepts) s << ", chunks percepts";
   if (o.build.perceive.blobs.min_blob_size > 1) s << ", min blob " << o.build.perceive.blobs.min_blob_size;

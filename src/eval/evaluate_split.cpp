@@ -153,6 +153,11 @@ void score_classifiers(const EvaluateOptions& o, bool learn, const Frames& frame
         if (wi == 0 && s == 0) {
           // The baselines: deterministic, trained once on the first schedule.
           baselines::Perceptron pl = c.perceptron;
+          // The online steps' class balance (EvaluateOptions::online_perceptron): the training
+          // images' share of targets, in (0, 1) since training needs both classes.
+          const bool balanced = o.online_perceptron == "balanced";
+          double pos_share = 0.0;
+          for (const auto& im : imgs) pos_share += im.target ? 1.0 / double(imgs.size()) : 0.0;
           std::vector<std::vector<double>> xs;
           std::vector<bool> ys;
           if (learn) {
@@ -177,7 +182,7 @@ void score_classifiers(const EvaluateOptions& o, bool learn, const Frames& frame
               auto& lp = tally.online[t]["perceptron"];
               lp.values[0][k] = pl.output(x);
               lp.decisions[0][k] = pl.predict(x);
-              pl.train(x, truth);
+              pl.train(x, truth, balanced ? 0.5 / (truth ? pos_share : 1.0 - pos_share) : 1.0);
               auto& ls = tally.online[t]["svm"];
               ls.values[0][k] = svm_l.decision(x);
               ls.decisions[0][k] = svm_l.predict(x);
