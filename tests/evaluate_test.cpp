@@ -60,6 +60,14 @@ std::string read_text(const fs::path& p) {
   return s.str();
 }
 
+// The comma-separated fields of a decisions.csv row whose file names hold no comma.
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> f;
+  std::stringstream ss(line);
+  for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+  return f;
+}
+
 void write_text(const fs::path& p, const std::string& text) {
   std::ofstream out(p);
   out << text;
@@ -203,9 +211,7 @@ TEST_F(Evaluate, TwoPassRunsScoresEveryFrameAndPrintsEveryKey) {
     std::map<std::string, std::array<size_t, 4>> confusion;  // "place group method": tp fp tn fn
     size_t rows = 0;
     while (std::getline(csv, line)) {
-      std::vector<std::string> f;
-      std::stringstream ss(line);
-      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+      const std::vector<std::string> f = csv_fields(line);
       ASSERT_EQ(f.size(), 8u) << line;  // these files' names hold no comma
       const bool truth = f[3] == "1", decision = f[6] == "1";
       auto& c = confusion[f[0] + " " + f[4] + " " + f[5]];
@@ -388,9 +394,7 @@ TEST_F(Evaluate, OnlinePerceptronStepsChangeOnlyTheLearningPerceptron) {
     std::string line;
     std::getline(csv, line);  // header: target,frame,file,truth,group,method,decision,score
     while (std::getline(csv, line)) {
-      std::vector<std::string> f;
-      std::stringstream ss(line);
-      for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+      const std::vector<std::string> f = csv_fields(line);
       ASSERT_EQ(f.size(), 8u) << line;  // these files' names hold no comma
       rows[opt][f[4] + "," + f[5] + "," + f[0] + "," + f[1]] = f[7];
     }

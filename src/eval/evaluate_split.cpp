@@ -156,8 +156,8 @@ void score_classifiers(const EvaluateOptions& o, bool learn, const Frames& frame
           // The online steps' class balance (EvaluateOptions::online_perceptron): the training
           // images' share of targets, in (0, 1) since training needs both classes.
           const bool balanced = o.online_perceptron == "balanced";
-          double pos_share = 0.0;
-          for (const auto& im : imgs) pos_share += im.target ? 1.0 / double(imgs.size()) : 0.0;
+          const double pos_share = double(std::count_if(imgs.begin(), imgs.end(), [](const auto& im) { return im.target; })) /
+                                   double(imgs.size());
           std::vector<std::vector<double>> xs;
           std::vector<bool> ys;
           if (learn) {
