@@ -87,6 +87,8 @@ features::FeatureParams feature_params(features::FeatureParams p, const py::kwar
     else if (k == "keypoints") p.keypoints = v.cast<int>();
     else if (k == "keypoint_side") p.keypoint_side = v.cast<int>();
     else if (k == "fast_threshold") p.fast_threshold = v.cast<int>();
+    else if (k == "orb_levels") p.orb_levels = v.cast<int>();
+    else if (k == "orb_scale") p.orb_scale = v.cast<double>();
     else if (k == "window") p.window = v.cast<int>();
     else if (k == "shift") p.shift = v.cast<int>();
     else if (k == "bins") features::parse_bins(v.cast<std::string>(), p);
@@ -177,6 +179,8 @@ py::dict params_dict(const features::FeatureParams& p) {
     d["keypoints"] = p.keypoints;
     d["keypoint_side"] = p.keypoint_side;
     d["fast_threshold"] = p.fast_threshold;
+    d["orb_levels"] = p.orb_levels;
+    d["orb_scale"] = p.orb_scale;
   }
   d["window"] = p.window, d["shift"] = p.shift;
   d["bins"] = std::to_string(p.h_bins) + "x" + std::to_string(p.s_bins) + "x" + std::to_string(p.v_bins);
@@ -267,12 +271,14 @@ PYBIND11_MODULE(wmscene, mod) {
 
   mod.def(
       "keypoints",
-      [](const py::handle& frame, int keypoints, int keypoint_side, int fast_threshold) {
+      [](const py::handle& frame, int keypoints, int keypoint_side, int fast_threshold, int orb_levels, double orb_scale) {
         features::FeatureParams p;
         p.units = "orb";
         p.keypoints = keypoints;
         p.keypoint_side = keypoint_side;
         p.fast_threshold = fast_threshold;
+        p.orb_levels = orb_levels;
+        p.orb_scale = orb_scale;
         p.Check();
         FrameView v = frame_view(frame, "frame");
         features::FrameFeatures f;
@@ -295,9 +301,10 @@ PYBIND11_MODULE(wmscene, mod) {
         return py::make_tuple(points, desc);
       },
       py::arg("frame"), py::arg("keypoints") = 500, py::arg("keypoint_side") = features::kDefaultKeypointSide,
-      py::arg("fast_threshold") = features::kDefaultFastThreshold,
+      py::arg("fast_threshold") = features::kDefaultFastThreshold, py::arg("orb_levels") = features::kDefaultOrbLevels,
+      py::arg("orb_scale") = features::kDefaultOrbScale,
       "The keypoint units of a BGR uint8 frame (units='orb'; a frame whose longer side is above keypoint_side is "
-      "detected on its reduction to it, 0: as it is; fast_threshold: FAST's corner threshold in grey levels): (points, descriptors), the keypoints' x, y in "
+      "detected on its reduction to it, 0: as it is; fast_threshold: FAST's corner threshold in grey levels; orb_levels, orb_scale: ORB's scale pyramid): (points, descriptors), the keypoints' x, y in "
       "pixels (n x 2, float32) and their ORB descriptors (n x 32, uint8; bit b is bit b % 8 of byte b / 8), in "
       "the order of the rows extract_features(frame, units='orb') gives.");
 

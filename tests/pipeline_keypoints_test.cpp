@@ -197,6 +197,43 @@ TEST(KeypointUnits, TheFastThresholdDecidesTheCornersOfADarkFrame) {
   }
 }
 
+// --orb-levels / --orb-scale: with one level ORB sees the frame at one scale and finds fewer
+// corners than over cv::ORB's 8 x 1.2 pyramid; 16 levels 1.1 apart find more; the pyramid is part
+// of the parameters (a features file or model of another pyramid does not match) and its ranges
+// are checked.
+TEST(KeypointUnits, TheScalePyramidDecidesTheScalesTheCornersAreFoundAt) {
+  const cv::Mat frame = scene_image(5);
+  features::FeatureParams p = orb_params(5000);
+  EXPECT_EQ(p.orb_levels, 8);
+  EXPECT_EQ(p.orb_scale, 1.2);
+  features::FeatureParams one = p, fine = p;
+  one.orb_levels = 1;
+  fine.orb_levels = 16;
+  fine.orb_scale = 1.1;
+  one.Check();
+  fine.Check();
+  const size_t at8 = features::extract_keypoints(frame, p).set.rows();
+  const size_t at1 = features::extract_keypoints(frame, one).set.rows();
+  const size_t at16 = features::extract_keypoints(frame, fine).set.rows();
+  ASSERT_GT(at1, 20u);
+  EXPECT_LT(at1, at8) << "the levels above the frame's scale add corners";
+  EXPECT_GT(at16, at8) << "16 levels of 1.1 (a 4.2x range) against 8 of 1.2 (3.6x)";
+  EXPECT_FALSE(p == fine);
+  EXPECT_FALSE(p == one);
+  EXPECT_NE(fine.describe().find("pyramid=16x1.1"), std::string::npos) << fine.describe();
+  EXPECT_EQ(p.describe().find("pyramid"), std::string::npos) << "the default is not named";
+  for (int bad : {0, 33}) {
+    features::FeatureParams b = p;
+    b.orb_levels = bad;
+    test_support::expect_input_error([&] { b.Check(); }, "orb_levels", "1..32");
+  }
+  for (double bad : {1.0, 0.5, 2.5, std::nan("")}) {
+    features::FeatureParams b = p;
+    b.orb_scale = bad;
+    test_support::expect_input_error([&] { b.Check(); }, "orb_scale", "at most 2");
+  }
+}
+
 // The popcount Prim gives the tree of the FeatureSet's exact MST (same total weight) and of a
 // brute-force Kruskal; two threads give the edges of one.
 TEST(KeypointUnits, HammingMstIsTheExactTree) {
@@ -379,6 +416,32 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
     model::save_model(low, lp);
     EXPECT_EQ(model::load_model_in_process(lp).params.fast_threshold, 9);
     EXPECT_EQ(model::load_model(lp).params.fast_threshold, 9) << "through the isolated reader's wire too";
+  }
+  EXPECT_EQ(back.params.orb_levels, 8);
+  EXPECT_EQ(back.params.orb_scale, 1.2);
+  {  // Written before --orb-levels / --orb-scale: cv::ORB's 8 x 1.2; another pyramid is kept.
+    EXPECT_EQ(model::load_model(without("orb_levels", "kp-nolevels.h5")).params.orb_levels, 8);
+    EXPECT_EQ(model::load_model(without("orb_scale", "kp-noscale.h5")).params.orb_scale, 1.2);
+    {  // A hostile factor is refused by name.
+      const std::string bad = without("orb_scale", "kp-scale0.h5");
+      {
+        util::h5::Handle f(H5Fopen(bad.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+        util::h5::Handle g(f.valid() ? H5Gopen2(f.id(), "features", H5P_DEFAULT) : -1);
+        ASSERT_TRUE(g.valid());
+        util::h5::write_attr(g.id(), "orb_scale", 0.0);
+      }
+      test_support::expect_input_error([&] { model::load_model(bad); }, "orb_scale", "at most 2");
+    }
+    model::Model fine = m;
+    fine.params.orb_levels = 16;
+    fine.params.orb_scale = 1.1;
+    const std::string fp = (dir / "kp-16x11.h5").string();
+    model::save_model(fine, fp);
+    const model::Model in_process = model::load_model_in_process(fp), isolated = model::load_model(fp);
+    EXPECT_EQ(in_process.params.orb_levels, 16);
+    EXPECT_EQ(in_process.params.orb_scale, 1.1);
+    EXPECT_EQ(isolated.params.orb_levels, 16) << "through the isolated reader's wire too";
+    EXPECT_EQ(isolated.params.orb_scale, 1.1);
   }
   EXPECT_EQ(back.assignment.reach, m.assignment.reach);
   EXPECT_EQ(back.labels, m.labels);

@@ -15,6 +15,8 @@ void write_params(hid_t obj, const FeatureParams& p) {
     h5::write_attr(obj, "keypoints", int64_t(p.keypoints));
     h5::write_attr(obj, "keypoint_side", int64_t(p.keypoint_side));
     h5::write_attr(obj, "fast_threshold", int64_t(p.fast_threshold));
+    h5::write_attr(obj, "orb_levels", int64_t(p.orb_levels));
+    h5::write_attr(obj, "orb_scale", p.orb_scale);
   }
   h5::write_attr(obj, "window", int64_t(p.window));
   h5::write_attr(obj, "shift", int64_t(p.shift));
@@ -60,6 +62,9 @@ FeatureParams read_params(hid_t obj, const std::string& where) {
     p.keypoint_side = h5::has_attr(obj, "keypoint_side") ? small_int("keypoint_side") : 0;
     // Absent in files written before it existed: cv::ORB's threshold, which they were detected with.
     p.fast_threshold = h5::has_attr(obj, "fast_threshold") ? small_int("fast_threshold") : kDefaultFastThreshold;
+    // Absent in files written before they existed: cv::ORB's pyramid, which they were detected with.
+    p.orb_levels = h5::has_attr(obj, "orb_levels") ? small_int("orb_levels") : kDefaultOrbLevels;
+    p.orb_scale = h5::has_attr(obj, "orb_scale") ? h5::read_attr_double(obj, "orb_scale", where) : kDefaultOrbScale;
   }
   p.window = small_int("window");
   p.shift = small_int("shift");
@@ -139,7 +144,7 @@ namespace {
 
 // A layout change of these structs must reach wire_fields / wire_set_fields (features_file.hpp)
 // and frame_fields below; these sizes are here to say so when it happens.
-static_assert(sizeof(FeatureParams) == 12 * sizeof(int) + 6 * sizeof(std::string) + sizeof(SegmentParams) + sizeof(GradientParams),  // 8 ints, a bool, padding
+static_assert(sizeof(FeatureParams) == 14 * sizeof(int) + 6 * sizeof(std::string) + sizeof(SegmentParams) + sizeof(GradientParams),  // 9 ints, a double, a bool, padding
               "FeatureParams changed: carry the new field in wire_fields (features_file.hpp), "
               "write_params and read_params, then update this check");
 static_assert(sizeof(SegmentParams) == 2 * sizeof(double) + 2 * sizeof(int) + sizeof(std::string),

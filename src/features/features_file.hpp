@@ -26,6 +26,8 @@ void wire_fields(IO& io, P& p) {
   io(p.keypoints);
   io(p.keypoint_side);
   io(p.fast_threshold);
+  io(p.orb_levels);
+  io(p.orb_scale);
   io(p.window);
   io(p.shift);
   io(p.h_bins);

@@ -97,7 +97,7 @@ FrameFeatures extract_keypoints(const cv::Mat& bgr8, const FeatureParams& params
     grey = small;
   }
   std::vector<cv::KeyPoint> keypoints;
-  cv::ORB::create(params.keypoints, 1.2f, 8, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31, params.fast_threshold)
+  cv::ORB::create(params.keypoints, float(params.orb_scale), params.orb_levels, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31, params.fast_threshold)
       ->detectAndCompute(grey, cv::noArray(), keypoints, desc);
   if (desc.empty()) return f;  // no keypoint (a flat or tiny frame)
   util::require(desc.type() == CV_8U && desc.cols == FeatureParams::kOrbBits / 8 &&

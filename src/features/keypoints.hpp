@@ -27,8 +27,8 @@ constexpr int kOrbWords = FeatureParams::kOrbBits / 64;
 using OrbBits = std::array<uint64_t, kOrbWords>;
 
 // The ORB keypoints of an 8-bit BGR frame (cv::ORB with nfeatures = params.keypoints, FAST
-// threshold params.fast_threshold and OpenCV's other defaults: 8 levels, scale 1.2, Harris
-// ranking, patch 31), one row each in
+// threshold params.fast_threshold, a pyramid of params.orb_levels levels params.orb_scale apart
+// and OpenCV's other defaults: Harris ranking, patch 31), one row each in
 // OpenCV's order; points holds each keypoint's x, y. The grid is the frame's pixel grid (window 1,
 // shift 1), so chunk boxes are in pixels. A frame too small for a keypoint has no rows. A frame
 // whose longer side exceeds params.keypoint_side is detected on its INTER_AREA reduction to that

@@ -63,6 +63,9 @@ void FeatureParams::Check() const {
           "must be 0 (frames as they are) or in 64..100000, got " + std::to_string(keypoint_side));
   require(fast_threshold >= 1 && fast_threshold <= 255, "fast_threshold",
           "must be in 1..255 grey levels, got " + std::to_string(fast_threshold));
+  require(orb_levels >= 1 && orb_levels <= 32, "orb_levels", "must be in 1..32, got " + std::to_string(orb_levels));
+  require(std::isfinite(orb_scale) && orb_scale > 1.0 && orb_scale <= 2.0, "orb_scale",
+          "must be above 1 and at most 2, got " + std::to_string(orb_scale));
   require(!keypoint_units() || (segments == "none" && gradient.kind == "none" && colour_norm == "none"), "units",
           "orb describes keypoints, not windows: --segments, --gradient and --colour-norm do not apply");
   require(window >= 1 && window <= 255, "window", "must be in 1..255, got " + std::to_string(window));
@@ -114,7 +117,8 @@ void parse_bins(const std::string& text, FeatureParams& p) {
 
 bool FeatureParams::operator==(const FeatureParams& o) const {
   return units == o.units && (!keypoint_units() || (keypoints == o.keypoints && keypoint_side == o.keypoint_side &&
-                                                             fast_threshold == o.fast_threshold)) && window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
+                                                             fast_threshold == o.fast_threshold && orb_levels == o.orb_levels &&
+                                                             orb_scale == o.orb_scale)) && window == o.window && shift == o.shift && h_bins == o.h_bins && s_bins == o.s_bins &&
          v_bins == o.v_bins && achromatic == o.achromatic && colour_norm == o.colour_norm &&
          segments == o.segments && (segments == "none" || segment == o.segment) && gabor_set == o.gabor_set && radius_rule == o.radius_rule &&
          border == o.border && texture_norm == o.texture_norm && gradient == o.gradient;
@@ -127,6 +131,7 @@ std::string FeatureParams::describe() const {
     s << "units=orb keypoints=" << keypoints;
     if (keypoint_side != kDefaultKeypointSide) s << " side=" << (keypoint_side > 0 ? std::to_string(keypoint_side) : "any");
     if (fast_threshold != kDefaultFastThreshold) s << " fast=" << fast_threshold;
+    if (orb_levels != kDefaultOrbLevels || orb_scale != kDefaultOrbScale) s << " pyramid=" << orb_levels << "x" << orb_scale;
     return s.str();
   }
   s << "N=" << window << " M=" << shift << " bins=" << h_bins << "x" << s_bins << "x" << v_bins

@@ -61,6 +61,8 @@ struct GradientParams {
 
 constexpr int kDefaultKeypointSide = 720;
 constexpr int kDefaultFastThreshold = 20;  // cv::ORB's
+constexpr int kDefaultOrbLevels = 8;       // cv::ORB's
+constexpr double kDefaultOrbScale = 1.2;   // cv::ORB's
 
 struct FeatureParams {
   // What the percepts are learned from (docs/features.md "Keypoint units"): windows (the grid of
@@ -81,6 +83,12 @@ struct FeatureParams {
   // keypoints (docs/results/percepts.md, twentieth and twenty-first rounds); cv::ORB's 20 is
   // the default, 1..255.
   int fast_threshold = kDefaultFastThreshold;
+  // orb: the scale pyramid ORB detects over, orb_levels levels orb_scale apart (a range of
+  // orb_scale^(levels - 1) in scale). cv::ORB's 8 x 1.2 is the default; 16 x 1.1 gave the shared
+  // real frames more and frames of another building more false alarms (docs/results/percepts.md,
+  // twenty-fourth round). 1..32 levels, a factor in (1, 2].
+  int orb_levels = kDefaultOrbLevels;
+  double orb_scale = kDefaultOrbScale;
   int window = 15;  // N: window side in pixels
   int shift = 10;   // M: step between windows in pixels
   int h_bins = 100, s_bins = 10, v_bins = 10;

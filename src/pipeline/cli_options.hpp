@@ -30,6 +30,12 @@ inline void add_feature_options(CLI::App& app, features::FeatureParams& p) {
   app.add_option("--fast-threshold", p.fast_threshold,
                  "--units orb: FAST's corner threshold in grey levels, 1..255 (default " +
                      std::to_string(features::kDefaultFastThreshold) + ", cv::ORB's; lower finds corners in darker frames)");
+  app.add_option("--orb-levels", p.orb_levels,
+                 "--units orb: the levels of ORB's scale pyramid, 1..32 (default " + std::to_string(features::kDefaultOrbLevels) +
+                     ", cv::ORB's)");
+  app.add_option("--orb-scale", p.orb_scale,
+                 "--units orb: the scale factor between the pyramid's levels, above 1 and at most 2 (default 1.2, cv::ORB's; "
+                 "16 levels of 1.1: docs/results/percepts.md, twenty-fourth round)");
   app.add_option("--window", p.window, "window side N in pixels (Table 2: 15, 18, 21, 24)");
   app.add_option("--shift", p.shift, "window shift M in pixels (Table 2: 10, 12, 14, 16)");
   app.add_option("--gabor-set", p.gabor_set, "Gabor set 1, 2, 3 (paper Tables 3-5) or 0 for colour only");

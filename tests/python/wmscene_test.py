@@ -252,6 +252,11 @@ class ModuleTest(unittest.TestCase):
         self.assertGreater(len(low_points), len(default_points))
         with self.assertRaisesRegex(ValueError, "fast_threshold"):
             wmscene.keypoints(frame, fast_threshold=0)
+        # orb_levels / orb_scale: one level finds fewer corners than cv::ORB's 8 x 1.2 pyramid.
+        one_level, _ = wmscene.keypoints(frame, keypoints=5000, orb_levels=1)
+        self.assertLess(len(one_level), len(default_points))
+        with self.assertRaisesRegex(ValueError, "orb_scale"):
+            wmscene.keypoints(frame, orb_scale=1.0)
 
     def test_a_keypoint_model_is_built_and_runs(self):
         m = wmscene.build_model(WORK + "/train.csv", WORK + "/orb.h5", units="orb", keypoints=300,
@@ -260,6 +265,7 @@ class ModuleTest(unittest.TestCase):
         self.assertEqual(m.params["keypoints"], 300)
         self.assertEqual(m.params["keypoint_side"], 720)
         self.assertEqual(m.params["fast_threshold"], 20)
+        self.assertEqual((m.params["orb_levels"], m.params["orb_scale"]), (8, 1.2))
         self.assertGreater(len(m.percepts), 0)
         self.assertEqual(m.classifiers["max_chunks"], 0)  # keypoint units offer every percept present
         rt = wmscene.Runtime(wmscene.load_model(WORK + "/orb.h5"))
