@@ -4,12 +4,12 @@
 //   GBLOCK: gcd(WIN, SHIFT), the rows of the column pass's block sums (GABOR_SUMS)
 // Scalar twins: src/features/hsv.hpp (hsv_bin) and src/features/extract.cpp.
 // Tunables (-D, legal values in src/features/tuning.cpp): PREPARE_WG_X PREPARE_WG_Y PREPARE_PIXELS HIST_MEM
-//   HIST_LANES HIST_WG HIST_LOCAL_WG COLSUM_VEC COLSUM_WG_X TEXTURE_WG (a work-group size of 0:
+//   HIST_LANES HIST_WG HIST_LOCAL_WG COLSUM_VEC COLSUM_WG_X TEXTURE_WG TEXTURE_ROWS (a work-group size of 0:
 //   the runtime chooses, no reqd_work_group_size), GABOR_SUMS (shared with gabor.cl).
 
 #if !defined(PREPARE_WG_X) || !defined(PREPARE_WG_Y) || !defined(PREPARE_PIXELS) || !defined(HIST_MEM) || !defined(HIST_LANES) || \
     !defined(HIST_WG) || !defined(HIST_LOCAL_WG) || !defined(COLSUM_VEC) || !defined(COLSUM_WG_X) || !defined(TEXTURE_WG) || \
-    !defined(GABOR_SUMS) || !defined(GBLOCK)
+    !defined(TEXTURE_ROWS) || !defined(GABOR_SUMS) || !defined(GBLOCK)
 #error "a tunable is missing from the build options (src/features/tuning.hpp)"
 #endif
 
@@ -375,6 +375,69 @@ __kernel TEXTURE_ATTR void window_texture(__global const float* sums, const int 
     for (int k = 0; k < planes; ++k) out[(size_t)w * planes + k] *= inv;
   }
 }
+
+// The two passes above in one kernel (TEXTURE_ROWS > 0): a work-item computes TEXTURE_ROWS
+// window rows over every plane, so the column sums never go through memory (on a CPU they were
+// written and read again cold: 2 -> 1 ms at 720x480). Per plane and window row: the column sums
+// (as window_column_sums, in its order) into the work-item's scratch row cs, then the sums of
+// GBLOCK consecutive columns hg[x] = cs[x] + ... + cs[x + GBLOCK - 1] (16 at a time), and a
+// window's sum is its WIN / GBLOCK column blocks' hg: the window's own pixels, added in another
+// order than window_texture's (the same floats to about 1e-7). The window's values are written
+// scaled by 1 / NN; at the end each is divided by its sum over the planes, read back in plane
+// order as window_texture adds them. global (ceil(grid_rows / TEXTURE_ROWS)); scratch: a work-item's
+// 2 * stride + GBLOCK + 32 floats.
+#if TEXTURE_ROWS > 0
+__kernel void window_texture_rows(__global const float* mag, const int stride, const int height,
+                                  const int grid_rows, const int cols, const int planes,
+                                  __global float* out, __global float* scratch) {
+  const int r0 = get_global_id(0) * TEXTURE_ROWS;
+  if (r0 >= grid_rows) return;
+  const int r1 = min(r0 + TEXTURE_ROWS, grid_rows);
+  __global float* cs = scratch + (size_t)get_global_id(0) * (2 * stride + GBLOCK + 32);
+  __global float* hg = cs + stride + GBLOCK + 16;
+  // Beyond the row: zeros for the 16-wide block sums of its last columns (never a window's).
+  for (int i = 0; i < GBLOCK + 16; ++i) cs[stride + i] = 0.0f;
+  const int hend = (cols - 1) * SHIFT + WIN - GBLOCK + 1;  // the block sums some window uses
+  for (int k = 0; k < planes; ++k)
+    for (int r = r0; r < r1; ++r) {
+#if GABOR_SUMS
+      __global const float* m = mag + ((size_t)k * height + (size_t)r * (SHIFT / GBLOCK)) * stride;
+      for (int x = 0; x < stride; x += 16) {
+        float16 s = 0.0f;
+        for (int j = 0; j < WIN / GBLOCK; ++j) s += vload16(0, m + (size_t)j * stride + x);
+        vstore16(s, 0, cs + x);
+      }
+#else
+      __global const float* m = mag + ((size_t)k * height + (size_t)r * SHIFT) * stride;
+      for (int x = 0; x < stride; x += 16) {
+        float16 s = 0.0f;
+        for (int dy = 0; dy < WIN; ++dy) s += vload16(0, m + (size_t)dy * stride + x);
+        vstore16(s, 0, cs + x);
+      }
+#endif
+      for (int x = 0; x < hend; x += 16) {
+        float16 s = vload16(0, cs + x);
+        for (int i = 1; i < GBLOCK; ++i) s += vload16(0, cs + x + i);
+        vstore16(s, 0, hg + x);
+      }
+      __global float* o = out + (size_t)r * cols * planes + k;
+      for (int c = 0; c < cols; ++c) {
+        float s = hg[c * SHIFT];
+        for (int i = 1; i < WIN / GBLOCK; ++i) s += hg[c * SHIFT + i * GBLOCK];
+        o[(size_t)c * planes] = s * (1.0f / NN);
+      }
+    }
+  for (int w = r0 * cols; w < r1 * cols; ++w) {
+    __global float* o = out + (size_t)w * planes;
+    float total = 0.0f;
+    for (int k = 0; k < planes; ++k) total += o[k];
+    if (total > 0.0f) {
+      const float inv = 1.0f / total;
+      for (int k = 0; k < planes; ++k) o[k] *= inv;
+    }
+  }
+}
+#endif
 
 // Segment-aware texture: per window and plane the mean magnitude over the pixels whose label
 // equals the centre's, then divided by the window's sum over the T planes (as window_texture).

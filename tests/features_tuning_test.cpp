@@ -61,7 +61,7 @@ TEST(Tuning, DefaultsAreLegalAndEveryParameterIsDeclaredOnce) {
     EXPECT_TRUE(std::is_sorted(p.legal.begin(), p.legal.end())) << p.name;
     EXPECT_TRUE(std::binary_search(p.legal.begin(), p.legal.end(), Tuning{}.*p.field)) << p.name << ": the default is not legal";
   }
-  EXPECT_EQ(names.size(), 18u);
+  EXPECT_EQ(names.size(), 19u);
   // Every tunable of a kernel reaches it as a -D with its value; the host-only one (the bands)
   // reaches none.
   Tuning t;
@@ -361,6 +361,46 @@ TEST(TuningOpenCL, ColumnPassRowsAndBlockSumsGiveTheOneRowResult) {
     Tuning t;
     t.gabor_sums = 1, t.gabor_cols_rows = 4, t.gabor_band = 16;
     EXPECT_EQ(features_difference(OclEngine(p, ctx, fixed(t, true)).extract(frame, nullptr).set, r), "") << win << "/" << shift;
+  }
+}
+
+// The one-kernel window texture (texture_rows 1, 2, 4 window rows a work-item) adds a window's
+// column sums in blocks of gcd(N, M) columns: within 1e-6 of the two passes, and the scalar
+// path's within 1e-5, over magnitude planes and block sums, for blocks of 5 columns, of 1 (15 / 8),
+// of 8 and of 24 (more than a vector: the zeros beyond the row), on a frame whose window rows no
+// row count divides (7), and with segment-aware windows (whose masked texture runs after it).
+TEST(TuningOpenCL, TheOneKernelTextureGivesTheTwoPassResult) {
+  if (!have_opencl()) GTEST_SKIP() << "no OpenCL platform";
+  auto ctx = std::make_shared<ocl::Context>(first_device());
+  const cv::Mat frame = patch_frame(101, 79, 5);
+  struct Case {
+    int window, shift;
+    std::string segments;
+    std::vector<int> sums, rows;
+  };
+  // (Few cases: every program here is compiled on a cold cache in CI.)
+  for (const Case& c : std::vector<Case>{{15, 10, "none", {0, 1}, {1, 2, 4}},
+                                         {15, 8, "none", {1}, {4}},
+                                         {16, 8, "none", {1}, {2}},
+                                         {24, 24, "none", {0, 1}, {2}},
+                                         {15, 10, "graph", {0}, {2}}}) {
+    FeatureParams p;
+    p.window = c.window, p.shift = c.shift, p.segments = c.segments;
+    const FeatureSet ref = extract_scalar(frame, p).set;
+    ASSERT_GT(ref.rows(), 2u);
+    for (int sums : c.sums) {
+      Tuning two;
+      two.gabor_sums = sums;
+      const FeatureSet a = OclEngine(p, ctx, fixed(two, true)).extract(frame, nullptr).set;
+      for (int rows : c.rows) {
+        Tuning one = two;
+        one.texture_rows = rows;
+        const FeatureSet b = OclEngine(p, ctx, fixed(one, true)).extract(frame, nullptr).set;
+        const std::string what = std::to_string(c.window) + "/" + std::to_string(c.shift) + " " + c.segments + " " + one.str();
+        EXPECT_EQ(features_difference(b, a, 1e-6), "") << what;
+        EXPECT_EQ(features_difference(b, ref), "") << what;
+      }
+    }
   }
 }
 

@@ -31,7 +31,7 @@ struct LambdaPass {
 // The kernels built for one tuning.
 struct TunedKernels {
   Tuning tuning;
-  ocl::Kernel prepare, hist, column_sums, texture, texture_masked;
+  ocl::Kernel prepare, hist, column_sums, texture, texture_rows, texture_masked;
   std::vector<std::pair<ocl::Kernel, ocl::Kernel>> gabor;  // (rows, cols) per wavelength
 };
 
@@ -208,14 +208,20 @@ struct OclEngine::Impl {
     auto features_kernel = [&](const char* name) { return ocl::Kernel(ctx.kernel("features.cl", common + tuning_defines(t, name, request.program_per_kernel), name)); };
     out.prepare = features_kernel("prepare");
     out.hist = features_kernel("hist_windows");
-    out.column_sums = features_kernel("window_column_sums");
-    out.texture = features_kernel("window_texture");
+    if (t.texture_rows > 0) {
+      out.texture_rows = features_kernel("window_texture_rows");
+    } else {
+      out.column_sums = features_kernel("window_column_sums");
+      out.texture = features_kernel("window_texture");
+    }
     if (segments) out.texture_masked = features_kernel("window_texture_masked");
     const auto sizes = group_sizes(t);
     check_group(out.prepare, dev, "prepare", sizes[0].second);
     check_group(out.hist, dev, "hist_windows", sizes[1].second);
-    check_group(out.column_sums, dev, "window_column_sums", sizes[4].second);
-    check_group(out.texture, dev, "window_texture", sizes[5].second);
+    if (t.texture_rows == 0) {
+      check_group(out.column_sums, dev, "window_column_sums", sizes[4].second);
+      check_group(out.texture, dev, "window_texture", sizes[5].second);
+    }
     if (segments) check_group(out.texture_masked, dev, "window_texture_masked", sizes[5].second);
     for (const auto& pass : passes) {
       const std::string opts = "-cl-mad-enable -D GBLOCK=" + std::to_string(gblock) + " -D R=" + std::to_string(pass.radius) + " -D TAPS=" +
@@ -320,7 +326,11 @@ struct OclEngine::Impl {
       d_rows = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(max_planes) * stride * plane_rows * sizeof(float));
       const int mag_rows = block_sums(k.tuning) ? gabor_rows_needed(h) / gblock : h;  // a plane's rows, or its blocks
       d_mag = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * stride * mag_rows * sizeof(float));
-      d_sums = ocl::Buffer(ctx, CL_MEM_READ_WRITE, static_cast<size_t>(t) * grid.rows * stride * sizeof(float));
+      // The column sums, or window_texture_rows' scratch rows (a work-item's 2 * stride + GBLOCK + 32 floats).
+      const size_t sums = k.tuning.texture_rows == 0
+                              ? static_cast<size_t>(t) * grid.rows * stride
+                              : static_cast<size_t>((grid.rows + k.tuning.texture_rows - 1) / k.tuning.texture_rows) * (2 * stride + gblock + 32);
+      d_sums = ocl::Buffer(ctx, CL_MEM_READ_WRITE, sums * sizeof(float));
       d_tex = ocl::Buffer(ctx, CL_MEM_WRITE_ONLY, static_cast<size_t>(grid.count()) * t * sizeof(float));
     }
   }
@@ -425,11 +435,18 @@ struct OclEngine::Impl {
         }
       }
       mark(&StageTimes::gabor_ms);
-      k.column_sums.arg(0, d_mag).arg(1, stride).arg(2, mag_rows).arg(3, st.grid.rows).arg(4, d_sums);
-      run(k.column_sums, {static_cast<size_t>(stride / tn.colsum_vec), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)},
-          {size_t(tn.colsum_wg_x), 1, 1});
-      k.texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
-      run(k.texture, {static_cast<size_t>(nwin)}, {size_t(tn.texture_wg)});
+      if (tn.texture_rows > 0) {
+        k.texture_rows.arg(0, d_mag).arg(1, stride).arg(2, mag_rows).arg(3, st.grid.rows).arg(4, st.grid.cols).arg(5, t)
+            .arg(6, d_tex).arg(7, d_sums);
+        // A work-group a work-item: a runtime's choice could put every row in one group, on one core.
+        run(k.texture_rows, {static_cast<size_t>((st.grid.rows + tn.texture_rows - 1) / tn.texture_rows)}, {1});
+      } else {
+        k.column_sums.arg(0, d_mag).arg(1, stride).arg(2, mag_rows).arg(3, st.grid.rows).arg(4, d_sums);
+        run(k.column_sums, {static_cast<size_t>(stride / tn.colsum_vec), static_cast<size_t>(st.grid.rows), static_cast<size_t>(t)},
+            {size_t(tn.colsum_wg_x), 1, 1});
+        k.texture.arg(0, d_sums).arg(1, stride).arg(2, st.grid.rows).arg(3, st.grid.cols).arg(4, nwin).arg(5, t).arg(6, d_tex);
+        run(k.texture, {static_cast<size_t>(nwin)}, {size_t(tn.texture_wg)});
+      }
       if (segments) {  // the windows that cross a segment's edge, over their kept pixels
         k.texture_masked.arg(0, d_mag).arg(1, stride).arg(2, w).arg(3, h).arg(4, st.grid.cols).arg(5, nwin).arg(6, t)
             .arg(7, d_labels).arg(8, d_tex);

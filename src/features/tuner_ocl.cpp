@@ -29,7 +29,7 @@ double StageTimes::*judge(const std::string& group) {
   if (group.rfind("gabor", 0) == 0) return &StageTimes::gabor_ms;
   if (group.rfind("hist", 0) == 0) return &StageTimes::hist_ms;
   if (group == "prepare") return &StageTimes::prepare_ms;
-  return &StageTimes::texture_ms;  // colsum, texture_wg
+  return &StageTimes::texture_ms;  // texture_rows, colsum, texture_wg
 }
 
 }  // namespace

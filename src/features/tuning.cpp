@@ -63,10 +63,11 @@ const std::vector<TunableParam>& tunables() {
       {"gabor_cols_wg_x", "gabor_cols", &Tuning::gabor_cols_wg_x, {0, 1, 2, 4, 8, 16, 32, 64}, "work-group width in work-items (0: the runtime's choice)"},
       {"gabor_cols_wg_y", "gabor_cols", &Tuning::gabor_cols_wg_y, {1, 2, 4, 8, 16}, "work-group height in rows (> 1 only with a width)"},
       {"gabor_cols_rows", "gabor_cols", &Tuning::gabor_cols_rows, {1, 2, 4}, "output rows a work-item computes: a plane row is loaded once for every output its taps reach (TAPS + ROWS - 1 loads instead of ROWS x TAPS)"},
-      {"gabor_sums", "gabor_cols window_column_sums", &Tuning::gabor_sums, {0, 1}, "1: the column pass sums its magnitudes over blocks of gcd(N, M) rows and writes those (1/5 of the magnitude planes at N = 15, M = 10), which the window texture adds up; segment-aware windows, which need every pixel's magnitude, keep 0"},
+      {"gabor_sums", "gabor_cols window_column_sums window_texture_rows", &Tuning::gabor_sums, {0, 1}, "1: the column pass sums its magnitudes over blocks of gcd(N, M) rows and writes those (1/5 of the magnitude planes at N = 15, M = 10), which the window texture adds up; segment-aware windows, which need every pixel's magnitude, keep 0"},
       {"colsum_vec", "window_column_sums", &Tuning::colsum_vec, {4, 8, 16}, "columns a work-item sums (floatN)"},
       {"colsum_wg_x", "window_column_sums", &Tuning::colsum_wg_x, {0, 4, 8, 16, 32, 64}, "work-group width (0: the runtime's choice)"},
       {"texture_wg", "window_texture window_texture_masked", &Tuning::texture_wg, {0, 16, 32, 64, 128, 256}, "work-group size (0: the runtime's choice)"},
+      {"texture_rows", "window_texture_rows", &Tuning::texture_rows, {0, 1, 2, 4}, "0: the window texture in two passes (column sums through memory, then windows); 1, 2, 4: one kernel, that many window rows a work-item over every plane, the column sums in the work-item's scratch row"},
   };
   return table;
 }
@@ -321,7 +322,7 @@ TuningLookup lookup_tuning(const DeviceKey& key, const std::string& path) {
 
 const std::vector<std::string>& tuning_groups() {
   static const std::vector<std::string> groups = {"gabor_vec", "gabor_band", "gabor_rows_wg", "gabor_cols_rows", "gabor_sums", "gabor_cols_wg", "hist_lanes",
-                                                  "hist_wg", "hist_local", "colsum", "texture_wg", "prepare"};
+                                                  "hist_wg", "hist_local", "texture_rows", "colsum", "texture_wg", "prepare"};
   return groups;
 }
 
@@ -367,9 +368,12 @@ std::vector<Tuning> tuning_candidates(const std::string& group, const Tuning& ba
       t.hist_mem = 1, t.hist_local_wg = wg;
       add(t);
     }
-  } else if (group == "colsum") {
-    vary(&Tuning::colsum_vec, {16, 8, 4});
-    vary(&Tuning::colsum_wg_x, {0, 8, 32});
+  } else if (group == "texture_rows") vary(&Tuning::texture_rows, {0, 1, 2, 4});
+  else if (group == "colsum") {
+    if (base.texture_rows == 0) {  // the fused kernel has no column-sum pass
+      vary(&Tuning::colsum_vec, {16, 8, 4});
+      vary(&Tuning::colsum_wg_x, {0, 8, 32});
+    }
   } else if (group == "texture_wg") vary(&Tuning::texture_wg, {0, 16, 64, 256});
   else if (group == "prepare") {
     vary(&Tuning::prepare_pixels, {16, 1});

@@ -35,6 +35,7 @@ struct Tuning {
   int colsum_vec = 16;      // window_column_sums: columns a work-item
   int colsum_wg_x = 0;      // window_column_sums: work-group width
   int texture_wg = 0;       // window_texture (and the masked twin): work-group size
+  int texture_rows = 2;     // > 0: window_texture_rows, that many window rows a work-item, instead of the two passes (0)
 
   // "" when every value is one of its legal values and the combination is legal, else what
   // is wrong ("hist_lanes = 3 is not one of 1 2 4 8 16", "prepare_wg_x * prepare_wg_y = 512 > 256").
@@ -140,7 +141,8 @@ struct EngineTuning {
 };
 
 // The tuner's coordinates, in search order: gabor_vec, gabor_band, gabor_rows_wg,
-// gabor_cols_rows, gabor_sums, gabor_cols_wg, hist_lanes, hist_wg, hist_local, colsum, texture_wg, prepare.
+// gabor_cols_rows, gabor_sums, gabor_cols_wg, hist_lanes, hist_wg, hist_local, texture_rows, colsum,
+// texture_wg, prepare.
 const std::vector<std::string>& tuning_groups();
 // The pruned grid of one coordinate as whole Tunings derived from base (base first). Every
 // candidate passes problem().

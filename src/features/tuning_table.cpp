@@ -56,7 +56,8 @@ const std::vector<TuningEntry>& shipped_tunings() {
     // 0.73-0.87 x with the block sums (docs/performance.md "Tuning"). Tuned again after the
     // histogram and prepare kernels were rewritten (2026-12-24, second session): smaller groups
     // for the row and column passes and prepare, 0.92-0.97 x the time of the first entry in three
-    // rotated runs.
+    // rotated runs. Since 2026-12-25 the window texture in one kernel (texture_rows 2, the new
+    // default, which every entry here takes): the texture stage 2.1-2.3 -> 1.1-1.3 ms.
     {
       TuningEntry e;
       e.key = {"Portable Computing Language", "pthread-skylake-avx512-AMD EPYC", "", "medium", "AuthenticAMD family 26"};
