@@ -71,13 +71,6 @@ void write_text(const std::string& path, const std::string& text) {
 // Mask of a frame written by make-hallway: DIR/masks/<stem>.png next to DIR/<stem>.jpg.
 cv::Mat load_mask(const std::string& image_path) { return eval::read_mask(eval::mask_path(image_path)); }
 
-// Per window: the majority class of its pixels (eval::window_truth; ties to the smaller id), a
-// value past the named classes counted as the last.
-std::vector<int> window_classes(const cv::Mat& mask, const features::WindowGrid& g) {
-  std::vector<int> out;
-  for (const eval::UnitTruth& t : eval::window_truth(mask, g)) out.push_back(std::min(t.cls, sim::kNumClasses - 1));
-  return out;
-}
 
 // The paper's symbol of a ground-truth class (Table 1), or "".
 std::string paper_symbol(int cls) {
@@ -147,7 +140,7 @@ PerceptNames name_percepts(const model::Model& m, pipeline::Perceiver& perceiver
   for (size_t f = 0; f < m.provenance.files.size() && row < n; ++f) {
     const cv::Mat mask = load_mask(m.provenance.files[f]);
     const auto g = features::WindowGrid::of(mask.cols, mask.rows, m.params);
-    const auto cls = window_classes(mask, g);
+    const auto cls = eval::window_classes(mask, g, eval::mask_path(m.provenance.files[f]));
     for (int w = 0; w < g.count() && row < n; ++w, ++row) {
       if (m.frame_of[row] != int32_t(f)) throw util::Error("model: database rows are not in frame order");
       const int l = m.labels[row];
@@ -285,7 +278,7 @@ int run_exp1(const Exp1Args& a) {
         feat_ms.push_back(p.features_ms);
         lab_ms.push_back(p.labels_ms);
         total_ms.push_back(p.features_ms + p.labels_ms + p.blobs_ms);
-        const auto cls = window_classes(test_masks[i], p.grid);
+        const auto cls = eval::window_classes(test_masks[i], p.grid, eval::mask_path(test_files[i]));
         for (size_t w = 0; w < cls.size(); ++w) {
           ++counts[size_t(cls[w])][p.labels.labels[w]];
           unassigned += p.labels.labels[w] == 0;
@@ -398,7 +391,7 @@ std::vector<wm::VotingImage> ground_truth_chunks(const std::vector<cv::Mat>& mas
     const auto g = features::WindowGrid::of(mask.cols, mask.rows, params);
     scene::LabelGrid lg;
     lg.cols = g.cols, lg.rows = g.rows;
-    for (int c : window_classes(mask, g)) lg.labels.push_back(c);
+    for (int c : eval::window_classes(mask, g, "mask " + std::to_string(i + 1))) lg.labels.push_back(c);
     wm::VotingImage img;
     img.target = targets[i];
     for (const auto& ch : scene::find_chunks(lg, blobs)) img.percepts.push_back(sim::class_name(sim::ClassId(ch.percept)));

@@ -71,7 +71,7 @@ std::vector<std::string> blob_chunks(const cv::Mat& mask) {
   scene::LabelGrid lg;
   lg.cols = g.cols;
   lg.rows = g.rows;
-  for (const eval::UnitTruth& t : eval::window_truth(mask, g)) lg.labels.push_back(std::min(t.cls, sim::kNumClasses - 1));
+  lg.labels = eval::window_classes(mask, g, "a rendered mask");
   std::vector<std::string> out;
   for (const auto& ch : scene::find_chunks(lg, scene::BlobOptions{}))
     if (ch.percept < int(sim::ClassId::Door)) out.push_back(sim::class_name(sim::ClassId(ch.percept)));

@@ -88,26 +88,30 @@ struct Mpi {
     return true;
   }
   // KnnShare::exchange: every rank's block of rows gathered into every rank's lists (in place),
-  // and the counts summed.
+  // and the counts summed. The counts and displacements are in rows of k entries (a contiguous
+  // datatype a row), so the gather holds up to INT_MAX rows rather than INT_MAX entries.
   void exchange(std::vector<uint32_t>& nbr, std::vector<double>& dist, std::vector<uint8_t>& fresh, int k,
                 std::array<uint64_t, 2>& sums) const {
     const size_t n = nbr.size() / static_cast<size_t>(k);
+    if (n > static_cast<size_t>(INT_MAX))
+      throw util::Error("MPI: the kNN graph has " + std::to_string(n) + " rows, more than an MPI count holds (" +
+                        std::to_string(INT_MAX) + ")");
     std::vector<int> counts(static_cast<size_t>(size)), displs(static_cast<size_t>(size));
     for (int p = 0; p < size; ++p) {
       const auto [first, last] = percepts::share_rows(n, p, size);
-      const size_t c = (last - first) * static_cast<size_t>(k), d = first * static_cast<size_t>(k);
-      if (c > static_cast<size_t>(INT_MAX) || d > static_cast<size_t>(INT_MAX))
-        throw util::Error("MPI: a rank's share of the kNN graph (" + std::to_string(c) +
-                          " entries) exceeds an MPI count; use more ranks");
-      counts[static_cast<size_t>(p)] = static_cast<int>(c);
-      displs[static_cast<size_t>(p)] = static_cast<int>(d);
+      counts[static_cast<size_t>(p)] = static_cast<int>(last - first);
+      displs[static_cast<size_t>(p)] = static_cast<int>(first);
     }
-    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, nbr.data(), counts.data(), displs.data(), MPI_UINT32_T,
-                   MPI_COMM_WORLD);
-    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, dist.data(), counts.data(), displs.data(), MPI_DOUBLE,
-                   MPI_COMM_WORLD);
-    MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, fresh.data(), counts.data(), displs.data(), MPI_UINT8_T,
-                   MPI_COMM_WORLD);
+    auto gather = [&](void* data, MPI_Datatype entry) {
+      MPI_Datatype row;
+      MPI_Type_contiguous(k, entry, &row);
+      MPI_Type_commit(&row);
+      MPI_Allgatherv(MPI_IN_PLACE, 0, MPI_DATATYPE_NULL, data, counts.data(), displs.data(), row, MPI_COMM_WORLD);
+      MPI_Type_free(&row);
+    };
+    gather(nbr.data(), MPI_UINT32_T);
+    gather(dist.data(), MPI_DOUBLE);
+    gather(fresh.data(), MPI_UINT8_T);
     MPI_Allreduce(MPI_IN_PLACE, sums.data(), 2, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
   }
   bool helper() const { return share.part > 0; }

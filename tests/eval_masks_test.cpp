@@ -201,6 +201,13 @@ TEST(UnitTruth, WindowsMajorityAndTies) {
   features::WindowGrid big = g;
   big.cols = 5;
   test_support::expect_input_error([&] { window_truth(mask, big); }, "window grid", "a grid wider than the mask");
+  // window_classes: window_truth's classes; a class no mask names is refused, not folded into one.
+  const std::vector<int> cls = window_classes(mask, g, "m.png");
+  ASSERT_EQ(cls.size(), t.size());
+  for (size_t i = 0; i < t.size(); ++i) EXPECT_EQ(cls[i], t[i].cls) << i;
+  cv::Mat hostile = mask.clone();
+  hostile(cv::Rect(15, 5, 5, 5)).setTo(200);
+  test_support::expect_input_error([&] { window_classes(hostile, g, "m.png"); }, "m.png", "class 200 in a mask");
 }
 
 TEST(UnitTruth, PointsOnTheRoundedPositionClippedAtTheBorder) {

@@ -27,9 +27,6 @@ void require_finite_n(const std::vector<double>& v, size_t n, const std::string&
 std::vector<std::string> vocab(const wm::VotingOptions& o, const std::vector<wm::VotingImage>& im) {
   return o.percepts.empty() ? wm::percept_vocabulary(im) : o.percepts;
 }
-}  // namespace
-
-namespace {
 
 // Each chunk's percept's (first) position in the vocabulary: one pass over the vocabulary with a
 // hash of the chunks' names, not a search a chunk (thousands of keypoint percepts, ~100 chunks).

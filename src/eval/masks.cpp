@@ -86,6 +86,17 @@ std::vector<UnitTruth> window_truth(const cv::Mat& mask, const features::WindowG
   return out;
 }
 
+std::vector<int> window_classes(const cv::Mat& mask, const features::WindowGrid& grid, const std::string& what) {
+  std::vector<int> out;
+  for (const UnitTruth& t : window_truth(mask, grid)) {
+    if (t.cls >= mask_class_count())
+      throw util::InputError(what + ": a window's class is " + std::to_string(t.cls) + ", the masks name classes 0.." +
+                             std::to_string(mask_class_count() - 1));
+    out.push_back(t.cls);
+  }
+  return out;
+}
+
 std::vector<UnitTruth> point_truth(const cv::Mat& mask, const std::vector<float>& points, int half) {
   util::require(mask.type() == CV_8UC1, "point_truth", "the mask must be 8-bit one-channel");
   util::require(points.size() % 2 == 0, "point_truth", "points are x, y pairs");

@@ -43,6 +43,10 @@ struct UnitTruth {
 // Window units: per window of grid (row-major), over its window x window pixels. InputError when
 // the grid does not fit in the mask.
 std::vector<UnitTruth> window_truth(const cv::Mat& mask, const features::WindowGrid& grid);
+// The windows' majority classes (window_truth's cls), for tools that take the mask's classes as
+// their chunks (bench-paper's and bench-wm-tasks' ground-truth control): InputError naming
+// `what` when a window's class is none of the named classes (a mask make-hallway did not write).
+std::vector<int> window_classes(const cv::Mat& mask, const features::WindowGrid& grid, const std::string& what);
 // Keypoint units (x, y per unit, pixels): over the (2 half + 1)^2 square centred on the rounded
 // position, clipped at the mask's border.
 std::vector<UnitTruth> point_truth(const cv::Mat& mask, const std::vector<float>& points, int half = kPointHalfSide);

@@ -3,12 +3,13 @@
 // Search: coordinate descent over a pruned grid (tuning_groups, tuning_candidates): one
 // coordinate at a time, in order, the Gabor vector width, band rows, row-pass work-group
 // shape, column-pass rows a work-item, block sums and work-group shape, the histogram lanes,
-// work-group and local-memory variant, the window texture's vector width and work-groups,
+// work-group and local-memory variant, the window texture's one kernel, vector width and work-groups,
 // prepare's shape; every value of the coordinate's grid is tried with the others at their best
 // so far. A candidate and the best so far run in turn, a frame each, for timing_frames rounds
 // (the first of the two alternating), so that both see the same load, and the candidate is
-// judged by its own stage's median (gabor_sums, which moves work between two stages: the whole
-// frame's): it must beat the best by 3% to replace it (the cores may be shared: noise). Kernels
+// judged by its own stage (gabor_sums, which moves work between two stages: the whole frame): the
+// median over the rounds of its time over the best's in the same round must be below 0.97 to
+// replace it (the cores may be shared, the machine's speed may drift: a round's pair shares it). Kernels
 // whose tunables did not change reuse their programs (the context's cache), so a candidate
 // costs the builds of the kernels it changes. Before it is timed, every candidate's features
 // on the frame are compared with the scalar path's (histograms identical, texture within 1e-5):

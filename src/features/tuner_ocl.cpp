@@ -70,8 +70,12 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
     return nullptr;
   };
   // Times engines a and b in turn, a frame each, for `frames` rounds (b first in every other
-  // round), so that both see the same load: the median of each stage.
-  auto time_pair = [&](OclEngine& a, OclEngine& b, StageTimes& ma, StageTimes& mb) {
+  // round), so that both see the same load: the median of each stage, and for stage `ratio_of`
+  // the median over the rounds of b's time over a's. The machine's speed may change from one
+  // round to the next (the family-26 EPYC's frame time wandered 21 -> 37 ms within a
+  // coordinate): a round's two frames share it, so the ratio a round is what the candidate is
+  // judged by.
+  auto time_pair = [&](OclEngine& a, OclEngine& b, StageTimes& ma, StageTimes& mb, double StageTimes::*ratio_of) {
     std::vector<StageTimes> ra(static_cast<size_t>(opt.timing_frames)), rb(ra.size());
     for (size_t i = 0; i < ra.size(); ++i) {
       if (i % 2 == 0) a.extract(frame, &ra[i]), b.extract(frame, &rb[i]);
@@ -83,6 +87,10 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
       for (size_t i = 0; i < ra.size(); ++i) va.push_back(ra[i].*f), vb.push_back(rb[i].*f);
       ma.*f = util::median(va), mb.*f = util::median(vb);
     }
+    std::vector<double> ratio;
+    for (size_t i = 0; i < ra.size(); ++i)
+      ratio.push_back(ra[i].*ratio_of > 0 ? rb[i].*ratio_of / (ra[i].*ratio_of) : 1.0);
+    return util::median(ratio);
   };
 
   Tuning best;
@@ -90,7 +98,7 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
   if (!best_engine) throw util::Error("tune: the default tuning fails on " + dev.device_name + ": " + res.log.back());
   {
     StageTimes a, b;
-    time_pair(*best_engine, *best_engine, a, b);
+    time_pair(*best_engine, *best_engine, a, b, &StageTimes::total_ms);
     note("defaults: " + std::to_string(a.total_ms) + " ms a frame");
   }
   for (const std::string& g : tuning_groups()) {
@@ -104,10 +112,10 @@ TuneResult tune_engine(const TuneOptions& opt, const cv::Mat& frame) {
       auto engine = make(cand);
       if (!engine) continue;
       StageTimes tb, tc;  // the best so far and the candidate, in the same rounds
-      time_pair(*best_engine, *engine, tb, tc);
-      const bool better = tc.*stage < 0.97 * (tb.*stage);
-      note(g + " " + std::to_string(tc.*stage) + " ms against " + std::to_string(tb.*stage) + (better ? " (best so far)" : "") +
-           ": " + cand.str());
+      const double ratio = time_pair(*best_engine, *engine, tb, tc, stage);
+      const bool better = ratio < 0.97;
+      note(g + " " + std::to_string(tc.*stage) + " ms against " + std::to_string(tb.*stage) + " (" + std::to_string(ratio) +
+           " x a round)" + (better ? " (best so far)" : "") + ": " + cand.str());
       if (better) best = cand, best_engine = std::move(engine);
     }
     if (res.budget_exhausted) {
