@@ -284,8 +284,8 @@ TEST_F(ModelTest, MissingEmptyTruncatedNotHdf5) {
 TEST_F(ModelTest, WrongFormatOrVersion) {
   EXPECT_HAS(load_error(mutated("fmt.h5", [](hid_t r) { h5::write_attr(r, "format", std::string("wmscene-features")); })),
              "'format'");
-  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(6)); })),
-             "format_version 6");
+  EXPECT_HAS(load_error(mutated("ver.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(7)); })),
+             "format_version 7");
   EXPECT_HAS(load_error(mutated("ver0.h5", [](hid_t r) { h5::write_attr(r, "format_version", int64_t(0)); })),
              "format_version 0");
   EXPECT_HAS(load_error(mutated("vertype.h5", [](hid_t r) { h5::write_attr(r, "format_version", std::string("1")); })),
@@ -347,6 +347,44 @@ TEST_F(ModelTest, VoterRulesAndTheVersionBeforeThem) {
   };
   EXPECT_EQ(model::load_model(mutated("thr.h5", threshold(-0.25))).voter->rules().margin_threshold, -0.25);
   EXPECT_HAS(load_error(mutated("thrnan.h5", threshold(std::nan("")))), "margin_threshold");
+}
+
+// A model that a version-5 reader would misread (it skips attributes it does not know) is
+// written as version 6: the joint rule's mean over the frame, a keypoint pyramid other than
+// cv::ORB's; any other model stays version 5, so older readers keep reading it.
+TEST_F(ModelTest, WhatAnOlderReaderWouldMisreadIsVersion6) {
+  auto version_of = [](const std::string& p) {
+    h5::Handle f = h5::open_file(p);
+    return h5::read_attr_int(f.id(), "format_version", p);
+  };
+  EXPECT_EQ(model::written_format_version(*model_), 5);
+  EXPECT_EQ(version_of((dir_ / "good.h5").string()), 5);
+  model::Model m = *model_;
+  wm::VoterRules rules;
+  rules.rule = wm::VoteRule::kJoint;
+  rules.frame_mean = true;
+  m.voter = wm::Voter(m.percept_names(), wm::Options{}, 1.0, {}, rules);
+  EXPECT_EQ(model::written_format_version(m), 6);
+  const std::string p = (dir_ / "frame_mean.h5").string();
+  model::save_model(m, p);
+  EXPECT_EQ(version_of(p), 6);
+  const model::Model back = model::load_model(p);
+  ASSERT_TRUE(back.voter.has_value());
+  EXPECT_TRUE(back.voter->rules() == rules);
+  rules.frame_mean = false;  // the mean over the chunks: an older reader reads it right
+  m.voter = wm::Voter(m.percept_names(), wm::Options{}, 1.0, {}, rules);
+  EXPECT_EQ(model::written_format_version(m), 5);
+  features::FeatureParams kp;
+  kp.units = "orb";
+  m.params = kp;
+  EXPECT_EQ(model::written_format_version(m), 5);  // cv::ORB's 8 x 1.2
+  m.params.orb_levels = 16;
+  EXPECT_EQ(model::written_format_version(m), 6);
+  m.params.orb_levels = features::kDefaultOrbLevels;
+  m.params.orb_scale = 1.1;
+  EXPECT_EQ(model::written_format_version(m), 6);
+  m.params.units = "windows";  // a window model has no pyramid: the fields are not written
+  EXPECT_EQ(model::written_format_version(m), 5);
 }
 
 // Version 1 had no assignment attributes: such a file loads with no gate and every percept

@@ -96,11 +96,18 @@ index::SearchTree Model::search_tree() const {
   return index::SearchTree::from_arrays(database, std::move(l), tree, tree_options);
 }
 
+int written_format_version(const Model& m) {
+  const bool frame_mean = m.voter && m.voter->rules().frame_mean;
+  const bool pyramid = m.params.keypoint_units() &&
+                       (m.params.orb_levels != features::kDefaultOrbLevels || m.params.orb_scale != features::kDefaultOrbScale);
+  return frame_mean || pyramid ? 6 : 5;
+}
+
 namespace {
 
 void write_model_body(hid_t root, const Model& m) {
   h5::write_attr(root, "format", std::string("wmscene-model"));
-  h5::write_attr(root, "format_version", int64_t(kModelFormatVersion));
+  h5::write_attr(root, "format_version", int64_t(written_format_version(m)));
   h5::write_attr(root, "tool_version", m.provenance.tool_version);
   h5::write_attr(root, "created", m.provenance.created.empty() ? utc_now_iso8601() : m.provenance.created);
   h5::write_attr(root, "seed", static_cast<int64_t>(m.provenance.seed));

@@ -29,7 +29,11 @@ namespace wmscene::model {
 // 1 and 2 files load without it: no per-percept bound); /features may say units orb. 4: the
 // voter's vote_rule and full_information (older files: the paper's count, off). 5: a keypoint
 // model's /database is its descriptors' bits (older keypoint files: the CSR arrays, still read).
-constexpr int kModelFormatVersion = 5;
+// 6: a model that a version-5 reader would misread without noticing, because that reader skips
+// the attributes it does not know: the voter's joint_mean "frame" (2026-12-24) or a keypoint
+// pyramid other than cv::ORB's 8 x 1.2 (orb_levels / orb_scale, 2026-12-25). Any other model is
+// still written as version 5 (written_format_version), so older readers keep reading it.
+constexpr int kModelFormatVersion = 6;
 constexpr int kOldestModelFormatVersion = 1;
 
 using Percept = percepts::Percept;  // percepts/table.hpp: id, name, display colour, size, frames, exemplar
@@ -124,6 +128,9 @@ struct Model {
 };
 
 void save_model(const Model& m, const std::string& path);
+// The format_version save_model writes for m: the lowest version whose reader reads all of m
+// correctly, 6 or 5 (see kModelFormatVersion).
+int written_format_version(const Model& m);
 
 // Reads path in a child process (util::run_isolated: a crash or hang inside libhdf5 on a
 // corrupt or hostile file becomes an InputError naming the file), then decodes and validates
