@@ -343,6 +343,34 @@ TEST(KeypointUnits, BitsTableScanIsTheBruteForceNearestRow) {
   EXPECT_EQ(features::BitsTable(many).nearest(many[4321]).index, 100);
   EXPECT_EQ(features::BitsTable(many, true).nearest(many[4321]).index, 100);
   EXPECT_EQ(features::BitsTable().nearest(many[0]).index, -1);
+  // The nearest row of another label (the match-ratio test) against brute force: tables of
+  // 0..40 rows with 0..3 labels, and the 5000 rows with labels in runs.
+  auto check_other = [&](const std::vector<features::OrbBits>& rows, const std::vector<int32_t>& labels,
+                         const features::OrbBits& q, int32_t label, const std::string& what) {
+    int brute = -1;
+    for (size_t r = 0; r < rows.size(); ++r)
+      if (labels[r] != label) {
+        const int h = features::hamming(rows[r], q);
+        if (brute < 0 || h < brute) brute = h;
+      }
+    ASSERT_EQ(features::BitsTable(rows).nearest_other_label(q, labels, label), brute) << what;
+  };
+  for (size_t n = 0; n <= 40; ++n)
+    for (int t = 0; t < 4; ++t) {
+      std::vector<features::OrbBits> rows;
+      std::vector<int32_t> labels;
+      for (size_t r = 0; r < n; ++r) rows.push_back(random_row(t >= 2)), labels.push_back(int32_t(rng() % (t + 1)));
+      for (int32_t label = 0; label <= 3; ++label)
+        check_other(rows, labels, random_row(t >= 2), label, "n " + std::to_string(n) + " label " + std::to_string(label));
+    }
+  std::vector<int32_t> runs;
+  for (int r = 0; r < 5000; ++r) runs.push_back(int32_t((r / 37) % 5));
+  for (int t = 0; t < 50; ++t) check_other(many, runs, random_row(true), int32_t(t % 6), "many, trial " + std::to_string(t));
+  EXPECT_EQ(features::BitsTable(many).nearest_other_label(many[0], std::vector<int32_t>(many.size(), 2), 2), -1)
+      << "every row of the label: none other";
+  test_support::expect_input_error(
+      [&] { features::BitsTable(many).nearest_other_label(many[0], std::vector<int32_t>(3, 0), 1); }, "label",
+      "labels of another length");
 }
 
 // --min-cluster-rows sets the smallest percept in rows, whatever the fraction says.
@@ -444,6 +472,12 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
     EXPECT_EQ(isolated.params.orb_scale, 1.1);
   }
   EXPECT_EQ(back.assignment.reach, m.assignment.reach);
+  EXPECT_EQ(back.assignment.match_ratio, pipeline::kDefaultMatchRatio);
+  EXPECT_EQ(model::load_model(path).assignment.match_ratio, pipeline::kDefaultMatchRatio) << "through the wire too";
+  {  // The ratio test is what a version-5 reader would skip: the file is version 6.
+    util::h5::Handle f = util::h5::open_file(path);
+    EXPECT_EQ(util::h5::read_attr_int(f.id(), "format_version", path), 6);
+  }
   EXPECT_EQ(back.labels, m.labels);
   ASSERT_TRUE(m.keypoint_rows);
   EXPECT_FALSE(m.database) << "a keypoint model holds bits, not a FeatureSet";
@@ -500,6 +534,11 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
     test_support::expect_input_error([&] { model::load_model(odd); }, "database:bits", "bits of 3 words a row");
   }
   model::Model bad = m;
+  for (double r : {-0.5, 1.5, std::nan("")}) {
+    bad.assignment.match_ratio = r;
+    test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "match_ratio", "a match ratio out of range");
+  }
+  bad = m;
   bad.assignment.reach[0] = -1;
   test_support::expect_input_error([&] { model::validate_model(bad, "m"); }, "reach", "a negative reach");
   bad = m;
@@ -520,7 +559,9 @@ TEST(KeypointUnits, ModelBuildsSavesLoadsAndRefusesHostileFields) {
 }
 
 // The perceiver's popcount search against brute force over the DESIGN.md distance: each unit
-// takes its nearest database row's percept when within the gate and that percept's reach;
+// takes its nearest database row's percept when within the gate and that percept's reach and,
+// at the default match ratio, when that row is nearer than 0.95 x the nearest row of another
+// label in Hamming bits (without the ratio test, every unit that the reach lets in);
 // chunks are one per percept present with its units counted. A training frame labels its own
 // keypoints as the build did.
 TEST(KeypointUnits, PerceiverMatchesBruteForceAndChunksArePerceptsPresent) {
@@ -528,7 +569,8 @@ TEST(KeypointUnits, PerceiverMatchesBruteForceAndChunksArePerceptsPresent) {
   const features::FeatureParams p = orb_params();
   const pipeline::FeatureCorpus corpus = corpus_of(images, p);
   const pipeline::BuildOptions o = orb_build();
-  const model::Model m = pipeline::learn_percepts(corpus, {0, 1, 2}, o);
+  model::Model m = pipeline::learn_percepts(corpus, {0, 1, 2}, o);
+  ASSERT_EQ(m.assignment.match_ratio, pipeline::kDefaultMatchRatio);
   const pipeline::Perceiver perceiver(m, o.perceive);
   // A training frame: every keypoint is its own nearest row (distance 0).
   const pipeline::Perception own = perceiver.perceive_features(corpus.frames[0], "frame 0");
@@ -540,19 +582,37 @@ TEST(KeypointUnits, PerceiverMatchesBruteForceAndChunksArePerceptsPresent) {
   size_t assigned = 0;
   std::map<int, int> count;
   const features::FeatureSet db = features::keypoint_set(*m.keypoint_rows);  // DESIGN.md's distance on the set
+  const std::vector<features::OrbBits> qbits = features::pack_bits(q.set, "query");
+  size_t reached = 0, distinct = 0;
+  std::vector<int> reach_only(q.set.rows(), 0);
   for (size_t k = 0; k < q.set.rows(); ++k) {
     double best = INFINITY;
     size_t at = 0;
     for (size_t r = 0; r < db.rows(); ++r)
       if (const double d = features::distance(q.set, k, db, r); d < best) best = d, at = r;
     const int l = m.labels[at];
-    const int want = m.assignment.takes(l, best * (1 - 1e-12)) ? l : 0;
+    const bool reach = m.assignment.takes(l, best * (1 - 1e-12));
+    int other = -1;  // Hamming bits to the nearest row of another label
+    for (size_t r = 0; r < db.rows(); ++r)
+      if (m.labels[r] != l) {
+        const int h = features::hamming((*m.keypoint_rows)[r], qbits[k]);
+        if (other < 0 || h < other) other = h;
+      }
+    const int h1 = features::hamming((*m.keypoint_rows)[at], qbits[k]);
+    const bool ratio = h1 == 0 || other < 0 || double(h1) < pipeline::kDefaultMatchRatio * double(other);
+    const int want = reach && ratio ? l : 0;
     EXPECT_EQ(seen.labels.labels[k], want) << "unit " << k;
+    reach_only[k] = reach ? l : 0;
+    reached += reach;
+    distinct += reach && ratio;
     assigned += want > 0;
     if (want > 0) ++count[want];
   }
   EXPECT_GT(assigned, 0u);
   EXPECT_LT(assigned, q.set.rows());  // the reach leaves some out
+  EXPECT_LT(distinct, reached) << "the ratio test leaves some out that the reach lets in";
+  m.assignment.match_ratio = 0.0;  // off: every unit the reach lets in
+  EXPECT_EQ(pipeline::Perceiver(m, o.perceive).perceive_features(q, "query").labels.labels, reach_only);
   ASSERT_EQ(seen.chunks.size(), count.size());
   for (const auto& c : seen.chunks) {
     EXPECT_EQ(c.area, count[c.percept]) << c.percept;
@@ -576,4 +636,14 @@ TEST(KeypointUnits, OptionsThatDescribeWindowsAreRefused) {
   refused([](pipeline::BuildOptions& o) { o.params.segments = "graph"; }, "units");
   refused([](pipeline::BuildOptions& o) { o.params.units = "sift"; }, "units");
   refused([](pipeline::BuildOptions& o) { o.params.keypoints = 0; }, "keypoints");
+  refused([](pipeline::BuildOptions& o) { o.match_ratio = 1.5; }, "--match-ratio");
+  refused([](pipeline::BuildOptions& o) { o.params.units = "windows"; o.match_ratio = 0.9; }, "--match-ratio");
+  pipeline::BuildOptions w = orb_build();  // windows with the default (below 0) or 0: accepted, off
+  w.images = "frames";
+  w.out = "model.h5";
+  w.params.units = "windows";
+  w.cluster.rule = "condensed";
+  EXPECT_EQ(w.match_ratio_used(), 0.0);
+  w.match_ratio = 0.0;
+  EXPECT_EQ(w.match_ratio_used(), 0.0);
 }

@@ -103,7 +103,10 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
     if (o.build.cluster.rule == "condensed") {
       if (o.build.cluster.min_cluster_rows > 0) s << " min cluster rows " << o.build.cluster.min_cluster_rows;
       else s << " min cluster size " << o.build.cluster.min_cluster_size;
-      if (params.keypoint_units()) s << " reach " << o.build.cluster.join_factor << " x core edge";
+      if (params.keypoint_units()) {
+        s << " reach " << o.build.cluster.join_factor << " x core edge";
+        if (o.build.match_ratio_used() > 0) s << " match ratio " << o.build.match_ratio_used();
+      }
       else s << " join " << o.build.cluster.join;
       if (o.build.cluster.join == "gate") s << " unassigned " << o.build.cluster.unassigned;
       if (o.build.cluster.epsilon > 0) s << " epsilon " << o.build.cluster.epsilon;

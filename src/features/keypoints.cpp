@@ -159,27 +159,40 @@ const char* BitsTable::scan_kind() {
 #endif
 }
 
+namespace {
+// Row r's Hamming distance to q, the rows stored word by word.
+inline int row_hamming(const uint64_t* const w[kOrbWords], size_t r, const OrbBits& q) {
+  return __builtin_popcountll(w[0][r] ^ q[0]) + __builtin_popcountll(w[1][r] ^ q[1]) +
+         __builtin_popcountll(w[2][r] ^ q[2]) + __builtin_popcountll(w[3][r] ^ q[3]);
+}
+#ifdef WMSCENE_BITS_AVX512
+// q's words, each broadcast over a vector's 8 lanes (hamming8's query).
+struct QueryWords {
+  __m512i v[kOrbWords];
+};
+inline QueryWords broadcast_words(const OrbBits& q) {
+  return {{_mm512_set1_epi64(int64_t(q[0])), _mm512_set1_epi64(int64_t(q[1])), _mm512_set1_epi64(int64_t(q[2])),
+           _mm512_set1_epi64(int64_t(q[3]))}};
+}
+#endif
+}  // namespace
+
 BitsNeighbour BitsTable::nearest(const OrbBits& q) const {
   static_assert(kOrbWords == 4, "the scan reads four words a row");
   BitsNeighbour best;
   if (!first_row_.empty())
     if (const auto it = first_row_.find(q); it != first_row_.end()) return {it->second, 0};
   size_t r = 0;
-  const uint64_t* w0 = words_[0].data();
-  const uint64_t* w1 = words_[1].data();
-  const uint64_t* w2 = words_[2].data();
-  const uint64_t* w3 = words_[3].data();
+  const uint64_t* const w[kOrbWords] = {words_[0].data(), words_[1].data(), words_[2].data(), words_[3].data()};
 #ifdef WMSCENE_BITS_AVX512
   if (n_ >= 8) {
-    const uint64_t* const w[kOrbWords] = {w0, w1, w2, w3};
-    const __m512i qv[kOrbWords] = {_mm512_set1_epi64(int64_t(q[0])), _mm512_set1_epi64(int64_t(q[1])),
-                                   _mm512_set1_epi64(int64_t(q[2])), _mm512_set1_epi64(int64_t(q[3]))};
+    const auto qv = broadcast_words(q);
     __m512i lane_best = _mm512_set1_epi64(std::numeric_limits<int64_t>::max());
     __m512i lane_row = _mm512_setzero_si512();
     __m512i row = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
     const __m512i eight = _mm512_set1_epi64(8);
     for (; r + 8 <= n_; r += 8) {
-      const __m512i d = hamming8(w, r, qv);
+      const __m512i d = hamming8(w, r, qv.v);
       // Strictly less: each lane keeps the first (smallest) row of its least distance.
       const __mmask8 less = _mm512_cmplt_epi64_mask(d, lane_best);
       lane_best = _mm512_mask_mov_epi64(lane_best, less, d);
@@ -195,11 +208,38 @@ BitsNeighbour BitsTable::nearest(const OrbBits& q) const {
   }
 #endif
   for (; r < n_; ++r) {  // every row of the scalar build, the tail of the vector one (larger rows)
-    const int h = __builtin_popcountll(w0[r] ^ q[0]) + __builtin_popcountll(w1[r] ^ q[1]) +
-                  __builtin_popcountll(w2[r] ^ q[2]) + __builtin_popcountll(w3[r] ^ q[3]);
+    const int h = row_hamming(w, r, q);
     if (best.index < 0 || h < best.hamming) best = {static_cast<int64_t>(r), h};
   }
   return best;
+}
+
+int BitsTable::nearest_other_label(const OrbBits& q, const std::vector<int32_t>& labels, int32_t label) const {
+  util::require(labels.size() == n_, "nearest_other_label", "needs one label per row");
+  int best = std::numeric_limits<int>::max();
+  size_t r = 0;
+  const uint64_t* const w[kOrbWords] = {words_[0].data(), words_[1].data(), words_[2].data(), words_[3].data()};
+#ifdef WMSCENE_BITS_AVX512
+  if (n_ >= 8) {
+    const auto qv = broadcast_words(q);
+    const __m512i own = _mm512_set1_epi64(label);
+    __m512i lane_best = _mm512_set1_epi64(std::numeric_limits<int64_t>::max());
+    for (; r + 8 <= n_; r += 8) {
+      const __m512i l =
+          _mm512_maskz_cvtepi32_epi64(0xFF, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(labels.data() + r)));
+      const __mmask8 other = _mm512_cmpneq_epi64_mask(l, own);
+      lane_best = _mm512_mask_min_epi64(lane_best, other, lane_best, hamming8(w, r, qv.v));
+    }
+    alignas(64) int64_t lb[8];
+    _mm512_store_si512(lb, lane_best);
+    for (int64_t m : lb)
+      if (m < best) best = static_cast<int>(m);
+  }
+#endif
+  for (; r < n_; ++r) {  // every row of the scalar build, the tail of the vector one
+    if (labels[r] != label) best = std::min(best, row_hamming(w, r, q));
+  }
+  return best == std::numeric_limits<int>::max() ? -1 : best;
 }
 
 std::vector<std::array<float, 3>> point_means(const cv::Mat& bgr8, const std::vector<float>& points, int window) {

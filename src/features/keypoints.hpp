@@ -95,6 +95,10 @@ class BitsTable {
   explicit BitsTable(const std::vector<OrbBits>& rows, bool exact_matches = false);
   size_t size() const { return n_; }
   BitsNeighbour nearest(const OrbBits& q) const;
+  // The least Hamming distance from q to a row whose label (labels[row], one per row) is not
+  // `label`: the runtime's match-ratio test (model::Assignment::match_ratio); -1 when every row
+  // has that label. The same vector scan as nearest, rows of `label` masked out.
+  int nearest_other_label(const OrbBits& q, const std::vector<int32_t>& labels, int32_t label) const;
   // "avx512-vpopcntdq" or "scalar": the scan this build runs.
   static const char* scan_kind();
   // Word w (0..3) of every row, rows ascending (the keypoint MST's scan reads them so too).

@@ -100,7 +100,7 @@ int written_format_version(const Model& m) {
   const bool frame_mean = m.voter && m.voter->rules().frame_mean;
   const bool pyramid = m.params.keypoint_units() &&
                        (m.params.orb_levels != features::kDefaultOrbLevels || m.params.orb_scale != features::kDefaultOrbScale);
-  return frame_mean || pyramid ? 6 : 5;
+  return frame_mean || pyramid || m.assignment.match_ratio > 0.0 ? 6 : 5;
 }
 
 namespace {
@@ -156,6 +156,8 @@ void write_model_body(hid_t root, const Model& m) {
   h5::write_attr(pg.id(), "max_df", m.assignment.max_df);
   if (m.assignment.min_persistence > 0.0)  // absent: 0, so files without it stay as they were
     h5::write_attr(pg.id(), "min_persistence", m.assignment.min_persistence);
+  if (m.assignment.match_ratio > 0.0)  // absent: 0 (off)
+    h5::write_attr(pg.id(), "match_ratio", m.assignment.match_ratio);
   {  // version 3: always P entries (infinity: no bound)
     std::vector<double> reach = m.assignment.reach;
     if (reach.empty()) reach.assign(m.percepts.size(), std::numeric_limits<double>::infinity());
@@ -239,7 +241,7 @@ static_assert(sizeof(Model) ==
               "Model changed: carry the new field in model_fields (model.cpp), check it in "
               "validate_model, then update this check");
 static_assert(sizeof(ChunkSettings) == 4 * sizeof(int), "ChunkSettings changed: carry it in model_fields");
-static_assert(sizeof(Assignment) == 3 * sizeof(double) + sizeof(std::vector<double>),
+static_assert(sizeof(Assignment) == 4 * sizeof(double) + sizeof(std::vector<double>),
               "Assignment changed: carry the new field in model_fields and the HDF5 /percepts attributes");
 static_assert(sizeof(Percept) == 8 + sizeof(std::string) + 8 + 8 + sizeof(std::vector<int32_t>) + 8,
               "Percept changed: carry the new field in percept_fields (model.cpp), then update this check");
@@ -327,6 +329,7 @@ void model_fields(IO& io, M& m, const std::string& where) {
   io(m.assignment.gate_distance);
   io(m.assignment.max_df);
   io(m.assignment.min_persistence);
+  io(m.assignment.match_ratio);
   io(m.assignment.reach);
   const std::string c = where + ":/classifiers";
   classifier_field(io, m.voter, c + "/wm", write_voter, read_voter);
@@ -437,6 +440,7 @@ Model read_model_hdf5(const std::string& path) {
       if (h5::has_attr(pg.id(), "min_persistence"))
         m.assignment.min_persistence = h5::read_attr_double(pg.id(), "min_persistence", w);
     }
+    if (h5::has_attr(pg.id(), "match_ratio")) m.assignment.match_ratio = h5::read_attr_double(pg.id(), "match_ratio", w);
     if (version >= 3) {  // versions 1 and 2: no per-percept bound
       m.assignment.reach = h5::read<double>(pg.id(), "reach", w, {p});
       if (std::all_of(m.assignment.reach.begin(), m.assignment.reach.end(), [](double r) { return std::isinf(r) && r > 0; }))
@@ -552,6 +556,10 @@ void validate_model(const Model& m, const std::string& where) {
     if (!(max_df > 0.0 && max_df <= 1.0)) throw InputError(w + ": attribute 'max_df' must be in (0, 1]");
     const double mp = m.assignment.min_persistence;
     if (!(mp >= 0.0 && mp <= 1.0)) throw InputError(w + ": attribute 'min_persistence' must be in [0, 1]");
+    const double mr = m.assignment.match_ratio;
+    if (!(mr == 0.0 || (mr > 0.0 && mr <= 1.0))) throw InputError(w + ": attribute 'match_ratio' must be 0 (off) or in (0, 1]");
+    if (mr > 0.0 && !m.params.keypoint_units())
+      throw InputError(w + ": attribute 'match_ratio' is for keypoint models (units orb); this model's units are " + m.params.units);
     const auto& reach = m.assignment.reach;
     if (!reach.empty() && reach.size() != m.percepts.size())
       throw InputError(w + ":reach: " + std::to_string(reach.size()) + " entries for " + std::to_string(m.percepts.size()) + " percepts");

@@ -32,7 +32,8 @@ namespace wmscene::model {
 // 6: a model that a version-5 reader would misread without noticing, because that reader skips
 // the attributes it does not know: the voter's joint_mean "frame" (2026-12-24) or a keypoint
 // pyramid other than cv::ORB's 8 x 1.2 (orb_levels / orb_scale, 2026-12-25). Any other model is
-// still written as version 5 (written_format_version), so older readers keep reading it.
+// still written as version 5 (written_format_version), so older readers keep reading it. The
+// percepts' match_ratio (2026-12-25) is such an attribute too.
 constexpr int kModelFormatVersion = 6;
 constexpr int kOldestModelFormatVersion = 1;
 
@@ -65,6 +66,12 @@ struct Assignment {
   // row only when that row is within this distance (keypoint units: join_factor x the longest
   // MST edge inside the percept's core, docs/percepts.md "Keypoint percepts"; infinity: no bound).
   std::vector<double> reach;
+  // Keypoint units, > 0: a unit takes the percept of its nearest database row only when that row
+  // is nearer than match_ratio x the nearest row of any other label (unassigned rows included;
+  // a distance of 0, a training frame's own keypoint, always passes): a match as distinctive as
+  // the ratio test of descriptor matching asks (docs/percepts.md "Keypoint percepts"). 0: off;
+  // attribute match_ratio, absent: 0 (models before 2026-12-25, and window models).
+  double match_ratio = 0.0;
   // Whether a unit whose nearest database row has label l (1..P) at distance d takes it.
   bool takes(int label, double d) const {
     return label > 0 && d <= gate_distance && (reach.empty() || d <= reach[static_cast<size_t>(label) - 1]);

@@ -91,6 +91,7 @@ void BuildOptions::Check() const {
   perceive.Check();
   util::require(max_df > 0.0 && max_df <= 1.0, "--max-df", "must be a share in (0, 1]");
   util::require(min_persistence >= 0.0 && min_persistence <= 1.0, "--min-persistence", "must be a share in [0, 1]");
+  util::require(std::isfinite(match_ratio) && match_ratio <= 1.0, "--match-ratio", "must be 0 (off) or in (0, 1]");
   util::require(percept_rows == "all" || percept_rows == "distinct", "--percept-rows",
                 "must be all or distinct, not '" + percept_rows + "'");
   distinct.Check();
@@ -120,7 +121,14 @@ void BuildOptions::CheckUnits() const {
     util::require(cluster.join != "gate" && cluster.select == "leaf" && cluster.epsilon == 0.0, "--join",
                   "--units orb: descriptors outside the cores stay unassigned (--join-factor sets how far a core "
                   "reaches); gate, eom and --epsilon-merge are for windows");
+  } else {
+    util::require(match_ratio <= 0.0, "--match-ratio", "is the ratio test of keypoint matches (--units orb)");
   }
+}
+
+double BuildOptions::match_ratio_used() const {
+  if (!params.keypoint_units()) return 0.0;
+  return match_ratio < 0.0 ? kDefaultMatchRatio : match_ratio;
 }
 
 std::vector<std::string> resolve_images(const std::string& spec) {
@@ -507,6 +515,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   m.assignment.min_persistence = o.min_persistence;
   if (keypoints)
     for (double scale : cl.core_scale) m.assignment.reach.push_back(co.join_factor * scale);
+  m.assignment.match_ratio = o.match_ratio_used();
   for (int l : cl.labels) rep.unassigned += l == 0;
   util::log().info("percepts: {} percepts, {} of {} vectors unassigned, {} joined a core, gate {:.4g}", cl.clusters,
                    rep.unassigned, cl.labels.size(), cl.joined, cl.gate);
@@ -604,7 +613,7 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
                          {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"min_cluster_rows", co.min_cluster_rows}, {"clusters", co.clusters},
                          {"join", co.join}, {"join_factor", co.join_factor}, {"unassigned", co.unassigned},
-                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"min_persistence", o.min_persistence}, {"percept_rows", o.percept_rows},
+                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"min_persistence", o.min_persistence}, {"match_ratio", o.match_ratio_used()}, {"percept_rows", o.percept_rows},
                          {"distinct_ratio", o.distinct.ratio}, {"distinct_df", o.distinct.max_df}, {"core_k", o.core_k}, {"mst", o.mst},
                          {"mst_k", o.mst_k}, {"mst_used", uses_approx_mst(o, rep.vectors) ? "approx" : "exact"},
                          {"branching", o.tree.branching}, {"leaf_size", o.tree.leaf_size}};

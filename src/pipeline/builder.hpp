@@ -110,6 +110,8 @@ struct ClassifierOptions {
   void Check() const;
 };
 
+constexpr double kDefaultMatchRatio = 0.95;
+
 struct BuildOptions {
   std::string images;          // DIR or MANIFEST.csv of training images
   std::string keyframes = "all";  // --keyframes: which of them train the percepts (pipeline/keyframes.hpp)
@@ -134,6 +136,12 @@ struct BuildOptions {
   // --min-persistence: percepts whose frames have a neighbour training frame holding them in less
   // than this share give no chunk (model::Assignment::min_persistence; 0: off, the paper).
   double min_persistence = 0.0;
+  // --match-ratio: keypoint units' ratio test (model::Assignment::match_ratio): a keypoint takes
+  // its nearest descriptor's percept only when that one is nearer than this x the nearest
+  // descriptor of any other label; 0: off; below 0: the default, kDefaultMatchRatio for keypoint
+  // units (measured, docs/results/percepts.md twenty-fifth round), off for windows, which refuse
+  // a value above 0.
+  double match_ratio = -1.0;
   // --percept-rows: all (every training vector is clustered, the paper) or distinct (only the
   // vectors whose best matches lie in few other training frames, percepts/distinct.hpp; the
   // others stay unassigned). --distinct-ratio, --distinct-df: the test's two settings.
@@ -147,6 +155,7 @@ struct BuildOptions {
   void Check() const;
   void CheckMst() const;       // --core-k, --mst, --mst-k (part of Check)
   void CheckUnits() const;     // what --units orb does not combine with (part of Check)
+  double match_ratio_used() const;  // match_ratio as the model gets it (the default resolved)
 };
 
 struct StageReport {

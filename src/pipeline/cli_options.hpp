@@ -97,6 +97,9 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--min-persistence", o.min_persistence,
                  "percepts whose frames have a neighbour training frame holding them in less than this share give no "
                  "chunk (0: off)");
+  app.add_option("--match-ratio", o.match_ratio,
+                 "--units orb: a keypoint takes its nearest descriptor's percept only when that one is nearer than "
+                 "this x the nearest descriptor of another label (0: off; default 0.95 for keypoints)");
   app.add_option("--percept-rows", o.percept_rows,
                  "vectors the percepts are learned from: all (the paper) or distinct (those whose best matches lie "
                  "in few other training frames; the others unassigned)");

@@ -129,8 +129,14 @@ void Perceiver::label_keypoints(const features::FrameFeatures& f, Perception& p)
     const features::BitsNeighbour nb = bits_.nearest(q[k]);
     if (nb.index < 0) return;
     const int label = model_.labels[static_cast<size_t>(nb.index)];
-    p.labels.labels[k] = model_.assignment.takes(label, features::bits_distance(nb.hamming)) ? label : 0;
     p.nearest[k] = nb.index;
+    if (!model_.assignment.takes(label, features::bits_distance(nb.hamming))) return;
+    const double ratio = model_.assignment.match_ratio;
+    if (ratio > 0.0 && nb.hamming > 0) {  // the ratio test against the nearest row of another label
+      const int other = bits_.nearest_other_label(q[k], model_.labels, label);
+      if (other >= 0 && !(double(nb.hamming) < ratio * double(other))) return;
+    }
+    p.labels.labels[k] = label;
   });
   p.distance_computations = uint64_t(n) * bits_.size();
 }

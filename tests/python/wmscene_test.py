@@ -327,6 +327,8 @@ class ModuleTest(unittest.TestCase):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", min_persistence=1.5)
         with self.assertRaisesRegex(ValueError, "--percept-rows"):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", percept_rows="some")
+        with self.assertRaisesRegex(ValueError, "--match-ratio"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", match_ratio=1.5)
         with self.assertRaisesRegex(ValueError, "--wm-test-prior"):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", wm_test_prior="maybe")
         with self.assertRaisesRegex(ValueError, "--wm-test-prior"):  # a prior needs the reliable mode
