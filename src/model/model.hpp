@@ -76,6 +76,11 @@ struct Assignment {
   bool takes(int label, double d) const {
     return label > 0 && d <= gate_distance && (reach.empty() || d <= reach[static_cast<size_t>(label) - 1]);
   }
+  // The match-ratio test of a keypoint whose nearest row is `hamming` bits away and the nearest
+  // row of another label `other` bits (-1: none).
+  bool distinct_match(int hamming, int other) const {
+    return match_ratio <= 0.0 || hamming == 0 || other < 0 || double(hamming) < match_ratio * double(other);
+  }
 };
 
 // How the classifiers' chunks were made from the window labels (build-model's --connectivity,
