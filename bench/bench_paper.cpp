@@ -71,7 +71,6 @@ void write_text(const std::string& path, const std::string& text) {
 // Mask of a frame written by make-hallway: DIR/masks/<stem>.png next to DIR/<stem>.jpg.
 cv::Mat load_mask(const std::string& image_path) { return eval::read_mask(eval::mask_path(image_path)); }
 
-
 // The paper's symbol of a ground-truth class (Table 1), or "".
 std::string paper_symbol(int cls) {
   switch (cls) {
