@@ -467,6 +467,8 @@ PYBIND11_MODULE(wmscene, mod) {
           else if (k == "max_df") o.max_df = v.cast<double>();
           else if (k == "min_persistence") o.min_persistence = v.cast<double>();
           else if (k == "match_ratio") o.match_ratio = v.cast<double>();
+          else if (k == "landmark_share") o.landmarks.min_share = v.cast<double>();
+          else if (k == "landmark_radius") o.landmarks.radius = v.cast<double>();
           else if (k == "percept_rows") o.percept_rows = v.cast<std::string>();
           else if (k == "chunks") {
             const std::string c = v.cast<std::string>();
@@ -488,7 +490,7 @@ PYBIND11_MODULE(wmscene, mod) {
       py::arg("images"), py::arg("out"),
       "build-model --images IMAGES --out OUT with options as keywords (units, keypoints, window, shift, bins, achromatic, colour_norm, "
       "gabor_set, device, seed, threads, clusters, min_cluster_size, min_cluster_rows, labels, target, wm_size, epsilon, wm_mode, "
-      "wm_test_prior, wm_vote_rule, wm_full_information, wm_threshold, wm_solver, wm_ridge, wm_mean, baseline_threshold, svm_c, min_blob_size, max_chunks, chunks, max_df, min_persistence, match_ratio, percept_rows); "
+      "wm_test_prior, wm_vote_rule, wm_full_information, wm_threshold, wm_solver, wm_ridge, wm_mean, baseline_threshold, svm_c, min_blob_size, max_chunks, chunks, max_df, min_persistence, match_ratio, landmark_share, landmark_radius, percept_rows); "
       "returns the model it wrote.");
 
   mod.def(

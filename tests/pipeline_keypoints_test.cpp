@@ -620,6 +620,39 @@ TEST(KeypointUnits, PerceiverMatchesBruteForceAndChunksArePerceptsPresent) {
   }
 }
 
+// --landmark-share: the grouped model's percepts are unions of the ungrouped model's (the same
+// rows unassigned, every percept inside one group), fewer of them on frames that share their
+// corners, each group's reach the narrowest of its cores'; off (0) leaves the model as it was.
+TEST(KeypointUnits, LandmarkGroupsCoarsenThePercepts) {
+  const std::vector<cv::Mat> images = {scene_image(3), scene_image(3, 6), scene_image(3, 12), scene_image(4),
+                                       scene_image(4, 6)};
+  const pipeline::FeatureCorpus corpus = corpus_of(images, orb_params());
+  pipeline::BuildOptions o = orb_build();
+  const model::Model plain = pipeline::learn_percepts(corpus, {0, 1, 2, 3, 4}, o);
+  o.landmarks.min_share = 0.0;
+  EXPECT_EQ(pipeline::learn_percepts(corpus, {0, 1, 2, 3, 4}, o).labels, plain.labels) << "0: off";
+  o.landmarks.min_share = 0.6;
+  const model::Model grouped = pipeline::learn_percepts(corpus, {0, 1, 2, 3, 4}, o);
+  ASSERT_EQ(grouped.labels.size(), plain.labels.size());
+  ASSERT_GE(plain.percepts.size(), 10u);
+  EXPECT_LT(grouped.percepts.size(), plain.percepts.size() * 3 / 4) << "corners of shifted copies are seen together";
+  EXPECT_GE(grouped.percepts.size(), 2u) << "the two scenes do not become one landmark";
+  std::map<int32_t, int32_t> group_of;
+  std::map<int32_t, double> narrowest;
+  for (size_t r = 0; r < plain.labels.size(); ++r) {
+    ASSERT_EQ(plain.labels[r] == 0, grouped.labels[r] == 0) << "row " << r;
+    if (plain.labels[r] == 0) continue;
+    const auto [it, fresh] = group_of.emplace(plain.labels[r], grouped.labels[r]);
+    EXPECT_EQ(it->second, grouped.labels[r]) << "percept " << plain.labels[r] << " split over two groups";
+    const double reach = plain.assignment.reach[static_cast<size_t>(plain.labels[r]) - 1];
+    auto [nt, first] = narrowest.emplace(grouped.labels[r], reach);
+    if (!first) nt->second = std::min(nt->second, reach);
+  }
+  ASSERT_EQ(grouped.assignment.reach.size(), grouped.percepts.size());
+  for (const auto& [g, reach] : narrowest) EXPECT_EQ(grouped.assignment.reach[static_cast<size_t>(g) - 1], reach);
+  EXPECT_EQ(model::written_format_version(grouped), model::written_format_version(plain)) << "no new field";
+}
+
 // What keypoint units do not combine with is refused by the option's name before any work.
 TEST(KeypointUnits, OptionsThatDescribeWindowsAreRefused) {
   auto refused = [](auto change, const std::string& part) {
@@ -638,6 +671,10 @@ TEST(KeypointUnits, OptionsThatDescribeWindowsAreRefused) {
   refused([](pipeline::BuildOptions& o) { o.params.keypoints = 0; }, "keypoints");
   refused([](pipeline::BuildOptions& o) { o.match_ratio = 1.5; }, "--match-ratio");
   refused([](pipeline::BuildOptions& o) { o.params.units = "windows"; o.match_ratio = 0.9; }, "--match-ratio");
+  refused([](pipeline::BuildOptions& o) { o.landmarks.min_share = 1.5; }, "--landmark-share");
+  refused([](pipeline::BuildOptions& o) { o.landmarks.radius = -1; }, "--landmark-radius");
+  refused([](pipeline::BuildOptions& o) { o.params.units = "windows"; o.cluster.rule = "condensed"; o.landmarks.min_share = 0.5; },
+          "--landmark-share");
   pipeline::BuildOptions w = orb_build();  // windows with the default (below 0) or 0: accepted, off
   w.images = "frames";
   w.out = "model.h5";

@@ -106,6 +106,8 @@ std::string describe_settings(const EvaluateOptions& o, const features::FeatureP
       if (params.keypoint_units()) {
         s << " reach " << o.build.cluster.join_factor << " x core edge";
         if (o.build.match_ratio_used() > 0) s << " match ratio " << o.build.match_ratio_used();
+        if (o.build.landmarks.enabled())
+          s << " landmark groups share " << o.build.landmarks.min_share << " radius " << o.build.landmarks.radius;
       }
       else s << " join " << o.build.cluster.join;
       if (o.build.cluster.join == "gate") s << " unassigned " << o.build.cluster.unassigned;

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -95,6 +96,7 @@ void BuildOptions::Check() const {
   util::require(percept_rows == "all" || percept_rows == "distinct", "--percept-rows",
                 "must be all or distinct, not '" + percept_rows + "'");
   distinct.Check();
+  landmarks.Check();
   KeyframeSpec::parse(keyframes);  // InputError naming --keyframes
   CheckUnits();
 }
@@ -123,6 +125,7 @@ void BuildOptions::CheckUnits() const {
                   "reaches); gate, eom and --epsilon-merge are for windows");
   } else {
     util::require(match_ratio <= 0.0, "--match-ratio", "is the ratio test of keypoint matches (--units orb)");
+    util::require(!landmarks.enabled(), "--landmark-share", "groups keypoint percepts (--units orb)");
   }
 }
 
@@ -340,6 +343,46 @@ CorpusMst corpus_mst(const FeatureCorpus& corpus, const std::vector<size_t>& use
   return {use, percepts::minimum_spanning_tree(*db, mst_options(o, *db))};
 }
 
+namespace {
+
+// --landmark-share: the cut's keypoint percepts joined into landmark groups by where and when
+// they are seen together (percepts/cooccur.hpp). A group is one percept from here on; its reach
+// is the narrowest of its cores' (the widest lets frames of another building in: 7-14 false
+// alarms of the WM against 3-5, docs/results/percepts.md twenty-sixth round).
+void group_landmarks(const FeatureCorpus& corpus, const std::vector<size_t>& use, const std::vector<int32_t>& frame_of,
+                     const percepts::GroupOptions& options, percepts::Clustering& cl) {
+  std::vector<float> xy;
+  std::vector<double> diagonal;
+  for (size_t i : use) {
+    const features::FrameFeatures& f = corpus.frames[i];
+    xy.insert(xy.end(), f.points.begin(), f.points.end());
+    diagonal.push_back(std::hypot(double(f.grid.cols), double(f.grid.rows)));
+  }
+  const size_t P = static_cast<size_t>(cl.clusters);
+  util::require(cl.core_scale.size() == P && cl.core_size.size() == P && cl.birth.size() == P, "--landmark-share",
+                "needs the condensed cut's cores");
+  const std::vector<int> group = percepts::cooccurrence_groups(cl.labels, frame_of, xy, diagonal, cl.clusters, options);
+  const int groups = group.empty() ? 0 : *std::max_element(group.begin(), group.end());
+  std::vector<double> scale(static_cast<size_t>(groups), std::numeric_limits<double>::infinity());
+  std::vector<double> birth(static_cast<size_t>(groups), 0.0);
+  std::vector<size_t> size(static_cast<size_t>(groups), 0);
+  for (size_t p = 0; p < group.size(); ++p) {
+    const size_t g = static_cast<size_t>(group[p] - 1);
+    scale[g] = std::min(scale[g], cl.core_scale[p]);
+    birth[g] = std::max(birth[g], cl.birth[p]);  // the latest of its cores'
+    size[g] += cl.core_size[p];
+  }
+  for (int& l : cl.labels) l = l > 0 ? group[static_cast<size_t>(l - 1)] : 0;
+  util::log().info("landmarks: {} percepts joined into {} groups (share {:.3g}, radius {:.3g})", cl.clusters, groups,
+                   options.min_share, options.radius);
+  cl.clusters = groups;
+  cl.core_scale = std::move(scale);
+  cl.core_size = std::move(size);
+  cl.birth = std::move(birth);
+}
+
+}  // namespace
+
 model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_t>& use, const BuildOptions& o,
                             BuildReport* report, const CorpusMst* base) {
   BuildReport rep;
@@ -496,6 +539,7 @@ model::Model learn_percepts(const FeatureCorpus& corpus, const std::vector<size_
   // (Assignment::reach), at build and at runtime alike.
   percepts::Clustering cl = keypoints ? percepts::cut_tree(clustered->rows(), mst.edges, co)
                                       : percepts::cluster_percepts(*clustered, mst, co);
+  if (keypoints && o.landmarks.enabled()) group_landmarks(corpus, use, m.frame_of, o.landmarks, cl);
   if (!kept.empty()) {  // the units left out of the clustering stay unassigned
     std::vector<int> per_unit(units->rows(), 0);
     for (size_t i = 0; i < kept.size(); ++i) per_unit[kept[i]] = cl.labels[i];
@@ -613,7 +657,8 @@ model::Model build_model(const BuildOptions& o, BuildReport* report) {
   nlohmann::json opts = {{"images", o.images}, {"device", o.device}, {"seed", o.seed}, {"params", o.params.describe()},
                          {"cut", co.rule}, {"min_cluster_size", co.min_cluster_size}, {"min_cluster_rows", co.min_cluster_rows}, {"clusters", co.clusters},
                          {"join", co.join}, {"join_factor", co.join_factor}, {"unassigned", co.unassigned},
-                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"min_persistence", o.min_persistence}, {"match_ratio", o.match_ratio_used()}, {"percept_rows", o.percept_rows},
+                         {"epsilon", co.epsilon}, {"max_df", o.max_df}, {"min_persistence", o.min_persistence}, {"match_ratio", o.match_ratio_used()},
+                         {"landmark_share", o.landmarks.min_share}, {"landmark_radius", o.landmarks.radius}, {"percept_rows", o.percept_rows},
                          {"distinct_ratio", o.distinct.ratio}, {"distinct_df", o.distinct.max_df}, {"core_k", o.core_k}, {"mst", o.mst},
                          {"mst_k", o.mst_k}, {"mst_used", uses_approx_mst(o, rep.vectors) ? "approx" : "exact"},
                          {"branching", o.tree.branching}, {"leaf_size", o.tree.leaf_size}};

@@ -14,6 +14,7 @@
 #include "model/model.hpp"
 #include "percepts/approx_mst.hpp"
 #include "percepts/cluster.hpp"
+#include "percepts/cooccur.hpp"
 #include "percepts/distinct.hpp"
 #include "percepts/mst.hpp"
 #include "pipeline/perceiver.hpp"
@@ -142,6 +143,10 @@ struct BuildOptions {
   // units (measured, docs/results/percepts.md twenty-fifth round), off for windows, which refuse
   // a value above 0.
   double match_ratio = -1.0;
+  // --landmark-share, --landmark-radius: keypoint percepts seen together, near each other, in
+  // at least this Jaccard share of their training frames join into one landmark percept
+  // (percepts/cooccur.hpp; a build-time relabelling, the model's format is unchanged). 0: off.
+  percepts::GroupOptions landmarks;
   // --percept-rows: all (every training vector is clustered, the paper) or distinct (only the
   // vectors whose best matches lie in few other training frames, percepts/distinct.hpp; the
   // others stay unassigned). --distinct-ratio, --distinct-df: the test's two settings.

@@ -100,6 +100,11 @@ inline void add_percept_options(CLI::App& app, BuildOptions& o, std::string& cut
   app.add_option("--match-ratio", o.match_ratio,
                  "--units orb: a keypoint takes its nearest descriptor's percept only when that one is nearer than "
                  "this x the nearest descriptor of another label (0: off; default 0.95 for keypoints)");
+  app.add_option("--landmark-share", o.landmarks.min_share,
+                 "--units orb: join percepts seen together, near each other, in at least this Jaccard share of their "
+                 "training frames into one landmark percept (0: off, the default)");
+  app.add_option("--landmark-radius", o.landmarks.radius,
+                 "--landmark-share: near, as a share of the frame's diagonal (default 0.25)");
   app.add_option("--percept-rows", o.percept_rows,
                  "vectors the percepts are learned from: all (the paper) or distinct (those whose best matches lie "
                  "in few other training frames; the others unassigned)");

@@ -329,6 +329,12 @@ class ModuleTest(unittest.TestCase):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", percept_rows="some")
         with self.assertRaisesRegex(ValueError, "--match-ratio"):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", match_ratio=1.5)
+        with self.assertRaisesRegex(ValueError, "--landmark-share"):
+            wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", landmark_share=1.5)
+        g = wmscene.build_model(WORK + "/train.csv", WORK + "/groups.h5", device="scalar", seed=1,
+                                max_df=0.9, min_persistence=0.5, landmark_share=0.5, landmark_radius=0.3)
+        self.assertGreater(len(g.percepts), 0)
+        self.assertLessEqual(len(g.percepts), len(m.percepts))  # groups are unions of percepts
         with self.assertRaisesRegex(ValueError, "--wm-test-prior"):
             wmscene.build_model(WORK + "/train.csv", WORK + "/bad.h5", device="scalar", wm_test_prior="maybe")
         with self.assertRaisesRegex(ValueError, "--wm-test-prior"):  # a prior needs the reliable mode
