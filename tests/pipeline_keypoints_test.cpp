@@ -343,34 +343,49 @@ TEST(KeypointUnits, BitsTableScanIsTheBruteForceNearestRow) {
   EXPECT_EQ(features::BitsTable(many).nearest(many[4321]).index, 100);
   EXPECT_EQ(features::BitsTable(many, true).nearest(many[4321]).index, 100);
   EXPECT_EQ(features::BitsTable().nearest(many[0]).index, -1);
-  // The nearest row of another label (the match-ratio test) against brute force: tables of
-  // 0..40 rows with 0..3 labels, and the 5000 rows with labels in runs.
-  auto check_other = [&](const std::vector<features::OrbBits>& rows, const std::vector<int32_t>& labels,
-                         const features::OrbBits& q, int32_t label, const std::string& what) {
-    int brute = -1;
+  // The nearest row and, in the same scan, the nearest row of another label than its (the
+  // match-ratio test) against brute force: tables of 0..40 rows with 1..4 labels (coarse rows:
+  // many ties between labels at the nearest distance), the 5000 rows with labels in runs, and
+  // queries that are rows (distance 0: no other).
+  auto check_match = [&](const std::vector<features::OrbBits>& rows, const std::vector<int32_t>& labels,
+                         const features::OrbBits& q, const std::string& what) {
+    int64_t index = -1;
+    int hamming = -1, other = -1;
+    for (size_t r = 0; r < rows.size(); ++r) {
+      const int h = features::hamming(rows[r], q);
+      if (index < 0 || h < hamming) index = int64_t(r), hamming = h;
+    }
     for (size_t r = 0; r < rows.size(); ++r)
-      if (labels[r] != label) {
+      if (labels[r] != labels[size_t(index)]) {
         const int h = features::hamming(rows[r], q);
-        if (brute < 0 || h < brute) brute = h;
+        if (other < 0 || h < other) other = h;
       }
-    ASSERT_EQ(features::BitsTable(rows).nearest_other_label(q, labels, label), brute) << what;
+    if (hamming == 0) other = -1;
+    for (bool hashed : {false, true}) {
+      const features::BitsMatch m = features::BitsTable(rows, hashed).match(q, labels);
+      ASSERT_EQ(m.index, index) << what << (hashed ? " (hashed)" : "");
+      ASSERT_EQ(m.hamming, hamming) << what << (hashed ? " (hashed)" : "");
+      ASSERT_EQ(m.other, other) << what << (hashed ? " (hashed)" : "");
+    }
   };
   for (size_t n = 0; n <= 40; ++n)
-    for (int t = 0; t < 4; ++t) {
+    for (int t = 0; t < 8; ++t) {
       std::vector<features::OrbBits> rows;
       std::vector<int32_t> labels;
-      for (size_t r = 0; r < n; ++r) rows.push_back(random_row(t >= 2)), labels.push_back(int32_t(rng() % (t + 1)));
-      for (int32_t label = 0; label <= 3; ++label)
-        check_other(rows, labels, random_row(t >= 2), label, "n " + std::to_string(n) + " label " + std::to_string(label));
+      for (size_t r = 0; r < n; ++r) rows.push_back(random_row(t % 2 == 1)), labels.push_back(int32_t(rng() % (t / 2 + 1)));
+      check_match(rows, labels, random_row(t % 2 == 1), "n " + std::to_string(n) + " trial " + std::to_string(t));
+      if (n > 0) check_match(rows, labels, rows[n / 2], "a row of n " + std::to_string(n));
     }
   std::vector<int32_t> runs;
   for (int r = 0; r < 5000; ++r) runs.push_back(int32_t((r / 37) % 5));
-  for (int t = 0; t < 50; ++t) check_other(many, runs, random_row(true), int32_t(t % 6), "many, trial " + std::to_string(t));
-  EXPECT_EQ(features::BitsTable(many).nearest_other_label(many[0], std::vector<int32_t>(many.size(), 2), 2), -1)
-      << "every row of the label: none other";
-  test_support::expect_input_error(
-      [&] { features::BitsTable(many).nearest_other_label(many[0], std::vector<int32_t>(3, 0), 1); }, "label",
-      "labels of another length");
+  for (int t = 0; t < 100; ++t) check_match(many, runs, random_row(true), "many, trial " + std::to_string(t));
+  check_match(many, runs, many[4321], "a duplicated row");
+  const std::vector<int32_t> one_label(many.size(), 2);
+  EXPECT_EQ(features::BitsTable(many).match(random_row(true), one_label).other, -1) << "every row of one label: no other";
+  EXPECT_GT(features::BitsTable(many).match(random_row(true), runs).other, 0) << "labels in runs: another label's row";
+  EXPECT_EQ(features::BitsTable().match(many[0], {}).index, -1);
+  test_support::expect_input_error([&] { features::BitsTable(many).match(many[0], std::vector<int32_t>(3, 0)); },
+                                   "label", "labels of another length");
 }
 
 // --min-cluster-rows sets the smallest percept in rows, whatever the fraction says.

@@ -214,32 +214,69 @@ BitsNeighbour BitsTable::nearest(const OrbBits& q) const {
   return best;
 }
 
-int BitsTable::nearest_other_label(const OrbBits& q, const std::vector<int32_t>& labels, int32_t label) const {
-  util::require(labels.size() == n_, "nearest_other_label", "needs one label per row");
-  int best = std::numeric_limits<int>::max();
+BitsMatch BitsTable::match(const OrbBits& q, const std::vector<int32_t>& labels) const {
+  util::require(labels.size() == n_, "BitsTable::match", "needs one label per row");
+  if (!first_row_.empty())
+    if (const auto it = first_row_.find(q); it != first_row_.end()) return {it->second, 0, -1};
+  constexpr int kNone = std::numeric_limits<int>::max();
+  // The scan's state: the nearest row (index, hamming, label) and the least distance to a row
+  // of another label than that one's.
+  int64_t index = -1;
+  int hamming = kNone, other = kNone;
+  int32_t label = 0;
   size_t r = 0;
   const uint64_t* const w[kOrbWords] = {words_[0].data(), words_[1].data(), words_[2].data(), words_[3].data()};
 #ifdef WMSCENE_BITS_AVX512
   if (n_ >= 8) {
     const auto qv = broadcast_words(q);
-    const __m512i own = _mm512_set1_epi64(label);
-    __m512i lane_best = _mm512_set1_epi64(std::numeric_limits<int64_t>::max());
+    const __m512i none = _mm512_set1_epi64(std::numeric_limits<int64_t>::max());
+    __m512i lane_best = none, lane_other = none;
+    __m512i lane_row = _mm512_setzero_si512();
+    __m512i lane_label = _mm512_set1_epi64(std::numeric_limits<int64_t>::min());  // no label yet
+    __m512i row = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m512i eight = _mm512_set1_epi64(8);
     for (; r + 8 <= n_; r += 8) {
+      const __m512i d = hamming8(w, r, qv.v);
       const __m512i l =
           _mm512_maskz_cvtepi32_epi64(0xFF, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(labels.data() + r)));
-      const __mmask8 other = _mm512_cmpneq_epi64_mask(l, own);
-      lane_best = _mm512_mask_min_epi64(lane_best, other, lane_best, hamming8(w, r, qv.v));
+      const __mmask8 less = _mm512_cmplt_epi64_mask(d, lane_best);  // strictly: the first row of a distance
+      const __mmask8 foreign = _mm512_cmpneq_epi64_mask(l, lane_label);
+      // A nearer row of another label: the old nearest becomes the lane's other. A row of another
+      // label that is not nearer: a candidate for the other.
+      lane_other = _mm512_mask_mov_epi64(lane_other, less & foreign, lane_best);
+      lane_other = _mm512_mask_min_epi64(lane_other, static_cast<__mmask8>(~less & foreign), lane_other, d);
+      lane_best = _mm512_mask_mov_epi64(lane_best, less, d);
+      lane_row = _mm512_mask_mov_epi64(lane_row, less, row);
+      lane_label = _mm512_mask_mov_epi64(lane_label, less, l);
+      row = _mm512_add_epi64(row, eight);
     }
-    alignas(64) int64_t lb[8];
+    alignas(64) int64_t lb[8], lr[8], ll[8], lo[8];
     _mm512_store_si512(lb, lane_best);
-    for (int64_t m : lb)
-      if (m < best) best = static_cast<int>(m);
+    _mm512_store_si512(lr, lane_row);
+    _mm512_store_si512(ll, lane_label);
+    _mm512_store_si512(lo, lane_other);
+    int best_lane = 0;
+    for (int k = 1; k < 8; ++k)
+      if (lb[k] < lb[best_lane] || (lb[k] == lb[best_lane] && lr[k] < lr[best_lane])) best_lane = k;
+    index = lr[best_lane];
+    hamming = static_cast<int>(lb[best_lane]);
+    label = static_cast<int32_t>(ll[best_lane]);
+    // Another lane's nearest row is of another label, or its other is the least of the rest.
+    for (int k = 0; k < 8; ++k) {
+      const int64_t o = ll[k] == label ? lo[k] : lb[k];
+      if (o < other) other = static_cast<int>(o);
+    }
   }
 #endif
-  for (; r < n_; ++r) {  // every row of the scalar build, the tail of the vector one
-    if (labels[r] != label) best = std::min(best, row_hamming(w, r, q));
+  for (; r < n_; ++r) {  // every row of the scalar build, the tail of the vector one (larger rows)
+    const int h = row_hamming(w, r, q);
+    const bool less = h < hamming, foreign = index < 0 || labels[r] != label;
+    if (less && foreign) other = hamming;
+    else if (!less && foreign) other = std::min(other, h);
+    if (less) index = static_cast<int64_t>(r), hamming = h, label = labels[r];
   }
-  return best == std::numeric_limits<int>::max() ? -1 : best;
+  if (index < 0) return {};
+  return {index, hamming, hamming == 0 || other == kNone ? -1 : other};
 }
 
 std::vector<std::array<float, 3>> point_means(const cv::Mat& bgr8, const std::vector<float>& points, int window) {

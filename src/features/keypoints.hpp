@@ -82,6 +82,13 @@ struct BitsNeighbour {
 };
 BitsNeighbour nearest_bits(const std::vector<OrbBits>& db, const OrbBits& q);
 
+// BitsTable::match's answer: the nearest row and the least distance to a row of another label.
+struct BitsMatch {
+  int64_t index = -1;
+  int hamming = -1;
+  int other = -1;
+};
+
 // The same exact nearest row (ties to the smaller row) over rows stored word by word (word w of
 // every row together), so a scan reads 8 rows a step: with AVX-512 VPOPCNTDQ compiled in
 // (-march=native on such a CPU) 8 rows a vector instruction, else the scalar popcounts of
@@ -95,10 +102,13 @@ class BitsTable {
   explicit BitsTable(const std::vector<OrbBits>& rows, bool exact_matches = false);
   size_t size() const { return n_; }
   BitsNeighbour nearest(const OrbBits& q) const;
-  // The least Hamming distance from q to a row whose label (labels[row], one per row) is not
-  // `label`: the runtime's match-ratio test (model::Assignment::match_ratio); -1 when every row
-  // has that label. The same vector scan as nearest, rows of `label` masked out.
-  int nearest_other_label(const OrbBits& q, const std::vector<int32_t>& labels, int32_t label) const;
+  // nearest(q) and, in the same scan, `other`: the least Hamming distance from q to a row whose
+  // label (labels[row], one per row) is not the nearest row's, the runtime's match-ratio test
+  // (model::Assignment::match_ratio); -1 when every row has that label, and when the nearest
+  // row is at distance 0 (such a match passes the test whatever `other` is). Each vector lane
+  // keeps its nearest row, that row's label, and its nearest row of another label: a new nearest
+  // row of another label hands its old nearest down as that lane's "other".
+  BitsMatch match(const OrbBits& q, const std::vector<int32_t>& labels) const;
   // "avx512-vpopcntdq" or "scalar": the scan this build runs.
   static const char* scan_kind();
   // Word w (0..3) of every row, rows ascending (the keypoint MST's scan reads them so too).

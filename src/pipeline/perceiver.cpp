@@ -126,23 +126,23 @@ void Perceiver::label_keypoints(const features::FrameFeatures& f, Perception& p)
   p.labels.labels.assign(n, 0);
   p.nearest.assign(n, -1);
   const model::Assignment& a = model_.assignment;
-  std::vector<uint64_t> second_scans(static_cast<size_t>(options_.threads), 0);
-  parallel_units(n, options_.threads, 64, [&](size_t k, int t) {
-    const features::BitsNeighbour nb = bits_.nearest(q[k]);
+  const bool ratio = a.match_ratio > 0.0;
+  parallel_units(n, options_.threads, 64, [&](size_t k, int) {
+    // With the ratio test, the same scan also finds the nearest row of another label.
+    features::BitsMatch nb;
+    if (ratio) {
+      nb = bits_.match(q[k], model_.labels);
+    } else {
+      const features::BitsNeighbour b = bits_.nearest(q[k]);
+      nb.index = b.index, nb.hamming = b.hamming;
+    }
     if (nb.index < 0) return;
     const int label = model_.labels[static_cast<size_t>(nb.index)];
     p.nearest[k] = nb.index;
-    if (!a.takes(label, features::bits_distance(nb.hamming))) return;
-    int other = -1;  // the nearest row of another label: only where the ratio test needs it
-    if (a.match_ratio > 0.0 && nb.hamming > 0) {
-      other = bits_.nearest_other_label(q[k], model_.labels, label);
-      ++second_scans[static_cast<size_t>(t)];
-    }
-    if (a.distinct_match(nb.hamming, other)) p.labels.labels[k] = label;
+    if (a.takes(label, features::bits_distance(nb.hamming)) && a.distinct_match(nb.hamming, nb.other))
+      p.labels.labels[k] = label;
   });
-  uint64_t scans = n;
-  for (uint64_t s : second_scans) scans += s;
-  p.distance_computations = scans * bits_.size();
+  p.distance_computations = uint64_t(n) * bits_.size();
 }
 
 void Perceiver::keypoint_chunks(Perception& p) const {
