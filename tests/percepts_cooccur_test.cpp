@@ -173,7 +173,9 @@ TEST(LandmarkGroups, BadInputIsRefusedByName) {
   refused([&] { options(-0.1, 0.25, 2).Check(); }, "--landmark-share", "a negative share");
   refused([&] { options(0.5, 0.0, 2).Check(); }, "--landmark-radius", "radius 0");
   refused([&] { options(0.5, std::nan(""), 2).Check(); }, "--landmark-radius", "radius NaN");
-  refused([&] { options(0.5, 0.25, 0).Check(); }, "--landmark-frames", "no frame");
+  refused([&] { options(0.5, 0.25, 0).Check(); }, "landmarks.min_frames", "no frame");
+  refused([&] { percepts::cooccurrence_groups(r.labels, r.frame_of, r.xy, {0.0}, 2, ok); }, "diagonal",
+          "a frame of diagonal 0");
   refused([&] { percepts::cooccurrence_groups(r.labels, {0}, r.xy, diag, 2, ok); }, "one frame per row", "frames");
   refused([&] { percepts::cooccurrence_groups(r.labels, r.frame_of, {1, 1}, diag, 2, ok); }, "x, y pair", "points");
   refused([&] { percepts::cooccurrence_groups(r.labels, r.frame_of, r.xy, diag, 1, ok); }, "label out of range",

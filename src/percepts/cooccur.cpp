@@ -14,7 +14,7 @@ namespace wmscene::percepts {
 void GroupOptions::Check() const {
   util::require(min_share >= 0.0 && min_share <= 1.0, "--landmark-share", "must be 0 (off) or in (0, 1]");
   util::require(radius > 0.0 && std::isfinite(radius), "--landmark-radius", "must be a positive share of the diagonal");
-  util::require(min_frames >= 1, "--landmark-frames", "must be at least 1");
+  util::require(min_frames >= 1, "landmarks.min_frames", "must be at least 1");
 }
 
 std::vector<int> cooccurrence_groups(const std::vector<int>& labels, const std::vector<int32_t>& frame_of,
@@ -27,6 +27,8 @@ std::vector<int> cooccurrence_groups(const std::vector<int>& labels, const std::
   util::require(xy.size() == 2 * n, "cooccurrence_groups", "needs one x, y pair per row");
   util::require(percepts >= 0, "cooccurrence_groups", "needs a percept count >= 0");
   const size_t P = static_cast<size_t>(percepts), F = diagonal.size();
+  for (double d : diagonal)
+    util::require(d > 0.0 && std::isfinite(d), "cooccurrence_groups", "a frame's diagonal must be positive");
   for (size_t r = 0; r < n; ++r) {
     util::require(labels[r] >= 0 && labels[r] <= percepts, "cooccurrence_groups", "a label out of range");
     util::require(frame_of[r] >= 0 && static_cast<size_t>(frame_of[r]) < F, "cooccurrence_groups",
