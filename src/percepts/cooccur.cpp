@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <unordered_map>
 #include <unordered_set>
@@ -115,6 +116,29 @@ std::vector<int> cooccurrence_groups(const std::vector<int>& labels, const std::
     group[p - 1] = of_root[root];
   }
   return group;
+}
+
+void apply_groups(Clustering& cl, const std::vector<int>& group) {
+  const size_t P = static_cast<size_t>(cl.clusters);
+  util::require(cl.core_scale.size() == P && cl.core_size.size() == P && cl.birth.size() == P, "--landmark-share",
+                "needs the condensed cut's cores");
+  util::require(group.size() == P, "apply_groups", "needs one group per percept");
+  const int groups = group.empty() ? 0 : *std::max_element(group.begin(), group.end());
+  for (int g : group) util::require(g >= 1 && g <= groups, "apply_groups", "a group out of range");
+  std::vector<double> scale(static_cast<size_t>(groups), std::numeric_limits<double>::infinity());
+  std::vector<double> birth(static_cast<size_t>(groups), 0.0);
+  std::vector<size_t> size(static_cast<size_t>(groups), 0);
+  for (size_t p = 0; p < P; ++p) {
+    const size_t g = static_cast<size_t>(group[p] - 1);
+    scale[g] = std::min(scale[g], cl.core_scale[p]);
+    birth[g] = std::max(birth[g], cl.birth[p]);
+    size[g] += cl.core_size[p];
+  }
+  for (int& l : cl.labels) l = l > 0 ? group[static_cast<size_t>(l - 1)] : 0;
+  cl.clusters = groups;
+  cl.core_scale = std::move(scale);
+  cl.core_size = std::move(size);
+  cl.birth = std::move(birth);
 }
 
 }  // namespace wmscene::percepts

@@ -17,6 +17,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "percepts/cluster.hpp"
+
 namespace wmscene::percepts {
 
 struct GroupOptions {
@@ -35,5 +37,12 @@ struct GroupOptions {
 std::vector<int> cooccurrence_groups(const std::vector<int>& labels, const std::vector<int32_t>& frame_of,
                                      const std::vector<float>& xy, const std::vector<double>& diagonal, int percepts,
                                      const GroupOptions& options);
+
+// The clustering with each percept replaced by its group (group: per percept, 1..G, as
+// cooccurrence_groups gives it): rows take their percept's group, a group's core size is the sum
+// of its cores', its core scale (hence its reach) the narrowest of its cores', its birth the
+// latest. InputError when the clustering has no cores (per-percept vectors of another size) or
+// group does not have one entry per percept.
+void apply_groups(Clustering& clustering, const std::vector<int>& group);
 
 }  // namespace wmscene::percepts

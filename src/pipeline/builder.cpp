@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -358,27 +357,11 @@ void group_landmarks(const FeatureCorpus& corpus, const std::vector<size_t>& use
     xy.insert(xy.end(), f.points.begin(), f.points.end());
     diagonal.push_back(std::hypot(double(f.grid.cols), double(f.grid.rows)));
   }
-  const size_t P = static_cast<size_t>(cl.clusters);
-  util::require(cl.core_scale.size() == P && cl.core_size.size() == P && cl.birth.size() == P, "--landmark-share",
-                "needs the condensed cut's cores");
   const std::vector<int> group = percepts::cooccurrence_groups(cl.labels, frame_of, xy, diagonal, cl.clusters, options);
-  const int groups = group.empty() ? 0 : *std::max_element(group.begin(), group.end());
-  std::vector<double> scale(static_cast<size_t>(groups), std::numeric_limits<double>::infinity());
-  std::vector<double> birth(static_cast<size_t>(groups), 0.0);
-  std::vector<size_t> size(static_cast<size_t>(groups), 0);
-  for (size_t p = 0; p < group.size(); ++p) {
-    const size_t g = static_cast<size_t>(group[p] - 1);
-    scale[g] = std::min(scale[g], cl.core_scale[p]);
-    birth[g] = std::max(birth[g], cl.birth[p]);  // the latest of its cores'
-    size[g] += cl.core_size[p];
-  }
-  for (int& l : cl.labels) l = l > 0 ? group[static_cast<size_t>(l - 1)] : 0;
-  util::log().info("landmarks: {} percepts joined into {} groups (share {:.3g}, radius {:.3g})", cl.clusters, groups,
+  const int before = cl.clusters;
+  percepts::apply_groups(cl, group);
+  util::log().info("landmarks: {} percepts joined into {} groups (share {:.3g}, radius {:.3g})", before, cl.clusters,
                    options.min_share, options.radius);
-  cl.clusters = groups;
-  cl.core_scale = std::move(scale);
-  cl.core_size = std::move(size);
-  cl.birth = std::move(birth);
 }
 
 }  // namespace
