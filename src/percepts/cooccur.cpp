@@ -53,18 +53,33 @@ std::vector<int> cooccurrence_groups(const std::vector<int>& labels, const std::
     }
   }
   std::vector<uint32_t> frames(P + 1, 0);  // n_a
-  std::unordered_map<uint64_t, uint32_t> together;  // a * (P + 1) + b, a < b -> n_ab
-  for (size_t f = 0; f < F; ++f) {
-    auto& ps = in_frame[f];
+  for (auto& ps : in_frame) {
     for (auto& p : ps) p.x /= p.count, p.y /= p.count, ++frames[static_cast<size_t>(p.percept)];
     std::sort(ps.begin(), ps.end(), [](const Present& a, const Present& b) { return a.percept < b.percept; });
+  }
+  // A pair seen together in n_ab frames has a share n_ab / (n_a + n_b - n_ab) of at most
+  // min(n_a, n_b) / max(n_a, n_b), so a pair whose frame counts are further apart than the
+  // share allows, or whose rarer percept is in fewer frames than min_frames, cannot qualify and
+  // is not counted. The others are counted as sorted keys a * (P + 1) + b (a < b), one per frame
+  // that sees them together: 8 bytes an occurrence, where a hash map of every pair took about 60
+  // MB at 300 frames.
+  auto may_qualify = [&](uint32_t a, uint32_t b) {
+    const double lo = std::min(frames[a], frames[b]), hi = std::max(frames[a], frames[b]);
+    return lo >= double(options.min_frames) && lo / hi + 1e-12 >= options.min_share;
+  };
+  std::vector<uint64_t> seen;  // one key a frame that sees the pair together
+  for (size_t f = 0; f < F; ++f) {
+    const auto& ps = in_frame[f];
     const double near = options.radius * diagonal[f], near2 = near * near;
     for (size_t i = 0; i < ps.size(); ++i)
       for (size_t j = i + 1; j < ps.size(); ++j) {
+        const uint32_t a = static_cast<uint32_t>(ps[i].percept), b = static_cast<uint32_t>(ps[j].percept);
+        if (!may_qualify(a, b)) continue;
         const double dx = ps[i].x - ps[j].x, dy = ps[i].y - ps[j].y;
-        if (dx * dx + dy * dy <= near2) ++together[uint64_t(ps[i].percept) * (P + 1) + uint64_t(ps[j].percept)];
+        if (dx * dx + dy * dy <= near2) seen.push_back(uint64_t(a) * (P + 1) + uint64_t(b));
       }
   }
+  std::sort(seen.begin(), seen.end());
   // The pairs that qualify, strongest first (share, then the smaller percept, then the other).
   struct Pair {
     double share;
@@ -72,8 +87,12 @@ std::vector<int> cooccurrence_groups(const std::vector<int>& labels, const std::
   };
   std::vector<Pair> pairs;
   std::unordered_set<uint64_t> qualifies;
-  for (const auto& [key, nab] : together) {
-    if (static_cast<int>(nab) < options.min_frames) continue;
+  for (size_t i = 0; i < seen.size();) {
+    size_t j = i;
+    while (j < seen.size() && seen[j] == seen[i]) ++j;
+    const uint64_t key = seen[i], nab = j - i;
+    i = j;
+    if (static_cast<int64_t>(nab) < options.min_frames) continue;
     const uint32_t a = static_cast<uint32_t>(key / (P + 1)), b = static_cast<uint32_t>(key % (P + 1));
     const double share = double(nab) / double(frames[a] + frames[b] - nab);
     if (share + 1e-12 < options.min_share) continue;
