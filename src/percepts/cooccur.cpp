@@ -61,8 +61,7 @@ std::vector<int> cooccurrence_groups(const std::vector<int>& labels, const std::
   // min(n_a, n_b) / max(n_a, n_b), so a pair whose frame counts are further apart than the
   // share allows, or whose rarer percept is in fewer frames than min_frames, cannot qualify and
   // is not counted. The others are counted as sorted keys a * (P + 1) + b (a < b), one per frame
-  // that sees them together: 8 bytes an occurrence, where a hash map of every pair took about 60
-  // MB at 300 frames.
+  // that sees them together (8 bytes an occurrence).
   auto may_qualify = [&](uint32_t a, uint32_t b) {
     const double lo = std::min(frames[a], frames[b]), hi = std::max(frames[a], frames[b]);
     return lo >= double(options.min_frames) && lo / hi + 1e-12 >= options.min_share;
